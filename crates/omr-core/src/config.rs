@@ -1,0 +1,206 @@
+//! Controller configuration: a plain struct with documented units and defaults,
+//! validated once by [`Controller::new`](crate::Controller::new).
+
+use core::fmt;
+
+use nalgebra::{SVector, Vector3};
+
+use crate::Real;
+use crate::network::INPUTS;
+
+/// What [`Controller::step`](crate::Controller::step) does with a `dt` above
+/// [`Config::dt_max`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DtPolicy {
+    /// Run the step with `dt = dt_max` and set [`Faults::DT_ABOVE_MAX`](crate::Faults::DT_ABOVE_MAX).
+    /// A missed deadline then costs one bounded update instead of one huge one.
+    #[default]
+    Clamp,
+    /// Refuse the step: zero wrench, state unchanged,
+    /// [`Faults::DT_ABOVE_MAX`](crate::Faults::DT_ABOVE_MAX) and
+    /// [`Faults::REJECTED`](crate::Faults::REJECTED).
+    Refuse,
+}
+
+/// Everything that parameterizes the controller. Three-entry vectors are the diagonals
+/// of diagonal gain matrices, in the order `[x, y, phi]` (or `[Fx, Fy, Mz]` for outputs).
+///
+/// The defaults are [`Config::paper`]: the gains of the paper's simulation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Config<T: Real> {
+    /// Feedback gain `Kd` of eq. 17, per axis. Units: N/(m/s), N/(m/s), N m/(rad/s).
+    /// Default `[200, 200, 100]`. Must be finite and `>= 0`.
+    pub kd: Vector3<T>,
+    /// Filtered-error slope `lambda` of eq. 7, per axis. Units: 1/s.
+    /// Default `[0.5, 0.5, 0.5]`. Must be finite and `>= 0`.
+    pub lam: Vector3<T>,
+    /// Adaptation gain `Gamma` of eq. 19, one entry per network output, applied from the
+    /// right. Units: (N per unit of `s_b`) per second. Default `[200, 200, 100]`.
+    /// Must be finite and `>= 0`; 0 freezes that output's weights.
+    pub gamma: Vector3<T>,
+    /// e-modification leakage `zeta` of eq. 19. Unitless (per unit of `||s||`).
+    /// Default `0.01`. Must be finite and `>= 0`.
+    pub zeta: T,
+    /// Bound `eps_N` on the network's approximation error (assumption 3), used by the
+    /// robust term. Units: N. Default `0.5`. Must be finite and `>= 0`.
+    pub eps_n: T,
+    /// Bound `d_B` on the disturbance, used by the robust term. Units: N.
+    /// Default `5.0`. Must be finite and `>= 0`.
+    pub d_b: T,
+    /// Boundary layer `delta` of the robust term: below `||s_b|| = delta` the term is
+    /// linear in `s_b` instead of a unit vector, which stops chattering. Units: m/s.
+    /// Default `0.05`; `0` is the paper's discontinuous term. Must be finite and `>= 0`.
+    pub boundary_layer: T,
+    /// Bound `W_max` on `||W||_F` (assumption 2), enforced after every update by scaling.
+    /// Units: N. Default `+inf` (no bound). Must be `> 0`; `+inf` is allowed, NaN is not.
+    pub w_max: T,
+    /// Element-wise scale applied to the 12-entry network input `X = [dv_r, v_r, v, q]`
+    /// before the hidden layer. Unitless multipliers. Default all `1`.
+    /// Must be finite and `>= 0`; 0 removes that input.
+    pub input_scale: SVector<T, INPUTS>,
+    /// Initial width `sigma` of every Gaussian neuron, in scaled input units.
+    /// Default `1` (the paper). Must be finite and `> 0`.
+    pub width: T,
+    /// Initial centres are drawn uniformly from `[-centre_range, centre_range]` in every
+    /// scaled input coordinate. Default `1`. Must be finite and `>= 0`.
+    pub centre_range: T,
+    /// Seed of the generator that places the initial centres (xoshiro256++).
+    /// Default `0`. Any value is valid; equal seeds give bit-identical networks.
+    pub seed: u64,
+    /// Largest `dt` a step accepts unchanged. Units: s. Default `0.05`.
+    /// Must be finite and `> 0`.
+    pub dt_max: T,
+    /// What to do with `dt > dt_max`. Default [`DtPolicy::Clamp`].
+    pub dt_policy: DtPolicy,
+}
+
+impl<T: Real> Config<T> {
+    /// The gains of the paper's simulation (section V.A): `Kd = [200, 200, 100]`,
+    /// `lambda = 0.5`, `Gamma = diag(200, 200, 100)`, widths 1, random centres,
+    /// with `zeta = 0.01`, `eps_N = 0.5`, `d_B = 5`, a 0.05 boundary layer and no weight bound
+    /// (values the paper does not state). Use it with 25 neurons:
+    /// [`PaperController`](crate::PaperController).
+    pub fn paper() -> Self {
+        let t = T::of;
+        Self {
+            kd: Vector3::new(t(200.0), t(200.0), t(100.0)),
+            lam: Vector3::repeat(t(0.5)),
+            gamma: Vector3::new(t(200.0), t(200.0), t(100.0)),
+            zeta: t(0.01),
+            eps_n: t(0.5),
+            d_b: t(5.0),
+            boundary_layer: t(0.05),
+            w_max: t(f64::INFINITY),
+            input_scale: SVector::repeat(T::one()),
+            width: T::one(),
+            centre_range: T::one(),
+            seed: 0,
+            dt_max: t(0.05),
+            dt_policy: DtPolicy::Clamp,
+        }
+    }
+
+    /// Checks every field; the first invalid one is named in the error.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (field, v) in [("kd", &self.kd), ("lam", &self.lam), ("gamma", &self.gamma)] {
+            for &x in v.iter() {
+                nonneg(field, x)?;
+            }
+        }
+        nonneg("zeta", self.zeta)?;
+        nonneg("eps_n", self.eps_n)?;
+        nonneg("d_b", self.d_b)?;
+        if !(self.eps_n + self.d_b).is_finite() {
+            return Err(ConfigError::NotFinite { field: "d_b" });
+        }
+        nonneg("boundary_layer", self.boundary_layer)?;
+        // +inf is allowed (no bound); NaN is neither above nor below zero.
+        let is_nan = !(self.w_max <= T::zero() || self.w_max > T::zero());
+        if is_nan {
+            return Err(ConfigError::NotFinite { field: "w_max" });
+        }
+        if self.w_max <= T::zero() {
+            return Err(ConfigError::NotPositive { field: "w_max" });
+        }
+        for &x in self.input_scale.iter() {
+            nonneg("input_scale", x)?;
+        }
+        positive("width", self.width)?;
+        crate::network::check_width(self.width).map_err(|_| ConfigError::TooSmall { field: "width" })?;
+        nonneg("centre_range", self.centre_range)?;
+        positive("dt_max", self.dt_max)?;
+        Ok(())
+    }
+}
+
+impl<T: Real> Default for Config<T> {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+fn nonneg<T: Real>(field: &'static str, x: T) -> Result<(), ConfigError> {
+    if !x.is_finite() {
+        Err(ConfigError::NotFinite { field })
+    } else if x < T::zero() {
+        Err(ConfigError::Negative { field })
+    } else {
+        Ok(())
+    }
+}
+
+fn positive<T: Real>(field: &'static str, x: T) -> Result<(), ConfigError> {
+    nonneg(field, x)?;
+    if x == T::zero() { Err(ConfigError::NotPositive { field }) } else { Ok(()) }
+}
+
+/// Why a [`Config`] was refused. Every variant names the field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The field is NaN or infinite (or, for `d_b`, `eps_n + d_b` overflows).
+    NotFinite {
+        /// The field's name in [`Config`].
+        field: &'static str,
+    },
+    /// The field is negative.
+    Negative {
+        /// The field's name in [`Config`].
+        field: &'static str,
+    },
+    /// The field must be strictly positive and is zero (or negative).
+    NotPositive {
+        /// The field's name in [`Config`].
+        field: &'static str,
+    },
+    /// The field is so small that a derived quantity (`1 / (2 sigma^2)`) overflows.
+    TooSmall {
+        /// The field's name in [`Config`].
+        field: &'static str,
+    },
+}
+
+impl ConfigError {
+    /// The name of the offending field.
+    pub fn field(&self) -> &'static str {
+        match *self {
+            Self::NotFinite { field }
+            | Self::Negative { field }
+            | Self::NotPositive { field }
+            | Self::TooSmall { field } => field,
+        }
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotFinite { field } => write!(f, "config field `{field}` must be finite"),
+            Self::Negative { field } => write!(f, "config field `{field}` must not be negative"),
+            Self::NotPositive { field } => write!(f, "config field `{field}` must be positive"),
+            Self::TooSmall { field } => write!(f, "config field `{field}` is too small (1/(2 sigma^2) overflows)"),
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}

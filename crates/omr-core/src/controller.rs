@@ -1,0 +1,319 @@
+//! The controller and its step: control-law.md, steps 1 to 13.
+
+use nalgebra::{SMatrix, SVector, Vector3};
+
+use crate::config::{Config, ConfigError, DtPolicy};
+use crate::network::{self, INPUTS, Network, NetworkError};
+use crate::{Faults, Real};
+
+/// What the controller measures and is asked to follow at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Input<T: Real> {
+    /// Measured pose `[x, y, phi]` in the world frame. Units: m, m, rad.
+    pub q: Vector3<T>,
+    /// Measured velocity `[vx, vy, w]` in the body frame. Units: m/s, m/s, rad/s.
+    pub v: Vector3<T>,
+    /// Desired pose, world frame. Units: m, m, rad.
+    pub q_d: Vector3<T>,
+    /// Desired velocity `dq_d/dt`, world frame. Units: m/s, m/s, rad/s.
+    pub dq_d: Vector3<T>,
+    /// Desired acceleration `d^2 q_d/dt^2`, world frame. Units: m/s^2, m/s^2, rad/s^2.
+    pub ddq_d: Vector3<T>,
+}
+
+impl<T: Real> Input<T> {
+    /// All five vectors zero.
+    pub fn zeros() -> Self {
+        let z = Vector3::zeros();
+        Self { q: z, v: z, q_d: z, dq_d: z, ddq_d: z }
+    }
+
+    fn all_finite(&self) -> bool {
+        [&self.q, &self.v, &self.q_d, &self.dq_d, &self.ddq_d].iter().all(|v| v.iter().all(|x| x.is_finite()))
+    }
+}
+
+/// Everything one step computed, term by term, so each can be logged and tuned.
+///
+/// `tau = network + feedback + robust`. On a rejected step ([`Faults::REJECTED`]) every
+/// vector is zero, `w_norm` is the unchanged weight norm, and `faults` says why.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct Output<T: Real> {
+    /// Commanded body wrench `[Fx, Fy, Mz]`. Units: N, N, N m.
+    pub tau: Vector3<T>,
+    /// Network term `f_hat = W^T phi` (eq. 18), with the weights before this step's update.
+    pub network: Vector3<T>,
+    /// Feedback term `J^T Kd s` (eq. 17).
+    pub feedback: Vector3<T>,
+    /// Robust term `alpha` (eq. 23, with the boundary layer).
+    pub robust: Vector3<T>,
+    /// Tracking error `e = q_d - q`, heading wrapped to (-pi, pi]. World frame.
+    pub e: Vector3<T>,
+    /// Velocity error `de = dq_d - J v`. World frame.
+    pub de: Vector3<T>,
+    /// Filtered error `s = de + lambda e` (eq. 7). World frame.
+    pub s: Vector3<T>,
+    /// Filtered error in the body frame, `s_b = J^T s`: what drives adaptation.
+    pub s_b: Vector3<T>,
+    /// `||W||_F` after this step (after the bound of step 13).
+    pub w_norm: T,
+    /// The `dt` the update actually used (after clamping), or 0 when nothing was updated.
+    pub dt_used: T,
+    /// What went wrong or was limited in this step.
+    pub faults: Faults,
+}
+
+impl<T: Real> Output<T> {
+    fn rejected(faults: Faults, w_norm: T) -> Self {
+        let z = Vector3::zeros();
+        Self {
+            tau: z,
+            network: z,
+            feedback: z,
+            robust: z,
+            e: z,
+            de: z,
+            s: z,
+            s_b: z,
+            w_norm,
+            dt_used: T::zero(),
+            faults: faults | Faults::REJECTED,
+        }
+    }
+}
+
+/// The direct adaptive RBF-NN controller of the paper, with `K` Gaussian neurons.
+///
+/// Construct it with [`Controller::new`], which validates the [`Config`] once; then call
+/// [`Controller::step`] every control period. `step` never fails, never panics, never
+/// allocates and never produces a non-finite value.
+#[derive(Clone, Debug)]
+pub struct Controller<T: Real, const K: usize> {
+    config: Config<T>,
+    net: Network<T, K>,
+    /// `||W||_F^2`, kept in step with the weights (the update pass computes it for free).
+    w_norm2: T,
+    /// Hidden-layer output of the last accepted step.
+    phi: SVector<T, K>,
+    /// Largest magnitude any intermediate may have. Beyond it the step is refused with
+    /// [`Faults::OUT_OF_RANGE`]: products of gains and such values could overflow.
+    range: T,
+    /// Largest `||W||_F` an update may produce: `sqrt(MAX / (3 K)) / 4`, so that every
+    /// weight and the sum of their squares stay finite.
+    w_safe: T,
+}
+
+/// The paper's network size: 25 neurons.
+pub type PaperController<T> = Controller<T, 25>;
+
+impl<T: Real, const K: usize> Controller<T, K> {
+    /// Validates `config` and builds the controller: seeded random centres, widths from
+    /// the config, zero weights.
+    pub fn new(config: Config<T>) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let inv = network::check_width(config.width).map_err(|_| ConfigError::TooSmall { field: "width" })?;
+        let net = Network::seeded(config.seed, config.centre_range, config.width, inv);
+        let max = T::MAX;
+        Ok(Self {
+            config,
+            net,
+            w_norm2: T::zero(),
+            phi: SVector::zeros(),
+            range: T::sqrt_fast(max) * T::of(1e-3),
+            w_safe: T::sqrt_fast(max / T::of((3 * K.max(1)) as f64)) * T::of(0.25),
+        })
+    }
+
+    /// The validated configuration.
+    pub fn config(&self) -> &Config<T> {
+        &self.config
+    }
+
+    /// The network: centres, widths and weights.
+    pub fn network(&self) -> &Network<T, K> {
+        &self.net
+    }
+
+    /// Centres (K x 12), in scaled input units.
+    pub fn centres(&self) -> &SMatrix<T, K, INPUTS> {
+        self.net.centres()
+    }
+
+    /// Widths `sigma_i` (K).
+    pub fn widths(&self) -> &SVector<T, K> {
+        self.net.widths()
+    }
+
+    /// Output weights `W` (K x 3).
+    pub fn weights(&self) -> &SMatrix<T, K, 3> {
+        self.net.weights()
+    }
+
+    /// Hidden-layer activations `phi` of the last accepted step (zeros before the first).
+    pub fn phi(&self) -> &SVector<T, K> {
+        &self.phi
+    }
+
+    /// `||W||_F`.
+    pub fn weight_norm(&self) -> T {
+        T::sqrt_fast(self.w_norm2)
+    }
+
+    /// Replaces the centres. Refused (state unchanged) if any entry is not finite.
+    pub fn set_centres(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
+        self.net.set_centres(c)
+    }
+
+    /// Replaces the widths. Refused (state unchanged) if any is not finite, not positive,
+    /// or so small that `1 / (2 sigma^2)` overflows.
+    pub fn set_widths(&mut self, w: &SVector<T, K>) -> Result<(), NetworkError> {
+        self.net.set_widths(w)
+    }
+
+    /// Replaces the weights. Refused (state unchanged) if any entry is not finite or
+    /// `||W||_F > w_max`.
+    pub fn set_weights(&mut self, w: &SMatrix<T, K, 3>) -> Result<(), NetworkError> {
+        self.w_norm2 = self.net.set_weights(w, self.config.w_max)?;
+        Ok(())
+    }
+
+    /// Zeroes the weights (what adaptation learned); centres and widths stay.
+    pub fn reset(&mut self) {
+        self.net.weights = SMatrix::zeros();
+        self.w_norm2 = T::zero();
+        self.phi = SVector::zeros();
+    }
+
+    /// One control step (control-law.md, steps 1-13) over `dt` seconds.
+    ///
+    /// Refused, with a zero wrench and the state bit-identical, when any input or `dt` is
+    /// not finite, when `dt <= 0`, when `dt > dt_max` under [`DtPolicy::Refuse`], or when
+    /// an intermediate would leave the safe range (finite inputs near overflow). Under
+    /// [`DtPolicy::Clamp`] a `dt` above `dt_max` runs as `dt_max`. If the weight update
+    /// itself would leave the safe range, the wrench is still computed but the weights are
+    /// held ([`Faults::ADAPTATION_HELD`]).
+    pub fn step(&mut self, input: &Input<T>, dt: T) -> Output<T> {
+        let cfg = &self.config;
+        let mut faults = Faults::empty();
+        if !input.all_finite() {
+            faults |= Faults::INPUT_NOT_FINITE;
+        }
+        if !dt.is_finite() {
+            faults |= Faults::DT_NOT_FINITE;
+        } else if dt <= T::zero() {
+            faults |= Faults::DT_NOT_POSITIVE;
+        }
+        if !faults.is_empty() {
+            return Output::rejected(faults, self.weight_norm());
+        }
+        let dt = if dt > cfg.dt_max {
+            faults |= Faults::DT_ABOVE_MAX;
+            match cfg.dt_policy {
+                DtPolicy::Clamp => cfg.dt_max,
+                DtPolicy::Refuse => return Output::rejected(faults, self.weight_norm()),
+            }
+        } else {
+            dt
+        };
+
+        let Input { q, v, q_d, dq_d, ddq_d } = *input;
+        let (sn, cs) = q[2].sin_cos();
+        // J^T x and J x for the rotation J(phi) = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
+        let jt = |x: &Vector3<T>| Vector3::new(cs * x[0] + sn * x[1], cs * x[1] - sn * x[0], x[2]);
+        let j = |x: &Vector3<T>| Vector3::new(cs * x[0] - sn * x[1], sn * x[0] + cs * x[1], x[2]);
+
+        // Steps 1-5.
+        let mut e = q_d - q;
+        e[2] = wrap_angle(e[2]);
+        let de = dq_d - j(&v);
+        let le = cfg.lam.component_mul(&e);
+        let s = de + le;
+        let dq_r = dq_d + le;
+        let ddq_r = ddq_d + cfg.lam.component_mul(&de);
+        let v_r = jt(&dq_r);
+        // dJ v_r with dJ = w [[-s, -c, 0], [c, -s, 0], [0, 0, 0]].
+        let w = v[2];
+        let dj_vr = Vector3::new(w * (-sn * v_r[0] - cs * v_r[1]), w * (cs * v_r[0] - sn * v_r[1]), T::zero());
+        let dv_r = jt(&(ddq_r - dj_vr));
+
+        // Step 6.
+        let sc = &cfg.input_scale;
+        let mut x = [T::zero(); INPUTS];
+        for k in 0..3 {
+            x[k] = dv_r[k] * sc[k];
+            x[3 + k] = v_r[k] * sc[3 + k];
+            x[6 + k] = v[k] * sc[6 + k];
+            x[9 + k] = q[k] * sc[9 + k];
+        }
+
+        // Steps 9-11, the parts that do not need the network.
+        let s_b = jt(&s);
+        let ns = T::sqrt_fast(s.norm_squared());
+        let nsb = T::sqrt_fast(s_b.norm_squared());
+        let feedback = jt(&cfg.kd.component_mul(&s));
+        let robust = if nsb == T::zero() {
+            Vector3::zeros()
+        } else {
+            let den = if nsb > cfg.boundary_layer { nsb } else { cfg.boundary_layer };
+            s_b * ((cfg.eps_n + cfg.d_b) / den)
+        };
+
+        // Finite inputs can still be large enough for a product of them to overflow. All
+        // of these are bounded by `range`, so every product below stays finite.
+        let r = self.range;
+        let in_range = |v: &Vector3<T>| v.iter().all(|x| x.abs() <= r);
+        let ok = x.iter().all(|x| x.abs() <= r)
+            && [&e, &de, &s, &feedback, &ddq_r].iter().all(|v| in_range(v))
+            && ns <= r;
+        if !ok {
+            return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm());
+        }
+
+        // Step 7.
+        network::hidden_layer(&x, &self.net.centres, &self.net.inv_two_sigma2, &mut self.phi);
+
+        // Steps 8 and 12-13. The update's growth is bounded by
+        // |w_new| <= |w| (1 + dt g zeta ||s||) + dt g |s_b|, checked against `w_safe`.
+        let dtg = cfg.gamma * dt;
+        let g_max = dtg.max();
+        let wn = self.weight_norm();
+        let growth = wn + g_max * (cfg.zeta * ns * wn + nsb);
+        let (network, w_norm) = if growth.is_finite() && growth <= self.w_safe {
+            let a = Vector3::repeat(T::one()) - dtg * (cfg.zeta * ns);
+            let b = dtg.component_mul(&s_b);
+            let (f_hat, n2) = network::output_and_update(&mut self.net.weights, &self.phi, &a, &b);
+            self.w_norm2 = n2;
+            let norm = T::sqrt_fast(n2);
+            if norm > cfg.w_max {
+                // Scale a hair below w_max so that round-off never leaves ||W|| above it.
+                let k = cfg.w_max / norm * (T::one() - T::of(8.0) * T::EPS);
+                network::scale_weights(&mut self.net.weights, k);
+                self.w_norm2 = network::frobenius2(&self.net.weights);
+                faults |= Faults::WEIGHT_BOUND;
+            }
+            (f_hat, self.weight_norm())
+        } else {
+            faults |= Faults::ADAPTATION_HELD;
+            (network::output(&self.net.weights, &self.phi), wn)
+        };
+
+        let tau = network + feedback + robust;
+        Output { tau, network, feedback, robust, e, de, s, s_b, w_norm, dt_used: dt, faults }
+    }
+}
+
+/// Wraps an angle to (-pi, pi]: `atan2(sin a, cos a)`. Inside the interval that is `a`
+/// itself up to round-off, so `a` is returned unchanged there (and no transcendental runs).
+#[inline]
+pub fn wrap_angle<T: Real>(a: T) -> T {
+    let pi = T::pi();
+    if a > -pi && a <= pi {
+        a
+    } else {
+        let (s, c) = a.sin_cos();
+        let r = s.atan2(c);
+        // atan2 returns -pi for sin = -0: the interval is closed at +pi.
+        if r <= -pi { pi } else { r }
+    }
+}

@@ -1,0 +1,21 @@
+#![no_std]
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+mod config;
+mod controller;
+mod faults;
+pub mod network;
+mod real;
+
+pub use config::{Config, ConfigError, DtPolicy};
+pub use controller::{Controller, Input, Output, PaperController, wrap_angle};
+pub use faults::Faults;
+pub use network::{INPUTS, Network, NetworkError};
+pub use real::Real;
+
+/// Re-export of the linear-algebra crate the API is written in, so users match versions.
+pub use nalgebra;
