@@ -3,6 +3,7 @@
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::config::{Config, ConfigError, DtPolicy};
+use crate::kinematics::Rotation;
 use crate::network::{self, INPUTS, Network, NetworkError};
 use crate::{Faults, Real};
 
@@ -218,24 +219,19 @@ impl<T: Real, const K: usize> Controller<T, K> {
         };
 
         let Input { q, v, q_d, dq_d, ddq_d } = *input;
-        let (sn, cs) = q[2].sin_cos();
-        // J^T x and J x for the rotation J(phi) = [[c, -s, 0], [s, c, 0], [0, 0, 1]].
-        let jt = |x: &Vector3<T>| Vector3::new(cs * x[0] + sn * x[1], cs * x[1] - sn * x[0], x[2]);
-        let j = |x: &Vector3<T>| Vector3::new(cs * x[0] - sn * x[1], sn * x[0] + cs * x[1], x[2]);
+        let rot = Rotation::new(q[2]);
+        let jt = |x: &Vector3<T>| rot.to_body(x);
 
         // Steps 1-5.
         let mut e = q_d - q;
         e[2] = wrap_angle(e[2]);
-        let de = dq_d - j(&v);
+        let de = dq_d - rot.to_world(&v);
         let le = cfg.lam.component_mul(&e);
         let s = de + le;
         let dq_r = dq_d + le;
         let ddq_r = ddq_d + cfg.lam.component_mul(&de);
         let v_r = jt(&dq_r);
-        // dJ v_r with dJ = w [[-s, -c, 0], [c, -s, 0], [0, 0, 0]].
-        let w = v[2];
-        let dj_vr = Vector3::new(w * (-sn * v_r[0] - cs * v_r[1]), w * (cs * v_r[0] - sn * v_r[1]), T::zero());
-        let dv_r = jt(&(ddq_r - dj_vr));
+        let dv_r = jt(&(ddq_r - rot.derivative_times(v[2], &v_r)));
 
         // Step 6.
         let sc = &cfg.input_scale;

@@ -8,12 +8,14 @@ extern crate std;
 mod config;
 mod controller;
 mod faults;
+pub mod kinematics;
 pub mod network;
 mod real;
 
 pub use config::{Config, ConfigError, DtPolicy};
 pub use controller::{Controller, Input, Output, PaperController, wrap_angle};
 pub use faults::Faults;
+pub use kinematics::Rotation;
 pub use network::{INPUTS, Network, NetworkError};
 pub use real::Real;
 
