@@ -259,9 +259,8 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // of these are bounded by `range`, so every product below stays finite.
         let r = self.range;
         let in_range = |v: &Vector3<T>| v.iter().all(|x| x.abs() <= r);
-        let ok = x.iter().all(|x| x.abs() <= r)
-            && [&e, &de, &s, &feedback, &ddq_r].iter().all(|v| in_range(v))
-            && ns <= r;
+        let ok =
+            x.iter().all(|x| x.abs() <= r) && [&e, &de, &s, &feedback, &ddq_r].iter().all(|v| in_range(v)) && ns <= r;
         if !ok {
             return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm());
         }

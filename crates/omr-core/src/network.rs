@@ -210,8 +210,7 @@ pub(crate) fn hidden_layer<T: Real, const K: usize>(
                 d2[l] += d * d;
             }
         }
-        let (Some(inv_b), Some(out)) =
-            (inv[base..].first_chunk::<LANES>(), phi[base..].first_chunk_mut::<LANES>())
+        let (Some(inv_b), Some(out)) = (inv[base..].first_chunk::<LANES>(), phi[base..].first_chunk_mut::<LANES>())
         else {
             return;
         };
