@@ -11,6 +11,7 @@ mod faults;
 pub mod kinematics;
 pub mod network;
 mod real;
+pub mod wheels;
 
 pub use config::{Config, ConfigError, DtPolicy};
 pub use controller::{Controller, Input, Output, PaperController, wrap_angle};
@@ -18,6 +19,7 @@ pub use faults::Faults;
 pub use kinematics::Rotation;
 pub use network::{INPUTS, Network, NetworkError};
 pub use real::Real;
+pub use wheels::{Allocation, WheelError, WheelLayout, integrate_pose};
 
 /// Re-export of the linear-algebra crate the API is written in, so users match versions.
 pub use nalgebra;
