@@ -8,6 +8,7 @@ extern crate std;
 mod config;
 mod controller;
 mod faults;
+pub mod fit;
 pub mod kinematics;
 pub mod network;
 mod real;

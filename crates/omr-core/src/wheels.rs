@@ -163,8 +163,8 @@ impl<T: Real, const N: usize> WheelLayout<T, N> {
         let bbt = b * b.transpose();
         let bbt_inv = bbt.try_inverse().ok_or(WheelError::Singular)?;
         // A nearly singular layout inverts to huge or non-finite entries: refuse it too.
-        let cond_ok = bbt_inv.iter().all(|x| x.is_finite())
-            && bbt.norm() * bbt_inv.norm() < T::one() / (T::EPS * T::of(1e3));
+        let cond_ok =
+            bbt_inv.iter().all(|x| x.is_finite()) && bbt.norm() * bbt_inv.norm() < T::one() / (T::EPS * T::of(1e3));
         if !cond_ok {
             return Err(WheelError::Singular);
         }
@@ -341,9 +341,18 @@ mod tests {
 
     #[test]
     fn bad_layouts_are_refused() {
-        assert_eq!(WheelLayout::<f64, 4>::mecanum(0.2, 0.1, 0.0, 1.0), Err(WheelError::NotPositive { field: "radius" }));
-        assert_eq!(WheelLayout::<f64, 4>::mecanum(f64::NAN, 0.1, 0.05, 1.0), Err(WheelError::NotFinite { field: "lx" }));
-        assert_eq!(WheelLayout::<f64, 4>::mecanum(0.2, 0.1, 0.05, -1.0), Err(WheelError::NotPositive { field: "torque_max" }));
+        assert_eq!(
+            WheelLayout::<f64, 4>::mecanum(0.2, 0.1, 0.0, 1.0),
+            Err(WheelError::NotPositive { field: "radius" })
+        );
+        assert_eq!(
+            WheelLayout::<f64, 4>::mecanum(f64::NAN, 0.1, 0.05, 1.0),
+            Err(WheelError::NotFinite { field: "lx" })
+        );
+        assert_eq!(
+            WheelLayout::<f64, 4>::mecanum(0.2, 0.1, 0.05, -1.0),
+            Err(WheelError::NotPositive { field: "torque_max" })
+        );
         assert_eq!(
             WheelLayout::<f64, 4>::mecanum(0.2, 0.1, 0.05, f64::NAN),
             Err(WheelError::NotFinite { field: "torque_max" })
