@@ -2,7 +2,9 @@
 //! reallocations and deallocations over more than 100 000 controller steps, every fault
 //! path included (non-finite inputs and `dt`, `dt <= 0`, `dt > dt_max` under both
 //! policies, finite inputs near overflow, refused and accepted writes of centres, widths
-//! and weights, resets), plus wheel allocation and odometry on each step's wrench.
+//! and weights, resets), plus wheel allocation and odometry on each step's wrench, and
+//! offline fits of NN-A ([`omr_core::fit`]) on borrowed samples and a borrowed scratch
+//! slice, accepted and refused.
 //!
 //! Everything is constructed before counting starts. Counting is per thread (the test
 //! harness allocates on its own threads while this runs), and this file holds a single
@@ -16,6 +18,7 @@ use std::cell::Cell;
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
+use omr_core::fit::{CentreInit, FitOptions, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::{Config, Controller, DtPolicy, Faults, INPUTS, Input, Real, WheelLayout, integrate_pose};
 
@@ -151,6 +154,8 @@ struct Tally {
     above_max_refused: usize,
     writes_ok: usize,
     writes_refused: usize,
+    fits_ok: usize,
+    fits_refused: usize,
     refused_changed_state: usize,
     resets: usize,
     display_bytes: usize,
@@ -354,6 +359,54 @@ fn exercise<T: Real, const K: usize>(
     std::hint::black_box(q_plant);
 }
 
+/// Samples for the offline fits: a rigid body's inverse dynamics on random inputs.
+fn fit_samples(rng: &mut Rng, n: usize) -> (Vec<[f64; INPUTS]>, Vec<[f64; 3]>) {
+    let mut xs = Vec::with_capacity(n);
+    let mut ts = Vec::with_capacity(n);
+    for _ in 0..n {
+        let x: [f64; INPUTS] = core::array::from_fn(|_| 0.5 * rng.unit());
+        ts.push([10.0 * x[0] + 2.0 * x[6], 10.0 * x[1] + 2.0 * x[7], x[2] + 0.5 * x[8]]);
+        xs.push(x);
+    }
+    (xs, ts)
+}
+
+/// Fits with every centre and width option, and refused fits (no samples, mismatched
+/// lengths, a short scratch slice, a NaN sample). Returns (fits that ran, fits refused).
+fn fits(xs: &[[f64; INPUTS]], ts: &[[f64; 3]], bad: &[[f64; INPUTS]], scratch: &mut [f64]) -> (usize, usize) {
+    let (mut ok, mut refused) = (0, 0);
+    let base = FitOptions::<f64> { max_epochs: 20, ..FitOptions::default() };
+    let options = [
+        base,
+        FitOptions { centres: CentreInit::KMeansPlusPlus { seed: 3, iterations: 5 }, ..base },
+        FitOptions { widths: WidthInit::NearestCentre { factor: 1.5 }, ..base },
+    ];
+    let mut last = 0.0;
+    for opts in &options {
+        match fit::<f64, 25>(xs, ts, opts, scratch, |_, e| last = e) {
+            Ok((net, report)) => {
+                ok += 1;
+                std::hint::black_box((net, report));
+            }
+            Err(_) => refused += 1,
+        }
+    }
+    let short = scratch.len() - 1;
+    for r in [
+        fit::<f64, 25>(&xs[..0], &ts[..0], &base, scratch, |_, _| {}),
+        fit::<f64, 25>(xs, &ts[1..], &base, scratch, |_, _| {}),
+        fit::<f64, 25>(xs, ts, &base, &mut scratch[..short], |_, _| {}),
+        fit::<f64, 25>(bad, ts, &base, scratch, |_, _| {}),
+    ] {
+        match r {
+            Ok(_) => ok += 1,
+            Err(_) => refused += 1,
+        }
+    }
+    std::hint::black_box(last);
+    (ok, refused)
+}
+
 // ---------------------------------------------------------------------------------------
 
 /// Steps per controller: 4 x 30 000 at K = 25 (f32, f64; each under both `dt` policies)
@@ -386,10 +439,16 @@ fn run_all() -> (Counts, Tally, [bool; 2]) {
     let w64_400 = Box::new(Writes::<f64, 400>::new(&mut rng));
     let wh32 = WheelLayout::<f32, 4>::mecanum(0.228, 0.158, 0.0475, 30.0).unwrap();
     let wh64 = WheelLayout::<f64, 4>::mecanum(0.228, 0.158, 0.0475, 30.0).unwrap();
+    let (fit_x, fit_t) = fit_samples(&mut rng, 300);
+    let mut fit_bad = fit_x.clone();
+    fit_bad[17][4] = f64::NAN;
+    let mut scratch = vec![0.0; scratch_len(25)];
     let mut tally = Tally::default();
 
     COUNTING.with(|c| c.set(true));
     let before = snapshot();
+
+    (tally.fits_ok, tally.fits_refused) = fits(&fit_x, &fit_t, &fit_bad, &mut scratch);
 
     exercise(&mut a32, &mut s32, &w32_25, &wh32, &mut rng, STEPS_SMALL, &mut tally);
     exercise(&mut b32, &mut s32, &w32_25, &wh32, &mut rng, STEPS_SMALL, &mut tally);
@@ -454,6 +513,7 @@ fn no_heap_allocation_over_100k_steps_with_every_fault_path() {
     assert!(tally.above_max_clamped > 0 && tally.above_max_refused > 0, "{tally:?}");
     assert!(tally.writes_ok > 0 && tally.writes_refused > 0, "{tally:?}");
     assert!(tally.resets > 0 && tally.display_bytes > 0);
+    assert_eq!((tally.fits_ok, tally.fits_refused), (3, 4), "offline fits: 3 must run, 4 must be refused");
 
     // And the safety contract held along the way.
     assert_eq!(tally.non_finite_tau, 0, "non-finite tau");
