@@ -11,8 +11,8 @@
 //! (a separate target directory, so the inner cargo never waits on the outer one's lock),
 //! asserts that it linked (any use of `alloc` fails the link with "no global memory
 //! allocator found"), that no allocator symbol made it in, and that running it exits with
-//! 0: the closed loops stayed finite and tracked, the NaN and `dt = 0` steps were refused
-//! with the weights bit-identical. See `tests/firmware/src/main.rs` for the exit-code bits.
+//! 0: the closed loops (through a mecanum wheel allocation) stayed finite and tracked, the
+//! NaN and `dt = 0` steps were refused with the weights bit-identical, an offline fit ran. See `tests/firmware/src/main.rs` for the exit-code bits.
 //!
 //! Only on x86_64 Linux (the binary's entry point and syscalls are written for it; no
 //! embedded target is installed on these machines). Elsewhere the test prints why it is
@@ -123,5 +123,7 @@ fn firmware_links_without_allocator_and_runs() {
         Some(0),
         "firmware checks failed (exit code bits are listed in tests/firmware/src/main.rs):\n{stdout}"
     );
-    assert!(stdout.contains("f32, K = 25") && stdout.contains("f64, K = 100"), "unexpected output:\n{stdout}");
+    for part in ["f32, K = 25", "f64, K = 100", "fit K = 16"] {
+        assert!(stdout.contains(part), "no `{part}` in the output:\n{stdout}");
+    }
 }

@@ -2,9 +2,11 @@
 //!
 //! No `std`, no `main`, no C runtime start files, no global allocator, `panic = "abort"`.
 //! `_start` builds a `PaperController<f32>` and a `Controller<f64, 100>`, runs each in a
-//! small closed loop on a toy rigid-body plant, feeds each one step with a NaN input and
-//! one with `dt = 0`, prints a one-line summary and exits through the Linux `exit_group`
-//! syscall with a code that is 0 only if every check held (see [`fail`]).
+//! small closed loop on a toy rigid-body plant (the wrench goes through a mecanum
+//! [`WheelLayout`] allocation, as on a robot), feeds each one step with a NaN input and
+//! one with `dt = 0`, runs an offline fit of a network ([`omr_core::fit`]) on samples and
+//! scratch space on the stack, prints a short summary and exits through the Linux
+//! `exit_group` syscall with a code that is 0 only if every check held (see [`fail`]).
 //!
 //! Built by `tests/tests/firmware.rs` with
 //! `cargo rustc --release --manifest-path tests/firmware/Cargo.toml --bin omr-firmware-check
@@ -19,8 +21,9 @@
 use core::fmt::{self, Write};
 use core::hint::black_box;
 
+use omr_core::fit::{FitOptions, fit, scratch_len};
 use omr_core::nalgebra::Vector3;
-use omr_core::{Config, Controller, Faults, Input, PaperController, Real};
+use omr_core::{Config, Controller, Faults, INPUTS, Input, PaperController, Real, WheelLayout};
 
 /// Exit-code bits: each names a check that failed. 0 means all passed.
 mod fail {
@@ -36,6 +39,8 @@ mod fail {
     pub const DT_ZERO_ACCEPTED: i32 = 1 << 4;
     /// A rejected step changed the weights.
     pub const STATE_CHANGED: i32 = 1 << 5;
+    /// The offline fit failed or did not reduce the error, or the wheel layout was refused.
+    pub const FIT_OR_WHEELS: i32 = 1 << 6;
     /// The panic handler ran (the controller must never panic).
     pub const PANICKED: i32 = 1 << 7;
 }
@@ -67,6 +72,8 @@ extern "C" fn firmware_main() -> ! {
         Err(_) => code |= fail::CONSTRUCT,
     }
 
+    code |= offline_fit(&mut out);
+
     let _ = writeln!(out, "omr-firmware-check: exit code {code}");
     exit(code)
 }
@@ -84,6 +91,9 @@ fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, ou
     let mut v = Vector3::<T>::zeros();
     let mut e0 = T::zero();
     let mut e_end = T::zero();
+    let Ok(wheels) = WheelLayout::<T, 4>::mecanum(t(0.228), t(0.158), t(0.0475), t(30.0)) else {
+        return fail::FIT_OR_WHEELS;
+    };
     let steps = 3000;
     for k in 0..steps {
         let time = t(k as f64 * 0.001);
@@ -108,14 +118,16 @@ fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, ou
             e0 = en;
         }
         e_end = en;
+        // The wrench the wheels can produce (saturation keeps its direction).
+        let tau = wheels.allocate(&o.tau).wrench;
 
         // Plant: m dv = F - c v (linear), I dw = Mz - c w; rotation rate couples the
         // body-frame velocity (dv = -w x v + ...).
         let (vx, vy, om) = (v[0], v[1], v[2]);
         let acc = Vector3::new(
-            (o.tau[0] - friction * vx) / mass + om * vy,
-            (o.tau[1] - friction * vy) / mass - om * vx,
-            (o.tau[2] - friction * om) / inertia,
+            (tau[0] - friction * vx) / mass + om * vy,
+            (tau[1] - friction * vy) / mass - om * vx,
+            (tau[2] - friction * om) / inertia,
         );
         let (s, c) = q[2].sin_cos();
         q += Vector3::new(c * vx - s * vy, s * vx + c * vy, om) * dt;
@@ -152,6 +164,41 @@ fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, ou
         w_norm.to_f64(),
     );
     code
+}
+
+/// Fits a 16-neuron f32 network offline to a linear inverse-dynamics model on 64 samples,
+/// everything on the stack (firmware would use a `static` scratch buffer).
+fn offline_fit(out: &mut Stdout) -> i32 {
+    const N: usize = 64;
+    const K: usize = 16;
+    let mut xs = [[0.0f32; INPUTS]; N];
+    let mut ts = [[0.0f32; 3]; N];
+    let mut seed = 0x2545_f491_u32;
+    for (x, tau) in xs.iter_mut().zip(ts.iter_mut()) {
+        for xi in x.iter_mut() {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            *xi = (seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5;
+        }
+        *tau = [10.0 * x[0] + 2.0 * x[6], 10.0 * x[1] + 2.0 * x[7], x[2] + 0.5 * x[8]];
+    }
+    let mut scratch = [0.0f32; scratch_len(K)];
+    let opts = FitOptions { max_epochs: 50, ..FitOptions::default() };
+    match fit::<f32, K>(black_box(&xs), &ts, &opts, &mut scratch, |_, _| {}) {
+        Ok((net, report)) => {
+            let ok = report.final_error.is_finite()
+                && report.final_error <= report.least_squares_error
+                && net.weights().iter().all(|w| w.is_finite());
+            let _ = writeln!(
+                out,
+                "omr-firmware-check: fit K = {K} on {N} samples: error {:.4} -> {:.4} in {} epochs",
+                report.least_squares_error, report.final_error, report.epochs
+            );
+            if ok { 0 } else { fail::FIT_OR_WHEELS }
+        }
+        Err(_) => fail::FIT_OR_WHEELS,
+    }
 }
 
 /// Writes to file descriptor 1 with the `write` syscall.
