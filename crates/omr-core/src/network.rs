@@ -106,6 +106,12 @@ impl<T: Real, const K: usize> Network<T, K> {
         &self.weights
     }
 
+    /// The hidden layer alone (step 7) on an already scaled input, for benchmarks.
+    #[doc(hidden)]
+    pub fn hidden_layer(&self, x: &[T; INPUTS], phi: &mut SVector<T, K>) {
+        hidden_layer(x, &self.centres, &self.inv_two_sigma2, phi);
+    }
+
     pub(crate) fn set_centres(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
         if let Some(index) = c.iter().position(|x| !x.is_finite()) {
             return Err(NetworkError::NotFinite { what: "centres", index });
