@@ -1,0 +1,86 @@
+//! The README shows the commands CI runs, and its code snippet is part of the crate's
+//! doc-tested example (so the snippet compiles and runs as written, in context).
+
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
+}
+
+fn read(rel: &str) -> String {
+    std::fs::read_to_string(root().join(rel)).unwrap_or_else(|e| panic!("read {rel}: {e}"))
+}
+
+/// The fenced code blocks of a Markdown text, with their info strings.
+fn code_blocks(md: &str) -> Vec<(String, Vec<String>)> {
+    let mut blocks = Vec::new();
+    let mut current: Option<(String, Vec<String>)> = None;
+    for line in md.lines() {
+        if let Some(info) = line.trim_start().strip_prefix("```") {
+            match current.take() {
+                Some(block) => blocks.push(block),
+                None => current = Some((info.trim().to_owned(), Vec::new())),
+            }
+        } else if let Some((_, lines)) = current.as_mut() {
+            lines.push(line.to_owned());
+        }
+    }
+    blocks
+}
+
+fn command(line: &str) -> &str {
+    line.split('#').next().unwrap_or("").trim()
+}
+
+#[test]
+fn readme_starts_with_the_main_job_and_the_test_command_that_ci_runs() {
+    let readme = read("README.md");
+    let blocks = code_blocks(&readme);
+    let (_, first) = blocks.first().expect("README has code blocks");
+    let commands: Vec<&str> = first.iter().map(|l| command(l)).filter(|c| !c.is_empty()).collect();
+    assert_eq!(
+        commands,
+        ["cargo run --release -p omr-tests --example paper_fig4", "bash scripts/test-all.sh"],
+        "the README's first block must be the main job and the full test command"
+    );
+    // Nothing but the title comes before it.
+    let before = &readme[..readme.find("```").unwrap()];
+    assert!(before.lines().filter(|l| !l.trim().is_empty()).all(|l| l.starts_with("# ")), "{before}");
+
+    let ci = read(".ci/run");
+    assert!(ci.lines().any(|l| command(l) == "bash scripts/test-all.sh"), ".ci/run must run the README's test command");
+
+    let script = read("scripts/test-all.sh");
+    for needed in [
+        "cargo fmt --all --check",
+        "cargo clippy --workspace --all-targets -- -D warnings",
+        "cargo test --workspace",
+        "cargo build -p omr-core --no-default-features",
+        "cargo build -p omr-core --features std",
+        "cargo doc -p omr-core --no-deps",
+        "RUSTDOCFLAGS=\"-D warnings\"",
+    ] {
+        assert!(script.contains(needed), "scripts/test-all.sh does not run `{needed}`");
+    }
+}
+
+#[test]
+fn readme_snippet_is_part_of_the_doc_tested_crate_example() {
+    let readme = read("README.md");
+    let crate_readme = read("crates/omr-core/README.md");
+    let tested: Vec<String> = code_blocks(&crate_readme)
+        .into_iter()
+        .filter(|(info, _)| info == "rust")
+        .flat_map(|(_, lines)| lines)
+        .map(|l| l.trim().to_owned())
+        .collect();
+    let snippets: Vec<Vec<String>> =
+        code_blocks(&readme).into_iter().filter(|(info, _)| info == "rust").map(|(_, l)| l).collect();
+    assert!(!snippets.is_empty(), "the README has no Rust snippet");
+    for line in snippets.iter().flatten().map(|l| l.trim()).filter(|l| !l.is_empty()) {
+        assert!(
+            tested.iter().any(|t| t == line),
+            "README line `{line}` is not in the doc-tested example of crates/omr-core/README.md"
+        );
+    }
+}
