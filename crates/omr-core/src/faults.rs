@@ -22,7 +22,7 @@ bitflags::bitflags! {
         /// The input is finite but so large that an intermediate would overflow.
         const OUT_OF_RANGE = 1 << 5;
         /// The wrench was computed, but the weight update was skipped because it could
-        /// have overflowed (only possible with `w_max = inf` and enormous errors).
+        /// have overflowed (only possible with enormous gains, weights or errors).
         const ADAPTATION_HELD = 1 << 6;
         /// `||W||_F` exceeded `w_max` after the update and was scaled back (step 13).
         /// Informational: the step ran normally.

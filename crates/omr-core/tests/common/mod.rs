@@ -104,10 +104,19 @@ impl RawNet {
     }
 }
 
-/// Frobenius norm of a K x 3 matrix computed in f64 with compensated summation
-/// (Neumaier) of squares that are exact through `mul_add`: accurate to about one
-/// ulp of f64, whatever the scalar of the matrix.
+/// Frobenius norm of a K x 3 matrix computed in f64: entries scaled by a power of two
+/// (exact) so that the largest is in [1, 2), squares exact through `mul_add`, summed
+/// with Neumaier's compensation. Accurate to about one ulp of f64 whatever the scalar
+/// and the magnitude of the entries: nothing overflows or underflows on the way.
 pub fn frobenius<T: Real, const K: usize>(w: &SMatrix<T, K, 3>) -> f64 {
+    let m = w.iter().map(|x| x.to_f64().abs()).fold(0.0, f64::max);
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    let e = m.log2().floor() as i32;
+    // 2^-e and 2^e, each applied as two factors so that no factor overflows.
+    let (d1, d2) = (2f64.powi(-e / 2), 2f64.powi(-e + e / 2));
+    let (u1, u2) = (2f64.powi(e / 2), 2f64.powi(e - e / 2));
     let mut sum = 0.0f64;
     let mut comp = 0.0f64;
     let mut add = |x: f64| {
@@ -120,12 +129,12 @@ pub fn frobenius<T: Real, const K: usize>(w: &SMatrix<T, K, 3>) -> f64 {
         sum = t;
     };
     for &x in w.iter() {
-        let x = x.to_f64();
+        let x = x.to_f64() * d1 * d2;
         let sq = x * x;
         add(sq);
         add(x.mul_add(x, -sq));
     }
-    (sum + comp).sqrt()
+    (sum + comp).sqrt() * u1 * u2
 }
 
 fn bits<T: Real>(x: T) -> u64 {
