@@ -390,6 +390,7 @@ fn accepted<T: Real>(cfg: Config<T>, what: &str) {
 }
 
 type Setter<T> = fn(&mut Config<T>, T);
+type Entries<T> = fn(&mut Config<T>) -> &mut [T];
 
 fn config_validation<T: Real>() {
     let t = T::of;
@@ -405,7 +406,7 @@ fn config_validation<T: Real>() {
     accepted(Config::<T>::paper(), "paper");
 
     // Vectors: every entry.
-    let vec_fields: [(&str, fn(&mut Config<T>) -> &mut [T]); 4] = [
+    let vec_fields: [(&str, Entries<T>); 4] = [
         ("kd", |c| c.kd.as_mut_slice()),
         ("lam", |c| c.lam.as_mut_slice()),
         ("gamma", |c| c.gamma.as_mut_slice()),
@@ -425,13 +426,12 @@ fn config_validation<T: Real>() {
         }
     }
     // Scalars that must be finite and >= 0 (0 allowed).
-    let nonneg: [(&str, Setter<T>); 6] = [
+    let nonneg: [(&str, Setter<T>); 5] = [
         ("zeta", |c, v| c.zeta = v),
         ("eps_n", |c, v| c.eps_n = v),
         ("d_b", |c, v| c.d_b = v),
         ("boundary_layer", |c, v| c.boundary_layer = v),
         ("centre_range", |c, v| c.centre_range = v),
-        ("zeta", |c, v| c.zeta = v),
     ];
     for (field, set) in nonneg {
         for (v, k) in bad_nonneg {
