@@ -26,6 +26,6 @@ run cargo build -p omr-core --no-default-features
 run cargo build -p omr-core --features std
 
 section "docs (rustdoc, warnings denied)"
-RUSTDOCFLAGS="-D warnings" run cargo doc -p omr-core --no-deps
+run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-core --no-deps
 
 section "all checks passed"
