@@ -4,7 +4,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::config::{Config, ConfigError, DtPolicy};
 use crate::kinematics::Rotation;
-use crate::network::{self, INPUTS, Network, NetworkError};
+use crate::network::{self, INPUTS, Network, NetworkError, Pass};
 use crate::{Faults, Real};
 
 /// What the controller measures and is asked to follow at one instant.
@@ -265,11 +265,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
             return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm());
         }
 
-        // Step 7.
-        network::hidden_layer(&x, &self.net.centres, &self.net.inv_two_sigma2, &mut self.phi);
-
-        // Steps 8 and 12-13. The update's growth is bounded by
-        // |w_new| <= |w| (1 + dt g zeta ||s||) + dt g |s_b|, checked against `w_safe`.
+        // Steps 7, 8 and 12-13 (the hidden layer and one fused pass over W). The update's
+        // growth is bounded by |w_new| <= |w| (1 + dt g zeta ||s||) + dt g |s_b|, checked
+        // against `w_safe` before anything runs.
         let dtg = cfg.gamma * dt;
         let g_max = dtg.max();
         let wn = self.weight_norm();
@@ -277,7 +275,8 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let (network, w_norm) = if growth.is_finite() && growth <= self.w_safe {
             let a = Vector3::repeat(T::one()) - dtg * (cfg.zeta * ns);
             let b = dtg.component_mul(&s_b);
-            let (f_hat, n2) = network::output_and_update(&mut self.net.weights, &self.phi, &a, &b);
+            let pass = Pass::Update { a, b };
+            let (f_hat, n2) = network::pass(&x, &mut self.net, &mut self.phi, &pass);
             self.w_norm2 = n2;
             let norm = T::sqrt_fast(n2);
             if norm > cfg.w_max {
@@ -290,7 +289,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             (f_hat, self.weight_norm())
         } else {
             faults |= Faults::ADAPTATION_HELD;
-            (network::output(&self.net.weights, &self.phi), wn)
+            (network::pass(&x, &mut self.net, &mut self.phi, &Pass::Output).0, wn)
         };
 
         let tau = network + feedback + robust;

@@ -5,6 +5,18 @@
 //! neurons. Both loops walk neurons in blocks of [`LANES`] with lane-wise accumulators,
 //! which is what lets the compiler keep whole blocks in vector registers without
 //! reassociating any floating-point sum: the result does not depend on the vector width.
+//!
+//! Tails: when `K` is not a multiple of `LANES`, the last block is moved back to end at
+//! `K` and overlaps the one before it. The hidden layer simply recomputes the overlapped
+//! neurons (identical values); the weight pass masks them out with selects, so every
+//! neuron is counted once and no scalar tail loop is left.
+//!
+//! CPU features: with the `std` feature on x86_64 the two kernels ([`hidden`] and
+//! [`pass`]) pick, at run time, a copy of the same generic body compiled for AVX-512 or
+//! AVX2 + FMA; otherwise the body compiled for the crate's own target features runs.
+//! No FMA is ever written or contracted (Rust never fuses `a * b + c` by itself), so every
+//! copy performs the same IEEE operations in the same order and gives bit-identical
+//! results; a unit test checks that.
 
 use core::fmt;
 
@@ -106,10 +118,11 @@ impl<T: Real, const K: usize> Network<T, K> {
         &self.weights
     }
 
-    /// The hidden layer alone (step 7) on an already scaled input, for benchmarks.
+    /// The hidden layer alone (step 7) on an already scaled input, with the same
+    /// CPU-feature dispatch as [`Controller::step`](crate::Controller::step). For benchmarks.
     #[doc(hidden)]
     pub fn hidden_layer(&self, x: &[T; INPUTS], phi: &mut SVector<T, K>) {
-        hidden_layer(x, &self.centres, &self.inv_two_sigma2, phi);
+        hidden(x, self, phi);
     }
 
     pub(crate) fn set_centres(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
@@ -148,26 +161,44 @@ impl<T: Real, const K: usize> Network<T, K> {
     }
 }
 
-/// Squared Frobenius norm, accumulated lane-wise exactly as the fused pass does.
+/// Squared Frobenius norm, accumulated in the order of the fused pass.
 pub(crate) fn frobenius2<T: Real, const K: usize>(w: &SMatrix<T, K, 3>) -> T {
-    let mut acc = [T::zero(); LANES];
-    for j in 0..3 {
-        let col = column(w, j);
-        for (i, &x) in col.iter().enumerate() {
-            acc[i % LANES] += x * x;
+    let mut n2 = [[T::zero(); LANES]; 3];
+    for (col, acc) in w.data.0.iter().zip(n2.iter_mut()) {
+        if K < LANES {
+            for i in 0..K {
+                acc[i] += col[i] * col[i];
+            }
+            continue;
+        }
+        for blk in 0..K / LANES {
+            let Some(wb) = block(col, blk * LANES) else { break };
+            for l in 0..LANES {
+                acc[l] += wb[l] * wb[l];
+            }
+        }
+        if K % LANES != 0 {
+            let skip = LANES - K % LANES;
+            let Some(wb) = block(col, K - LANES) else { break };
+            for l in 0..LANES {
+                let sq = wb[l] * wb[l];
+                acc[l] += if l >= skip { sq } else { T::zero() };
+            }
         }
     }
-    sum_lanes(&acc)
+    sum_columns(&n2)
+}
+
+/// The block of `LANES` entries starting at `o`; `None` only when it does not fit, which
+/// the callers rule out (`o <= K - LANES`), so the compiler drops the check.
+#[inline(always)]
+fn block<T, const K: usize>(a: &[T; K], o: usize) -> Option<&[T; LANES]> {
+    a.get(o..).and_then(|s| s.first_chunk::<LANES>())
 }
 
 #[inline(always)]
-fn column<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>, j: usize) -> &[T] {
-    &m.as_slice()[j * R..(j + 1) * R]
-}
-
-#[inline(always)]
-fn column_mut<T: Real, const R: usize, const C: usize>(m: &mut SMatrix<T, R, C>, j: usize) -> &mut [T] {
-    &mut m.as_mut_slice()[j * R..(j + 1) * R]
+fn block_mut<T, const K: usize>(a: &mut [T; K], o: usize) -> Option<&mut [T; LANES]> {
+    a.get_mut(o..).and_then(|s| s.first_chunk_mut::<LANES>())
 }
 
 /// Sums the lane accumulators in a fixed pairwise order.
@@ -176,118 +207,459 @@ fn sum_lanes<T: Real>(a: &[T; LANES]) -> T {
     ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7]))
 }
 
+/// Blocks of the hidden layer evaluated together: the exponential is a long chain of
+/// dependent multiply-adds, and four independent chains keep the FP units busy.
+const GROUP: usize = 4;
+
 /// Step 7: `phi_i = exp(-||x - c_i||^2 / (2 sigma_i^2))` for every neuron.
 ///
-/// Blocks of `LANES` neurons; the last block overlaps the previous one when `K` is not a
-/// multiple of `LANES`, which recomputes a few neurons with identical results instead of
-/// running a scalar tail.
+/// Each `phi_i` is computed by the same operations in the same order whatever the
+/// blocking (the sum over the 12 inputs runs input by input), so the grouping and the
+/// overlapped last block change nothing in the values.
 #[inline(always)]
-pub(crate) fn hidden_layer<T: Real, const K: usize>(
+fn hidden_body<T: Real, const K: usize>(
     x: &[T; INPUTS],
     centres: &SMatrix<T, K, INPUTS>,
     inv_two_sigma2: &SVector<T, K>,
     phi: &mut SVector<T, K>,
 ) {
-    let c = centres.as_slice();
-    let inv = inv_two_sigma2.as_slice();
-    let phi = phi.as_mut_slice();
+    let c = &centres.data.0;
+    let [inv] = &inv_two_sigma2.data.0;
+    let [phi] = &mut phi.data.0;
     if K < LANES {
         for i in 0..K {
             let mut d2 = T::zero();
             for j in 0..INPUTS {
-                let d = x[j] - c[j * K + i];
+                let d = x[j] - c[j][i];
                 d2 += d * d;
             }
             phi[i] = T::exp_nonpos(-(d2 * inv[i]));
         }
         return;
     }
-    let mut start = 0;
-    while start < K {
-        let base = if start + LANES > K { K - LANES } else { start };
-        let mut d2 = [T::zero(); LANES];
-        for j in 0..INPUTS {
-            let xj = x[j];
-            // `first_chunk` cannot fail here (base + LANES <= K); the `else` keeps the hot
-            // path free of a panic branch.
-            let Some(col) = c[j * K + base..].first_chunk::<LANES>() else { return };
-            for l in 0..LANES {
-                let d = xj - col[l];
-                d2[l] += d * d;
-            }
-        }
-        let (Some(inv_b), Some(out)) = (inv[base..].first_chunk::<LANES>(), phi[base..].first_chunk_mut::<LANES>())
-        else {
-            return;
-        };
-        for l in 0..LANES {
-            out[l] = T::exp_nonpos(-(d2[l] * inv_b[l]));
-        }
-        start += LANES;
+    let blocks = K.div_ceil(LANES);
+    let mut first = 0;
+    while first + GROUP <= blocks {
+        hidden_group::<T, K, GROUP>(x, c, inv, phi, first);
+        first += GROUP;
+    }
+    // `blocks` is a constant, so only one arm survives.
+    match blocks - first {
+        1 => hidden_group::<T, K, 1>(x, c, inv, phi, first),
+        2 => hidden_group::<T, K, 2>(x, c, inv, phi, first),
+        3 => hidden_group::<T, K, 3>(x, c, inv, phi, first),
+        _ => {}
     }
 }
 
-/// Steps 8 and 12 in one pass over `W`, the update written as
-/// `w <- a_j w + b_j phi_i` with `a_j = 1 - dt gamma_j zeta ||s||`, `b_j = dt gamma_j s_b[j]`.
-///
-/// Returns `f_hat = W^T phi` with the weights *before* the update, and `||W_new||_F^2`.
+/// `G` blocks of `LANES` neurons, blocks `first..first + G`; a block that would run past
+/// `K` is moved back to start at `K - LANES` (requires `K >= LANES`).
 #[inline(always)]
-pub(crate) fn output_and_update<T: Real, const K: usize>(
+fn hidden_group<T: Real, const K: usize, const G: usize>(
+    x: &[T; INPUTS],
+    c: &[[T; K]; INPUTS],
+    inv: &[T; K],
+    phi: &mut [T; K],
+    first: usize,
+) {
+    let base: [usize; G] = core::array::from_fn(|g| core::cmp::min((first + g) * LANES, K - LANES));
+    let mut d2 = [[T::zero(); LANES]; G];
+    for j in 0..INPUTS {
+        let xj = x[j];
+        for g in 0..G {
+            let Some(col) = block(&c[j], base[g]) else { return };
+            for l in 0..LANES {
+                let d = xj - col[l];
+                d2[g][l] += d * d;
+            }
+        }
+    }
+    for g in 0..G {
+        let (Some(iv), Some(out)) = (block(inv, base[g]), block_mut(phi, base[g])) else { return };
+        for l in 0..LANES {
+            out[l] = T::exp_nonpos(-(d2[g][l] * iv[l]));
+        }
+    }
+}
+
+/// What the weight pass does after the hidden layer.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Pass<T: Real> {
+    /// Step 8 only: `f_hat = W^T phi` (adaptation held).
+    Output,
+    /// Steps 8 and 12 fused: `w_ij <- a_j w_ij + b_j phi_i`, with
+    /// `a_j = 1 - dt gamma_j zeta ||s||` and `b_j = dt gamma_j s_b[j]`.
+    Update { a: Vector3<T>, b: Vector3<T> },
+}
+
+/// Steps 8 and (for [`Pass::Update`]) 12 in one pass over `W`. Returns `f_hat = W^T phi`
+/// with the weights *before* the update, and `||W_new||_F^2` (0 for [`Pass::Output`]).
+#[inline(always)]
+fn weights_body<T: Real, const K: usize>(
+    weights: &mut SMatrix<T, K, 3>,
+    phi: &SVector<T, K>,
+    pass: &Pass<T>,
+) -> (Vector3<T>, T) {
+    match pass {
+        Pass::Output => weights_loop::<T, K, false>(weights, phi, &Vector3::zeros(), &Vector3::zeros()),
+        Pass::Update { a, b } => weights_loop::<T, K, true>(weights, phi, a, b),
+    }
+}
+
+#[inline(always)]
+fn weights_loop<T: Real, const K: usize, const UPDATE: bool>(
     weights: &mut SMatrix<T, K, 3>,
     phi: &SVector<T, K>,
     a: &Vector3<T>,
     b: &Vector3<T>,
 ) -> (Vector3<T>, T) {
-    let phi = phi.as_slice();
-    let mut f_hat = Vector3::zeros();
-    let mut n2 = [T::zero(); LANES];
-    let blocks = K / LANES;
+    let w = &mut weights.data.0;
+    let [phi] = &phi.data.0;
+    // One set of lane accumulators per column: the columns are independent passes, which
+    // is what lets each block of a column live in one vector register.
+    let mut f = [[T::zero(); LANES]; 3];
+    let mut n2 = [[T::zero(); LANES]; 3];
     for j in 0..3 {
-        let (aj, bj) = (a[j], b[j]);
-        let w = column_mut(weights, j);
-        let mut f = [T::zero(); LANES];
-        for blk in 0..blocks {
-            let o = blk * LANES;
-            for l in 0..LANES {
-                let (wi, pi) = (w[o + l], phi[o + l]);
-                f[l] += wi * pi;
-                let nw = aj * wi + bj * pi;
-                w[o + l] = nw;
-                n2[l] += nw * nw;
-            }
-        }
-        for i in blocks * LANES..K {
-            let (wi, pi) = (w[i], phi[i]);
-            let l = i % LANES;
-            f[l] += wi * pi;
-            let nw = aj * wi + bj * pi;
-            w[i] = nw;
-            n2[l] += nw * nw;
-        }
-        f_hat[j] = sum_lanes(&f);
+        weights_column::<T, K, UPDATE>(&mut w[j], phi, a[j], b[j], &mut f[j], &mut n2[j]);
     }
-    (f_hat, sum_lanes(&n2))
+    let f_hat = Vector3::new(sum_lanes(&f[0]), sum_lanes(&f[1]), sum_lanes(&f[2]));
+    (f_hat, sum_columns(&n2))
 }
 
-/// `W^T phi` without touching the weights (used when adaptation is held).
+/// `sum_j sum_lanes(n2[j])`, in a fixed order.
 #[inline(always)]
-pub(crate) fn output<T: Real, const K: usize>(weights: &SMatrix<T, K, 3>, phi: &SVector<T, K>) -> Vector3<T> {
-    let phi = phi.as_slice();
-    let mut f_hat = Vector3::zeros();
-    for j in 0..3 {
-        let w = column(weights, j);
-        let mut f = [T::zero(); LANES];
+fn sum_columns<T: Real>(n2: &[[T; LANES]; 3]) -> T {
+    (sum_lanes(&n2[0]) + sum_lanes(&n2[1])) + sum_lanes(&n2[2])
+}
+
+/// One column of the weight pass.
+#[inline(always)]
+fn weights_column<T: Real, const K: usize, const UPDATE: bool>(
+    w: &mut [T; K],
+    phi: &[T; K],
+    aj: T,
+    bj: T,
+    f: &mut [T; LANES],
+    n2: &mut [T; LANES],
+) {
+    if K < LANES {
         for i in 0..K {
-            f[i % LANES] += w[i] * phi[i];
+            let (wi, pi) = (w[i], phi[i]);
+            f[i] += wi * pi;
+            if UPDATE {
+                let nw = aj * wi + bj * pi;
+                w[i] = nw;
+                n2[i] += nw * nw;
+            }
         }
-        f_hat[j] = sum_lanes(&f);
+        return;
     }
-    f_hat
+    for blk in 0..K / LANES {
+        let o = blk * LANES;
+        let (Some(p), Some(wb)) = (block(phi, o), block_mut(w, o)) else { return };
+        weights_block::<T, UPDATE>(wb, p, aj, bj, f, n2, 0);
+    }
+    // The last block moved back to end at K, its already counted lanes masked out.
+    // Adding the masked lanes' 0 changes nothing: an accumulator that starts at +0 can
+    // never become -0.
+    if K % LANES != 0 {
+        let o = K - LANES;
+        let (Some(p), Some(wb)) = (block(phi, o), block_mut(w, o)) else { return };
+        weights_block::<T, UPDATE>(wb, p, aj, bj, f, n2, LANES - K % LANES);
+    }
+}
+
+/// One block of one column: lanes `skip..` are counted and updated, the others kept.
+#[inline(always)]
+fn weights_block<T: Real, const UPDATE: bool>(
+    wb: &mut [T; LANES],
+    p: &[T; LANES],
+    aj: T,
+    bj: T,
+    f: &mut [T; LANES],
+    n2: &mut [T; LANES],
+    skip: usize,
+) {
+    for l in 0..LANES {
+        let fresh = l >= skip;
+        let (wi, pi) = (wb[l], p[l]);
+        let prod = wi * pi;
+        f[l] += if fresh { prod } else { T::zero() };
+        if UPDATE {
+            let nw = aj * wi + bj * pi;
+            let sq = nw * nw;
+            n2[l] += if fresh { sq } else { T::zero() };
+            wb[l] = if fresh { nw } else { wi };
+        }
+    }
+}
+
+/// The whole network part of a step: the hidden layer into `phi`, then the weight pass.
+#[inline(always)]
+fn pass_body<T: Real, const K: usize>(
+    x: &[T; INPUTS],
+    net: &mut Network<T, K>,
+    phi: &mut SVector<T, K>,
+    pass: &Pass<T>,
+) -> (Vector3<T>, T) {
+    hidden_body(x, &net.centres, &net.inv_two_sigma2, phi);
+    weights_body(&mut net.weights, phi, pass)
+}
+
+#[inline(always)]
+fn hidden_only<T: Real, const K: usize>(x: &[T; INPUTS], net: &Network<T, K>, phi: &mut SVector<T, K>) {
+    hidden_body(x, &net.centres, &net.inv_two_sigma2, phi);
+}
+
+/// An instruction set the kernels have a copy for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(not(all(feature = "std", target_arch = "x86_64")), allow(dead_code))]
+pub(crate) enum Isa {
+    /// The crate's own target features (SSE2 on a default x86_64 build).
+    Baseline,
+    /// AVX2 and FMA (FMA enabled but never used: see the module docs).
+    Avx2,
+    /// AVX-512F.
+    Avx512,
+}
+
+/// An [`Isa`] this CPU is known to support. Only this module can make one, after
+/// checking, which is what makes calling the `target_feature` copies sound.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Kernel(Isa);
+
+impl Kernel {
+    /// The fastest copy for this CPU.
+    #[inline(always)]
+    pub(crate) fn best() -> Self {
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        {
+            // Both macros answer at compile time when the features are enabled statically.
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Self(Isa::Avx512);
+            }
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                return Self(Isa::Avx2);
+            }
+        }
+        Self(Isa::Baseline)
+    }
+
+    /// `isa`, if this CPU (and this build) can run it.
+    #[cfg(test)]
+    pub(crate) fn get(isa: Isa) -> Option<Self> {
+        let ok = match isa {
+            Isa::Baseline => true,
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
+            _ => false,
+        };
+        ok.then_some(Self(isa))
+    }
+
+    /// The instruction set.
+    #[cfg(test)]
+    pub(crate) fn isa(self) -> Isa {
+        self.0
+    }
+}
+
+/// Defines a dispatched kernel: `$name` picks [`Kernel::best`], `$on` runs a given
+/// [`Kernel`]; both call `$body`, an `#[inline(always)]` generic function, compiled once
+/// per instruction set.
+macro_rules! dispatched {
+    ($(#[$m:meta])* fn $name:ident / $on:ident ($($arg:ident : $ty:ty),*) -> $ret:ty = $body:ident) => {
+        $(#[$m])*
+        #[inline]
+        pub(crate) fn $name<T: Real, const K: usize>($($arg: $ty),*) -> $ret {
+            $on(Kernel::best(), $($arg),*)
+        }
+
+        /// The same, on the given instruction set.
+        #[inline]
+        pub(crate) fn $on<T: Real, const K: usize>(kernel: Kernel, $($arg: $ty),*) -> $ret {
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            {
+                #[target_feature(enable = "avx512f")]
+                unsafe fn avx512<T: Real, const K: usize>($($arg: $ty),*) -> $ret {
+                    $body($($arg),*)
+                }
+                #[target_feature(enable = "avx2,fma")]
+                unsafe fn avx2<T: Real, const K: usize>($($arg: $ty),*) -> $ret {
+                    $body($($arg),*)
+                }
+                match kernel.0 {
+                    // SAFETY: a `Kernel` holding `Avx512` is only made after the CPU was
+                    // seen to support AVX-512F.
+                    Isa::Avx512 => return unsafe { avx512::<T, K>($($arg),*) },
+                    // SAFETY: likewise for AVX2 and FMA.
+                    Isa::Avx2 => return unsafe { avx2::<T, K>($($arg),*) },
+                    Isa::Baseline => {}
+                }
+            }
+            let _ = kernel;
+            $body($($arg),*)
+        }
+    };
+}
+
+dispatched! {
+    /// Steps 7, 8 and 12: the hidden layer into `phi`, then `f_hat` and the weight update
+    /// ([`Pass`]). Returns `f_hat` (weights before the update) and `||W_new||_F^2`.
+    fn pass / pass_on(x: &[T; INPUTS], net: &mut Network<T, K>, phi: &mut SVector<T, K>, pass: &Pass<T>) -> (Vector3<T>, T) = pass_body
+}
+
+dispatched! {
+    /// Step 7 alone.
+    fn hidden / hidden_on(x: &[T; INPUTS], net: &Network<T, K>, phi: &mut SVector<T, K>) -> () = hidden_only
 }
 
 /// Multiplies every weight by `k` (the projection of step 13).
 pub(crate) fn scale_weights<T: Real, const K: usize>(weights: &mut SMatrix<T, K, 3>, k: T) {
     for w in weights.iter_mut() {
         *w *= k;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+
+    use super::*;
+    use rand_core::{Rng, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    fn uniform(rng: &mut Xoshiro256PlusPlus, lo: f64, hi: f64) -> f64 {
+        let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+        lo + (hi - lo) * u
+    }
+
+    fn random_network<T: Real, const K: usize>(rng: &mut Xoshiro256PlusPlus) -> Network<T, K> {
+        let mut net = Network::<T, K>::seeded(rng.next_u64(), T::of(2.0), T::one(), T::of(0.5));
+        let widths = SVector::<T, K>::from_fn(|_, _| T::of(uniform(rng, 0.2, 3.0)));
+        net.set_widths(&widths).unwrap();
+        net.weights = SMatrix::from_fn(|_, _| T::of(uniform(rng, -5.0, 5.0)));
+        net
+    }
+
+    fn bits<T: Real>(x: &[T]) -> impl Iterator<Item = u64> + '_ {
+        x.iter().map(|v| v.to_f64().to_bits())
+    }
+
+    /// The kernels compiled for every instruction set this CPU has give bit-identical
+    /// `phi`, `f_hat`, `||W||^2` and weights to the baseline copy, on random networks and
+    /// inputs near and far from the centres (far ones underflow to exactly 0).
+    fn dispatched_match_baseline<T: Real, const K: usize>(seed: u64) -> usize {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let base = Kernel::get(Isa::Baseline).unwrap();
+        let others: [Option<Kernel>; 3] = [Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512), Some(Kernel::best())];
+        let mut compared = 0;
+        for round in 0..40 {
+            let net0 = random_network::<T, K>(&mut rng);
+            let spread = [0.5, 2.0, 8.0, 60.0][round % 4];
+            let x: [T; INPUTS] = core::array::from_fn(|_| T::of(uniform(&mut rng, -spread, spread)));
+            let a = Vector3::from_fn(|_, _| T::of(uniform(&mut rng, 0.9, 1.0)));
+            let b = Vector3::from_fn(|_, _| T::of(uniform(&mut rng, -0.1, 0.1)));
+            for pass in [Pass::Update { a, b }, Pass::Output] {
+                let (mut net_b, mut phi_b) = (net0.clone(), SVector::<T, K>::zeros());
+                let (f_b, n2_b) = pass_on(base, &x, &mut net_b, &mut phi_b, &pass);
+                let mut phi_h = SVector::<T, K>::zeros();
+                hidden_on(base, &x, &net0, &mut phi_h);
+                assert!(bits(phi_h.as_slice()).eq(bits(phi_b.as_slice())));
+                for kernel in others.iter().flatten() {
+                    let (mut net_k, mut phi_k) = (net0.clone(), SVector::<T, K>::zeros());
+                    let (f_k, n2_k) = pass_on(*kernel, &x, &mut net_k, &mut phi_k, &pass);
+                    let isa = kernel.isa();
+                    assert!(bits(phi_k.as_slice()).eq(bits(phi_b.as_slice())), "phi, {isa:?}, K = {K}");
+                    assert!(bits(f_k.as_slice()).eq(bits(f_b.as_slice())), "f_hat, {isa:?}, K = {K}");
+                    assert_eq!(n2_k.to_f64().to_bits(), n2_b.to_f64().to_bits(), "||W||^2, {isa:?}, K = {K}");
+                    let (wk, wb) = (net_k.weights.as_slice(), net_b.weights.as_slice());
+                    assert!(bits(wk).eq(bits(wb)), "weights, {isa:?}, K = {K}");
+                    let mut phi_hk = SVector::<T, K>::zeros();
+                    hidden_on(*kernel, &x, &net0, &mut phi_hk);
+                    assert!(bits(phi_hk.as_slice()).eq(bits(phi_b.as_slice())), "hidden, {isa:?}, K = {K}");
+                    compared += 1;
+                }
+            }
+        }
+        compared
+    }
+
+    #[test]
+    fn dispatched_kernels_are_bit_identical_to_the_baseline() {
+        let mut n = 0;
+        n += dispatched_match_baseline::<f64, 1>(1);
+        n += dispatched_match_baseline::<f64, 7>(2);
+        n += dispatched_match_baseline::<f64, 8>(3);
+        n += dispatched_match_baseline::<f64, 25>(4);
+        n += dispatched_match_baseline::<f64, 33>(5);
+        n += dispatched_match_baseline::<f64, 100>(6);
+        n += dispatched_match_baseline::<f64, 400>(7);
+        n += dispatched_match_baseline::<f32, 1>(8);
+        n += dispatched_match_baseline::<f32, 9>(9);
+        n += dispatched_match_baseline::<f32, 25>(10);
+        n += dispatched_match_baseline::<f32, 100>(11);
+        n += dispatched_match_baseline::<f32, 400>(12);
+        // Which copies ran depends on the CPU and on the `std` feature.
+        let isas: [Option<Kernel>; 2] = [Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512)];
+        std::eprintln!("compared {n} kernel runs; available besides the baseline: {isas:?}");
+    }
+
+    /// The blocked kernels against the formulas written plainly: every neuron counted
+    /// once (the overlapped tail block), the update applied once, in f64 to 1e-13.
+    fn kernels_match_plain_formulas<const K: usize>(seed: u64) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        for _ in 0..20 {
+            let net0 = random_network::<f64, K>(&mut rng);
+            let x: [f64; INPUTS] = core::array::from_fn(|_| uniform(&mut rng, -2.0, 2.0));
+            let a = Vector3::from_fn(|_, _| uniform(&mut rng, 0.9, 1.0));
+            let b = Vector3::from_fn(|_, _| uniform(&mut rng, -0.1, 0.1));
+            let mut net = net0.clone();
+            let mut phi = SVector::<f64, K>::zeros();
+            let (f_hat, n2) = pass(&x, &mut net, &mut phi, &Pass::Update { a, b });
+            let close = |got: f64, want: f64| (got - want).abs() <= 1e-13 * want.abs().max(1e-300);
+            let mut f_want = [0.0; 3];
+            let mut n2_want = 0.0;
+            for i in 0..K {
+                let d2: f64 = (0..INPUTS).map(|j| (x[j] - net0.centres[(i, j)]).powi(2)).sum();
+                let arg = d2 / (2.0 * net0.widths[i].powi(2));
+                let p = (-arg).exp();
+                // exp amplifies the argument's round-off by |arg|.
+                let tol = 1e-15 * (1.0 + arg);
+                assert!((phi[i] - p).abs() <= tol * p, "phi[{i}] = {:e} vs {p:e}, K = {K}", phi[i]);
+                for j in 0..3 {
+                    let w = net0.weights[(i, j)];
+                    f_want[j] += w * p;
+                    let nw = a[j] * w + b[j] * p;
+                    assert!(close(net.weights[(i, j)], nw), "w[{i},{j}], K = {K}");
+                    n2_want += nw * nw;
+                }
+            }
+            for j in 0..3 {
+                // Cancellation in the sums: compare against the sum of magnitudes.
+                let scale: f64 = (0..K).map(|i| (net0.weights[(i, j)] * phi[i]).abs()).sum();
+                assert!((f_hat[j] - f_want[j]).abs() <= 1e-13 * scale, "f_hat[{j}], K = {K}");
+            }
+            assert!(close(n2, n2_want), "||W||^2, K = {K}");
+            assert!(close(frobenius2(&net.weights), n2_want));
+            let f_out = pass(&x, &mut net0.clone(), &mut phi, &Pass::Output).0;
+            assert!(bits(f_out.as_slice()).eq(bits(f_hat.as_slice())), "Output and Update give the same f_hat");
+        }
+    }
+
+    #[test]
+    fn kernels_match_plain_formulas_for_any_k() {
+        kernels_match_plain_formulas::<1>(21);
+        kernels_match_plain_formulas::<5>(22);
+        kernels_match_plain_formulas::<8>(23);
+        kernels_match_plain_formulas::<15>(24);
+        kernels_match_plain_formulas::<25>(25);
+        kernels_match_plain_formulas::<32>(26);
+        kernels_match_plain_formulas::<41>(27);
+        kernels_match_plain_formulas::<100>(28);
+        kernels_match_plain_formulas::<403>(29);
     }
 }
