@@ -1,0 +1,318 @@
+//! Disturbance wrenches and timed events (faults, payload changes, floor patches, sensor
+//! faults), all deterministic for a seed.
+
+use omr_core::nalgebra::Vector3;
+use rand_core::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{SimError, non_negative, positive};
+use crate::plant::FloorRegion;
+use crate::robot::Payload;
+
+/// An external wrench added to the chassis, `[Fx, Fy, Mz]` (N, N, N m).
+///
+/// Sign: this wrench is *applied* to the robot, so it enters the paper's eq. (1) as
+/// `tau_d = -wrench` (`M dv + C v + D v + tau_d = tau`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Disturbance {
+    /// The signal.
+    pub kind: DisturbanceKind,
+    /// Active from this time on, s.
+    #[serde(default)]
+    pub start: f64,
+    /// Active until this time, s (`inf`: to the end).
+    #[serde(default = "infinity")]
+    pub end: f64,
+    /// Multiplies the signal.
+    #[serde(default)]
+    pub envelope: Envelope,
+    /// Frame the wrench is expressed in.
+    #[serde(default)]
+    pub frame: Frame,
+}
+
+fn infinity() -> f64 {
+    f64::INFINITY
+}
+
+/// The signal of a [`Disturbance`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum DisturbanceKind {
+    /// Uniform in `[-bound_k, bound_k]` per axis, a new sample every `hold` seconds, then
+    /// optionally through a first-order low-pass of time constant `filter` (the paper's
+    /// figure 4: "random bounded disturbance").
+    RandomBounded {
+        /// Per-axis bound `[N, N, N m]`.
+        bound: [f64; 3],
+        /// Sample-and-hold period, s (> 0; the physics step for white noise).
+        hold: f64,
+        /// Low-pass time constant, s (0: none, the held samples are used as they are).
+        #[serde(default)]
+        filter: f64,
+    },
+    /// A constant wrench (a step at `start`, back to zero at `end`).
+    Step {
+        /// The wrench `[N, N, N m]`.
+        wrench: [f64; 3],
+    },
+    /// `amplitude sin(2 pi frequency (t - start) + phase)`, per axis.
+    Sine {
+        /// `[N, N, N m]`.
+        amplitude: [f64; 3],
+        /// Hz.
+        frequency: f64,
+        /// rad, per axis.
+        #[serde(default)]
+        phase: [f64; 3],
+    },
+}
+
+/// A time envelope multiplying a disturbance.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Envelope {
+    /// 1.
+    #[default]
+    Constant,
+    /// `exp(-(t - start) / time_constant)`: a disturbance decaying to zero (the paper's figure 5).
+    Exponential {
+        /// s.
+        time_constant: f64,
+    },
+}
+
+/// Frame of a disturbance wrench.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Frame {
+    /// Chassis frame (the paper's `tau_d`).
+    #[default]
+    Body,
+    /// World frame (a push, wind); the moment is the same in both.
+    World,
+}
+
+impl Disturbance {
+    pub(crate) fn validate(&self, at: &str) -> Result<(), SimError> {
+        non_negative(&format!("{at}.start"), self.start)?;
+        if self.end.is_nan() || self.end < self.start {
+            return Err(SimError::param(format!("{at}.end"), "must not be before start"));
+        }
+        match &self.kind {
+            DisturbanceKind::RandomBounded { bound, hold, filter } => {
+                for k in 0..3 {
+                    non_negative(&format!("{at}.kind.bound[{k}]"), bound[k])?;
+                }
+                positive(&format!("{at}.kind.hold"), *hold)?;
+                non_negative(&format!("{at}.kind.filter"), *filter)?;
+            }
+            DisturbanceKind::Step { wrench } => {
+                for k in 0..3 {
+                    crate::error::finite(&format!("{at}.kind.wrench[{k}]"), wrench[k])?;
+                }
+            }
+            DisturbanceKind::Sine { amplitude, frequency, phase } => {
+                for k in 0..3 {
+                    crate::error::finite(&format!("{at}.kind.amplitude[{k}]"), amplitude[k])?;
+                    crate::error::finite(&format!("{at}.kind.phase[{k}]"), phase[k])?;
+                }
+                non_negative(&format!("{at}.kind.frequency"), *frequency)?;
+            }
+        }
+        if let Envelope::Exponential { time_constant } = self.envelope {
+            positive(&format!("{at}.envelope.time_constant"), time_constant)?;
+        }
+        Ok(())
+    }
+}
+
+/// SplitMix64 finaliser: decorrelates (seed, stream) pairs.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// An independent generator for `stream` under `seed`.
+pub(crate) fn stream_rng(seed: u64, stream: u64) -> Xoshiro256PlusPlus {
+    Xoshiro256PlusPlus::seed_from_u64(mix(mix(seed) ^ stream))
+}
+
+/// Uniform in `[0, 1)` from 53 random bits.
+#[inline]
+pub(crate) fn uniform(rng: &mut Xoshiro256PlusPlus) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A standard normal sample (Box-Muller, one of the pair).
+#[inline]
+pub(crate) fn gaussian(rng: &mut Xoshiro256PlusPlus) -> f64 {
+    let u1 = 1.0 - uniform(rng); // (0, 1]
+    let u2 = uniform(rng);
+    (-2.0 * u1.ln()).sqrt() * (2.0 * core::f64::consts::PI * u2).cos()
+}
+
+/// The running state of one disturbance.
+#[derive(Clone, Debug)]
+pub(crate) struct DisturbanceState {
+    rng: Xoshiro256PlusPlus,
+    next_sample: u64,
+    target: [f64; 3],
+    value: [f64; 3],
+    started: bool,
+}
+
+impl DisturbanceState {
+    pub fn new(seed: u64, index: usize) -> Self {
+        Self {
+            rng: stream_rng(seed, 1 + index as u64),
+            next_sample: 0,
+            target: [0.0; 3],
+            value: [0.0; 3],
+            started: false,
+        }
+    }
+
+    /// The wrench for the step that starts at step `k` (time `k dt`).
+    pub fn sample(&mut self, d: &Disturbance, k: u64, dt: f64) -> [f64; 3] {
+        let t = k as f64 * dt;
+        if t < d.start || t >= d.end {
+            return [0.0; 3];
+        }
+        let since = t - d.start;
+        let raw = match &d.kind {
+            DisturbanceKind::RandomBounded { bound, hold, filter } => {
+                if !self.started {
+                    self.next_sample = k;
+                    self.started = true;
+                }
+                if k >= self.next_sample {
+                    for a in 0..3 {
+                        self.target[a] = bound[a] * (2.0 * uniform(&mut self.rng) - 1.0);
+                    }
+                    // The next sample `hold` seconds on, counted in whole steps (at least one).
+                    self.next_sample += ((hold / dt).round() as u64).max(1);
+                }
+                if *filter > 0.0 {
+                    let alpha = 1.0 - (-dt / filter).exp();
+                    for a in 0..3 {
+                        self.value[a] += alpha * (self.target[a] - self.value[a]);
+                    }
+                } else {
+                    self.value = self.target;
+                }
+                self.value
+            }
+            DisturbanceKind::Step { wrench } => *wrench,
+            DisturbanceKind::Sine { amplitude, frequency, phase } => {
+                let w = 2.0 * core::f64::consts::PI * frequency * since;
+                [
+                    amplitude[0] * (w + phase[0]).sin(),
+                    amplitude[1] * (w + phase[1]).sin(),
+                    amplitude[2] * (w + phase[2]).sin(),
+                ]
+            }
+        };
+        let g = match d.envelope {
+            Envelope::Constant => 1.0,
+            Envelope::Exponential { time_constant } => (-since / time_constant).exp(),
+        };
+        [raw[0] * g, raw[1] * g, raw[2] * g]
+    }
+}
+
+/// Sum of the active disturbances at step `k`, converted to the body frame (heading `phi`).
+pub(crate) fn total_wrench(
+    list: &[Disturbance],
+    states: &mut [DisturbanceState],
+    k: u64,
+    dt: f64,
+    phi: f64,
+) -> Vector3<f64> {
+    let mut w = Vector3::zeros();
+    let (s, c) = phi.sin_cos();
+    for (d, st) in list.iter().zip(states.iter_mut()) {
+        let x = st.sample(d, k, dt);
+        match d.frame {
+            Frame::Body => w += Vector3::new(x[0], x[1], x[2]),
+            Frame::World => w += Vector3::new(c * x[0] + s * x[1], -s * x[0] + c * x[1], x[2]),
+        }
+    }
+    w
+}
+
+/// What a wheel suffers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WheelFault {
+    /// Works.
+    #[default]
+    None,
+    /// The motor delivers no torque; the wheel rolls freely.
+    ZeroTorque,
+    /// The wheel is locked: its speed is forced to zero and the floor drags it (within friction).
+    Stuck,
+}
+
+/// Something that happens at a given time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Event {
+    /// When, s. Applied before the first step that starts at or after it.
+    pub at: f64,
+    /// What.
+    pub action: Action,
+}
+
+/// The action of an [`Event`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Action {
+    /// A wheel fails (or is repaired, with `fault = "none"`).
+    WheelFault {
+        /// Wheel index, in the layout's order.
+        wheel: usize,
+        /// What happens to it.
+        fault: WheelFault,
+    },
+    /// A payload is put on the robot (replacing any).
+    AddPayload {
+        /// The payload.
+        payload: Payload,
+    },
+    /// The payload is taken off.
+    DropPayload,
+    /// A floor region appears (it wins over earlier ones where they overlap).
+    FloorPatch {
+        /// The region.
+        region: FloorRegion,
+    },
+    /// The sensors output NaN for `frames` steps.
+    SensorNan {
+        /// Number of frames.
+        frames: u32,
+    },
+    /// The sensors drop `frames` frames (the last frame is repeated and marked as a repeat).
+    SensorDropout {
+        /// Number of frames.
+        frames: u32,
+    },
+}
+
+impl Event {
+    pub(crate) fn validate(&self, at: &str, wheels: usize) -> Result<(), SimError> {
+        non_negative(&format!("{at}.at"), self.at)?;
+        match &self.action {
+            Action::WheelFault { wheel, .. } if *wheel >= wheels => {
+                Err(SimError::param(format!("{at}.action.wheel"), "no such wheel"))
+            }
+            Action::AddPayload { payload } => payload.validate(&format!("{at}.action.payload")),
+            Action::FloorPatch { region } => region.validate(&format!("{at}.action.region")),
+            _ => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,18 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod disturbance;
+mod error;
+mod plant;
+pub mod robot;
+pub mod sensors;
+pub mod wheel_model;
+
+pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Frame, WheelFault};
+pub use error::SimError;
+pub use plant::{FloorRegion, INPUT_LIMIT, PayloadState, Plant, PlantOptions, STATE_LIMIT, State, Wall, WheelState};
+pub use robot::{GRAVITY, Ground, MAX_WHEELS, Motor, Mount, PRESETS, Payload, Robot, Wheel, WheelGeometry};
+pub use sensors::{FrameStatus, Measurement, SensorOptions, VelocitySource};
+
+/// Re-export of the physics engine, so users match its version.
+pub use rapier2d_f64;

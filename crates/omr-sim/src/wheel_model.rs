@@ -1,0 +1,168 @@
+//! The wheel-ground model's pieces that need no physics engine: normal loads, the
+//! smoothed rolling resistance, the motor envelope and the implicit traction solve.
+
+use crate::robot::MAX_WHEELS;
+
+/// Normal loads of `n` wheels at `pos` carrying the weight `weight` (N) whose centre of
+/// mass is at `com` (chassis frame), from the planar rigid-plate solution.
+///
+/// A rigid plate on `n` equally stiff supports deflects as a plane, `N_i = a + b x_i + c y_i`;
+/// the three equilibrium equations `sum N_i = W`, `sum N_i x_i = W com_x`,
+/// `sum N_i y_i = W com_y` then fix `a, b, c`. For three wheels this is the exact
+/// (determinate) statics; for four or more it is the standard resolution of the
+/// indeterminacy (equal suspension stiffness). A negative load means the centre of mass
+/// lies outside what the wheels can carry (the robot would tip): it is clamped to zero and
+/// the return value is `true`.
+pub fn normal_loads(pos: &[[f64; 2]], weight: f64, com: [f64; 2], out: &mut [f64]) -> bool {
+    let n = pos.len();
+    // Normal equations G [a b c]^T = W [1 com_x com_y]^T with G = sum [1 x y]^T [1 x y].
+    let mut g = [[0.0f64; 3]; 3];
+    for p in pos {
+        let row = [1.0, p[0], p[1]];
+        for i in 0..3 {
+            for j in 0..3 {
+                g[i][j] += row[i] * row[j];
+            }
+        }
+    }
+    let rhs = [weight, weight * com[0], weight * com[1]];
+    let abc = solve3(&g, &rhs).unwrap_or([weight / n as f64, 0.0, 0.0]);
+    let mut tipping = false;
+    for (o, p) in out.iter_mut().zip(pos) {
+        let v = abc[0] + abc[1] * p[0] + abc[2] * p[1];
+        if v < 0.0 {
+            tipping = true;
+        }
+        *o = v.max(0.0);
+    }
+    tipping
+}
+
+/// `A x = b` for a 3 x 3 system by Cramer's rule; `None` if singular.
+pub(crate) fn solve3(a: &[[f64; 3]; 3], b: &[f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(a);
+    let scale = a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+    if d.is_nan() || d.abs() <= 1e-12 * scale * scale * scale {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for k in 0..3 {
+        let mut m = *a;
+        for i in 0..3 {
+            m[i][k] = b[i];
+        }
+        x[k] = det(&m) / d;
+    }
+    Some(x)
+}
+
+/// Inverse of a symmetric positive definite 3 x 3 matrix (`None` if singular).
+pub(crate) fn inverse3(a: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let mut inv = [[0.0; 3]; 3];
+    for k in 0..3 {
+        let mut e = [0.0; 3];
+        e[k] = 1.0;
+        let col = solve3(a, &e)?;
+        for i in 0..3 {
+            inv[i][k] = col[i];
+        }
+    }
+    Some(inv)
+}
+
+/// Rolling-resistance rim force at ground speed `u` (m/s, rim units) under the load `normal`:
+/// `c_v u + c_rr N tanh(u / v_s)`, always of the sign of `u` (it dissipates).
+#[inline]
+pub fn rolling_resistance(u: f64, normal: f64, c_v: f64, c_rr: f64, v_s: f64) -> f64 {
+    c_v * u + c_rr * normal * (u / v_s).tanh()
+}
+
+/// Torque the motor delivers for the command `cmd` at wheel speed `w`: clamped to
+/// `±t_max`; motoring torque tapers linearly from full at `0.9 w_max` to zero at `w_max`.
+#[inline]
+pub fn motor_envelope(cmd: f64, w: f64, t_max: f64, w_max: f64) -> f64 {
+    let t = cmd.clamp(-t_max, t_max);
+    if w_max.is_finite() && t * w > 0.0 {
+        let k = ((w_max - w.abs()) / (0.1 * w_max)).clamp(0.0, 1.0);
+        t * k
+    } else {
+        t
+    }
+}
+
+/// The implicit, box-constrained traction solve of one step (see the crate docs).
+///
+/// Finds rim forces `f` with `A f = b` for the wheels in contact, each within
+/// `±limit[i]`, by projected Gauss-Seidel from the warm start in `f`. Wheels with
+/// `fixed[i]` keep `f[i]` (already folded into `b` by the caller). `A` is symmetric
+/// positive definite, strongly diagonally dominant for realistic wheels, so this converges
+/// in a few sweeps. Returns the number of sweeps.
+pub(crate) fn pgs(
+    n: usize,
+    a: &[[f64; MAX_WHEELS]; MAX_WHEELS],
+    b: &[f64; MAX_WHEELS],
+    limit: &[f64; MAX_WHEELS],
+    fixed: &[bool; MAX_WHEELS],
+    f: &mut [f64; MAX_WHEELS],
+) -> usize {
+    const SWEEPS: usize = 64;
+    for i in 0..n {
+        if !fixed[i] {
+            f[i] = f[i].clamp(-limit[i], limit[i]);
+        }
+    }
+    for sweep in 1..=SWEEPS {
+        let mut change = 0.0f64;
+        let mut size = 0.0f64;
+        for i in 0..n {
+            if fixed[i] {
+                continue;
+            }
+            let mut r = b[i];
+            for j in 0..n {
+                if j != i && !fixed[j] {
+                    r -= a[i][j] * f[j];
+                }
+            }
+            let new = (r / a[i][i]).clamp(-limit[i], limit[i]);
+            change = change.max((new - f[i]).abs());
+            size = size.max(new.abs());
+            f[i] = new;
+        }
+        if change <= 1e-13 * (1.0 + size) {
+            return sweep;
+        }
+    }
+    SWEEPS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn centred_load_is_shared_equally_and_offsets_shift_it() {
+        let p = [[0.2, 0.1], [0.2, -0.1], [-0.2, 0.1], [-0.2, -0.1]];
+        let mut n = [0.0; 4];
+        assert!(!normal_loads(&p, 400.0, [0.0, 0.0], &mut n));
+        assert!(n.iter().all(|x| (x - 100.0).abs() < 1e-12));
+        normal_loads(&p, 400.0, [0.1, 0.0], &mut n);
+        // Moment balance about y: front pair carries W (1/2 + e / (2 lx)) = 300 N.
+        assert!((n[0] + n[1] - 300.0).abs() < 1e-9 && (n[2] + n[3] - 100.0).abs() < 1e-9);
+        assert!(normal_loads(&p, 400.0, [0.5, 0.0], &mut n));
+        assert!(n.iter().all(|x| *x >= 0.0));
+    }
+
+    #[test]
+    fn motor_envelope_tapers_only_when_motoring() {
+        assert_eq!(motor_envelope(10.0, 0.0, 5.0, 10.0), 5.0);
+        assert!((motor_envelope(5.0, 9.5, 5.0, 10.0) - 2.5).abs() < 1e-12);
+        assert_eq!(motor_envelope(5.0, 10.5, 5.0, 10.0), 0.0);
+        assert_eq!(motor_envelope(-5.0, 10.5, 5.0, 10.0), -5.0);
+        assert_eq!(motor_envelope(3.0, 1e9, 5.0, f64::INFINITY), 3.0);
+    }
+}
