@@ -360,11 +360,14 @@ impl Plant {
 
     /// Kinetic energy of everything that moves: chassis, wheels, payload, J.
     pub fn kinetic_energy(&self) -> f64 {
-        let mut e = 0.0;
-        for h in [Some(self.chassis), self.payload.map(|p| p.body)].into_iter().flatten() {
+        // From the parameters: rapier's own mass properties are only updated by a step.
+        let body = |h: RigidBodyHandle, m: f64, i: f64| {
             let b = &self.world.bodies[h];
-            e += 0.5 * b.mass() * b.linvel().length_squared()
-                + 0.5 * b.mass_properties().effective_angular_inertia() * b.angvel() * b.angvel();
+            0.5 * m * b.linvel().length_squared() + 0.5 * i * b.angvel() * b.angvel()
+        };
+        let mut e = body(self.chassis, self.robot.mass, self.robot.inertia);
+        if let Some(p) = self.payload {
+            e += body(p.body, p.params.mass, p.params.inertia);
         }
         for i in 0..self.layout.n {
             e += 0.5 * self.robot.wheel.inertia * self.w[i] * self.w[i];
