@@ -225,16 +225,18 @@ impl DisturbanceState {
     }
 }
 
-/// Sum of the active disturbances at step `k`, converted to the body frame (heading `phi`).
+/// Sum of the active disturbances at step `k`, converted to the body frame (heading `phi`,
+/// given by its sine and cosine).
 pub(crate) fn total_wrench(
     list: &[Disturbance],
     states: &mut [DisturbanceState],
     k: u64,
     dt: f64,
-    phi: f64,
+    sin_phi: f64,
+    cos_phi: f64,
 ) -> Vector3<f64> {
     let mut w = Vector3::zeros();
-    let (s, c) = phi.sin_cos();
+    let (s, c) = (sin_phi, cos_phi);
     for (d, st) in list.iter().zip(states.iter_mut()) {
         let x = st.sample(d, k, dt);
         match d.frame {

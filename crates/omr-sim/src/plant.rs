@@ -12,7 +12,7 @@ use crate::disturbance::{Action, Disturbance, DisturbanceState, Event, WheelFaul
 use crate::error::{SimError, finite, positive};
 use crate::robot::{GRAVITY, Layout, MAX_WHEELS, Mount, Payload, Robot};
 use crate::sensors::{Measurement, SensorOptions, Sensors, Truth};
-use crate::wheel_model::{inverse3, motor_envelope, normal_loads, pgs, rolling_resistance};
+use crate::wheel_model::{inverse3, invert_free, motor_envelope, normal_loads, pgs, rolling_resistance};
 
 /// Largest magnitude accepted for a wheel torque (N m) or a wrench component (N, N m):
 /// beyond it the input is refused as [`SimError::OutOfRange`]. Torques within it are then
@@ -240,6 +240,13 @@ pub struct Plant {
     faults: [WheelFault; MAX_WHEELS],
     /// `B_i^T M^-1 B_j` (chassis, plus a rigidly mounted payload).
     btmb: [[f64; MAX_WHEELS]; MAX_WHEELS],
+    /// The traction solve's matrix for the current faults, which wheels it solves for, and
+    /// the inverse of its free block (the fast path when no wheel reaches its limit).
+    a_mat: [[f64; MAX_WHEELS]; MAX_WHEELS],
+    a_inv: Option<[[f64; MAX_WHEELS]; MAX_WHEELS]>,
+    /// Normal loads and the tipping flag, while they cannot change.
+    loads: Option<([f64; MAX_WHEELS], bool)>,
+    free: [bool; MAX_WHEELS],
     minv: [[f64; 3]; 3],
     /// `|d_i|`.
     dnorm: [f64; MAX_WHEELS],
@@ -300,6 +307,10 @@ impl Plant {
             force: [0.0; MAX_WHEELS],
             faults: [WheelFault::None; MAX_WHEELS],
             btmb: [[0.0; MAX_WHEELS]; MAX_WHEELS],
+            a_mat: [[0.0; MAX_WHEELS]; MAX_WHEELS],
+            a_inv: None,
+            loads: None,
+            free: [false; MAX_WHEELS],
             minv: [[0.0; 3]; 3],
             dnorm,
             lag_alpha,
@@ -421,6 +432,7 @@ impl Plant {
         self.last_angle = self.world.bodies[chassis].rotation().angle();
         self.phi = q[2];
         self.faults = [WheelFault::None; MAX_WHEELS];
+        self.refresh_solver();
         self.torque = [0.0; MAX_WHEELS];
         self.force = [0.0; MAX_WHEELS];
         self.angle = [0.0; MAX_WHEELS];
@@ -484,6 +496,7 @@ impl Plant {
     /// The mass matrix the traction solve predicts with: the chassis, plus a rigidly
     /// mounted payload at its offset (a swaying one is left to the joint).
     fn update_mass_matrix(&mut self) {
+        self.loads = None;
         let (m, i) = (self.robot.mass, self.robot.inertia);
         let mut mm = [[m, 0.0, 0.0], [0.0, m, 0.0], [0.0, 0.0, i]];
         if let Some(PayloadBody { params: p, .. }) = self.payload {
@@ -507,6 +520,29 @@ impl Plant {
                 self.btmb[b][a] = dot3a(&self.layout.b[b], &mb);
             }
         }
+        self.refresh_solver();
+    }
+
+    /// `A = dt (B^T M^-1 B + diag(r^2 / J))` over the wheels the traction solve is for
+    /// (all with friction; only the stuck ones with ideal wheels), without the wheel term
+    /// for stuck wheels, and the inverse of that block.
+    fn refresh_solver(&mut self) {
+        let (n, dt, r, jw) = (self.layout.n, self.opts.dt, self.layout.radius, self.robot.wheel.inertia);
+        for i in 0..n {
+            self.free[i] = self.opts.friction || self.faults[i] == WheelFault::Stuck;
+        }
+        self.a_mat = [[0.0; MAX_WHEELS]; MAX_WHEELS];
+        for i in 0..n {
+            for j in 0..n {
+                if self.free[i] && self.free[j] {
+                    self.a_mat[i][j] = dt * self.btmb[i][j];
+                }
+            }
+            if self.free[i] && self.faults[i] != WheelFault::Stuck {
+                self.a_mat[i][i] += dt * r * r / jw;
+            }
+        }
+        self.a_inv = invert_free(n, &self.a_mat, &self.free);
     }
 
     /// Sets a wheel's fault (`WheelFault::None` repairs it). Refused for a wheel that does not exist.
@@ -522,6 +558,7 @@ impl Plant {
             self.torque[wheel] = 0.0;
         }
         self.state.wheels[wheel].fault = fault;
+        self.refresh_solver();
         Ok(())
     }
 
@@ -662,11 +699,24 @@ impl Plant {
         };
         let bl = rot.inverse_transform_vector(lv);
         let v = Vector3::new(bl.x, bl.y, om);
-        let wd = total_wrench(&self.opts.disturbances, &mut self.dist, k, dt, rot.angle());
+        let wd = total_wrench(&self.opts.disturbances, &mut self.dist, k, dt, rot.sin(), rot.cos());
 
-        let (weight, com) = self.load();
-        let mut normal = [0.0; MAX_WHEELS];
-        let tipping = normal_loads(&self.layout.pos[..n], weight, com, &mut normal[..n]);
+        // The loads move only with a swaying payload; otherwise they are cached.
+        let (normal, tipping) = match self.loads {
+            Some(l) => l,
+            None => {
+                let (weight, com) = self.load();
+                let mut normal = [0.0; MAX_WHEELS];
+                let tipping = normal_loads(&self.layout.pos[..n], weight, com, &mut normal[..n]);
+                if !matches!(
+                    self.payload,
+                    Some(PayloadBody { params: Payload { mount: Mount::Spring { .. }, .. }, .. })
+                ) {
+                    self.loads = Some((normal, tipping));
+                }
+                (normal, tipping)
+            }
+        };
 
         // Motors.
         for i in 0..n {
@@ -716,8 +766,8 @@ impl Plant {
         let mut limit = [f64::INFINITY; MAX_WHEELS];
         let mut f = self.force;
         for i in 0..n {
-            if !self.opts.friction && self.faults[i] != WheelFault::Stuck {
-                fixed[i] = true;
+            fixed[i] = !self.free[i];
+            if fixed[i] {
                 f[i] = self.torque[i] / r;
             } else if self.opts.friction {
                 limit[i] = mu[i] * normal[i] / self.dnorm[i];
@@ -733,7 +783,6 @@ impl Plant {
         let acc = mat3_vec(&self.minv, &[known[0], known[1], known[2]]);
         // Rotation of the chassis frame during the step (the C(v) v term).
         let vpred = [v[0] + dt * (acc[0] + v[2] * v[1]), v[1] + dt * (acc[1] - v[2] * v[0]), v[2] + dt * acc[2]];
-        let mut a = [[0.0; MAX_WHEELS]; MAX_WHEELS];
         let mut rhs = [0.0; MAX_WHEELS];
         let mut any_free = false;
         for i in 0..n {
@@ -741,20 +790,30 @@ impl Plant {
                 continue;
             }
             any_free = true;
-            let stuck = self.faults[i] == WheelFault::Stuck;
-            for j in 0..n {
-                a[i][j] = dt * self.btmb[i][j];
-            }
-            let rim = if stuck {
-                0.0
-            } else {
-                a[i][i] += dt * r * r / jw;
-                r * self.w[i] + dt * r * self.torque[i] / jw
-            };
+            let rim =
+                if self.faults[i] == WheelFault::Stuck { 0.0 } else { r * self.w[i] + dt * r * self.torque[i] / jw };
             rhs[i] = rim - dot3a(&self.layout.b[i], &vpred);
         }
         if any_free {
-            pgs(n, &a, &rhs, &limit, &fixed, &mut f);
+            // Every wheel rolling: one product with the cached inverse. If some wheel would
+            // need more than friction gives, projected Gauss-Seidel from that point.
+            let mut inside = false;
+            if let Some(inv) = &self.a_inv {
+                inside = true;
+                for i in 0..n {
+                    if !fixed[i] {
+                        let mut x = 0.0;
+                        for j in 0..n {
+                            x += inv[i][j] * rhs[j];
+                        }
+                        f[i] = x;
+                        inside &= x.abs() <= limit[i];
+                    }
+                }
+            }
+            if !inside {
+                pgs(n, &self.a_mat, &rhs, &limit, &fixed, &mut f);
+            }
         }
 
         // Wheel dynamics.
@@ -817,8 +876,15 @@ impl Plant {
             self.angle[i] += dt * self.w[i];
             self.state.wheels[i].angle = self.angle[i];
         }
-        let finite = self.state.q.iter().chain(self.state.v.iter()).all(|x| x.is_finite())
-            && self.w[..n].iter().all(|x| x.is_finite());
+        let mut acc = 0.0;
+        for k in 0..3 {
+            acc += self.state.q[k] * 0.0 + self.state.v[k] * 0.0;
+        }
+        for i in 0..n {
+            acc += self.w[i] * 0.0;
+        }
+        // `x * 0` is 0 for every finite x and NaN otherwise.
+        let finite = acc == 0.0;
         if !finite {
             self.diverged = true;
             return Err(SimError::Diverged { t: self.state.t });

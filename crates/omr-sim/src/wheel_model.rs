@@ -94,6 +94,58 @@ pub fn motor_envelope(cmd: f64, w: f64, t_max: f64, w_max: f64) -> f64 {
     }
 }
 
+/// Inverse of the sub-matrix of `a` on the indices with `free[i]` (the others are left 0),
+/// by Gauss-Jordan with partial pivoting; `None` if singular.
+pub(crate) fn invert_free(
+    n: usize,
+    a: &[[f64; MAX_WHEELS]; MAX_WHEELS],
+    free: &[bool; MAX_WHEELS],
+) -> Option<[[f64; MAX_WHEELS]; MAX_WHEELS]> {
+    let mut idx = [0usize; MAX_WHEELS];
+    let mut m = 0;
+    for i in 0..n {
+        if free[i] {
+            idx[m] = i;
+            m += 1;
+        }
+    }
+    let mut w = [[0.0f64; 2 * MAX_WHEELS]; MAX_WHEELS];
+    for r in 0..m {
+        for c in 0..m {
+            w[r][c] = a[idx[r]][idx[c]];
+        }
+        w[r][m + r] = 1.0;
+    }
+    for col in 0..m {
+        let piv = (col..m).max_by(|&x, &y| w[x][col].abs().total_cmp(&w[y][col].abs()))?;
+        if w[piv][col].abs() < 1e-300 || !w[piv][col].is_finite() {
+            return None;
+        }
+        w.swap(col, piv);
+        let d = w[col][col];
+        for c in 0..2 * m {
+            w[col][c] /= d;
+        }
+        for r in 0..m {
+            if r != col {
+                let f = w[r][col];
+                if f != 0.0 {
+                    for c in 0..2 * m {
+                        w[r][c] -= f * w[col][c];
+                    }
+                }
+            }
+        }
+    }
+    let mut inv = [[0.0; MAX_WHEELS]; MAX_WHEELS];
+    for r in 0..m {
+        for c in 0..m {
+            inv[idx[r]][idx[c]] = w[r][m + c];
+        }
+    }
+    Some(inv)
+}
+
 /// The implicit, box-constrained traction solve of one step (see the crate docs).
 ///
 /// Finds rim forces `f` with `A f = b` for the wheels in contact, each within
