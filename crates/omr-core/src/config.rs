@@ -52,7 +52,8 @@ pub struct Config<T: Real> {
     /// Default `0.05`; `0` is the paper's discontinuous term. Must be finite and `>= 0`.
     pub boundary_layer: T,
     /// Bound `W_max` on `||W||_F` (assumption 2), enforced after every update by scaling.
-    /// Units: N. Default `+inf` (no bound). Must be `> 0`; `+inf` is allowed, NaN is not.
+    /// Units: N. Default `+inf` (no bound). Must be at least machine epsilon (a smaller
+    /// bound cannot be enforced in floating point); `+inf` is allowed, NaN is not.
     pub w_max: T,
     /// Element-wise scale applied to the 12-entry network input `X = [dv_r, v_r, v, q]`
     /// before the hidden layer. Unitless multipliers. Default all `1`.
@@ -122,11 +123,16 @@ impl<T: Real> Config<T> {
         if self.w_max <= T::zero() {
             return Err(ConfigError::NotPositive { field: "w_max" });
         }
+        // Below this the sum of squares of weights near the bound underflows, and a norm
+        // that reads 0 could never trigger step 13.
+        if self.w_max < T::EPS {
+            return Err(ConfigError::OutOfRange { field: "w_max" });
+        }
         for &x in self.input_scale.iter() {
             nonneg("input_scale", x)?;
         }
         positive("width", self.width)?;
-        crate::network::check_width(self.width).map_err(|_| ConfigError::TooSmall { field: "width" })?;
+        crate::network::check_width(self.width).map_err(|_| ConfigError::OutOfRange { field: "width" })?;
         nonneg("centre_range", self.centre_range)?;
         positive("dt_max", self.dt_max)?;
         Ok(())
@@ -173,8 +179,10 @@ pub enum ConfigError {
         /// The field's name in [`Config`].
         field: &'static str,
     },
-    /// The field is so small that a derived quantity (`1 / (2 sigma^2)`) overflows.
-    TooSmall {
+    /// The field is finite and of the right sign but outside what can be represented
+    /// usefully: a width whose `1 / (2 sigma^2)` overflows or underflows, or a `w_max`
+    /// below machine epsilon.
+    OutOfRange {
         /// The field's name in [`Config`].
         field: &'static str,
     },
@@ -187,7 +195,7 @@ impl ConfigError {
             Self::NotFinite { field }
             | Self::Negative { field }
             | Self::NotPositive { field }
-            | Self::TooSmall { field } => field,
+            | Self::OutOfRange { field } => field,
         }
     }
 }
@@ -198,7 +206,7 @@ impl fmt::Display for ConfigError {
             Self::NotFinite { field } => write!(f, "config field `{field}` must be finite"),
             Self::Negative { field } => write!(f, "config field `{field}` must not be negative"),
             Self::NotPositive { field } => write!(f, "config field `{field}` must be positive"),
-            Self::TooSmall { field } => write!(f, "config field `{field}` is too small (1/(2 sigma^2) overflows)"),
+            Self::OutOfRange { field } => write!(f, "config field `{field}` is out of the representable range"),
         }
     }
 }

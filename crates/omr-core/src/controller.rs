@@ -113,7 +113,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// the config, zero weights.
     pub fn new(config: Config<T>) -> Result<Self, ConfigError> {
         config.validate()?;
-        let inv = network::check_width(config.width).map_err(|_| ConfigError::TooSmall { field: "width" })?;
+        let inv = network::check_width(config.width).map_err(|_| ConfigError::OutOfRange { field: "width" })?;
         let net = Network::seeded(config.seed, config.centre_range, config.width, inv);
         let max = T::MAX;
         Ok(Self {
@@ -245,14 +245,15 @@ impl<T: Real, const K: usize> Controller<T, K> {
 
         // Steps 9-11, the parts that do not need the network.
         let s_b = jt(&s);
-        let ns = T::sqrt_fast(s.norm_squared());
-        let nsb = T::sqrt_fast(s_b.norm_squared());
+        let ns = norm3(&s);
+        let nsb = norm3(&s_b);
         let feedback = jt(&cfg.kd.component_mul(&s));
         let robust = if nsb == T::zero() {
             Vector3::zeros()
         } else {
             let den = if nsb > cfg.boundary_layer { nsb } else { cfg.boundary_layer };
-            s_b * ((cfg.eps_n + cfg.d_b) / den)
+            // Unit-bounded first: (eps_n + d_b) / den alone can overflow for a small den.
+            (s_b / den) * (cfg.eps_n + cfg.d_b)
         };
 
         // Finite inputs can still be large enough for a product of them to overflow. All
@@ -271,8 +272,11 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let dtg = cfg.gamma * dt;
         let g_max = dtg.max();
         let wn = self.weight_norm();
-        let growth = wn + g_max * (cfg.zeta * ns * wn + nsb);
-        let (network, w_norm) = if growth.is_finite() && growth <= self.w_safe {
+        // The leak coefficient dt g zeta ||s|| must itself be finite: 1 - inf times a zero
+        // weight would be NaN even though the growth bound (which multiplies it by ||W||) is 0.
+        let leak = g_max * cfg.zeta * ns;
+        let growth = wn + leak * wn + g_max * nsb;
+        let (network, w_norm) = if leak <= self.w_safe && growth.is_finite() && growth <= self.w_safe {
             let a = Vector3::repeat(T::one()) - dtg * (cfg.zeta * ns);
             let b = dtg.component_mul(&s_b);
             let pass = Pass::Update { a, b };
@@ -295,6 +299,22 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let tau = network + feedback + robust;
         Output { tau, network, feedback, robust, e, de, s, s_b, w_norm, dt_used: dt, faults }
     }
+}
+
+/// Euclidean norm of a 3-vector that neither underflows nor overflows: the plain sum of
+/// squares when it is comfortably normal, a rescaled one otherwise (tiny `s_b` must still
+/// give a unit direction for the robust term).
+#[inline]
+fn norm3<T: Real>(v: &Vector3<T>) -> T {
+    let n2 = v.norm_squared();
+    if n2 >= T::MIN_POSITIVE / T::EPS && n2 <= T::MAX {
+        return T::sqrt_fast(n2);
+    }
+    let m = v.amax();
+    if m == T::zero() || !m.is_finite() {
+        return m;
+    }
+    m * T::sqrt_fast((v / m).norm_squared())
 }
 
 /// Wraps an angle to (-pi, pi]: `atan2(sin a, cos a)`. Inside the interval that is `a`

@@ -64,7 +64,7 @@ impl fmt::Display for NetworkError {
         match self {
             Self::NotFinite { what, index } => write!(f, "{what}[{index}] is not finite"),
             Self::BadWidth { index } => {
-                write!(f, "widths[{index}] must be positive and large enough that 1/(2 sigma^2) is finite")
+                write!(f, "widths[{index}] must be positive, with 1/(2 sigma^2) finite and non-zero")
             }
             Self::AboveWeightBound => write!(f, "weights: Frobenius norm exceeds w_max"),
         }

@@ -291,67 +291,6 @@ fn adaptation_is_held_when_an_update_could_overflow() {
 }
 
 // ---------------------------------------------------------------------------------
-// Known bugs: regressions kept out of the default run (`cargo test -- --ignored`).
-// ---------------------------------------------------------------------------------
-
-/// Step 12's leakage factor `a = 1 - dt gamma zeta ||s||` is formed before the growth
-/// check can see it: with `dt gamma zeta ||s||` above MAX it is `-inf`, and
-/// `-inf * 0` makes every zero weight NaN (the growth bound multiplies by `||W|| = 0`
-/// and passes). The next step's wrench is then NaN.
-#[test]
-#[ignore = "known bug in controller.rs: leakage factor overflows, zero weights become NaN"]
-fn huge_gamma_zeta_keeps_weights_finite() {
-    let mut cfg = Config::<f64>::paper();
-    cfg.gamma = Vector3::repeat(1e120);
-    cfg.zeta = 1e260;
-    let mut ctrl = Controller::<f64, K>::new(cfg).unwrap();
-    let mut inp = Input::<f64>::zeros();
-    inp.dq_d[0] = 1.0;
-    ctrl.step(&inp, 1e-3);
-    assert!(ctrl.weights().iter().all(|x| x.is_finite()), "{:?}", ctrl.weights());
-    let out = ctrl.step(&inp, 1e-3);
-    assert!(out.tau.iter().all(|x| x.is_finite()), "{:?}", out.tau);
-}
-
-/// Step 10 forms `(eps_n + d_b) / max(||s_b||, delta)` first: a large (valid)
-/// `eps_n + d_b` over a small denominator overflows, and `s_b * inf` is inf (NaN in the
-/// zero entries). Config accepts any finite `eps_n + d_b`.
-#[test]
-#[ignore = "known bug in controller.rs: robust term overflows for huge eps_n + d_b"]
-fn huge_eps_n_keeps_the_robust_term_finite() {
-    for delta in [0.0, 0.05] {
-        let mut cfg = Config::<f64>::paper();
-        cfg.eps_n = 1e300;
-        cfg.boundary_layer = delta;
-        let mut ctrl = Controller::<f64, K>::new(cfg).unwrap();
-        let mut inp = Input::<f64>::zeros();
-        inp.dq_d[0] = if delta == 0.0 { 1e-10 } else { 1e8 };
-        let out = ctrl.step(&inp, 1e-3);
-        assert!(out.tau.iter().all(|x| x.is_finite()), "delta {delta}: tau {:?}, {:?}", out.tau, out.faults);
-    }
-}
-
-/// `||W||_F` is computed as `sqrt(sum w^2)`: for a `w_max` so small that the squares
-/// underflow (below ~1e-154 in f64, ~1e-19 in f32), the norm reads 0 and step 13 never
-/// scales, so `||W||_F` ends above `w_max`. Config accepts any `w_max > 0`.
-#[test]
-#[ignore = "known bug: w_max below ~sqrt(MIN_POSITIVE) is accepted but cannot be enforced"]
-fn tiny_w_max_is_enforced_or_refused() {
-    let mut cfg = Config::<f64>::paper();
-    cfg.w_max = 1e-200;
-    let Ok(mut ctrl) = Controller::<f64, K>::new(cfg) else { return };
-    // An error so small that one update adds weights of about 1e-190: their squares
-    // underflow to 0, the computed norm is 0, and nothing is scaled.
-    let mut inp = Input::<f64>::zeros();
-    inp.dq_d = Vector3::new(1e-190, 0.5e-190, 0.2e-190);
-    for _ in 0..3 {
-        ctrl.step(&inp, 1e-2);
-        let n = frobenius(ctrl.weights());
-        assert!(n <= 1e-200, "||W||_F = {n:e}");
-    }
-}
-
-// ---------------------------------------------------------------------------------
 // Config validation.
 // ---------------------------------------------------------------------------------
 
@@ -360,7 +299,7 @@ enum Kind {
     NotFinite,
     Negative,
     NotPositive,
-    TooSmall,
+    OutOfRange,
 }
 
 fn kind(e: &ConfigError) -> Kind {
@@ -368,7 +307,7 @@ fn kind(e: &ConfigError) -> Kind {
         ConfigError::NotFinite { .. } => Kind::NotFinite,
         ConfigError::Negative { .. } => Kind::Negative,
         ConfigError::NotPositive { .. } => Kind::NotPositive,
-        ConfigError::TooSmall { .. } => Kind::TooSmall,
+        ConfigError::OutOfRange { .. } => Kind::OutOfRange,
         _ => panic!("unknown variant {e:?}"),
     }
 }
@@ -461,7 +400,7 @@ fn config_validation<T: Real>() {
     // A width whose 1 / (2 sigma^2) overflows.
     let mut c = Config::<T>::paper();
     c.width = T::MIN_POSITIVE;
-    refused(c, "width", Kind::TooSmall, "width = MIN_POSITIVE");
+    refused(c, "width", Kind::OutOfRange, "width = MIN_POSITIVE");
     let mut c = Config::<T>::paper();
     c.width = t(1e-3);
     accepted(c, "width = 1e-3");

@@ -173,9 +173,9 @@ macro_rules! props {
             }
 
             fn w_max() -> impl Strategy<Value = $t> {
-                // The smallest bound the step can enforce: below it ||W||^2 underflows (see
-                // the ignored test in faults.rs).
-                let tiny = 16.0 * $t::MIN_POSITIVE.sqrt();
+                // The smallest bound the config accepts (machine epsilon): below it
+                // ||W||^2 of weights near the bound could underflow.
+                let tiny = $t::EPSILON;
                 prop_oneof![Just($t::INFINITY), 0.01..100.0 as $t, Just(tiny), Just($t::MAX)]
             }
 
@@ -230,12 +230,11 @@ macro_rules! props {
                 }
 
                 /// The same over the whole valid range of every gain (any finite value
-                /// >= 0). Fails today: huge `gamma * zeta` makes the leakage factor of
-                /// step 12 overflow to -inf, and `-inf * 0` turns zero weights into NaN;
-                /// huge `eps_n + d_b` over a small `max(||s_b||, delta)` makes the robust
-                /// term inf/NaN. See the ignored regressions in faults.rs.
+                /// >= 0). This once failed: huge `gamma * zeta` made the leakage factor of
+                /// step 12 overflow to -inf (`-inf * 0` turned zero weights into NaN), and
+                /// huge `eps_n + d_b` over a small `max(||s_b||, delta)` made the robust
+                /// term inf/NaN. See tests/regression_overflow.rs.
                 #[test]
-                #[ignore = "known bug in controller.rs: overflow in the leakage factor and the robust term"]
                 fn any_valid_config_gives_finite_output(
                     g in proptest::array::uniform::<_, 12>(prop_oneof![
                         3 => 0.0..1e3 as $t, 1 => num::POSITIVE | num::NORMAL | num::SUBNORMAL | num::ZERO]),

@@ -142,21 +142,6 @@ fn robust_term_with_delta_zero_is_the_papers_discontinuous_term() {
     }
 }
 
-/// Known bug, kept out of the default run: with `delta = 0` the step computes `||s_b||`
-/// as `sqrt(s_b . s_b)`, whose sum of squares is subnormal below ||s_b|| ~ 1.5e-154 (f64)
-/// and 0 below ~ 1.6e-162: the robust term then has the wrong magnitude (6.73 instead of
-/// 5.5 at ||s_b|| = 2.72e-162) or vanishes for a non-zero `s_b`. A scaled norm (as in
-/// `hypot`) would fix it.
-#[test]
-#[ignore = "known bug in controller.rs: ||s_b|| underflows for ||s_b|| below ~1e-154"]
-fn robust_term_magnitude_for_tiny_s_b_with_delta_zero() {
-    let cfg = cfg_with::<f64>(0.0);
-    for r in [2.72e-162, 1e-162, 1e-158, 1e-170] {
-        let a = f64v(&robust_at(cfg, 0.0, [r, 0.0, 0.0]).robust);
-        assert!((a.norm() - 5.5).abs() <= 1e-12, "r {r:e}: |alpha| = {}", a.norm());
-    }
-}
-
 fn magnitude_and_direction<T: Real>(delta: f64, phi: f64, u: [f64; 3]) -> Result<(), TestCaseError> {
     let cfg = cfg_with::<T>(delta);
     let c = (cfg.eps_n + cfg.d_b).to_f64();
