@@ -2,7 +2,7 @@
 //!
 //! Layout: nalgebra matrices are column-major, so `centres: K x 12` stores each input
 //! coordinate contiguously across neurons and `weights: K x 3` each output across
-//! neurons. Both loops walk neurons in blocks of [`LANES`] with lane-wise accumulators,
+//! neurons. Both loops walk neurons in blocks of `LANES` with lane-wise accumulators,
 //! which is what lets the compiler keep whole blocks in vector registers without
 //! reassociating any floating-point sum: the result does not depend on the vector width.
 //!
@@ -11,8 +11,8 @@
 //! neurons (identical values); the weight pass masks them out with selects, so every
 //! neuron is counted once and no scalar tail loop is left.
 //!
-//! CPU features: with the `std` feature on x86_64 the two kernels ([`hidden`] and
-//! [`pass`]) pick, at run time, a copy of the same generic body compiled for AVX-512 or
+//! CPU features: with the `std` feature on x86_64 the two kernels (`hidden` and
+//! `pass`) pick, at run time, a copy of the same generic body compiled for AVX-512 or
 //! AVX2 + FMA; otherwise the body compiled for the crate's own target features runs.
 //! No FMA is ever written or contracted (Rust never fuses `a * b + c` by itself), so every
 //! copy performs the same IEEE operations in the same order and gives bit-identical
