@@ -22,6 +22,54 @@ pub enum DtPolicy {
     Refuse,
 }
 
+/// The parallel PD controller of the learning stage (paper section III.B):
+/// `tau += beta(t) J^T (kp e + kv de)`.
+///
+/// `beta` fades smoothly from 1 to 0 over the first `fade` seconds of operation (the sum
+/// of the `dt` of accepted steps): `beta = (1 + cos(pi t / fade)) / 2` for `t < fade`,
+/// 0 after. The cosine shape has zero slope at both ends, so the hand-over to the
+/// network adds no kink to the wrench.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PdAssist<T: Real> {
+    /// Proportional gain on `e`, per axis. Units: N/m, N/m, N m/rad. Default `[400, 400, 200]`.
+    /// Must be finite and `>= 0`.
+    pub kp: Vector3<T>,
+    /// Derivative gain on `de`, per axis. Units: N/(m/s), N/(m/s), N m/(rad/s).
+    /// Default `[100, 100, 50]`. Must be finite and `>= 0`.
+    pub kv: Vector3<T>,
+    /// Fade-out time. Units: s. Default `10`. Must be finite and `> 0`.
+    pub fade: T,
+}
+
+impl<T: Real> Default for PdAssist<T> {
+    fn default() -> Self {
+        let t = T::of;
+        Self {
+            kp: Vector3::new(t(400.0), t(400.0), t(200.0)),
+            kv: Vector3::new(t(100.0), t(100.0), t(50.0)),
+            fade: t(10.0),
+        }
+    }
+}
+
+/// A divergence monitor: when `||s||` stays above `s_bound` for `window` seconds, the
+/// online network (B) is reset to the prior (A), the known-good offline fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Divergence<T: Real> {
+    /// Threshold on `||s||`. Units: m/s (mixed with rad/s for the heading). Default `1`.
+    /// Must be finite and `> 0`.
+    pub s_bound: T,
+    /// How long `||s||` must stay above the threshold. Units: s. Default `0.5`.
+    /// Must be finite and `> 0`.
+    pub window: T,
+}
+
+impl<T: Real> Default for Divergence<T> {
+    fn default() -> Self {
+        Self { s_bound: T::one(), window: T::of(0.5) }
+    }
+}
+
 /// Everything that parameterizes the controller. Three-entry vectors are the diagonals
 /// of diagonal gain matrices, in the order `[x, y, phi]` (or `[Fx, Fy, Mz]` for outputs).
 ///
@@ -73,6 +121,15 @@ pub struct Config<T: Real> {
     pub dt_max: T,
     /// What to do with `dt > dt_max`. Default [`DtPolicy::Clamp`].
     pub dt_policy: DtPolicy,
+    /// Leak the online weights toward the prior network's (`W_prior = W_A` in step 12)
+    /// instead of toward zero. Default `false` (the paper's e-modification). With a
+    /// controller from [`Controller::new`](crate::Controller::new) the prior's weights are
+    /// zero, so this only matters after [`Controller::from_prior`](crate::Controller::from_prior).
+    pub leak_to_prior: bool,
+    /// Parallel PD assist of the learning stage. Default `None` (off).
+    pub pd: Option<PdAssist<T>>,
+    /// Reset the online network to the prior when it diverges. Default `None` (off).
+    pub divergence: Option<Divergence<T>>,
 }
 
 impl<T: Real> Config<T> {
@@ -98,6 +155,22 @@ impl<T: Real> Config<T> {
             seed: 0,
             dt_max: t(0.05),
             dt_policy: DtPolicy::Clamp,
+            leak_to_prior: false,
+            pd: None,
+            divergence: None,
+        }
+    }
+
+    /// The paper's gains with the improvements of section III.B switched on: leak toward
+    /// the prior network, the parallel PD assist, and the divergence monitor, each with
+    /// its defaults. (The prior is the offline fit when the controller is built with
+    /// [`Controller::from_prior`](crate::Controller::from_prior).)
+    pub fn improved() -> Self {
+        Self {
+            leak_to_prior: true,
+            pd: Some(PdAssist::default()),
+            divergence: Some(Divergence::default()),
+            ..Self::paper()
         }
     }
 
@@ -135,6 +208,18 @@ impl<T: Real> Config<T> {
         crate::network::check_width(self.width).map_err(|_| ConfigError::OutOfRange { field: "width" })?;
         nonneg("centre_range", self.centre_range)?;
         positive("dt_max", self.dt_max)?;
+        if let Some(pd) = &self.pd {
+            for (field, v) in [("pd.kp", &pd.kp), ("pd.kv", &pd.kv)] {
+                for &x in v.iter() {
+                    nonneg(field, x)?;
+                }
+            }
+            positive("pd.fade", pd.fade)?;
+        }
+        if let Some(d) = &self.divergence {
+            positive("divergence.s_bound", d.s_bound)?;
+            positive("divergence.window", d.window)?;
+        }
         Ok(())
     }
 }

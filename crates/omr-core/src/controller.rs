@@ -36,7 +36,7 @@ impl<T: Real> Input<T> {
 
 /// Everything one step computed, term by term, so each can be logged and tuned.
 ///
-/// `tau = network + feedback + robust`. On a rejected step ([`Faults::REJECTED`]) every
+/// `tau = network + feedback + robust + pd`. On a rejected step ([`Faults::REJECTED`]) every
 /// vector is zero, `w_norm` is the unchanged weight norm, and `faults` says why.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
@@ -49,6 +49,8 @@ pub struct Output<T: Real> {
     pub feedback: Vector3<T>,
     /// Robust term `alpha` (eq. 23, with the boundary layer).
     pub robust: Vector3<T>,
+    /// Parallel PD assist `beta J^T (kp e + kv de)`; zero when it is off or has faded.
+    pub pd: Vector3<T>,
     /// Tracking error `e = q_d - q`, heading wrapped to (-pi, pi]. World frame.
     pub e: Vector3<T>,
     /// Velocity error `de = dq_d - J v`. World frame.
@@ -73,6 +75,7 @@ impl<T: Real> Output<T> {
             network: z,
             feedback: z,
             robust: z,
+            pd: z,
             e: z,
             de: z,
             s: z,
@@ -92,7 +95,15 @@ impl<T: Real> Output<T> {
 #[derive(Clone, Debug)]
 pub struct Controller<T: Real, const K: usize> {
     config: Config<T>,
+    /// The online network (the paper's RBF-NN-B).
     net: Network<T, K>,
+    /// The prior (RBF-NN-A): B's starting point, its leak target when
+    /// `leak_to_prior` is set, and what a reset restores.
+    prior: Network<T, K>,
+    /// Seconds of operation: the sum of the `dt` of accepted steps (the PD fade clock).
+    elapsed: T,
+    /// How long `||s||` has been above the divergence bound.
+    diverging: T,
     /// `||W||_F^2`, kept in step with the weights (the update pass computes it for free).
     w_norm2: T,
     /// Hidden-layer output of the last accepted step.
@@ -115,15 +126,46 @@ impl<T: Real, const K: usize> Controller<T, K> {
         config.validate()?;
         let inv = network::check_width(config.width).map_err(|_| ConfigError::OutOfRange { field: "width" })?;
         let net = Network::seeded(config.seed, config.centre_range, config.width, inv);
+        Ok(Self::with_networks(config, net))
+    }
+
+    /// Builds the controller around a prior network, typically NN-A fitted offline with
+    /// [`fit`](crate::fit::fit): the online network B starts as a copy of it. Refused if
+    /// the config is invalid or the prior's weights exceed `w_max`.
+    pub fn from_prior(config: Config<T>, prior: Network<T, K>) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let n2 = network::frobenius2(&prior.weights);
+        if !(n2.is_finite() && T::sqrt_fast(n2) <= config.w_max) {
+            return Err(ConfigError::OutOfRange { field: "w_max" });
+        }
+        let mut c = Self::with_networks(config, prior);
+        c.w_norm2 = n2;
+        Ok(c)
+    }
+
+    fn with_networks(config: Config<T>, net: Network<T, K>) -> Self {
         let max = T::MAX;
-        Ok(Self {
+        Self {
             config,
+            prior: net.clone(),
             net,
+            elapsed: T::zero(),
+            diverging: T::zero(),
             w_norm2: T::zero(),
             phi: SVector::zeros(),
             range: T::sqrt_fast(max) * T::of(1e-3),
             w_safe: T::sqrt_fast(max / T::of((3 * K.max(1)) as f64)) * T::of(0.25),
-        })
+        }
+    }
+
+    /// The prior network (NN-A).
+    pub fn prior(&self) -> &Network<T, K> {
+        &self.prior
+    }
+
+    /// Seconds of operation so far (sum of the `dt` of accepted steps).
+    pub fn elapsed(&self) -> T {
+        self.elapsed
     }
 
     /// The validated configuration.
@@ -179,11 +221,20 @@ impl<T: Real, const K: usize> Controller<T, K> {
         Ok(())
     }
 
-    /// Zeroes the weights (what adaptation learned); centres and widths stay.
+    /// Back to the start: the online network becomes a copy of the prior (for a
+    /// controller from [`Controller::new`], zero weights on the initial centres), the
+    /// operation clock and the divergence monitor restart.
     pub fn reset(&mut self) {
-        self.net.weights = SMatrix::zeros();
-        self.w_norm2 = T::zero();
+        self.reset_to_prior();
+        self.elapsed = T::zero();
+    }
+
+    /// The online network becomes a copy of the prior; the clock keeps running.
+    pub fn reset_to_prior(&mut self) {
+        self.net = self.prior.clone();
+        self.w_norm2 = network::frobenius2(&self.net.weights);
         self.phi = SVector::zeros();
+        self.diverging = T::zero();
     }
 
     /// One control step (control-law.md, steps 1-13) over `dt` seconds.
@@ -248,6 +299,13 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let ns = norm3(&s);
         let nsb = norm3(&s_b);
         let feedback = jt(&cfg.kd.component_mul(&s));
+        let pd = match &cfg.pd {
+            Some(pd) if self.elapsed < pd.fade => {
+                let beta = (T::one() + (T::pi() * self.elapsed / pd.fade).cos()) * T::of(0.5);
+                jt(&(pd.kp.component_mul(&e) + pd.kv.component_mul(&de))) * beta
+            }
+            _ => Vector3::zeros(),
+        };
         let robust = if nsb == T::zero() {
             Vector3::zeros()
         } else {
@@ -260,8 +318,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // of these are bounded by `range`, so every product below stays finite.
         let r = self.range;
         let in_range = |v: &Vector3<T>| v.iter().all(|x| x.abs() <= r);
-        let ok =
-            x.iter().all(|x| x.abs() <= r) && [&e, &de, &s, &feedback, &ddq_r].iter().all(|v| in_range(v)) && ns <= r;
+        let ok = x.iter().all(|x| x.abs() <= r)
+            && [&e, &de, &s, &feedback, &ddq_r, &pd].iter().all(|v| in_range(v))
+            && ns <= r;
         if !ok {
             return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm());
         }
@@ -277,10 +336,11 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let leak = g_max * cfg.zeta * ns;
         let growth = wn + leak * wn + g_max * nsb;
         let (network, w_norm) = if leak <= self.w_safe && growth.is_finite() && growth <= self.w_safe {
-            let a = Vector3::repeat(T::one()) - dtg * (cfg.zeta * ns);
+            let c = dtg * (cfg.zeta * ns);
+            let a = Vector3::repeat(T::one()) - c;
             let b = dtg.component_mul(&s_b);
-            let pass = Pass::Update { a, b };
-            let (f_hat, n2) = network::pass(&x, &mut self.net, &mut self.phi, &pass);
+            let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
+            let (f_hat, n2) = network::pass(&x, &mut self.net, &mut self.phi, &pass, &self.prior.weights);
             self.w_norm2 = n2;
             let norm = T::sqrt_fast(n2);
             if norm > cfg.w_max {
@@ -293,11 +353,29 @@ impl<T: Real, const K: usize> Controller<T, K> {
             (f_hat, self.weight_norm())
         } else {
             faults |= Faults::ADAPTATION_HELD;
-            (network::pass(&x, &mut self.net, &mut self.phi, &Pass::Output).0, wn)
+            (network::pass(&x, &mut self.net, &mut self.phi, &Pass::Output, &self.prior.weights).0, wn)
         };
 
-        let tau = network + feedback + robust;
-        Output { tau, network, feedback, robust, e, de, s, s_b, w_norm, dt_used: dt, faults }
+        let mut tau = network + feedback + robust;
+        if cfg.pd.is_some() {
+            tau += pd;
+        }
+        self.elapsed += dt;
+        let mut w_norm = w_norm;
+        if let Some(d) = &cfg.divergence {
+            if ns > d.s_bound {
+                self.diverging += dt;
+                if self.diverging >= d.window {
+                    // Acts from the next step on: this step's wrench is already computed.
+                    self.reset_to_prior();
+                    w_norm = self.weight_norm();
+                    faults |= Faults::PRIOR_RESET;
+                }
+            } else {
+                self.diverging = T::zero();
+            }
+        }
+        Output { tau, network, feedback, robust, pd, e, de, s, s_b, w_norm, dt_used: dt, faults }
     }
 }
 

@@ -27,6 +27,9 @@ bitflags::bitflags! {
         /// `||W||_F` exceeded `w_max` after the update and was scaled back (step 13).
         /// Informational: the step ran normally.
         const WEIGHT_BOUND = 1 << 7;
+        /// The divergence monitor tripped: the online network was reset to the prior at
+        /// the end of this step. Informational: this step's wrench was computed normally.
+        const PRIOR_RESET = 1 << 8;
     }
 }
 

@@ -290,6 +290,10 @@ pub(crate) enum Pass<T: Real> {
     /// Steps 8 and 12 fused: `w_ij <- a_j w_ij + b_j phi_i`, with
     /// `a_j = 1 - dt gamma_j zeta ||s||` and `b_j = dt gamma_j s_b[j]`.
     Update { a: Vector3<T>, b: Vector3<T> },
+    /// The same with the leak toward a prior `W_p` instead of zero:
+    /// `w_ij <- a_j w_ij + b_j phi_i + c_j wp_ij`, with `c_j = dt gamma_j zeta ||s||`.
+    /// The prior comes as the separate argument of [`pass`].
+    UpdateToward { a: Vector3<T>, b: Vector3<T>, c: Vector3<T> },
 }
 
 /// Steps 8 and (for [`Pass::Update`]) 12 in one pass over `W`. Returns `f_hat = W^T phi`
@@ -299,28 +303,35 @@ fn weights_body<T: Real, const K: usize>(
     weights: &mut SMatrix<T, K, 3>,
     phi: &SVector<T, K>,
     pass: &Pass<T>,
+    prior: &SMatrix<T, K, 3>,
 ) -> (Vector3<T>, T) {
+    let z = Vector3::zeros();
     match pass {
-        Pass::Output => weights_loop::<T, K, false>(weights, phi, &Vector3::zeros(), &Vector3::zeros()),
-        Pass::Update { a, b } => weights_loop::<T, K, true>(weights, phi, a, b),
+        Pass::Output => weights_loop::<T, K, false, false>(weights, phi, &z, &z, &z, prior),
+        Pass::Update { a, b } => weights_loop::<T, K, true, false>(weights, phi, a, b, &z, prior),
+        Pass::UpdateToward { a, b, c } => weights_loop::<T, K, true, true>(weights, phi, a, b, c, prior),
     }
 }
 
 #[inline(always)]
-fn weights_loop<T: Real, const K: usize, const UPDATE: bool>(
+fn weights_loop<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool>(
     weights: &mut SMatrix<T, K, 3>,
     phi: &SVector<T, K>,
     a: &Vector3<T>,
     b: &Vector3<T>,
+    c: &Vector3<T>,
+    prior: &SMatrix<T, K, 3>,
 ) -> (Vector3<T>, T) {
     let w = &mut weights.data.0;
+    let wp = &prior.data.0;
     let [phi] = &phi.data.0;
     // One set of lane accumulators per column: the columns are independent passes, which
     // is what lets each block of a column live in one vector register.
     let mut f = [[T::zero(); LANES]; 3];
     let mut n2 = [[T::zero(); LANES]; 3];
     for j in 0..3 {
-        weights_column::<T, K, UPDATE>(&mut w[j], phi, a[j], b[j], &mut f[j], &mut n2[j]);
+        let ab = [a[j], b[j], c[j]];
+        weights_column::<T, K, UPDATE, PRIOR>(&mut w[j], phi, &wp[j], ab, &mut f[j], &mut n2[j]);
     }
     let f_hat = Vector3::new(sum_lanes(&f[0]), sum_lanes(&f[1]), sum_lanes(&f[2]));
     (f_hat, sum_columns(&n2))
@@ -334,20 +345,24 @@ fn sum_columns<T: Real>(n2: &[[T; LANES]; 3]) -> T {
 
 /// One column of the weight pass.
 #[inline(always)]
-fn weights_column<T: Real, const K: usize, const UPDATE: bool>(
+fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool>(
     w: &mut [T; K],
     phi: &[T; K],
-    aj: T,
-    bj: T,
+    wp: &[T; K],
+    abc: [T; 3],
     f: &mut [T; LANES],
     n2: &mut [T; LANES],
 ) {
+    let [aj, bj, cj] = abc;
     if K < LANES {
         for i in 0..K {
             let (wi, pi) = (w[i], phi[i]);
             f[i] += wi * pi;
             if UPDATE {
-                let nw = aj * wi + bj * pi;
+                let mut nw = aj * wi + bj * pi;
+                if PRIOR {
+                    nw += cj * wp[i];
+                }
                 w[i] = nw;
                 n2[i] += nw * nw;
             }
@@ -356,26 +371,26 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool>(
     }
     for blk in 0..K / LANES {
         let o = blk * LANES;
-        let (Some(p), Some(wb)) = (block(phi, o), block_mut(w, o)) else { return };
-        weights_block::<T, UPDATE>(wb, p, aj, bj, f, n2, 0);
+        let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
+        weights_block::<T, UPDATE, PRIOR>(wb, p, pb, abc, f, n2, 0);
     }
     // The last block moved back to end at K, its already counted lanes masked out.
     // Adding the masked lanes' 0 changes nothing: an accumulator that starts at +0 can
     // never become -0.
     if K % LANES != 0 {
         let o = K - LANES;
-        let (Some(p), Some(wb)) = (block(phi, o), block_mut(w, o)) else { return };
-        weights_block::<T, UPDATE>(wb, p, aj, bj, f, n2, LANES - K % LANES);
+        let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
+        weights_block::<T, UPDATE, PRIOR>(wb, p, pb, abc, f, n2, LANES - K % LANES);
     }
 }
 
 /// One block of one column: lanes `skip..` are counted and updated, the others kept.
 #[inline(always)]
-fn weights_block<T: Real, const UPDATE: bool>(
+fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool>(
     wb: &mut [T; LANES],
     p: &[T; LANES],
-    aj: T,
-    bj: T,
+    pb: &[T; LANES],
+    [aj, bj, cj]: [T; 3],
     f: &mut [T; LANES],
     n2: &mut [T; LANES],
     skip: usize,
@@ -386,7 +401,10 @@ fn weights_block<T: Real, const UPDATE: bool>(
         let prod = wi * pi;
         f[l] += if fresh { prod } else { T::zero() };
         if UPDATE {
-            let nw = aj * wi + bj * pi;
+            let mut nw = aj * wi + bj * pi;
+            if PRIOR {
+                nw += cj * pb[l];
+            }
             let sq = nw * nw;
             n2[l] += if fresh { sq } else { T::zero() };
             wb[l] = if fresh { nw } else { wi };
@@ -401,9 +419,10 @@ fn pass_body<T: Real, const K: usize>(
     net: &mut Network<T, K>,
     phi: &mut SVector<T, K>,
     pass: &Pass<T>,
+    prior: &SMatrix<T, K, 3>,
 ) -> (Vector3<T>, T) {
     hidden_body(x, &net.centres, &net.inv_two_sigma2, phi);
-    weights_body(&mut net.weights, phi, pass)
+    weights_body(&mut net.weights, phi, pass, prior)
 }
 
 #[inline(always)]
@@ -509,7 +528,7 @@ macro_rules! dispatched {
 dispatched! {
     /// Steps 7, 8 and 12: the hidden layer into `phi`, then `f_hat` and the weight update
     /// ([`Pass`]). Returns `f_hat` (weights before the update) and `||W_new||_F^2`.
-    fn pass / pass_on(x: &[T; INPUTS], net: &mut Network<T, K>, phi: &mut SVector<T, K>, pass: &Pass<T>) -> (Vector3<T>, T) = pass_body
+    fn pass / pass_on(x: &[T; INPUTS], net: &mut Network<T, K>, phi: &mut SVector<T, K>, pass: &Pass<T>, prior: &SMatrix<T, K, 3>) -> (Vector3<T>, T) = pass_body
 }
 
 dispatched! {
@@ -563,15 +582,17 @@ mod tests {
             let x: [T; INPUTS] = core::array::from_fn(|_| T::of(uniform(&mut rng, -spread, spread)));
             let a = Vector3::from_fn(|_, _| T::of(uniform(&mut rng, 0.9, 1.0)));
             let b = Vector3::from_fn(|_, _| T::of(uniform(&mut rng, -0.1, 0.1)));
-            for pass in [Pass::Update { a, b }, Pass::Output] {
+            let c = Vector3::repeat(T::one()) - a;
+            let prior = random_network::<T, K>(&mut rng).weights;
+            for pass in [Pass::Update { a, b }, Pass::Output, Pass::UpdateToward { a, b, c }] {
                 let (mut net_b, mut phi_b) = (net0.clone(), SVector::<T, K>::zeros());
-                let (f_b, n2_b) = pass_on(base, &x, &mut net_b, &mut phi_b, &pass);
+                let (f_b, n2_b) = pass_on(base, &x, &mut net_b, &mut phi_b, &pass, &prior);
                 let mut phi_h = SVector::<T, K>::zeros();
                 hidden_on(base, &x, &net0, &mut phi_h);
                 assert!(bits(phi_h.as_slice()).eq(bits(phi_b.as_slice())));
                 for kernel in others.iter().flatten() {
                     let (mut net_k, mut phi_k) = (net0.clone(), SVector::<T, K>::zeros());
-                    let (f_k, n2_k) = pass_on(*kernel, &x, &mut net_k, &mut phi_k, &pass);
+                    let (f_k, n2_k) = pass_on(*kernel, &x, &mut net_k, &mut phi_k, &pass, &prior);
                     let isa = kernel.isa();
                     assert!(bits(phi_k.as_slice()).eq(bits(phi_b.as_slice())), "phi, {isa:?}, K = {K}");
                     assert!(bits(f_k.as_slice()).eq(bits(f_b.as_slice())), "f_hat, {isa:?}, K = {K}");
@@ -619,7 +640,7 @@ mod tests {
             let b = Vector3::from_fn(|_, _| uniform(&mut rng, -0.1, 0.1));
             let mut net = net0.clone();
             let mut phi = SVector::<f64, K>::zeros();
-            let (f_hat, n2) = pass(&x, &mut net, &mut phi, &Pass::Update { a, b });
+            let (f_hat, n2) = pass(&x, &mut net, &mut phi, &Pass::Update { a, b }, &SMatrix::zeros());
             let close = |got: f64, want: f64| (got - want).abs() <= 1e-13 * want.abs().max(1e-300);
             let mut f_want = [0.0; 3];
             let mut n2_want = 0.0;
@@ -645,8 +666,20 @@ mod tests {
             }
             assert!(close(n2, n2_want), "||W||^2, K = {K}");
             assert!(close(frobenius2(&net.weights), n2_want));
-            let f_out = pass(&x, &mut net0.clone(), &mut phi, &Pass::Output).0;
+            let f_out = pass(&x, &mut net0.clone(), &mut phi, &Pass::Output, &SMatrix::zeros()).0;
             assert!(bits(f_out.as_slice()).eq(bits(f_hat.as_slice())), "Output and Update give the same f_hat");
+            // The leak toward a prior: w <- a w + b phi + c wp.
+            let prior = random_network::<f64, K>(&mut rng).weights;
+            let c = Vector3::from_fn(|_, _| uniform(&mut rng, 0.0, 0.1));
+            let mut net_p = net0.clone();
+            let f_p = pass(&x, &mut net_p, &mut phi, &Pass::UpdateToward { a, b, c }, &prior).0;
+            assert!(bits(f_p.as_slice()).eq(bits(f_hat.as_slice())), "f_hat uses the weights before the update");
+            for i in 0..K {
+                for j in 0..3 {
+                    let want = a[j] * net0.weights[(i, j)] + b[j] * phi[i] + c[j] * prior[(i, j)];
+                    assert!(close(net_p.weights[(i, j)], want), "toward prior: w[{i},{j}], K = {K}");
+                }
+            }
         }
     }
 
