@@ -369,7 +369,8 @@ impl Plant {
         self.sensors.output()
     }
 
-    /// Kinetic energy of everything that moves: chassis, wheels, payload, J.
+    /// Kinetic energy of everything that moves, J: chassis, payload and wheels (the wheels'
+    /// inertia takes part in the dynamics only with friction on; ideal wheels are massless).
     pub fn kinetic_energy(&self) -> f64 {
         // From the parameters: rapier's own mass properties are only updated by a step.
         let body = |h: RigidBodyHandle, m: f64, i: f64| {
