@@ -70,6 +70,71 @@ impl<T: Real> Default for Divergence<T> {
     }
 }
 
+/// Dormant neurons (paper section III.B): the hidden layer is a fixed pool of `K` slots;
+/// a sleeping neuron outputs 0, is not updated and keeps its weights; it is never deleted.
+///
+/// Rules, applied after every accepted step, in this order:
+/// 1. **Far.** An awake neuron with `phi_i < activation_threshold` outputs 0 and is not
+///    updated in this step (no learning, no leak).
+/// 2. **Sleep.** An awake neuron that has been far for `sleep_after` seconds sleeps: it
+///    leaves the computed set, so its distance and `exp` are no longer evaluated.
+/// 3. **Wake.** Each step `wake_checks` sleeping neurons (round-robin) have their
+///    distance tested; one that the input has come near (`phi_i >= activation_threshold`)
+///    wakes with the weights it had.
+/// 4. **Novelty** (a resource-allocating network). When no awake neuron reaches
+///    `novelty_threshold` and `||s|| >= s_floor`: every sleeping neuron is tested and the
+///    nearest one within reach wakes; if none is, a slot is placed at the input `x` —
+///    a never-used slot first (one whose activation never reached the threshold), else the
+///    sleeping slot idle the longest. Its width is `width_factor` times the distance to
+///    the nearest other centre, clamped to `[min_width, max_width]`; its weights and its
+///    leak target start at 0.
+///
+/// With `activation_threshold = 0` and `novelty_threshold = 0` nothing is ever far,
+/// asleep or placed, and the step is bit-identical to the plain law.
+///
+/// The pool is kept ordered with the awake neurons first, so the hot loops run over a
+/// prefix: moving neurons permutes the rows of `centres`, `widths`, `weights` and of the
+/// prior alike. [`Controller::neuron_ids`](crate::Controller::neuron_ids) gives each row's
+/// permanent id.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dormancy<T: Real> {
+    /// Activation below which an awake neuron counts as far. Unitless, in `[0, 1)`.
+    /// Default `0.01`.
+    pub activation_threshold: T,
+    /// Seconds a neuron must stay far before it sleeps. Units: s. Default `0.5`.
+    /// Must be finite and `>= 0`.
+    pub sleep_after: T,
+    /// Sleeping neurons tested for waking per step. Default `8`.
+    pub wake_checks: usize,
+    /// Largest awake activation below which the input counts as novel. Unitless, in
+    /// `[0, 1]`. Default `0.2`; 0 disables placing neurons.
+    pub novelty_threshold: T,
+    /// Smallest `||s||` at which novelty places a neuron. Units: m/s. Default `0.01`.
+    pub s_floor: T,
+    /// New width = `width_factor` x distance to the nearest centre. Default `1`. `> 0`.
+    pub width_factor: T,
+    /// Smallest width of a placed neuron, scaled input units. Default `0.05`. `> 0`.
+    pub min_width: T,
+    /// Largest width of a placed neuron, scaled input units. Default `5`. `>= min_width`.
+    pub max_width: T,
+}
+
+impl<T: Real> Default for Dormancy<T> {
+    fn default() -> Self {
+        let t = T::of;
+        Self {
+            activation_threshold: t(0.01),
+            sleep_after: t(0.5),
+            wake_checks: 8,
+            novelty_threshold: t(0.2),
+            s_floor: t(0.01),
+            width_factor: T::one(),
+            min_width: t(0.05),
+            max_width: t(5.0),
+        }
+    }
+}
+
 /// Everything that parameterizes the controller. Three-entry vectors are the diagonals
 /// of diagonal gain matrices, in the order `[x, y, phi]` (or `[Fx, Fy, Mz]` for outputs).
 ///
@@ -130,6 +195,8 @@ pub struct Config<T: Real> {
     pub pd: Option<PdAssist<T>>,
     /// Reset the online network to the prior when it diverges. Default `None` (off).
     pub divergence: Option<Divergence<T>>,
+    /// Dormant neurons. Default `None` (every neuron always awake: the plain law).
+    pub dormancy: Option<Dormancy<T>>,
 }
 
 impl<T: Real> Config<T> {
@@ -158,11 +225,13 @@ impl<T: Real> Config<T> {
             leak_to_prior: false,
             pd: None,
             divergence: None,
+            dormancy: None,
         }
     }
 
     /// The paper's gains with the improvements of section III.B switched on: leak toward
-    /// the prior network, the parallel PD assist, and the divergence monitor, each with
+    /// the prior network, the parallel PD assist, the divergence monitor and dormant
+    /// neurons, each with
     /// its defaults. (The prior is the offline fit when the controller is built with
     /// [`Controller::from_prior`](crate::Controller::from_prior).)
     pub fn improved() -> Self {
@@ -170,6 +239,7 @@ impl<T: Real> Config<T> {
             leak_to_prior: true,
             pd: Some(PdAssist::default()),
             divergence: Some(Divergence::default()),
+            dormancy: Some(Dormancy::default()),
             ..Self::paper()
         }
     }
@@ -215,6 +285,29 @@ impl<T: Real> Config<T> {
                 }
             }
             positive("pd.fade", pd.fade)?;
+        }
+        if let Some(d) = &self.dormancy {
+            let unit = |field, x: T| {
+                nonneg(field, x)?;
+                if x > T::one() { Err(ConfigError::OutOfRange { field }) } else { Ok(()) }
+            };
+            unit("dormancy.activation_threshold", d.activation_threshold)?;
+            if d.activation_threshold >= T::one() {
+                return Err(ConfigError::OutOfRange { field: "dormancy.activation_threshold" });
+            }
+            unit("dormancy.novelty_threshold", d.novelty_threshold)?;
+            nonneg("dormancy.sleep_after", d.sleep_after)?;
+            nonneg("dormancy.s_floor", d.s_floor)?;
+            positive("dormancy.width_factor", d.width_factor)?;
+            positive("dormancy.min_width", d.min_width)?;
+            positive("dormancy.max_width", d.max_width)?;
+            crate::network::check_width(d.min_width)
+                .map_err(|_| ConfigError::OutOfRange { field: "dormancy.min_width" })?;
+            crate::network::check_width(d.max_width)
+                .map_err(|_| ConfigError::OutOfRange { field: "dormancy.max_width" })?;
+            if d.max_width < d.min_width {
+                return Err(ConfigError::OutOfRange { field: "dormancy.max_width" });
+            }
         }
         if let Some(d) = &self.divergence {
             positive("divergence.s_bound", d.s_bound)?;

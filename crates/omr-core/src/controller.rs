@@ -4,7 +4,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::config::{Config, ConfigError, DtPolicy};
 use crate::kinematics::Rotation;
-use crate::network::{self, INPUTS, Network, NetworkError, Pass};
+use crate::network::{self, Active, INPUTS, Network, NetworkError, Pass};
 use crate::{Faults, Real};
 
 /// What the controller measures and is asked to follow at one instant.
@@ -340,7 +340,8 @@ impl<T: Real, const K: usize> Controller<T, K> {
             let a = Vector3::repeat(T::one()) - c;
             let b = dtg.component_mul(&s_b);
             let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
-            let (f_hat, n2) = network::pass(&x, &mut self.net, &mut self.phi, &pass, &self.prior.weights);
+            let (f_hat, n2) =
+                network::pass(&x, &mut self.net, &mut self.phi, &pass, &self.prior.weights, &Active::all(K));
             self.w_norm2 = n2;
             let norm = T::sqrt_fast(n2);
             if norm > cfg.w_max {
@@ -353,7 +354,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             (f_hat, self.weight_norm())
         } else {
             faults |= Faults::ADAPTATION_HELD;
-            (network::pass(&x, &mut self.net, &mut self.phi, &Pass::Output, &self.prior.weights).0, wn)
+            (network::pass(&x, &mut self.net, &mut self.phi, &Pass::Output, &self.prior.weights, &Active::all(K)).0, wn)
         };
 
         let mut tau = network + feedback + robust;

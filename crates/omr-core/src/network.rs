@@ -222,32 +222,35 @@ fn hidden_body<T: Real, const K: usize>(
     centres: &SMatrix<T, K, INPUTS>,
     inv_two_sigma2: &SVector<T, K>,
     phi: &mut SVector<T, K>,
+    act: &Active<T>,
 ) {
     let c = &centres.data.0;
     let [inv] = &inv_two_sigma2.data.0;
     let [phi] = &mut phi.data.0;
+    let n = act.active.min(K);
     if K < LANES {
-        for i in 0..K {
+        for i in 0..n {
             let mut d2 = T::zero();
             for j in 0..INPUTS {
                 let d = x[j] - c[j][i];
                 d2 += d * d;
             }
-            phi[i] = T::exp_nonpos(-(d2 * inv[i]));
+            let p = T::exp_nonpos(-(d2 * inv[i]));
+            phi[i] = if p >= act.threshold { p } else { T::zero() };
         }
         return;
     }
-    let blocks = K.div_ceil(LANES);
+    // Blocks cover the awake prefix; lanes past it (asleep neurons) are written as 0.
+    let blocks = n.div_ceil(LANES);
     let mut first = 0;
     while first + GROUP <= blocks {
-        hidden_group::<T, K, GROUP>(x, c, inv, phi, first);
+        hidden_group::<T, K, GROUP>(x, c, inv, phi, first, act);
         first += GROUP;
     }
-    // `blocks` is a constant, so only one arm survives.
     match blocks - first {
-        1 => hidden_group::<T, K, 1>(x, c, inv, phi, first),
-        2 => hidden_group::<T, K, 2>(x, c, inv, phi, first),
-        3 => hidden_group::<T, K, 3>(x, c, inv, phi, first),
+        1 => hidden_group::<T, K, 1>(x, c, inv, phi, first, act),
+        2 => hidden_group::<T, K, 2>(x, c, inv, phi, first, act),
+        3 => hidden_group::<T, K, 3>(x, c, inv, phi, first, act),
         _ => {}
     }
 }
@@ -261,6 +264,7 @@ fn hidden_group<T: Real, const K: usize, const G: usize>(
     inv: &[T; K],
     phi: &mut [T; K],
     first: usize,
+    act: &Active<T>,
 ) {
     let base: [usize; G] = core::array::from_fn(|g| core::cmp::min((first + g) * LANES, K - LANES));
     let mut d2 = [[T::zero(); LANES]; G];
@@ -277,8 +281,29 @@ fn hidden_group<T: Real, const K: usize, const G: usize>(
     for g in 0..G {
         let (Some(iv), Some(out)) = (block(inv, base[g]), block_mut(phi, base[g])) else { return };
         for l in 0..LANES {
-            out[l] = T::exp_nonpos(-(d2[g][l] * iv[l]));
+            let p = T::exp_nonpos(-(d2[g][l] * iv[l]));
+            let keep = base[g] + l < act.active && p >= act.threshold;
+            out[l] = if keep { p } else { T::zero() };
         }
+    }
+}
+
+/// Which neurons a pass computes: the awake prefix `0..active` of the pool, and among
+/// those only the ones whose activation reaches `threshold` (the others output 0 and are
+/// not updated). `Active::all()` (every neuron, threshold 0) is the plain law: every
+/// mask is then true and the passes are bit-identical to unmasked ones.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Active<T: Real> {
+    /// Awake neurons are the slots `0..active`; `phi` is 0 beyond.
+    pub(crate) active: usize,
+    /// Activations below this are treated as 0: no output, no update.
+    pub(crate) threshold: T,
+}
+
+impl<T: Real> Active<T> {
+    /// Every neuron of a `K`-pool, no threshold.
+    pub(crate) fn all(k: usize) -> Self {
+        Self { active: k, threshold: T::zero() }
     }
 }
 
@@ -304,12 +329,13 @@ fn weights_body<T: Real, const K: usize>(
     phi: &SVector<T, K>,
     pass: &Pass<T>,
     prior: &SMatrix<T, K, 3>,
+    act: &Active<T>,
 ) -> (Vector3<T>, T) {
     let z = Vector3::zeros();
     match pass {
-        Pass::Output => weights_loop::<T, K, false, false>(weights, phi, &z, &z, &z, prior),
-        Pass::Update { a, b } => weights_loop::<T, K, true, false>(weights, phi, a, b, &z, prior),
-        Pass::UpdateToward { a, b, c } => weights_loop::<T, K, true, true>(weights, phi, a, b, c, prior),
+        Pass::Output => weights_loop::<T, K, false, false>(weights, phi, &z, &z, &z, prior, act),
+        Pass::Update { a, b } => weights_loop::<T, K, true, false>(weights, phi, a, b, &z, prior, act),
+        Pass::UpdateToward { a, b, c } => weights_loop::<T, K, true, true>(weights, phi, a, b, c, prior, act),
     }
 }
 
@@ -321,6 +347,7 @@ fn weights_loop<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool>(
     b: &Vector3<T>,
     c: &Vector3<T>,
     prior: &SMatrix<T, K, 3>,
+    act: &Active<T>,
 ) -> (Vector3<T>, T) {
     let w = &mut weights.data.0;
     let wp = &prior.data.0;
@@ -331,7 +358,7 @@ fn weights_loop<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool>(
     let mut n2 = [[T::zero(); LANES]; 3];
     for j in 0..3 {
         let ab = [a[j], b[j], c[j]];
-        weights_column::<T, K, UPDATE, PRIOR>(&mut w[j], phi, &wp[j], ab, &mut f[j], &mut n2[j]);
+        weights_column::<T, K, UPDATE, PRIOR>(&mut w[j], phi, &wp[j], ab, &mut f[j], &mut n2[j], act);
     }
     let f_hat = Vector3::new(sum_lanes(&f[0]), sum_lanes(&f[1]), sum_lanes(&f[2]));
     (f_hat, sum_columns(&n2))
@@ -352,35 +379,39 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool
     abc: [T; 3],
     f: &mut [T; LANES],
     n2: &mut [T; LANES],
+    act: &Active<T>,
 ) {
     let [aj, bj, cj] = abc;
-    if K < LANES {
-        for i in 0..K {
+    let n = act.active.min(K);
+    if K < LANES || n < LANES {
+        for i in 0..n {
             let (wi, pi) = (w[i], phi[i]);
-            f[i] += wi * pi;
+            f[i % LANES] += wi * pi;
             if UPDATE {
                 let mut nw = aj * wi + bj * pi;
                 if PRIOR {
                     nw += cj * wp[i];
                 }
+                let nw = if pi >= act.threshold { nw } else { wi };
                 w[i] = nw;
-                n2[i] += nw * nw;
+                n2[i % LANES] += nw * nw;
             }
         }
         return;
     }
-    for blk in 0..K / LANES {
+    let thr = act.threshold;
+    for blk in 0..n / LANES {
         let o = blk * LANES;
         let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
-        weights_block::<T, UPDATE, PRIOR>(wb, p, pb, abc, f, n2, 0);
+        weights_block::<T, UPDATE, PRIOR>(wb, p, pb, abc, f, n2, 0, thr);
     }
     // The last block moved back to end at K, its already counted lanes masked out.
     // Adding the masked lanes' 0 changes nothing: an accumulator that starts at +0 can
     // never become -0.
-    if K % LANES != 0 {
-        let o = K - LANES;
+    if n % LANES != 0 {
+        let o = n - LANES;
         let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
-        weights_block::<T, UPDATE, PRIOR>(wb, p, pb, abc, f, n2, LANES - K % LANES);
+        weights_block::<T, UPDATE, PRIOR>(wb, p, pb, abc, f, n2, LANES - n % LANES, thr);
     }
 }
 
@@ -394,6 +425,7 @@ fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool>(
     f: &mut [T; LANES],
     n2: &mut [T; LANES],
     skip: usize,
+    threshold: T,
 ) {
     for l in 0..LANES {
         let fresh = l >= skip;
@@ -405,6 +437,8 @@ fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool>(
             if PRIOR {
                 nw += cj * pb[l];
             }
+            // A far neuron (activation below the threshold) keeps its weight.
+            let nw = if pi >= threshold { nw } else { wi };
             let sq = nw * nw;
             n2[l] += if fresh { sq } else { T::zero() };
             wb[l] = if fresh { nw } else { wi };
@@ -420,14 +454,15 @@ fn pass_body<T: Real, const K: usize>(
     phi: &mut SVector<T, K>,
     pass: &Pass<T>,
     prior: &SMatrix<T, K, 3>,
+    act: &Active<T>,
 ) -> (Vector3<T>, T) {
-    hidden_body(x, &net.centres, &net.inv_two_sigma2, phi);
-    weights_body(&mut net.weights, phi, pass, prior)
+    hidden_body(x, &net.centres, &net.inv_two_sigma2, phi, act);
+    weights_body(&mut net.weights, phi, pass, prior, act)
 }
 
 #[inline(always)]
 fn hidden_only<T: Real, const K: usize>(x: &[T; INPUTS], net: &Network<T, K>, phi: &mut SVector<T, K>) {
-    hidden_body(x, &net.centres, &net.inv_two_sigma2, phi);
+    hidden_body(x, &net.centres, &net.inv_two_sigma2, phi, &Active::all(K));
 }
 
 /// An instruction set the kernels have a copy for.
@@ -528,7 +563,7 @@ macro_rules! dispatched {
 dispatched! {
     /// Steps 7, 8 and 12: the hidden layer into `phi`, then `f_hat` and the weight update
     /// ([`Pass`]). Returns `f_hat` (weights before the update) and `||W_new||_F^2`.
-    fn pass / pass_on(x: &[T; INPUTS], net: &mut Network<T, K>, phi: &mut SVector<T, K>, pass: &Pass<T>, prior: &SMatrix<T, K, 3>) -> (Vector3<T>, T) = pass_body
+    fn pass / pass_on(x: &[T; INPUTS], net: &mut Network<T, K>, phi: &mut SVector<T, K>, pass: &Pass<T>, prior: &SMatrix<T, K, 3>, act: &Active<T>) -> (Vector3<T>, T) = pass_body
 }
 
 dispatched! {
@@ -586,13 +621,13 @@ mod tests {
             let prior = random_network::<T, K>(&mut rng).weights;
             for pass in [Pass::Update { a, b }, Pass::Output, Pass::UpdateToward { a, b, c }] {
                 let (mut net_b, mut phi_b) = (net0.clone(), SVector::<T, K>::zeros());
-                let (f_b, n2_b) = pass_on(base, &x, &mut net_b, &mut phi_b, &pass, &prior);
+                let (f_b, n2_b) = pass_on(base, &x, &mut net_b, &mut phi_b, &pass, &prior, &Active::all(K));
                 let mut phi_h = SVector::<T, K>::zeros();
                 hidden_on(base, &x, &net0, &mut phi_h);
                 assert!(bits(phi_h.as_slice()).eq(bits(phi_b.as_slice())));
                 for kernel in others.iter().flatten() {
                     let (mut net_k, mut phi_k) = (net0.clone(), SVector::<T, K>::zeros());
-                    let (f_k, n2_k) = pass_on(*kernel, &x, &mut net_k, &mut phi_k, &pass, &prior);
+                    let (f_k, n2_k) = pass_on(*kernel, &x, &mut net_k, &mut phi_k, &pass, &prior, &Active::all(K));
                     let isa = kernel.isa();
                     assert!(bits(phi_k.as_slice()).eq(bits(phi_b.as_slice())), "phi, {isa:?}, K = {K}");
                     assert!(bits(f_k.as_slice()).eq(bits(f_b.as_slice())), "f_hat, {isa:?}, K = {K}");
@@ -640,7 +675,7 @@ mod tests {
             let b = Vector3::from_fn(|_, _| uniform(&mut rng, -0.1, 0.1));
             let mut net = net0.clone();
             let mut phi = SVector::<f64, K>::zeros();
-            let (f_hat, n2) = pass(&x, &mut net, &mut phi, &Pass::Update { a, b }, &SMatrix::zeros());
+            let (f_hat, n2) = pass(&x, &mut net, &mut phi, &Pass::Update { a, b }, &SMatrix::zeros(), &Active::all(K));
             let close = |got: f64, want: f64| (got - want).abs() <= 1e-13 * want.abs().max(1e-300);
             let mut f_want = [0.0; 3];
             let mut n2_want = 0.0;
@@ -666,13 +701,13 @@ mod tests {
             }
             assert!(close(n2, n2_want), "||W||^2, K = {K}");
             assert!(close(frobenius2(&net.weights), n2_want));
-            let f_out = pass(&x, &mut net0.clone(), &mut phi, &Pass::Output, &SMatrix::zeros()).0;
+            let f_out = pass(&x, &mut net0.clone(), &mut phi, &Pass::Output, &SMatrix::zeros(), &Active::all(K)).0;
             assert!(bits(f_out.as_slice()).eq(bits(f_hat.as_slice())), "Output and Update give the same f_hat");
             // The leak toward a prior: w <- a w + b phi + c wp.
             let prior = random_network::<f64, K>(&mut rng).weights;
             let c = Vector3::from_fn(|_, _| uniform(&mut rng, 0.0, 0.1));
             let mut net_p = net0.clone();
-            let f_p = pass(&x, &mut net_p, &mut phi, &Pass::UpdateToward { a, b, c }, &prior).0;
+            let f_p = pass(&x, &mut net_p, &mut phi, &Pass::UpdateToward { a, b, c }, &prior, &Active::all(K)).0;
             assert!(bits(f_p.as_slice()).eq(bits(f_hat.as_slice())), "f_hat uses the weights before the update");
             for i in 0..K {
                 for j in 0..3 {
