@@ -46,6 +46,17 @@ pub trait Real: RealField + Copy + sealed::Sealed {
 
     /// Lossy conversion to `f64`, for reporting.
     fn to_f64(self) -> f64;
+
+    /// Size of the scalar in bytes (4 or 8): its tag in a saved state.
+    const BYTES: usize;
+
+    /// Writes the little-endian bytes of `self` to `out[..BYTES]`. Returns `false`, and
+    /// writes nothing, when `out` is shorter than `BYTES`.
+    fn write_le(self, out: &mut [u8]) -> bool;
+
+    /// Reads a value from the little-endian bytes `b[..BYTES]`, bit for bit (NaN payloads
+    /// and signed zeros included); `None` when `b` is shorter than `BYTES`.
+    fn read_le(b: &[u8]) -> Option<Self>;
 }
 
 impl Real for f64 {
@@ -68,16 +79,19 @@ impl Real for f64 {
         let n = t - MAGIC;
         let r = (xc - n * LN2_HI) - n * LN2_LO;
         // Taylor series to degree 13 on |r| <= ln2 / 2: the remainder is below 2^-56.
-        let mut p = 1.0 / 6_227_020_800.0;
-        p = p * r + 1.0 / 479_001_600.0;
-        p = p * r + 1.0 / 39_916_800.0;
-        p = p * r + 1.0 / 3_628_800.0;
-        p = p * r + 1.0 / 362_880.0;
-        p = p * r + 1.0 / 40_320.0;
-        p = p * r + 1.0 / 5_040.0;
-        p = p * r + 1.0 / 720.0;
-        p = p * r + 1.0 / 120.0;
-        p = p * r + 1.0 / 24.0;
+        // The terms from r^5 on (at most 2^-12 of the result) are summed by Estrin's
+        // scheme, which shortens the chain of dependent multiply-adds; the five leading
+        // terms, which carry the rounding, by Horner's.
+        let r2 = r * r;
+        let r4 = r2 * r2;
+        let q01 = 1.0 / 120.0 + r * (1.0 / 720.0);
+        let q23 = 1.0 / 5_040.0 + r * (1.0 / 40_320.0);
+        let q45 = 1.0 / 362_880.0 + r * (1.0 / 3_628_800.0);
+        let q67 = 1.0 / 39_916_800.0 + r * (1.0 / 479_001_600.0);
+        let q03 = q01 + r2 * q23;
+        let q47 = q45 + r2 * q67;
+        let q = (q03 + r4 * q47) + (r4 * r4) * (1.0 / 6_227_020_800.0);
+        let mut p = q * r + 1.0 / 24.0;
         p = p * r + 1.0 / 6.0;
         p = p * r + 0.5;
         p = p * r + 1.0;
@@ -114,6 +128,24 @@ impl Real for f64 {
     fn to_f64(self) -> f64 {
         self
     }
+
+    const BYTES: usize = 8;
+
+    #[inline]
+    fn write_le(self, out: &mut [u8]) -> bool {
+        match out.first_chunk_mut::<8>() {
+            Some(c) => {
+                *c = self.to_le_bytes();
+                true
+            }
+            None => false,
+        }
+    }
+
+    #[inline]
+    fn read_le(b: &[u8]) -> Option<f64> {
+        b.first_chunk::<8>().map(|c| f64::from_le_bytes(*c))
+    }
 }
 
 impl Real for f32 {
@@ -136,12 +168,11 @@ impl Real for f32 {
         let n = t - MAGIC;
         let r = (xc - n * LN2_HI) - n * LN2_LO;
         // Taylor series to degree 7 on |r| <= ln2 / 2: the remainder is below 2^-27.
-        let mut p = 1.0 / 5_040.0;
-        p = p * r + 1.0 / 720.0;
-        p = p * r + 1.0 / 120.0;
-        p = p * r + 1.0 / 24.0;
-        p = p * r + 1.0 / 6.0;
-        p = p * r + 0.5;
+        // The terms from r^3 on (at most 2^-7 of the result) by Estrin's scheme, which
+        // shortens the chain of dependent multiply-adds; the leading ones by Horner's.
+        let r2 = r * r;
+        let q = (1.0 / 6.0 + r * (1.0 / 24.0)) + r2 * ((1.0 / 120.0 + r * (1.0 / 720.0)) + r2 * (1.0 / 5_040.0));
+        let mut p = q * r + 0.5;
         p = p * r + 1.0;
         p = p * r + 1.0;
         let ni = t.to_bits().wrapping_sub(MAGIC.to_bits());
@@ -175,6 +206,24 @@ impl Real for f32 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self as f64
+    }
+
+    const BYTES: usize = 4;
+
+    #[inline]
+    fn write_le(self, out: &mut [u8]) -> bool {
+        match out.first_chunk_mut::<4>() {
+            Some(c) => {
+                *c = self.to_le_bytes();
+                true
+            }
+            None => false,
+        }
+    }
+
+    #[inline]
+    fn read_le(b: &[u8]) -> Option<f32> {
+        b.first_chunk::<4>().map(|c| f32::from_le_bytes(*c))
     }
 }
 
