@@ -2,7 +2,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
-use crate::config::{Config, ConfigError, DtPolicy};
+use crate::config::{Config, ConfigError, Dormancy, DtPolicy};
 use crate::kinematics::Rotation;
 use crate::network::{self, Active, INPUTS, Network, NetworkError, Pass};
 use crate::{Faults, Real};
@@ -63,12 +63,14 @@ pub struct Output<T: Real> {
     pub w_norm: T,
     /// The `dt` the update actually used (after clamping), or 0 when nothing was updated.
     pub dt_used: T,
+    /// Awake neurons after this step (`K` without dormancy).
+    pub awake: usize,
     /// What went wrong or was limited in this step.
     pub faults: Faults,
 }
 
 impl<T: Real> Output<T> {
-    fn rejected(faults: Faults, w_norm: T) -> Self {
+    fn rejected(faults: Faults, w_norm: T, awake: usize) -> Self {
         let z = Vector3::zeros();
         Self {
             tau: z,
@@ -82,6 +84,7 @@ impl<T: Real> Output<T> {
             s_b: z,
             w_norm,
             dt_used: T::zero(),
+            awake,
             faults: faults | Faults::REJECTED,
         }
     }
@@ -104,6 +107,25 @@ pub struct Controller<T: Real, const K: usize> {
     elapsed: T,
     /// How long `||s||` has been above the divergence bound.
     diverging: T,
+    /// What step 12 leaks toward when `leak_to_prior` is set: the prior's weights, with
+    /// the rows of slots that novelty re-placed set to 0.
+    leak: SMatrix<T, K, 3>,
+    /// Dormancy: the awake neurons are the slots `0..awake` (all `K` without dormancy).
+    awake: usize,
+    /// Per slot: the operation time at which it last reached the activation threshold
+    /// (awake), or went to sleep (asleep).
+    stamp: SVector<T, K>,
+    /// Per slot: has its activation ever reached the threshold (or was it placed)?
+    used: [bool; K],
+    /// Per slot: a permanent id (slots move when neurons sleep and wake).
+    ids: [u32; K],
+    /// Next sleeping slot (offset past `awake`) to test for waking.
+    wake_cursor: usize,
+    /// `sum of squares` of the sleeping neurons' weights, which the passes do not see.
+    asleep_n2: T,
+    /// `-ln(activation_threshold)`: a sleeping neuron with `d^2 / (2 sigma^2)` at most
+    /// this is near enough to wake.
+    cutoff: T,
     /// `||W||_F^2`, kept in step with the weights (the update pass computes it for free).
     w_norm2: T,
     /// Hidden-layer output of the last accepted step.
@@ -148,6 +170,17 @@ impl<T: Real, const K: usize> Controller<T, K> {
         Self {
             config,
             prior: net.clone(),
+            leak: net.weights,
+            awake: K,
+            stamp: SVector::zeros(),
+            used: [false; K],
+            ids: core::array::from_fn(|i| i as u32),
+            wake_cursor: 0,
+            asleep_n2: T::zero(),
+            cutoff: match &config.dormancy {
+                Some(d) if d.activation_threshold > T::zero() => -d.activation_threshold.ln(),
+                _ => T::of(f64::INFINITY),
+            },
             net,
             elapsed: T::zero(),
             diverging: T::zero(),
@@ -193,6 +226,17 @@ impl<T: Real, const K: usize> Controller<T, K> {
         self.net.weights()
     }
 
+    /// Number of awake neurons (`K` without dormancy). They are the first rows.
+    pub fn awake(&self) -> usize {
+        self.awake
+    }
+
+    /// The permanent id of the neuron in each row (rows move when neurons sleep and wake;
+    /// without dormancy row `i` holds neuron `i`).
+    pub fn neuron_ids(&self) -> &[u32; K] {
+        &self.ids
+    }
+
     /// Hidden-layer activations `phi` of the last accepted step (zeros before the first).
     pub fn phi(&self) -> &SVector<T, K> {
         &self.phi
@@ -218,6 +262,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// `||W||_F > w_max`.
     pub fn set_weights(&mut self, w: &SMatrix<T, K, 3>) -> Result<(), NetworkError> {
         self.w_norm2 = self.net.set_weights(w, self.config.w_max)?;
+        self.asleep_n2 = self.sleeping_norm2();
         Ok(())
     }
 
@@ -232,6 +277,8 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// The online network becomes a copy of the prior; the clock keeps running.
     pub fn reset_to_prior(&mut self) {
         self.net = self.prior.clone();
+        self.leak = self.prior.weights;
+        self.asleep_n2 = self.sleeping_norm2();
         self.w_norm2 = network::frobenius2(&self.net.weights);
         self.phi = SVector::zeros();
         self.diverging = T::zero();
@@ -257,13 +304,13 @@ impl<T: Real, const K: usize> Controller<T, K> {
             faults |= Faults::DT_NOT_POSITIVE;
         }
         if !faults.is_empty() {
-            return Output::rejected(faults, self.weight_norm());
+            return Output::rejected(faults, self.weight_norm(), self.awake);
         }
         let dt = if dt > cfg.dt_max {
             faults |= Faults::DT_ABOVE_MAX;
             match cfg.dt_policy {
                 DtPolicy::Clamp => cfg.dt_max,
-                DtPolicy::Refuse => return Output::rejected(faults, self.weight_norm()),
+                DtPolicy::Refuse => return Output::rejected(faults, self.weight_norm(), self.awake),
             }
         } else {
             dt
@@ -322,12 +369,16 @@ impl<T: Real, const K: usize> Controller<T, K> {
             && [&e, &de, &s, &feedback, &ddq_r, &pd].iter().all(|v| in_range(v))
             && ns <= r;
         if !ok {
-            return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm());
+            return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm(), self.awake);
         }
 
         // Steps 7, 8 and 12-13 (the hidden layer and one fused pass over W). The update's
         // growth is bounded by |w_new| <= |w| (1 + dt g zeta ||s||) + dt g |s_b|, checked
         // against `w_safe` before anything runs.
+        let act = match &cfg.dormancy {
+            Some(d) => Active { active: self.awake, threshold: d.activation_threshold },
+            None => Active::all(K),
+        };
         let dtg = cfg.gamma * dt;
         let g_max = dtg.max();
         let wn = self.weight_norm();
@@ -340,21 +391,22 @@ impl<T: Real, const K: usize> Controller<T, K> {
             let a = Vector3::repeat(T::one()) - c;
             let b = dtg.component_mul(&s_b);
             let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
-            let (f_hat, n2) =
-                network::pass(&x, &mut self.net, &mut self.phi, &pass, &self.prior.weights, &Active::all(K));
-            self.w_norm2 = n2;
+            let (f_hat, n2) = network::pass(&x, &mut self.net, &mut self.phi, &pass, &self.leak, &act);
+            // The passes see the awake rows only; sleeping weights are unchanged.
+            self.w_norm2 = n2 + self.asleep_n2;
             let norm = T::sqrt_fast(n2);
             if norm > cfg.w_max {
                 // Scale a hair below w_max so that round-off never leaves ||W|| above it.
                 let k = cfg.w_max / norm * (T::one() - T::of(8.0) * T::EPS);
                 network::scale_weights(&mut self.net.weights, k);
                 self.w_norm2 = network::frobenius2(&self.net.weights);
+                self.asleep_n2 = self.sleeping_norm2();
                 faults |= Faults::WEIGHT_BOUND;
             }
             (f_hat, self.weight_norm())
         } else {
             faults |= Faults::ADAPTATION_HELD;
-            (network::pass(&x, &mut self.net, &mut self.phi, &Pass::Output, &self.prior.weights, &Active::all(K)).0, wn)
+            (network::pass(&x, &mut self.net, &mut self.phi, &Pass::Output, &self.leak, &act).0, wn)
         };
 
         let mut tau = network + feedback + robust;
@@ -363,7 +415,13 @@ impl<T: Real, const K: usize> Controller<T, K> {
         }
         self.elapsed += dt;
         let mut w_norm = w_norm;
-        if let Some(d) = &cfg.divergence {
+        let (dormancy, divergence) = (cfg.dormancy, cfg.divergence);
+        if let Some(d) = dormancy {
+            if self.dormancy_step(&d, &x, ns) {
+                w_norm = self.weight_norm();
+            }
+        }
+        if let Some(d) = divergence {
             if ns > d.s_bound {
                 self.diverging += dt;
                 if self.diverging >= d.window {
@@ -376,7 +434,174 @@ impl<T: Real, const K: usize> Controller<T, K> {
                 self.diverging = T::zero();
             }
         }
-        Output { tau, network, feedback, robust, pd, e, de, s, s_b, w_norm, dt_used: dt, faults }
+        Output { tau, network, feedback, robust, pd, e, de, s, s_b, w_norm, dt_used: dt, awake: self.awake, faults }
+    }
+}
+
+/// Dormancy bookkeeping (see [`Dormancy`] for the rules).
+impl<T: Real, const K: usize> Controller<T, K> {
+    /// Sum of squares of the sleeping rows' weights.
+    fn sleeping_norm2(&self) -> T {
+        let mut n2 = T::zero();
+        for j in 0..3 {
+            for i in self.awake..K {
+                let w = self.net.weights[(i, j)];
+                n2 += w * w;
+            }
+        }
+        n2
+    }
+
+    /// Exchanges rows `i` and `j` of everything kept per neuron.
+    fn swap_slots(&mut self, i: usize, j: usize) {
+        if i == j {
+            return;
+        }
+        for net in [&mut self.net, &mut self.prior] {
+            net.centres.swap_rows(i, j);
+            net.widths.swap_rows(i, j);
+            net.inv_two_sigma2.swap_rows(i, j);
+            net.weights.swap_rows(i, j);
+        }
+        self.leak.swap_rows(i, j);
+        self.phi.swap_rows(i, j);
+        self.stamp.swap_rows(i, j);
+        self.used.swap(i, j);
+        self.ids.swap(i, j);
+    }
+
+    /// `d^2 / (2 sigma^2)` of row `i` from the scaled input `x`.
+    fn z(&self, i: usize, x: &[T; INPUTS]) -> T {
+        let mut d2 = T::zero();
+        for (k, &xk) in x.iter().enumerate() {
+            let d = xk - self.net.centres[(i, k)];
+            d2 += d * d;
+        }
+        d2 * self.net.inv_two_sigma2[i]
+    }
+
+    fn wake(&mut self, i: usize) {
+        let a = self.awake;
+        self.swap_slots(i, a);
+        self.stamp[a] = self.elapsed;
+        self.awake += 1;
+    }
+
+    fn sleep(&mut self, i: usize) {
+        self.awake -= 1;
+        let a = self.awake;
+        self.swap_slots(i, a);
+        self.phi[a] = T::zero();
+        self.stamp[a] = self.elapsed;
+    }
+
+    /// Rules 2-4 of [`Dormancy`] after an accepted step. Returns whether any neuron moved
+    /// or was placed (the cached norms are then refreshed).
+    fn dormancy_step(&mut self, d: &Dormancy<T>, x: &[T; INPUTS], ns: T) -> bool {
+        let thr = d.activation_threshold;
+        let now = self.elapsed;
+        let near = |p: T| p > T::zero() && p >= thr;
+        let mut max_phi = T::zero();
+        for i in 0..self.awake {
+            let p = self.phi[i];
+            if near(p) {
+                self.stamp[i] = now;
+                self.used[i] = true;
+            }
+            max_phi = max_phi.max(p);
+        }
+        let mut moved = false;
+        // Rule 2, from the end so that a swap never skips a row. A zero threshold means
+        // nothing is ever far, so nothing sleeps.
+        if thr > T::zero() {
+            let mut i = self.awake;
+            while i > 0 {
+                i -= 1;
+                if !near(self.phi[i]) && now - self.stamp[i] >= d.sleep_after {
+                    self.sleep(i);
+                    moved = true;
+                }
+            }
+        }
+        // Rule 3: a few sleeping rows, round-robin.
+        for _ in 0..d.wake_checks {
+            let asleep = K - self.awake;
+            if asleep == 0 {
+                break;
+            }
+            self.wake_cursor %= asleep;
+            let i = self.awake + self.wake_cursor;
+            if self.z(i, x) <= self.cutoff {
+                self.wake(i);
+                moved = true;
+            } else {
+                self.wake_cursor += 1;
+            }
+        }
+        // Rule 4.
+        if d.novelty_threshold > T::zero() && max_phi < d.novelty_threshold && ns >= d.s_floor {
+            moved |= self.novelty(d, x);
+        }
+        if moved {
+            self.asleep_n2 = self.sleeping_norm2();
+            self.w_norm2 = network::frobenius2(&self.net.weights);
+        }
+        moved
+    }
+
+    /// Wakes the nearest sleeping neuron within reach, or places a slot at `x`.
+    fn novelty(&mut self, d: &Dormancy<T>, x: &[T; INPUTS]) -> bool {
+        let mut best: Option<(T, usize)> = None;
+        for i in self.awake..K {
+            let z = self.z(i, x);
+            if z <= self.cutoff && best.is_none_or(|(bz, _)| z < bz) {
+                best = Some((z, i));
+            }
+        }
+        if let Some((_, i)) = best {
+            self.wake(i);
+            return true;
+        }
+        // A never-used slot first (asleep before awake), else the longest-idle sleeping one.
+        let never = |c: &Self, lo: usize, hi: usize| (lo..hi).find(|&i| !c.used[i]);
+        let mut oldest: Option<usize> = None;
+        for i in self.awake..K {
+            if oldest.is_none_or(|j| self.stamp[i] < self.stamp[j]) {
+                oldest = Some(i);
+            }
+        }
+        let Some(slot) = never(self, self.awake, K).or_else(|| never(self, 0, self.awake)).or(oldest) else {
+            return false;
+        };
+        // Width from the distance to the nearest other centre (scaled input units).
+        let mut nearest = T::MAX;
+        for i in (0..K).filter(|&i| i != slot) {
+            let mut d2 = T::zero();
+            for (k, &xk) in x.iter().enumerate() {
+                let dd = xk - self.net.centres[(i, k)];
+                d2 += dd * dd;
+            }
+            nearest = nearest.min(d2);
+        }
+        let sigma = if nearest < T::MAX { d.width_factor * T::sqrt_fast(nearest) } else { d.max_width };
+        let sigma = sigma.max(d.min_width).min(d.max_width);
+        let Ok(inv) = network::check_width(sigma) else { return false };
+        for (k, &xk) in x.iter().enumerate() {
+            self.net.centres[(slot, k)] = xk;
+        }
+        self.net.widths[slot] = sigma;
+        self.net.inv_two_sigma2[slot] = inv;
+        for j in 0..3 {
+            self.net.weights[(slot, j)] = T::zero();
+            self.leak[(slot, j)] = T::zero();
+        }
+        self.used[slot] = true;
+        if slot >= self.awake {
+            self.wake(slot);
+        } else {
+            self.stamp[slot] = self.elapsed;
+        }
+        true
     }
 }
 
