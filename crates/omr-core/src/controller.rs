@@ -5,7 +5,10 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use crate::config::{Config, ConfigError, Dormancy, DtPolicy};
 use crate::kinematics::Rotation;
 use crate::network::{self, Active, INPUTS, Network, NetworkError, Pass};
+use crate::wheels::{Allocation, WheelLayout};
 use crate::{Faults, Real};
+
+pub mod persist;
 
 /// What the controller measures and is asked to follow at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -126,6 +129,9 @@ pub struct Controller<T: Real, const K: usize> {
     /// `-ln(activation_threshold)`: a sleeping neuron with `d^2 / (2 sigma^2)` at most
     /// this is near enough to wake.
     cutoff: T,
+    /// The wrench of the previous [`Controller::step_with_wheels`] if its allocation
+    /// saturated: this step's learning term is held for the outputs that would deepen it.
+    saturated: Option<Vector3<T>>,
     /// `||W||_F^2`, kept in step with the weights (the update pass computes it for free).
     w_norm2: T,
     /// Hidden-layer output of the last accepted step.
@@ -177,6 +183,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             ids: core::array::from_fn(|i| i as u32),
             wake_cursor: 0,
             asleep_n2: T::zero(),
+            saturated: None,
             cutoff: match &config.dormancy {
                 Some(d) if d.activation_threshold > T::zero() => -d.activation_threshold.ln(),
                 _ => T::of(f64::INFINITY),
@@ -272,6 +279,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
     pub fn reset(&mut self) {
         self.reset_to_prior();
         self.elapsed = T::zero();
+        self.saturated = None;
     }
 
     /// The online network becomes a copy of the prior; the clock keeps running.
@@ -389,7 +397,17 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let (network, w_norm) = if leak <= self.w_safe && growth.is_finite() && growth <= self.w_safe {
             let c = dtg * (cfg.zeta * ns);
             let a = Vector3::repeat(T::one()) - c;
-            let b = dtg.component_mul(&s_b);
+            let mut b = dtg.component_mul(&s_b);
+            // Anti-windup: while the wheels saturate, do not learn in the direction that
+            // deepens the saturation (an output whose s_b has the sign of the saturated wrench).
+            if let Some(t) = self.saturated {
+                for j in 0..3 {
+                    if s_b[j] * t[j] > T::zero() {
+                        b[j] = T::zero();
+                        faults |= Faults::ANTI_WINDUP;
+                    }
+                }
+            }
             let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
             let (f_hat, n2) = network::pass(&x, &mut self.net, &mut self.phi, &pass, &self.leak, &act);
             // The passes see the awake rows only; sleeping weights are unchanged.
@@ -435,6 +453,35 @@ impl<T: Real, const K: usize> Controller<T, K> {
             }
         }
         Output { tau, network, feedback, robust, pd, e, de, s, s_b, w_norm, dt_used: dt, awake: self.awake, faults }
+    }
+}
+
+impl<T: Real, const K: usize> Controller<T, K> {
+    /// A step followed by the wheel allocation of its wrench
+    /// ([`WheelLayout::allocate`]: minimum-norm torques, scaled as a whole to the torque
+    /// limit).
+    ///
+    /// Adaptation under saturation: when this allocation had to scale the wrench down,
+    /// the *next* step holds the learning term `dt phi s_b[j] gamma_j` of every output `j`
+    /// with `s_b[j] * tau[j] > 0`, i.e. the outputs whose learning would push the wrench
+    /// further into the limit ([`Faults::ANTI_WINDUP`]); the e-modification leak still
+    /// acts, so `||W||` cannot grow from them. Outputs pulling out of saturation keep
+    /// learning. A rejected step allocates zero torques and leaves this state as it was.
+    pub fn step_with_wheels<const N: usize>(
+        &mut self,
+        input: &Input<T>,
+        dt: T,
+        wheels: &WheelLayout<T, N>,
+    ) -> (Output<T>, Allocation<T, N>) {
+        let mut out = self.step(input, dt);
+        let alloc = wheels.allocate(&out.tau);
+        if !out.faults.is_rejected() {
+            self.saturated = alloc.saturated().then_some(out.tau);
+            if alloc.saturated() {
+                out.faults |= Faults::SATURATED;
+            }
+        }
+        (out, alloc)
     }
 }
 

@@ -30,6 +30,12 @@ bitflags::bitflags! {
         /// The divergence monitor tripped: the online network was reset to the prior at
         /// the end of this step. Informational: this step's wrench was computed normally.
         const PRIOR_RESET = 1 << 8;
+        /// [`Controller::step_with_wheels`](crate::Controller::step_with_wheels): the wheel
+        /// allocation of this step's wrench saturated and was scaled down. Informational.
+        const SATURATED = 1 << 9;
+        /// The learning term of at least one output was held because the previous step's
+        /// wheels saturated in the direction it would push (anti-windup).
+        const ANTI_WINDUP = 1 << 10;
     }
 }
 
