@@ -15,6 +15,7 @@ mod real;
 pub mod wheels;
 
 pub use config::{Config, ConfigError, Divergence, Dormancy, DtPolicy, PdAssist};
+pub use controller::persist::{self, PersistError};
 pub use controller::{Controller, Input, Output, PaperController, wrap_angle};
 pub use faults::Faults;
 pub use kinematics::Rotation;
