@@ -217,7 +217,7 @@ const GROUP: usize = 4;
 /// blocking (the sum over the 12 inputs runs input by input), so the grouping and the
 /// overlapped last block change nothing in the values.
 #[inline(always)]
-fn hidden_body<T: Real, const K: usize>(
+fn hidden_body<T: Real, const K: usize, const MASKED: bool>(
     x: &[T; INPUTS],
     centres: &SMatrix<T, K, INPUTS>,
     inv_two_sigma2: &SVector<T, K>,
@@ -227,7 +227,8 @@ fn hidden_body<T: Real, const K: usize>(
     let c = &centres.data.0;
     let [inv] = &inv_two_sigma2.data.0;
     let [phi] = &mut phi.data.0;
-    let n = act.active.min(K);
+    // Unmasked (every neuron, no threshold), `n` is the constant `K`.
+    let n = if MASKED { act.active.min(K) } else { K };
     if K < LANES {
         for i in 0..n {
             let mut d2 = T::zero();
@@ -236,7 +237,7 @@ fn hidden_body<T: Real, const K: usize>(
                 d2 += d * d;
             }
             let p = T::exp_nonpos(-(d2 * inv[i]));
-            phi[i] = if p >= act.threshold { p } else { T::zero() };
+            phi[i] = if !MASKED || p >= act.threshold { p } else { T::zero() };
         }
         return;
     }
@@ -244,13 +245,13 @@ fn hidden_body<T: Real, const K: usize>(
     let blocks = n.div_ceil(LANES);
     let mut first = 0;
     while first + GROUP <= blocks {
-        hidden_group::<T, K, GROUP>(x, c, inv, phi, first, act);
+        hidden_group::<T, K, GROUP, MASKED>(x, c, inv, phi, first, act);
         first += GROUP;
     }
     match blocks - first {
-        1 => hidden_group::<T, K, 1>(x, c, inv, phi, first, act),
-        2 => hidden_group::<T, K, 2>(x, c, inv, phi, first, act),
-        3 => hidden_group::<T, K, 3>(x, c, inv, phi, first, act),
+        1 => hidden_group::<T, K, 1, MASKED>(x, c, inv, phi, first, act),
+        2 => hidden_group::<T, K, 2, MASKED>(x, c, inv, phi, first, act),
+        3 => hidden_group::<T, K, 3, MASKED>(x, c, inv, phi, first, act),
         _ => {}
     }
 }
@@ -258,7 +259,7 @@ fn hidden_body<T: Real, const K: usize>(
 /// `G` blocks of `LANES` neurons, blocks `first..first + G`; a block that would run past
 /// `K` is moved back to start at `K - LANES` (requires `K >= LANES`).
 #[inline(always)]
-fn hidden_group<T: Real, const K: usize, const G: usize>(
+fn hidden_group<T: Real, const K: usize, const G: usize, const MASKED: bool>(
     x: &[T; INPUTS],
     c: &[[T; K]; INPUTS],
     inv: &[T; K],
@@ -282,7 +283,7 @@ fn hidden_group<T: Real, const K: usize, const G: usize>(
         let (Some(iv), Some(out)) = (block(inv, base[g]), block_mut(phi, base[g])) else { return };
         for l in 0..LANES {
             let p = T::exp_nonpos(-(d2[g][l] * iv[l]));
-            let keep = base[g] + l < act.active && p >= act.threshold;
+            let keep = !MASKED || (base[g] + l < act.active && p >= act.threshold);
             out[l] = if keep { p } else { T::zero() };
         }
     }
@@ -324,7 +325,7 @@ pub(crate) enum Pass<T: Real> {
 /// Steps 8 and (for [`Pass::Update`]) 12 in one pass over `W`. Returns `f_hat = W^T phi`
 /// with the weights *before* the update, and `||W_new||_F^2` (0 for [`Pass::Output`]).
 #[inline(always)]
-fn weights_body<T: Real, const K: usize>(
+fn weights_body<T: Real, const K: usize, const MASKED: bool>(
     weights: &mut SMatrix<T, K, 3>,
     phi: &SVector<T, K>,
     pass: &Pass<T>,
@@ -333,14 +334,14 @@ fn weights_body<T: Real, const K: usize>(
 ) -> (Vector3<T>, T) {
     let z = Vector3::zeros();
     match pass {
-        Pass::Output => weights_loop::<T, K, false, false>(weights, phi, &z, &z, &z, prior, act),
-        Pass::Update { a, b } => weights_loop::<T, K, true, false>(weights, phi, a, b, &z, prior, act),
-        Pass::UpdateToward { a, b, c } => weights_loop::<T, K, true, true>(weights, phi, a, b, c, prior, act),
+        Pass::Output => weights_loop::<T, K, false, false, MASKED>(weights, phi, &z, &z, &z, prior, act),
+        Pass::Update { a, b } => weights_loop::<T, K, true, false, MASKED>(weights, phi, a, b, &z, prior, act),
+        Pass::UpdateToward { a, b, c } => weights_loop::<T, K, true, true, MASKED>(weights, phi, a, b, c, prior, act),
     }
 }
 
 #[inline(always)]
-fn weights_loop<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool>(
+fn weights_loop<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool, const MASKED: bool>(
     weights: &mut SMatrix<T, K, 3>,
     phi: &SVector<T, K>,
     a: &Vector3<T>,
@@ -358,7 +359,7 @@ fn weights_loop<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool>(
     let mut n2 = [[T::zero(); LANES]; 3];
     for j in 0..3 {
         let ab = [a[j], b[j], c[j]];
-        weights_column::<T, K, UPDATE, PRIOR>(&mut w[j], phi, &wp[j], ab, &mut f[j], &mut n2[j], act);
+        weights_column::<T, K, UPDATE, PRIOR, MASKED>(&mut w[j], phi, &wp[j], ab, &mut f[j], &mut n2[j], act);
     }
     let f_hat = Vector3::new(sum_lanes(&f[0]), sum_lanes(&f[1]), sum_lanes(&f[2]));
     (f_hat, sum_columns(&n2))
@@ -372,7 +373,7 @@ fn sum_columns<T: Real>(n2: &[[T; LANES]; 3]) -> T {
 
 /// One column of the weight pass.
 #[inline(always)]
-fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool>(
+fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool, const MASKED: bool>(
     w: &mut [T; K],
     phi: &[T; K],
     wp: &[T; K],
@@ -382,7 +383,7 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool
     act: &Active<T>,
 ) {
     let [aj, bj, cj] = abc;
-    let n = act.active.min(K);
+    let n = if MASKED { act.active.min(K) } else { K };
     if K < LANES || n < LANES {
         for i in 0..n {
             let (wi, pi) = (w[i], phi[i]);
@@ -392,7 +393,7 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool
                 if PRIOR {
                     nw += cj * wp[i];
                 }
-                let nw = if pi >= act.threshold { nw } else { wi };
+                let nw = if !MASKED || pi >= act.threshold { nw } else { wi };
                 w[i] = nw;
                 n2[i % LANES] += nw * nw;
             }
@@ -403,7 +404,7 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool
     for blk in 0..n / LANES {
         let o = blk * LANES;
         let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
-        weights_block::<T, UPDATE, PRIOR>(wb, p, pb, abc, f, n2, 0, thr);
+        weights_block::<T, UPDATE, PRIOR, MASKED>(wb, p, pb, abc, f, n2, 0, thr);
     }
     // The last block moved back to end at K, its already counted lanes masked out.
     // Adding the masked lanes' 0 changes nothing: an accumulator that starts at +0 can
@@ -411,13 +412,13 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool
     if n % LANES != 0 {
         let o = n - LANES;
         let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
-        weights_block::<T, UPDATE, PRIOR>(wb, p, pb, abc, f, n2, LANES - n % LANES, thr);
+        weights_block::<T, UPDATE, PRIOR, MASKED>(wb, p, pb, abc, f, n2, LANES - n % LANES, thr);
     }
 }
 
 /// One block of one column: lanes `skip..` are counted and updated, the others kept.
 #[inline(always)]
-fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool>(
+fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool, const MASKED: bool>(
     wb: &mut [T; LANES],
     p: &[T; LANES],
     pb: &[T; LANES],
@@ -438,7 +439,7 @@ fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool>(
                 nw += cj * pb[l];
             }
             // A far neuron (activation below the threshold) keeps its weight.
-            let nw = if pi >= threshold { nw } else { wi };
+            let nw = if !MASKED || pi >= threshold { nw } else { wi };
             let sq = nw * nw;
             n2[l] += if fresh { sq } else { T::zero() };
             wb[l] = if fresh { nw } else { wi };
@@ -456,13 +457,20 @@ fn pass_body<T: Real, const K: usize>(
     prior: &SMatrix<T, K, 3>,
     act: &Active<T>,
 ) -> (Vector3<T>, T) {
-    hidden_body(x, &net.centres, &net.inv_two_sigma2, phi, act);
-    weights_body(&mut net.weights, phi, pass, prior, act)
+    // Every neuron and no threshold (the plain law): every mask would be true, so the
+    // unmasked copy runs, with `K` a constant for the loops (bit-identical results).
+    if act.active >= K && act.threshold <= T::zero() {
+        hidden_body::<T, K, false>(x, &net.centres, &net.inv_two_sigma2, phi, act);
+        weights_body::<T, K, false>(&mut net.weights, phi, pass, prior, act)
+    } else {
+        hidden_body::<T, K, true>(x, &net.centres, &net.inv_two_sigma2, phi, act);
+        weights_body::<T, K, true>(&mut net.weights, phi, pass, prior, act)
+    }
 }
 
 #[inline(always)]
 fn hidden_only<T: Real, const K: usize>(x: &[T; INPUTS], net: &Network<T, K>, phi: &mut SVector<T, K>) {
-    hidden_body(x, &net.centres, &net.inv_two_sigma2, phi, &Active::all(K));
+    hidden_body::<T, K, false>(x, &net.centres, &net.inv_two_sigma2, phi, &Active::all(K));
 }
 
 /// An instruction set the kernels have a copy for.
