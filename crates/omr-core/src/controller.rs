@@ -108,6 +108,9 @@ pub struct Controller<T: Real, const K: usize> {
     prior: Network<T, K>,
     /// Seconds of operation: the sum of the `dt` of accepted steps (the PD fade clock).
     elapsed: T,
+    /// Kahan compensation of `elapsed`: in f32 a plain running sum of 1 ms steps drifts
+    /// by 1 % after 17 minutes and stops at 2^15 s.
+    elapsed_c: T,
     /// How long `||s||` has been above the divergence bound.
     diverging: T,
     /// What step 12 leaks toward when `leak_to_prior` is set: the prior's weights, with
@@ -190,6 +193,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             },
             net,
             elapsed: T::zero(),
+            elapsed_c: T::zero(),
             diverging: T::zero(),
             w_norm2: T::zero(),
             phi: SVector::zeros(),
@@ -279,6 +283,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
     pub fn reset(&mut self) {
         self.reset_to_prior();
         self.elapsed = T::zero();
+        self.elapsed_c = T::zero();
         self.saturated = None;
     }
 
@@ -431,7 +436,11 @@ impl<T: Real, const K: usize> Controller<T, K> {
         if cfg.pd.is_some() {
             tau += pd;
         }
-        self.elapsed += dt;
+        // Compensated sum (Kahan): `elapsed_c` holds what the last additions rounded off.
+        let y = dt - self.elapsed_c;
+        let t = self.elapsed + y;
+        self.elapsed_c = (t - self.elapsed) - y;
+        self.elapsed = t;
         let mut w_norm = w_norm;
         let (dormancy, divergence) = (cfg.dormancy, cfg.divergence);
         if let Some(d) = dormancy {

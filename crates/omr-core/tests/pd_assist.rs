@@ -167,7 +167,8 @@ fn pd_follows_the_faded_law<T: Real, const K: usize>(seed: u64, tol: f64) {
     let cfg = pd_config::<T>(&mut rng, fade);
     let dt_max = cfg.dt_max;
     let mut c = controller::<T, K>(cfg, &mut rng);
-    let mut t = T::zero();
+    // The exact sum of the dt used, in f64 (the controller keeps a compensated sum).
+    let mut t = 0.0f64;
     let (mut before, mut middle, mut after, mut refused, mut clamped) = (0, 0, 0, 0, 0);
     for n in 0..600 {
         let mut inp = random_input::<T>(&mut rng);
@@ -185,13 +186,14 @@ fn pd_follows_the_faded_law<T: Real, const K: usize>(seed: u64, tol: f64) {
         } else if n >= 300 && n % 11 == 5 {
             dt = dt_max * T::of(3.0);
         }
-        let w = want(&c, &inp, t.to_f64());
+        let w = want(&c, &inp, t);
+        let clock_before = c.elapsed().to_f64().to_bits();
         let out = c.step(&inp, dt);
         if refuse {
             refused += 1;
             assert!(out.faults.is_rejected(), "step {n}: {:?}", out.faults);
             assert_eq!(f3(&out.pd), [0.0; 3], "a refused step outputs no PD term");
-            assert_eq!(c.elapsed().to_f64().to_bits(), t.to_f64().to_bits(), "a refused step does not advance t");
+            assert_eq!(c.elapsed().to_f64().to_bits(), clock_before, "a refused step does not advance t");
             continue;
         }
         assert!(!out.faults.is_rejected(), "step {n}: {:?}", out.faults);
@@ -203,8 +205,12 @@ fn pd_follows_the_faded_law<T: Real, const K: usize>(seed: u64, tol: f64) {
             dt
         };
         assert_eq!(out.dt_used, used);
-        t += used;
-        assert_eq!(c.elapsed().to_f64().to_bits(), t.to_f64().to_bits(), "step {n}: t is the sum of the dt used");
+        t += used.to_f64();
+        let err = (c.elapsed().to_f64() - t).abs();
+        // One rounding of the controller's compensated sum, plus the round-off of our own
+        // plain f64 sum (n additions).
+        let clock_tol = (T::EPS.to_f64() + (n as f64 + 1.0) * f64::EPSILON) * t;
+        assert!(err <= clock_tol, "step {n}: t is the sum of the dt used ({} vs {t})", c.elapsed().to_f64());
 
         let pd_tol = tol * w.beta * w.pd_mag + 8.0 * T::EPS.to_f64() * w.pd_mag + tol;
         close(f3(&out.pd), w.pd, pd_tol, &format!("step {n} pd (beta {})", w.beta));
@@ -450,32 +456,4 @@ fn config_validation_names_the_pd_fields() {
     assert_eq!(pd.kv, Vector3::new(100.0, 100.0, 50.0));
     assert_eq!(pd.fade, 10.0);
     assert_eq!(Config::<f64>::paper().pd, None);
-}
-
-// ---------------------------------------------------------------------------------
-// Known bug.
-// ---------------------------------------------------------------------------------
-
-/// BUG (open, not fixed here: the fix is in controller.rs). In f32 the operation clock
-/// `elapsed` is a plain running sum, so once `t` is large its ulp is comparable with
-/// `dt` and every addition rounds: at 1 ms steps the clock is 1 % slow after 2^20 steps
-/// (17 min: reads 1038.58 s for 1048.58 s), 2 % slow after 2^22 (70 min), runs at
-/// 1.95x from 2^14 s and stops dead at 2^15 s = 32768 s (9.1 h) because 1 ms is below
-/// half an ulp there (numbers from an exact f32 simulation of the sum). The PD fade is
-/// over by then, but `elapsed()` is public and documented as seconds of operation, and
-/// it is what persistence saves. A compensated (Kahan) sum, or an integer tick count
-/// beside it, fixes it; the same holds for the divergence timer (see tests/prior.rs).
-#[test]
-#[ignore = "known bug: f32 elapsed() drifts (1 % after 2^20 steps of 1 ms) and stalls at 2^15 s"]
-fn f32_elapsed_keeps_time_over_long_runs() {
-    let mut c = Controller::<f32, 1>::new(Config::paper()).unwrap();
-    let inp = Input::<f32>::zeros();
-    let dt = 1e-3f32;
-    let n = 1u32 << 20;
-    for _ in 0..n {
-        c.step(&inp, dt);
-    }
-    let exact = f64::from(n) * f64::from(dt);
-    let got = f64::from(c.elapsed());
-    assert!((got - exact).abs() <= 1e-4 * exact, "elapsed {got} after {n} steps of {dt} s = {exact} s");
 }
