@@ -4,7 +4,8 @@
 //! policies, finite inputs near overflow, refused and accepted writes of centres, widths
 //! and weights, resets), plus wheel allocation and odometry on each step's wrench, and
 //! offline fits of NN-A ([`omr_core::fit`]) on borrowed samples and a borrowed scratch
-//! slice, accepted and refused.
+//! slice, accepted and refused, and persistence ([`Controller::save`] / [`Controller::load`]
+//! into and from a borrowed buffer: accepted, corrupt, truncated, oversized, too small).
 //!
 //! Everything is constructed before counting starts. Counting is per thread (the test
 //! harness allocates on its own threads while this runs), and this file holds a single
@@ -160,6 +161,11 @@ struct Tally {
     resets: usize,
     display_bytes: usize,
     wheel_non_finite: usize,
+    saves: usize,
+    saves_refused: usize,
+    loads_ok: usize,
+    loads_refused: usize,
+    load_changed_state: usize,
 }
 
 /// Prepared before counting: valid and invalid replacements for the network.
@@ -359,6 +365,52 @@ fn exercise<T: Real, const K: usize>(
     std::hint::black_box(q_plant);
 }
 
+/// Persistence through a borrowed buffer (`buf`, at least `STATE_BYTES + 8` long), every
+/// path: save (and a refused save into a short slice), load back, and refused loads of a
+/// corrupt, truncated and oversized buffer, each checked against `shadow`.
+fn persist_paths<T: Real, const K: usize>(
+    ctrl: &mut Controller<T, K>,
+    shadow: &mut Controller<T, K>,
+    buf: &mut [u8],
+    rounds: usize,
+    tally: &mut Tally,
+) {
+    let n = Controller::<T, K>::STATE_BYTES;
+    let mut text = Buf { bytes: [0; 256], len: 0 };
+    for round in 0..rounds {
+        if ctrl.save(&mut buf[..n - 1]).is_err() {
+            tally.saves_refused += 1;
+        }
+        match ctrl.save(buf) {
+            Ok(_) => tally.saves += 1,
+            Err(_) => continue,
+        }
+        match ctrl.load(&buf[..n]) {
+            Ok(()) => tally.loads_ok += 1,
+            Err(_) => tally.loads_refused += 1,
+        }
+        shadow.clone_from(ctrl);
+        let at = (round * 131) % n;
+        buf[at] ^= 1 << (round % 8);
+        let refused = [ctrl.load(&buf[..n]), ctrl.load(&buf[..n - 1 - round % 16]), ctrl.load(&buf[..n + 8])];
+        buf[at] ^= 1 << (round % 8);
+        for r in refused {
+            match r {
+                Ok(()) => tally.loads_ok += 1,
+                Err(e) => {
+                    tally.loads_refused += 1;
+                    text.len = 0;
+                    let _ = write!(text, "{e}");
+                    tally.display_bytes += text.len;
+                }
+            }
+        }
+        if !same_state(ctrl, shadow) {
+            tally.load_changed_state += 1;
+        }
+    }
+}
+
 /// Samples for the offline fits: a rigid body's inverse dynamics on random inputs.
 fn fit_samples(rng: &mut Rng, n: usize) -> (Vec<[f64; INPUTS]>, Vec<[f64; 3]>) {
     let mut xs = Vec::with_capacity(n);
@@ -443,6 +495,7 @@ fn run_all() -> (Counts, Tally, [bool; 2]) {
     let mut fit_bad = fit_x.clone();
     fit_bad[17][4] = f64::NAN;
     let mut scratch = vec![0.0; scratch_len(25)];
+    let mut state_buf = vec![0u8; Controller::<f64, 400>::STATE_BYTES + 8];
     let mut tally = Tally::default();
 
     COUNTING.with(|c| c.set(true));
@@ -458,6 +511,11 @@ fn run_all() -> (Counts, Tally, [bool; 2]) {
     exercise(&mut *d32, &mut *l32, &w32_400, &wh32, &mut rng, STEPS_LARGE, &mut tally);
     exercise(&mut *c64, &mut *l64, &w64_400, &wh64, &mut rng, STEPS_LARGE, &mut tally);
     exercise(&mut *d64, &mut *l64, &w64_400, &wh64, &mut rng, STEPS_LARGE, &mut tally);
+
+    persist_paths(&mut a32, &mut s32, &mut state_buf, 20, &mut tally);
+    persist_paths(&mut a64, &mut s64, &mut state_buf, 20, &mut tally);
+    persist_paths(&mut *c32, &mut *l32, &mut state_buf, 5, &mut tally);
+    persist_paths(&mut *c64, &mut *l64, &mut state_buf, 5, &mut tally);
 
     let after = snapshot();
     COUNTING.with(|c| c.set(false));
@@ -514,6 +572,9 @@ fn no_heap_allocation_over_100k_steps_with_every_fault_path() {
     assert!(tally.writes_ok > 0 && tally.writes_refused > 0, "{tally:?}");
     assert!(tally.resets > 0 && tally.display_bytes > 0);
     assert_eq!((tally.fits_ok, tally.fits_refused), (3, 4), "offline fits: 3 must run, 4 must be refused");
+    let persisted = (tally.saves, tally.saves_refused, tally.loads_ok, tally.loads_refused);
+    assert_eq!(persisted, (50, 50, 50, 150), "persistence: saves, refused saves, loads, refused loads");
+    assert_eq!(tally.load_changed_state, 0, "a refused load changed the state");
 
     // And the safety contract held along the way.
     assert_eq!(tally.non_finite_tau, 0, "non-finite tau");
