@@ -12,7 +12,9 @@
 //! asserts that it linked (any use of `alloc` fails the link with "no global memory
 //! allocator found"), that no allocator symbol made it in, and that running it exits with
 //! 0: the closed loops (through a mecanum wheel allocation) stayed finite and tracked, the
-//! NaN and `dt = 0` steps were refused with the weights bit-identical, an offline fit ran. See `tests/firmware/src/main.rs` for the exit-code bits.
+//! NaN and `dt = 0` steps were refused with the weights bit-identical, each controller's
+//! state was saved and loaded back through a static buffer, an offline fit ran. See
+//! `tests/firmware/src/main.rs` for the exit-code bits.
 //!
 //! Only on x86_64 Linux (the binary's entry point and syscalls are written for it; no
 //! embedded target is installed on these machines). Elsewhere the test prints why it is
@@ -123,7 +125,7 @@ fn firmware_links_without_allocator_and_runs() {
         Some(0),
         "firmware checks failed (exit code bits are listed in tests/firmware/src/main.rs):\n{stdout}"
     );
-    for part in ["f32, K = 25", "f64, K = 100", "fit K = 16"] {
+    for part in ["f32, K = 25", "f64, K = 100", "fit K = 16", "persist f32, K = 25", "persist f64, K = 100"] {
         assert!(stdout.contains(part), "no `{part}` in the output:\n{stdout}");
     }
 }

@@ -4,7 +4,8 @@
 //! `_start` builds a `PaperController<f32>` and a `Controller<f64, 100>`, runs each in a
 //! small closed loop on a toy rigid-body plant (the wrench goes through a mecanum
 //! [`WheelLayout`] allocation, as on a robot), feeds each one step with a NaN input and
-//! one with `dt = 0`, runs an offline fit of a network ([`omr_core::fit`]) on samples and
+//! one with `dt = 0`, saves each one's adapted state into a `static` buffer and loads it
+//! into a fresh controller (and refuses a corrupt copy), runs an offline fit of a network ([`omr_core::fit`]) on samples and
 //! scratch space on the stack, prints a short summary and exits through the Linux
 //! `exit_group` syscall with a code that is 0 only if every check held (see [`fail`]).
 //!
@@ -23,7 +24,7 @@ use core::hint::black_box;
 
 use omr_core::fit::{FitOptions, fit, scratch_len};
 use omr_core::nalgebra::Vector3;
-use omr_core::{Config, Controller, Faults, INPUTS, Input, PaperController, Real, WheelLayout};
+use omr_core::{Config, Controller, Faults, INPUTS, Input, PaperController, PersistError, Real, WheelLayout};
 
 /// Exit-code bits: each names a check that failed. 0 means all passed.
 mod fail {
@@ -37,7 +38,9 @@ mod fail {
     pub const NAN_ACCEPTED: i32 = 1 << 3;
     /// The `dt = 0` step was not rejected with a zero wrench and `DT_NOT_POSITIVE`.
     pub const DT_ZERO_ACCEPTED: i32 = 1 << 4;
-    /// A rejected step changed the weights.
+    /// A rejected step changed the weights; or a saved state did not load back into a
+    /// fresh controller, or the loaded one stepped differently, or a corrupt copy was
+    /// accepted or changed the state.
     pub const STATE_CHANGED: i32 = 1 << 5;
     /// The offline fit failed or did not reduce the error, or the wheel layout was refused.
     pub const FIT_OR_WHEELS: i32 = 1 << 6;
@@ -63,12 +66,24 @@ extern "C" fn firmware_main() -> ! {
     let mut code = 0;
     let mut out = Stdout;
 
+    // The saved state's buffer, as firmware would keep it (or a flash sector's image):
+    // static, sized at compile time for the larger of the two controllers.
+    static mut STATE: [u8; Controller::<f64, 100>::STATE_BYTES] = [0; Controller::<f64, 100>::STATE_BYTES];
+    // SAFETY: the only reference to `STATE`, made once, on the only thread.
+    let state = unsafe { &mut *core::ptr::addr_of_mut!(STATE) };
+
     match PaperController::<f32>::new(Config::paper()) {
-        Ok(mut c) => code |= exercise("f32, K = 25", &mut c, &mut out),
+        Ok(mut c) => {
+            code |= exercise("f32, K = 25", &mut c, &mut out);
+            code |= persistence("f32, K = 25", &mut c, state, &mut out);
+        }
         Err(_) => code |= fail::CONSTRUCT,
     }
     match Controller::<f64, 100>::new(Config::paper()) {
-        Ok(mut c) => code |= exercise("f64, K = 100", &mut c, &mut out),
+        Ok(mut c) => {
+            code |= exercise("f64, K = 100", &mut c, &mut out);
+            code |= persistence("f64, K = 100", &mut c, state, &mut out);
+        }
         Err(_) => code |= fail::CONSTRUCT,
     }
 
@@ -162,6 +177,48 @@ fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, ou
         e0.to_f64(),
         e_end.to_f64(),
         w_norm.to_f64(),
+    );
+    code
+}
+
+/// Saves `ctrl`'s adapted state into `buf`, loads it into a fresh controller of the same
+/// config, checks that both then step bit-identically, and that a copy with one bit
+/// flipped is refused with the state kept. Returns the failed-check bits.
+fn persistence<T: Real, const K: usize>(
+    name: &str,
+    ctrl: &mut Controller<T, K>,
+    buf: &mut [u8],
+    out: &mut Stdout,
+) -> i32 {
+    let Ok(n) = ctrl.save(black_box(&mut *buf)) else { return fail::STATE_CHANGED };
+    let Ok(mut fresh) = Controller::<T, K>::new(*ctrl.config()) else { return fail::CONSTRUCT };
+    if fresh.load(black_box(&buf[..n])).is_err() {
+        return fail::STATE_CHANGED;
+    }
+    let mut code = 0;
+    let mut input = Input::zeros();
+    input.q_d[0] = T::of(0.05);
+    input.dq_d[1] = T::of(0.1);
+    for _ in 0..10 {
+        let (a, b) = (ctrl.step(&input, T::of(0.001)), fresh.step(&input, T::of(0.001)));
+        if a != b || a.faults.is_rejected() {
+            code |= fail::STATE_CHANGED;
+        }
+    }
+    // One bit flipped: a CRC mismatch, and the state as it was.
+    let Ok(n) = ctrl.save(&mut *buf) else { return fail::STATE_CHANGED };
+    buf[n / 2] ^= 0x10;
+    let before = *fresh.weights();
+    if !matches!(fresh.load(black_box(&buf[..n])), Err(PersistError::BadCrc { .. })) {
+        code |= fail::STATE_CHANGED;
+    }
+    let same = fresh.weights().iter().zip(before.iter()).all(|(a, b)| a.to_f64().to_bits() == b.to_f64().to_bits());
+    if !same {
+        code |= fail::STATE_CHANGED;
+    }
+    let _ = writeln!(
+        out,
+        "omr-firmware-check: persist {name}: {n} bytes, loaded and stepped identically, corrupt copy refused, checks 0x{code:02x}"
     );
     code
 }
