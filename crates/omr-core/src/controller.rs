@@ -451,7 +451,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
         if let Some(d) = divergence {
             if ns > d.s_bound {
                 self.diverging += dt;
-                if self.diverging >= d.window {
+                // Trips at the step whose end is nearest the window: a plain `>=` on the
+                // running sum of dt trips a step late whenever round-off leaves it just short.
+                if self.diverging + dt * T::of(0.5) >= d.window {
                     // Acts from the next step on: this step's wrench is already computed.
                     self.reset_to_prior();
                     w_norm = self.weight_norm();

@@ -549,16 +549,12 @@ fn monitor_trips_on_time_f32() {
     monitor_trips_on_time::<f32, 25>(2e-3, 0.5, 2e-5);
 }
 
-/// BUG (open, not fixed here: the fix is in controller.rs). The monitor compares a plain
-/// running sum of `dt` with `window`, and the sum's round-off falls below the window for
-/// some ordinary values, so it trips one step late: f64 at 1 ms with a 2 s window (2001
-/// steps), f64 at 0.5 ms with 1 s (2001), and f32 at 1 ms with the *default* 0.5 s window
-/// (501), 1 s (1001), f32 at 0.5 ms with 0.5 s (1001). (Counts from an exact simulation of
-/// the sums.) A compensated sum fixes the f64 cases but not all f32 ones (0.01 f32 times 5
-/// is below 0.05 f32 in exact arithmetic); comparing `diverging >= window - dt / 2`, i.e.
-/// tripping at the step whose end is nearest the window, fixes all of them.
+/// Regression: the monitor once compared a plain running sum of `dt` with `window`, and
+/// the sum's round-off fell below the window for ordinary values, so it tripped one step
+/// late: f64 at 1 ms with a 2 s window (2001 steps), f64 at 0.5 ms with 1 s (2001), and
+/// f32 at 1 ms with the *default* 0.5 s window (501), 1 s (1001), f32 at 0.5 ms with
+/// 0.5 s (1001). It now trips at the step whose end is nearest the window.
 #[test]
-#[ignore = "known bug: the divergence monitor trips one step late when the running sum of dt rounds below window"]
 fn monitor_trips_on_time_despite_round_off() {
     let cases: [(&str, fn()); 5] = [
         ("f64, 1 ms, 2 s", || monitor_trips_on_time::<f64, 8>(1e-3, 2.0, TOL)),
