@@ -100,6 +100,7 @@ struct Layout {
     prior_widths: usize,
     prior_weights: usize,
     elapsed: usize,
+    elapsed_c: usize,
     diverging: usize,
     crc: usize,
 }
@@ -113,7 +114,8 @@ fn layout<T: Real, const K: usize>() -> Layout {
     let prior_widths = prior_centres + 12 * K * b;
     let prior_weights = prior_widths + K * b;
     let elapsed = prior_weights + 3 * K * b;
-    let diverging = elapsed + b;
+    let elapsed_c = elapsed + b;
+    let diverging = elapsed_c + b;
     let crc = diverging + b;
     assert_eq!(crc + 4, Controller::<T, K>::STATE_BYTES);
     Layout {
@@ -125,6 +127,7 @@ fn layout<T: Real, const K: usize>() -> Layout {
         prior_widths,
         prior_weights,
         elapsed,
+        elapsed_c,
         diverging,
         crc,
     }
@@ -320,8 +323,8 @@ fn saved_bytes_follow_the_format_table() {
     format_matches_the_table::<f32, 25>();
     format_matches_the_table::<f64, 25>();
     format_matches_the_table::<f64, 3>();
-    assert_eq!(PaperController::<f32>::STATE_BYTES, 3228);
-    assert_eq!(PaperController::<f64>::STATE_BYTES, 6436);
+    assert_eq!(PaperController::<f32>::STATE_BYTES, 3232);
+    assert_eq!(PaperController::<f64>::STATE_BYTES, 6444);
 }
 
 #[test]
@@ -369,14 +372,14 @@ fn every_bit_flip_is_refused<T: Real, const K: usize>() -> usize {
 #[test]
 fn every_single_bit_flip_is_refused_f32() {
     let t = std::time::Instant::now();
-    assert_eq!(every_bit_flip_is_refused::<f32, 25>(), 8 * 3228);
+    assert_eq!(every_bit_flip_is_refused::<f32, 25>(), 8 * 3232);
     eprintln!("f32: every single-bit flip refused in {:?}", t.elapsed());
 }
 
 #[test]
 fn every_single_bit_flip_is_refused_f64() {
     let t = std::time::Instant::now();
-    assert_eq!(every_bit_flip_is_refused::<f64, 25>(), 8 * 6436);
+    assert_eq!(every_bit_flip_is_refused::<f64, 25>(), 8 * 6444);
     eprintln!("f64: every single-bit flip refused in {:?}", t.elapsed());
 }
 
@@ -502,6 +505,7 @@ fn crafted_contents<T: Real, const K: usize>() {
         ("prior.widths", l.prior_widths, K),
         ("prior.weights", l.prior_weights, 3 * K),
         ("elapsed", l.elapsed, 1),
+        ("elapsed_c", l.elapsed_c, 1),
         ("diverging", l.diverging, 1),
     ];
     for (what, at, len) in sections {

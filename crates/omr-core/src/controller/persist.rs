@@ -8,8 +8,9 @@
 //! # What is saved
 //!
 //! Everything adaptation changes: the online network B and the prior A (centres, widths,
-//! weights of each), the operation clock (`elapsed`, the PD fade clock) and the divergence
-//! monitor's timer. Not saved, because the loading side recomputes or owns them:
+//! weights of each), the operation clock (`elapsed`, the PD fade clock, with the
+//! compensation term of its Kahan sum) and the divergence monitor's timer. Not saved,
+//! because the loading side recomputes or owns them, or they only concern the last step:
 //!
 //! - the [`Config`](crate::Config): the loading controller keeps its own, and the loaded
 //!   weights must be within *its* `w_max`;
@@ -18,6 +19,8 @@
 //! - `||W||_F^2`, recomputed from the weights in the order the step uses;
 //! - the last step's activations `phi` ([`Controller::phi`]), which read zero after a
 //!   load, as after [`Controller::reset`]; the next step recomputes them;
+//! - whether the last [`Controller::step_with_wheels`] saturated (its anti-windup
+//!   memory): cleared, as by a reset;
 //! - in this version, the dormancy bookkeeping ([`Dormancy`](crate::Dormancy)): which
 //!   neurons are awake, their idle clocks, whether each was ever used, the neuron ids.
 //!   After a load every neuron is awake, in the stored row order (ids `0..K`), counted
@@ -27,7 +30,7 @@
 //!
 //! Without dormancy (the default), a controller that loads a state and then steps
 //! produces bit-identical outputs to the one that saved it, given the same config and
-//! inputs.
+//! inputs (with `step_with_wheels`, from the first step after one that did not saturate).
 //!
 //! # Format, version 1
 //!
@@ -51,10 +54,11 @@
 //! | | `K B` | A: widths | |
 //! | | `3 K B` | A: weights | |
 //! | | `B` | elapsed | seconds of operation |
+//! | | `B` | elapsed compensation | what the Kahan sum of `elapsed` last rounded off |
 //! | | `B` | diverging | seconds `\|\|s\|\|` has been above the divergence bound |
 //! | `STATE_BYTES - 4` | 4 | CRC-32 | `u32`, IEEE (zlib, `CRC_32_ISO_HDLC`) of every byte before it |
 //!
-//! So `STATE_BYTES = 16 + (32 K + 2) B + 4`: 3 228 bytes for `f32` and 6 436 for `f64`
+//! So `STATE_BYTES = 16 + (32 K + 3) B + 4`: 3 232 bytes for `f32` and 6 444 for `f64`
 //! at `K = 25`.
 //!
 //! # What a load refuses
@@ -68,7 +72,8 @@
 //! a non-finite centre, width or weight, a width whose `1 / (2 sigma^2)` is not a
 //! finite positive number, weights of either network with `||W||_F` above the loading
 //! controller's `w_max` (the prior is what a reset copies into B, so it must meet the
-//! bound too), and a non-finite or negative `elapsed` or `diverging`.
+//! bound too), a non-finite or negative `elapsed` or `diverging`, and a non-finite
+//! compensation term.
 //!
 //! # Adding a section
 //!
@@ -114,6 +119,7 @@ const fn payload_bytes(k: usize, b: usize) -> usize {
     network // B
         + network // A
         + b // elapsed
+        + b // elapsed_c
         + b // diverging
 }
 
@@ -180,7 +186,7 @@ pub enum PersistError {
     /// A stored value is NaN or infinite.
     NotFinite {
         /// `"net.centres"`, `"net.widths"`, `"net.weights"`, the same with `"prior."`,
-        /// `"elapsed"` or `"diverging"`.
+        /// `"elapsed"`, `"elapsed_c"` or `"diverging"`.
         what: &'static str,
     },
     /// A stored time (`elapsed`, `diverging`) is negative.
@@ -356,9 +362,14 @@ impl<'a> Reader<'a> {
         Scalars { bytes: self.take(n * T::BYTES), _t: PhantomData }
     }
 
+    /// One finite scalar.
+    fn scalar<T: Real>(&mut self, what: &'static str) -> Result<T, PersistError> {
+        Ok(self.scalars::<T>(1).check_finite(what)?.iter().next().unwrap_or(T::zero()))
+    }
+
     /// A time: finite and not negative.
     fn time<T: Real>(&mut self, what: &'static str) -> Result<T, PersistError> {
-        let t = self.scalars::<T>(1).check_finite(what)?.iter().next().unwrap_or(T::zero());
+        let t = self.scalar::<T>(what)?;
         if t < T::zero() { Err(PersistError::Negative { what }) } else { Ok(t) }
     }
 
@@ -395,7 +406,7 @@ fn u32_at(b: &[u8], at: usize) -> u32 {
 }
 
 impl<T: Real, const K: usize> Controller<T, K> {
-    /// Bytes of a saved state: `16 + (32 K + 2) B + 4` for `B`-byte scalars (the
+    /// Bytes of a saved state: `16 + (32 K + 3) B + 4` for `B`-byte scalars (the
     /// [format](crate::persist)). Usable as an array length for a concrete controller
     /// type: `[0u8; PaperController::<f32>::STATE_BYTES]`.
     pub const STATE_BYTES: usize = HEADER + payload_bytes(K, T::BYTES) + CRC_BYTES;
@@ -441,6 +452,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
         w.network(&self.net);
         w.network(&self.prior);
         w.scalar(self.elapsed);
+        w.scalar(self.elapsed_c);
         w.scalar(self.diverging);
         Ok(w.finish())
     }
@@ -505,12 +517,14 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let net = r.network(&NET, w_max, &mut scratch)?;
         let prior = r.network(&PRIOR, w_max, &mut scratch)?;
         let elapsed = r.time::<T>("elapsed")?;
+        let elapsed_c = r.scalar::<T>("elapsed_c")?;
         let diverging = r.time::<T>("diverging")?;
 
         // Nothing can fail from here on.
         net.write_to(&mut self.net);
         prior.write_to(&mut self.prior);
         self.elapsed = elapsed;
+        self.elapsed_c = elapsed_c;
         self.diverging = diverging;
         self.after_load();
         Ok(())
@@ -522,7 +536,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// version 1 does not carry: all neurons awake in the stored order (ids `0..K`),
     /// each counted as used (so novelty never takes a trained neuron for a fresh slot)
     /// and as last near at the loaded `elapsed` (so none sleeps before `sleep_after`).
+    /// The anti-windup memory of the last step is cleared.
     fn after_load(&mut self) {
+        self.saturated = None;
         self.leak = self.prior.weights;
         self.awake = K;
         self.stamp.fill(self.elapsed);
@@ -547,7 +563,7 @@ mod tests {
         let mut buf = [0u8; 8192];
         let n = c.save(&mut buf).unwrap();
         assert_eq!(n, Controller::<T, K>::STATE_BYTES);
-        assert_eq!(n, 16 + (32 * K + 2) * T::BYTES + 4);
+        assert_eq!(n, 16 + (32 * K + 3) * T::BYTES + 4);
         let body = &buf[HEADER..n - CRC_BYTES];
         let mut r = Reader { rest: body };
         let mut scratch = SMatrix::<T, K, 3>::zeros();
@@ -555,6 +571,7 @@ mod tests {
         r.network(&NET, w_max, &mut scratch).ok().unwrap();
         r.network(&PRIOR, w_max, &mut scratch).ok().unwrap();
         r.time::<T>("elapsed").unwrap();
+        r.scalar::<T>("elapsed_c").unwrap();
         r.time::<T>("diverging").unwrap();
         assert!(r.rest.is_empty(), "{} payload bytes left unread", r.rest.len());
     }
