@@ -78,9 +78,12 @@ impl<T: Real> Default for Divergence<T> {
 ///    updated in this step (no learning, no leak).
 /// 2. **Sleep.** An awake neuron that has been far for `sleep_after` seconds sleeps: it
 ///    leaves the computed set, so its distance and `exp` are no longer evaluated.
-/// 3. **Wake.** Each step `wake_checks` sleeping neurons (round-robin) have their
-///    distance tested; one that the input has come near (`phi_i >= activation_threshold`)
-///    wakes with the weights it had.
+/// 3. **Wake.** Each step the next `wake_checks` sleeping neurons in the cyclic order of
+///    their ids ([`neuron_ids`](crate::Controller::neuron_ids)) have their distance
+///    tested; one that the input has come near (`phi_i >= activation_threshold`) wakes
+///    with the weights it had. The order of the ids does not change when neurons move,
+///    so while none falls asleep every sleeping neuron is tested within
+///    `ceil(asleep / wake_checks)` steps.
 /// 4. **Novelty** (a resource-allocating network). When no awake neuron reaches
 ///    `novelty_threshold` and `||s|| >= s_floor`: every sleeping neuron is tested and the
 ///    nearest one within reach wakes; if none is, a slot is placed at the input `x` —
@@ -91,6 +94,10 @@ impl<T: Real> Default for Divergence<T> {
 ///
 /// With `activation_threshold = 0` and `novelty_threshold = 0` nothing is ever far,
 /// asleep or placed, and the step is bit-identical to the plain law.
+///
+/// The weight bound `w_max` (step 13) is on the whole `W`, sleeping rows included: when
+/// an update takes `||W||_F` above it, every weight is scaled, the sleeping ones too (the
+/// only change a sleeping neuron's weights ever see).
 ///
 /// The pool is kept ordered with the awake neurons first, so the hot loops run over a
 /// prefix: moving neurons permutes the rows of `centres`, `widths`, `weights` and of the

@@ -125,7 +125,10 @@ pub struct Controller<T: Real, const K: usize> {
     used: [bool; K],
     /// Per slot: a permanent id (slots move when neurons sleep and wake).
     ids: [u32; K],
-    /// Next sleeping slot (offset past `awake`) to test for waking.
+    /// Per id: its slot, the inverse of `ids` (checked against `ids` where it is used, and
+    /// rebuilt if something reset `ids` without it).
+    rows: [u32; K],
+    /// The id the round-robin wake test (rule 3) looks at next.
     wake_cursor: usize,
     /// `sum of squares` of the sleeping neurons' weights, which the passes do not see.
     asleep_n2: T,
@@ -184,6 +187,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             stamp: SVector::zeros(),
             used: [false; K],
             ids: core::array::from_fn(|i| i as u32),
+            rows: core::array::from_fn(|i| i as u32),
             wake_cursor: 0,
             asleep_n2: T::zero(),
             saturated: None,
@@ -415,9 +419,10 @@ impl<T: Real, const K: usize> Controller<T, K> {
             }
             let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
             let (f_hat, n2) = network::pass(&x, &mut self.net, &mut self.phi, &pass, &self.leak, &act);
-            // The passes see the awake rows only; sleeping weights are unchanged.
+            // The passes see the awake rows only; sleeping weights are unchanged but count
+            // toward the bound (step 13 scales them too).
             self.w_norm2 = n2 + self.asleep_n2;
-            let norm = T::sqrt_fast(n2);
+            let norm = T::sqrt_fast(self.w_norm2);
             if norm > cfg.w_max {
                 // Scale a hair below w_max so that round-off never leaves ||W|| above it.
                 let k = cfg.w_max / norm * (T::one() - T::of(8.0) * T::EPS);
@@ -526,6 +531,26 @@ impl<T: Real, const K: usize> Controller<T, K> {
         self.stamp.swap_rows(i, j);
         self.used.swap(i, j);
         self.ids.swap(i, j);
+        for r in [i, j] {
+            if let Some(slot) = self.rows.get_mut(self.ids[r] as usize) {
+                *slot = r as u32;
+            }
+        }
+    }
+
+    /// The row of neuron `id`. `rows` is checked against `ids` and rebuilt when they
+    /// disagree (after something replaced `ids` wholesale).
+    fn row_of(&mut self, id: usize) -> usize {
+        let r = self.rows[id] as usize;
+        if r < K && self.ids[r] as usize == id {
+            return r;
+        }
+        for (r, &i) in self.ids.iter().enumerate() {
+            if let Some(slot) = self.rows.get_mut(i as usize) {
+                *slot = r as u32;
+            }
+        }
+        self.rows[id] as usize
     }
 
     /// `d^2 / (2 sigma^2)` of row `i` from the scaled input `x`.
@@ -581,20 +606,24 @@ impl<T: Real, const K: usize> Controller<T, K> {
                 }
             }
         }
-        // Rule 3: a few sleeping rows, round-robin.
-        for _ in 0..d.wake_checks {
-            let asleep = K - self.awake;
-            if asleep == 0 {
-                break;
+        // Rule 3: the next `wake_checks` sleeping neurons in the cyclic order of their ids
+        // (an order that waking and sleeping do not disturb, unlike the rows').
+        if self.awake < K && d.wake_checks > 0 {
+            let mut id = self.wake_cursor % K;
+            let (mut tested, mut scanned) = (0, 0);
+            while tested < d.wake_checks && scanned < K {
+                let r = self.row_of(id);
+                if r >= self.awake {
+                    tested += 1;
+                    if self.z(r, x) <= self.cutoff {
+                        self.wake(r);
+                        moved = true;
+                    }
+                }
+                id = if id + 1 == K { 0 } else { id + 1 };
+                scanned += 1;
             }
-            self.wake_cursor %= asleep;
-            let i = self.awake + self.wake_cursor;
-            if self.z(i, x) <= self.cutoff {
-                self.wake(i);
-                moved = true;
-            } else {
-                self.wake_cursor += 1;
-            }
+            self.wake_cursor = id;
         }
         // Rule 4.
         if d.novelty_threshold > T::zero() && max_phi < d.novelty_threshold && ns >= d.s_floor {

@@ -5,7 +5,9 @@
 //! and weights, resets), plus wheel allocation and odometry on each step's wrench, and
 //! offline fits of NN-A ([`omr_core::fit`]) on borrowed samples and a borrowed scratch
 //! slice, accepted and refused, and persistence ([`Controller::save`] / [`Controller::load`]
-//! into and from a borrowed buffer: accepted, corrupt, truncated, oversized, too small).
+//! into and from a borrowed buffer: accepted, corrupt, truncated, oversized, too small),
+//! and dormant neurons (neurons sleeping, waking and placed by novelty, alone and with
+//! every other improvement of `Config::improved`, then through the fault paths).
 //!
 //! Everything is constructed before counting starts. Counting is per thread (the test
 //! harness allocates on its own threads while this runs), and this file holds a single
@@ -21,7 +23,7 @@ use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
 use omr_core::fit::{CentreInit, FitOptions, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
-use omr_core::{Config, Controller, DtPolicy, Faults, INPUTS, Input, Real, WheelLayout, integrate_pose};
+use omr_core::{Config, Controller, Dormancy, DtPolicy, Faults, INPUTS, Input, Real, WheelLayout, integrate_pose};
 
 // ---------------------------------------------------------------------------------------
 // The counting allocator.
@@ -166,6 +168,11 @@ struct Tally {
     loads_ok: usize,
     loads_refused: usize,
     load_changed_state: usize,
+    /// Dormancy: steps in which the number awake fell, steps in which it rose, the
+    /// fewest awake seen (relative to K, in percent).
+    dormancy_sleeps: usize,
+    dormancy_wakes: usize,
+    dormancy_min_awake_pct: usize,
 }
 
 /// Prepared before counting: valid and invalid replacements for the network.
@@ -411,6 +418,45 @@ fn persist_paths<T: Real, const K: usize>(
     }
 }
 
+/// Dormancy's own paths: an input that wanders and now and then jumps to another
+/// region, so that neurons sleep, wake (round robin and novelty) and slots are placed.
+fn dormancy_paths<T: Real, const K: usize>(
+    ctrl: &mut Controller<T, K>,
+    rng: &mut Rng,
+    steps: usize,
+    tally: &mut Tally,
+) {
+    let mut x = [0.0f64; 15];
+    let mut last = ctrl.awake();
+    for i in 0..steps {
+        if i % 600 == 0 {
+            for v in x.iter_mut() {
+                *v = 1.5 * rng.unit();
+            }
+        }
+        for v in x.iter_mut() {
+            *v += 0.004 * rng.unit();
+        }
+        let v = |k: usize| Vector3::new(T::of(x[k]), T::of(x[k + 1]), T::of(x[k + 2]));
+        let inp = Input { q: v(0), v: v(3), q_d: v(6), dq_d: v(9), ddq_d: v(12) };
+        let out = ctrl.step(&inp, T::of(0.001));
+        tally.steps += 1;
+        if !out.tau.iter().all(|x| x.is_finite()) {
+            tally.non_finite_tau += 1;
+        }
+        if ctrl.weight_norm() > ctrl.config().w_max {
+            tally.above_w_max += 1;
+        }
+        match out.awake.cmp(&last) {
+            std::cmp::Ordering::Less => tally.dormancy_sleeps += 1,
+            std::cmp::Ordering::Greater => tally.dormancy_wakes += 1,
+            std::cmp::Ordering::Equal => {}
+        }
+        last = out.awake;
+        tally.dormancy_min_awake_pct = tally.dormancy_min_awake_pct.min(100 * out.awake / K);
+    }
+}
+
 /// Samples for the offline fits: a rigid body's inverse dynamics on random inputs.
 fn fit_samples(rng: &mut Rng, n: usize) -> (Vec<[f64; INPUTS]>, Vec<[f64; 3]>) {
     let mut xs = Vec::with_capacity(n);
@@ -462,12 +508,21 @@ fn fits(xs: &[[f64; INPUTS]], ts: &[[f64; 3]], bad: &[[f64; INPUTS]], scratch: &
 // ---------------------------------------------------------------------------------------
 
 /// Steps per controller: 4 x 30 000 at K = 25 (f32, f64; each under both `dt` policies)
-/// and 4 x 4 000 at K = 400, 136 000 in all.
+/// and 4 x 4 000 at K = 400, 136 000 in all; with dormancy on, 4 x 15 000 at K = 25 and
+/// 2 x 4 000 at K = 400 on its own paths, then 3 more runs through every fault path.
 const STEPS_SMALL: usize = 30_000;
 const STEPS_LARGE: usize = 4_000;
 
 fn config<T: Real>(policy: DtPolicy, w_max: f64) -> Config<T> {
     Config { dt_policy: policy, w_max: T::of(w_max), seed: 7, ..Config::paper() }
+}
+
+/// Dormancy on (a short `sleep_after` so that its paths run often), alone or with every
+/// other improvement of `Config::improved`.
+fn dormant<T: Real>(policy: DtPolicy, w_max: f64, improved: bool) -> Config<T> {
+    let d = Dormancy { sleep_after: T::of(0.05), ..Dormancy::default() };
+    let base = if improved { Config { dt_policy: policy, ..Config::improved() } } else { config(policy, w_max) };
+    Config { w_max: T::of(w_max), seed: 7, dormancy: Some(d), ..base }
 }
 
 fn run_all() -> (Counts, Tally, [bool; 2]) {
@@ -481,6 +536,12 @@ fn run_all() -> (Counts, Tally, [bool; 2]) {
     let mut d32 = Box::new(Controller::<f32, 400>::new(config(DtPolicy::Refuse, f64::INFINITY)).unwrap());
     let mut c64 = Box::new(Controller::<f64, 400>::new(config(DtPolicy::Clamp, 30.0)).unwrap());
     let mut d64 = Box::new(Controller::<f64, 400>::new(config(DtPolicy::Refuse, f64::INFINITY)).unwrap());
+    let mut e32 = Controller::<f32, 25>::new(dormant(DtPolicy::Clamp, 50.0, false)).unwrap();
+    let mut f32_ = Controller::<f32, 25>::new(dormant(DtPolicy::Refuse, f64::INFINITY, true)).unwrap();
+    let mut e64 = Controller::<f64, 25>::new(dormant(DtPolicy::Refuse, 50.0, true)).unwrap();
+    let mut f64_ = Controller::<f64, 25>::new(dormant(DtPolicy::Clamp, f64::INFINITY, false)).unwrap();
+    let mut g32 = Box::new(Controller::<f32, 400>::new(dormant(DtPolicy::Clamp, 30.0, false)).unwrap());
+    let mut g64 = Box::new(Controller::<f64, 400>::new(dormant(DtPolicy::Refuse, f64::INFINITY, true)).unwrap());
     let mut s32 = a32.clone();
     let mut s64 = a64.clone();
     let mut l32 = c32.clone();
@@ -496,7 +557,7 @@ fn run_all() -> (Counts, Tally, [bool; 2]) {
     fit_bad[17][4] = f64::NAN;
     let mut scratch = vec![0.0; scratch_len(25)];
     let mut state_buf = vec![0u8; Controller::<f64, 400>::STATE_BYTES + 8];
-    let mut tally = Tally::default();
+    let mut tally = Tally { dormancy_min_awake_pct: 100, ..Tally::default() };
 
     COUNTING.with(|c| c.set(true));
     let before = snapshot();
@@ -511,6 +572,17 @@ fn run_all() -> (Counts, Tally, [bool; 2]) {
     exercise(&mut *d32, &mut *l32, &w32_400, &wh32, &mut rng, STEPS_LARGE, &mut tally);
     exercise(&mut *c64, &mut *l64, &w64_400, &wh64, &mut rng, STEPS_LARGE, &mut tally);
     exercise(&mut *d64, &mut *l64, &w64_400, &wh64, &mut rng, STEPS_LARGE, &mut tally);
+
+    // Dormancy: its own paths, then every fault path with neurons asleep.
+    dormancy_paths(&mut e32, &mut rng, STEPS_SMALL / 2, &mut tally);
+    dormancy_paths(&mut f32_, &mut rng, STEPS_SMALL / 2, &mut tally);
+    dormancy_paths(&mut e64, &mut rng, STEPS_SMALL / 2, &mut tally);
+    dormancy_paths(&mut f64_, &mut rng, STEPS_SMALL / 2, &mut tally);
+    dormancy_paths(&mut *g32, &mut rng, STEPS_LARGE, &mut tally);
+    dormancy_paths(&mut *g64, &mut rng, STEPS_LARGE, &mut tally);
+    exercise(&mut e32, &mut s32, &w32_25, &wh32, &mut rng, STEPS_LARGE, &mut tally);
+    exercise(&mut e64, &mut s64, &w64_25, &wh64, &mut rng, STEPS_LARGE, &mut tally);
+    exercise(&mut *g64, &mut *l64, &w64_400, &wh64, &mut rng, STEPS_LARGE / 2, &mut tally);
 
     persist_paths(&mut a32, &mut s32, &mut state_buf, 20, &mut tally);
     persist_paths(&mut a64, &mut s64, &mut state_buf, 20, &mut tally);
@@ -575,6 +647,8 @@ fn no_heap_allocation_over_100k_steps_with_every_fault_path() {
     let persisted = (tally.saves, tally.saves_refused, tally.loads_ok, tally.loads_refused);
     assert_eq!(persisted, (50, 50, 50, 150), "persistence: saves, refused saves, loads, refused loads");
     assert_eq!(tally.load_changed_state, 0, "a refused load changed the state");
+    assert!(tally.dormancy_sleeps > 0 && tally.dormancy_wakes > 0, "dormancy: {tally:?}");
+    assert!(tally.dormancy_min_awake_pct < 50, "dormancy: at least half asleep at some point ({tally:?})");
 
     // And the safety contract held along the way.
     assert_eq!(tally.non_finite_tau, 0, "non-finite tau");
