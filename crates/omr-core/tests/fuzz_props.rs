@@ -1,0 +1,472 @@
+//! The two fuzz targets of `fuzz/` (cargo-fuzz, nightly) as proptest properties, small
+//! enough for the normal suite:
+//!
+//! - **load**: a valid saved state with random edits (bytes xored or set, special scalars
+//!   such as NaN, infinities, 0, -1, the smallest normal and the largest finite value
+//!   written at scalar boundaries), a length change, with or without a recomputed CRC;
+//!   and plain random bytes. `load` never panics; a refused load leaves the controller
+//!   bit-identical (the saved bytes, everything the public API shows, the output of a
+//!   following step); an accepted one saves back to exactly the same bytes, is finite and
+//!   within `w_max`, and steps finite.
+//! - **step sequences**: a config tweak (any field, from values that include NaN,
+//!   infinities, huge and tiny numbers; configs `new` refuses end the case) and a
+//!   sequence of inputs and `dt` from the same values, with repeats, resets and save/load
+//!   round trips. `step` never panics, every output is finite, `||W||_F <= w_max` (an
+//!   exact norm computed here), a refused step returns zero and changes nothing, every
+//!   state reached saves and loads back, and the loaded copy (without dormancy, which
+//!   format version 1 does not carry) steps bit-identically.
+//!
+//! `FUZZ_PROPS_CASES=N` runs `N` cases per property instead of the few hundred here.
+//! Configs that can hit two open bugs these properties found (see `known_open_bug`,
+//! and the ignored tests in `regression_leak_overflow.rs` and
+//! `regression_clock_overflow.rs`) are skipped until `step` is fixed, and the weight
+//! bound is checked with an `8 eps` tolerance for the third
+//! (`regression_weight_bound_rounding.rs`).
+
+mod common;
+
+use common::frobenius;
+use omr_core::nalgebra::{SVector, Vector3};
+use omr_core::{Config, Controller, Divergence, Dormancy, DtPolicy, Input, Output, PdAssist, Real};
+use proptest::prelude::*;
+
+const K: usize = 25;
+const W_MAX: f64 = 50.0;
+
+// ---------------------------------------------------------------------------------------
+// Shared.
+
+/// Cases per property: `default`, or `FUZZ_PROPS_CASES` for a longer hunt.
+fn cases(default: u32) -> u32 {
+    std::env::var("FUZZ_PROPS_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(default)
+}
+
+fn output_bits<T: Real>(o: &Output<T>) -> Vec<u64> {
+    let mut v = Vec::with_capacity(32);
+    for x in [&o.tau, &o.network, &o.feedback, &o.robust, &o.pd, &o.e, &o.de, &o.s, &o.s_b] {
+        v.extend(x.iter().map(|x| x.to_f64().to_bits()));
+    }
+    v.extend([o.w_norm.to_f64().to_bits(), o.dt_used.to_f64().to_bits(), o.awake as u64, u64::from(o.faults.bits())]);
+    v
+}
+
+fn all_finite<T: Real>(o: &Output<T>) -> bool {
+    [&o.tau, &o.network, &o.feedback, &o.robust, &o.pd, &o.e, &o.de, &o.s, &o.s_b]
+        .iter()
+        .all(|v| v.iter().all(|x| x.is_finite()))
+        && o.w_norm.is_finite()
+        && o.dt_used.is_finite()
+}
+
+/// The saved bytes and what `save` does not hold: `phi`, `||W||`, awake count, ids.
+fn snapshot<T: Real, const N: usize>(c: &Controller<T, N>) -> (Vec<u8>, Vec<u64>) {
+    let mut buf = vec![0u8; Controller::<T, N>::STATE_BYTES];
+    c.save(&mut buf).unwrap();
+    let mut bits: Vec<u64> = c.phi().iter().map(|x| x.to_f64().to_bits()).collect();
+    bits.push(c.weight_norm().to_f64().to_bits());
+    bits.push(c.awake() as u64);
+    bits.extend(c.neuron_ids().iter().map(|&i| u64::from(i)));
+    (buf, bits)
+}
+
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xedb8_8320 } else { crc >> 1 };
+        }
+    }
+    !crc
+}
+
+fn fix_crc(buf: &mut [u8]) {
+    if let Some(n) = buf.len().checked_sub(4) {
+        let crc = crc32(&buf[..n]);
+        buf[n..].copy_from_slice(&crc.to_le_bytes());
+    }
+}
+
+/// Scalars as the fuzz target draws them: ordinary decimals, numbers across the decades,
+/// any f64 (NaN, infinities, subnormals included) and edge values of both types.
+fn val() -> impl Strategy<Value = f64> {
+    const SPECIALS: [f64; 16] = [
+        0.0,
+        -0.0,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::MAX,
+        -f64::MAX,
+        f64::MIN_POSITIVE,
+        5e-324,
+        1e300,
+        f32::MAX as f64,
+        f32::MIN_POSITIVE as f64,
+        3.5e38,
+        1.0,
+        1e-3,
+        0.05,
+    ];
+    prop_oneof![
+        4 => -5.0..5.0f64,
+        2 => (-9i32..10, -40i32..40).prop_map(|(m, e)| f64::from(m) * 10f64.powi(e)),
+        1 => any::<f64>(),
+        2 => (0..SPECIALS.len()).prop_map(|i| SPECIALS[i]),
+    ]
+}
+
+/// Config values: mostly magnitudes (most fields must be `>= 0`), sometimes anything.
+fn cfg_val() -> impl Strategy<Value = f64> {
+    prop_oneof![6 => val().prop_map(f64::abs), 1 => val()]
+}
+
+// ---------------------------------------------------------------------------------------
+// load.
+
+fn template<T: Real>() -> (Controller<T, K>, Vec<u8>) {
+    let t = T::of;
+    let cfg = Config {
+        w_max: t(W_MAX),
+        leak_to_prior: true,
+        pd: Some(PdAssist { fade: t(100.0), ..PdAssist::default() }),
+        divergence: Some(Divergence { s_bound: t(0.05), window: t(1e6) }),
+        ..Config::paper()
+    };
+    let mut rng = common::Rng::new(5);
+    let mut input = || {
+        let r: common::Raw = [rng.vec3(1.0), rng.vec3(1.0), rng.vec3(1.0), rng.vec3(1.0), rng.vec3(1.0)];
+        common::input_of::<T>(&r)
+    };
+    let mut a = Controller::<T, K>::new(cfg).unwrap();
+    for _ in 0..50 {
+        a.step(&input(), t(0.001));
+    }
+    let mut c = Controller::from_prior(cfg, a.network().clone()).unwrap();
+    c.set_widths(&SVector::from_fn(|i, _| t(0.6 + 0.05 * i as f64))).unwrap();
+    for _ in 0..150 {
+        c.step(&input(), t(0.001));
+    }
+    let bytes = snapshot(&c).0;
+    (c, bytes)
+}
+
+#[derive(Debug, Clone)]
+enum Edit {
+    Xor(usize, u8),
+    Set(usize, u8),
+    /// A scalar at the `n`th scalar boundary of the payload.
+    Scalar(usize, f64),
+}
+
+fn edit() -> impl Strategy<Value = Edit> {
+    prop_oneof![
+        1 => (any::<usize>(), 1..=255u8).prop_map(|(a, v)| Edit::Xor(a, v)),
+        1 => (any::<usize>(), any::<u8>()).prop_map(|(a, v)| Edit::Set(a, v)),
+        2 => (any::<usize>(), val()).prop_map(|(a, v)| Edit::Scalar(a, v)),
+    ]
+}
+
+fn apply<T: Real>(base: &[u8], edits: &[Edit], delta: i8) -> Vec<u8> {
+    let mut b = base.to_vec();
+    b.resize((base.len() as isize + delta as isize).max(0) as usize, 0);
+    if b.is_empty() {
+        return b;
+    }
+    for e in edits {
+        match *e {
+            Edit::Xor(a, v) => {
+                let n = b.len();
+                b[a % n] ^= v;
+            }
+            Edit::Set(a, v) => {
+                let n = b.len();
+                b[a % n] = v;
+            }
+            Edit::Scalar(a, v) => {
+                let slots = b.len().saturating_sub(16) / T::BYTES;
+                if slots > 0 {
+                    let at = 16 + (a % slots) * T::BYTES;
+                    T::of(v).write_le(&mut b[at..]);
+                }
+            }
+        }
+    }
+    b
+}
+
+fn check_load<T: Real>(tpl: &(Controller<T, K>, Vec<u8>), buf: &[u8]) -> Result<bool, TestCaseError> {
+    let mut c = tpl.0.clone();
+    let before = snapshot(&c);
+    let mut input = Input::<T>::zeros();
+    input.q_d[0] = T::of(0.1);
+    input.dq_d[1] = T::of(0.2);
+    match c.load(buf) {
+        Err(e) => {
+            prop_assert!(snapshot(&c) == before, "a refused load ({e:?}) changed the state");
+            let (a, b) = (c.step(&input, T::of(0.001)), tpl.0.clone().step(&input, T::of(0.001)));
+            prop_assert_eq!(output_bits(&a), output_bits(&b), "a refused load ({:?}) changed the next step", e);
+            Ok(false)
+        }
+        Ok(()) => {
+            prop_assert!(snapshot(&c).0 == buf, "an accepted state must save back to the same bytes");
+            let finite = |xs: &[T]| xs.iter().all(|x| x.is_finite());
+            prop_assert!(finite(c.weights().as_slice()) && finite(c.centres().as_slice()));
+            prop_assert!(c.widths().iter().all(|&s| s.is_finite() && s > T::zero()));
+            prop_assert!(frobenius(c.weights()) <= W_MAX && frobenius(c.prior().weights()) <= W_MAX);
+            for _ in 0..3 {
+                let o = c.step(&input, T::of(0.001));
+                prop_assert!(all_finite(&o), "{:?}", o);
+                prop_assert!(frobenius(c.weights()) <= W_MAX);
+            }
+            Ok(true)
+        }
+    }
+}
+
+/// An edited copy of the template's bytes, the CRC repaired or not.
+fn load_edited<T: Real>(
+    tpl: &(Controller<T, K>, Vec<u8>),
+    edits: &[Edit],
+    delta: i8,
+    fix: bool,
+) -> Result<(), TestCaseError> {
+    let mut b = apply::<T>(&tpl.1, edits, delta);
+    if fix {
+        fix_crc(&mut b);
+    }
+    let accepted = check_load(tpl, &b)?;
+    // With its old CRC, only an unchanged buffer loads.
+    if accepted && !fix {
+        prop_assert!(b == tpl.1, "an edited buffer with its old CRC was accepted");
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(200), ..ProptestConfig::default() })]
+
+    #[test]
+    fn load_edited_states(
+        f64_: bool,
+        edits in prop::collection::vec(edit(), 0..4),
+        delta in prop_oneof![4 => Just(0i8), 1 => -9i8..9],
+        fix in any::<bool>(),
+    ) {
+        if f64_ { load_edited::<f64>(&template(), &edits, delta, fix)?; } else { load_edited::<f32>(&template(), &edits, delta, fix)?; }
+    }
+
+    #[test]
+    fn load_random_bytes(f64_: bool, bytes in prop::collection::vec(any::<u8>(), 0..64), magic: bool, fix: bool) {
+        let mut b = bytes;
+        if magic && b.len() >= 4 {
+            b[..4].copy_from_slice(b"OMRS");
+        }
+        if fix { fix_crc(&mut b); }
+        if f64_ { check_load(&template::<f64>(), &b)?; } else { check_load(&template::<f32>(), &b)?; }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Step sequences.
+
+/// Config fields to change, each `None` for the base's value.
+#[derive(Debug, Clone)]
+struct Tweak {
+    improved: bool,
+    gains: [Option<f64>; 9],
+    scalars: [Option<f64>; 7],
+    input_scale: Option<f64>,
+    refuse: bool,
+    pd: Option<[f64; 3]>,
+    divergence: Option<[f64; 2]>,
+    dormancy: Option<[f64; 3]>,
+}
+
+fn tweak() -> impl Strategy<Value = Tweak> {
+    let o = || prop::option::weighted(0.2, cfg_val());
+    (
+        any::<bool>(),
+        prop::array::uniform9(o()),
+        prop::array::uniform7(o()),
+        o(),
+        any::<bool>(),
+        prop::option::weighted(0.3, prop::array::uniform3(cfg_val())),
+        prop::option::weighted(0.3, prop::array::uniform2(cfg_val())),
+        prop::option::weighted(0.3, prop::array::uniform3(cfg_val())),
+    )
+        .prop_map(|(improved, gains, scalars, input_scale, refuse, pd, divergence, dormancy)| Tweak {
+            improved,
+            gains,
+            scalars,
+            input_scale,
+            refuse,
+            pd,
+            divergence,
+            dormancy,
+        })
+}
+
+impl Tweak {
+    fn config<T: Real>(&self) -> Config<T> {
+        let t = T::of;
+        let mut c = if self.improved { Config::improved() } else { Config::paper() };
+        for (i, g) in self.gains.iter().enumerate() {
+            if let Some(g) = g {
+                let v = match i / 3 {
+                    0 => &mut c.kd,
+                    1 => &mut c.lam,
+                    _ => &mut c.gamma,
+                };
+                v[i % 3] = t(*g);
+            }
+        }
+        let fields =
+            [&mut c.zeta, &mut c.eps_n, &mut c.d_b, &mut c.boundary_layer, &mut c.w_max, &mut c.width, &mut c.dt_max];
+        for (f, v) in fields.into_iter().zip(self.scalars) {
+            if let Some(v) = v {
+                *f = t(v);
+            }
+        }
+        if let Some(s) = self.input_scale {
+            c.input_scale[3] = t(s);
+        }
+        c.dt_policy = if self.refuse { DtPolicy::Refuse } else { DtPolicy::Clamp };
+        if let Some([kp, kv, fade]) = self.pd {
+            c.pd = Some(PdAssist { kp: Vector3::repeat(t(kp)), kv: Vector3::repeat(t(kv)), fade: t(fade) });
+        }
+        if let Some([s_bound, window]) = self.divergence {
+            c.divergence = Some(Divergence { s_bound: t(s_bound), window: t(window) });
+        }
+        if let Some([threshold, sleep_after, novelty]) = self.dormancy {
+            c.dormancy = Some(Dormancy {
+                activation_threshold: t(threshold),
+                sleep_after: t(sleep_after),
+                novelty_threshold: t(novelty),
+                ..Dormancy::default()
+            });
+        }
+        c
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Action {
+    Step,
+    Repeat(usize),
+    Reset,
+    ResetToPrior,
+    SaveLoad,
+}
+
+fn action() -> impl Strategy<Value = Action> {
+    prop_oneof![
+        6 => Just(Action::Step),
+        2 => (1usize..20).prop_map(Action::Repeat),
+        1 => Just(Action::Reset),
+        1 => Just(Action::ResetToPrior),
+        2 => Just(Action::SaveLoad),
+    ]
+}
+
+type StepCase = ([f64; 15], f64, Action);
+
+/// Input entries: mostly ordinary, sometimes anything [`val`] makes.
+fn input_val() -> impl Strategy<Value = f64> {
+    prop_oneof![12 => -3.0..3.0f64, 1 => val()]
+}
+
+fn step_case() -> impl Strategy<Value = StepCase> {
+    (prop::array::uniform15(input_val()), prop_oneof![3 => 0.0001..0.02f64, 1 => val()], action())
+}
+
+/// Configs where one of the two open bugs of `step` can strike are skipped (delete this
+/// once they are fixed): `zeta ||s||` overflowing although the leak factor is finite
+/// (tests/regression_leak_overflow.rs; `||s||` is at most the controller's range
+/// `1e-3 sqrt(MAX)`), and the operation clock overflowing (tests/regression_clock_overflow.rs;
+/// a case runs fewer than 10^4 steps).
+fn known_open_bug<T: Real>(cfg: &Config<T>) -> bool {
+    let range = T::MAX.sqrt() * T::of(1e-3);
+    !(cfg.zeta * range).is_finite() || cfg.dt_max > T::MAX / T::of(1e4)
+}
+
+/// The third open bug (tests/regression_weight_bound_rounding.rs): the projection of
+/// step 13 compares a computed norm that can round down to `w_max` while the exact norm
+/// is an ulp above. Tolerated here as `8 eps` (relative) until fixed; anything beyond is a
+/// failure.
+fn bound_with_open_bug<T: Real>(w_max: f64) -> f64 {
+    w_max * (1.0 + 8.0 * T::EPS.to_f64())
+}
+
+fn run_sequence<T: Real>(tw: &Tweak, steps: &[StepCase]) -> Result<(), TestCaseError> {
+    let cfg = tw.config::<T>();
+    if known_open_bug(&cfg) {
+        return Ok(());
+    }
+    let Ok(mut c) = Controller::<T, K>::new(cfg) else { return Ok(()) };
+    let w_max = cfg.w_max.to_f64();
+    let bound = bound_with_open_bug::<T>(w_max);
+    let mut twin: Option<Controller<T, K>> = None;
+    let mut buf = vec![0u8; Controller::<T, K>::STATE_BYTES];
+    for (i, (x, dt, action)) in steps.iter().enumerate() {
+        let v = |k: usize| Vector3::new(T::of(x[k]), T::of(x[k + 1]), T::of(x[k + 2]));
+        let input = Input { q: v(0), v: v(3), q_d: v(6), dq_d: v(9), ddq_d: v(12) };
+        let dt = T::of(*dt);
+        let mut reps = 1;
+        match *action {
+            Action::Step => {}
+            Action::Repeat(n) => reps = n,
+            Action::Reset => {
+                c.reset();
+                if let Some(t) = &mut twin {
+                    t.reset();
+                }
+            }
+            Action::ResetToPrior => {
+                c.reset_to_prior();
+                if let Some(t) = &mut twin {
+                    t.reset_to_prior();
+                }
+            }
+            Action::SaveLoad => {
+                let n = c.save(&mut buf).unwrap();
+                let mut fresh = Controller::<T, K>::new(cfg).unwrap();
+                let r = fresh.load(&buf[..n]);
+                prop_assert!(r.is_ok(), "step {}: a state the controller reached does not load back: {:?}", i, r);
+                prop_assert!(snapshot(&fresh).0 == buf, "step {}: the loaded state saves different bytes", i);
+                twin = cfg.dormancy.is_none().then_some(fresh);
+            }
+        }
+        for r in 0..reps {
+            let before = snapshot(&c);
+            let o = c.step(&input, dt);
+            prop_assert!(all_finite(&o), "step {}.{}: {:?}", i, r, o);
+            prop_assert!(c.weights().iter().all(|w| w.is_finite()), "step {}.{}: weights", i, r);
+            let n = frobenius(c.weights());
+            prop_assert!(n <= bound, "step {}.{}: ||W||_F = {:e} > w_max = {:e}", i, r, n, w_max);
+            if o.faults.is_rejected() {
+                prop_assert!(o.tau.iter().all(|&t| t == T::zero()));
+                prop_assert!(snapshot(&c) == before, "step {}.{}: a refused step changed the state", i, r);
+            }
+            if let Some(t) = &mut twin {
+                let ot = t.step(&input, dt);
+                prop_assert_eq!(output_bits(&o), output_bits(&ot), "step {}.{}: the loaded copy differs", i, r);
+            }
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(256), ..ProptestConfig::default() })]
+
+    #[test]
+    fn step_sequences_f32(tw in tweak(), steps in prop::collection::vec(step_case(), 1..24)) {
+        run_sequence::<f32>(&tw, &steps)?;
+    }
+
+    #[test]
+    fn step_sequences_f64(tw in tweak(), steps in prop::collection::vec(step_case(), 1..24)) {
+        run_sequence::<f64>(&tw, &steps)?;
+    }
+}
