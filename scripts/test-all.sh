@@ -13,10 +13,14 @@ run() {
 section "format (rustfmt)"
 run cargo fmt --all --check
 run cargo fmt --manifest-path tests/firmware/Cargo.toml --check
+run cargo fmt --manifest-path fuzz/Cargo.toml --check
 
 section "lint (clippy, warnings denied)"
 run cargo clippy --workspace --all-targets -- -D warnings
 run cargo clippy --manifest-path tests/firmware/Cargo.toml --release --target-dir target/firmware -- -D warnings
+# The cargo-fuzz crate (its own workspace) type-checks and lints on stable; fuzzing itself
+# needs nightly and cargo-fuzz and is not part of CI (see fuzz/README.md).
+run cargo clippy --manifest-path fuzz/Cargo.toml --all-targets --target-dir target/fuzz-check -- -D warnings
 
 section "tests (unit, integration, doc tests, the counting-allocator test and the firmware link check)"
 run cargo test --workspace
