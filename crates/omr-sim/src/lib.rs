@@ -3,14 +3,18 @@
 
 pub mod disturbance;
 mod error;
+pub mod model;
 mod plant;
+pub mod reference;
 pub mod robot;
 pub mod sensors;
 pub mod wheel_model;
 
 pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Frame, WheelFault};
 pub use error::SimError;
+pub use model::RigidModel;
 pub use plant::{FloorRegion, INPUT_LIMIT, PayloadState, Plant, PlantOptions, STATE_LIMIT, State, Wall, WheelState};
+pub use reference::{Facing, Reference, ReferenceSample};
 pub use robot::{GRAVITY, Ground, MAX_WHEELS, Motor, Mount, PRESETS, Payload, Robot, Wheel, WheelGeometry};
 pub use sensors::{FrameStatus, Measurement, SensorOptions, VelocitySource};
 
