@@ -1,21 +1,27 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod controllers;
 pub mod disturbance;
 mod error;
 pub mod model;
 mod plant;
 pub mod reference;
 pub mod robot;
+pub mod runner;
+pub mod scenario;
 pub mod sensors;
 pub mod wheel_model;
 
+pub use controllers::{CONTROLLERS, Command, Controller, Terms};
 pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Frame, WheelFault};
 pub use error::SimError;
 pub use model::RigidModel;
 pub use plant::{FloorRegion, INPUT_LIMIT, PayloadState, Plant, PlantOptions, STATE_LIMIT, State, Wall, WheelState};
 pub use reference::{Facing, Reference, ReferenceSample};
 pub use robot::{GRAVITY, Ground, MAX_WHEELS, Motor, Mount, PRESETS, Payload, Robot, Wheel, WheelGeometry};
+pub use runner::{Metrics, Run, RunOptions, Series, Simulation, Theorem1, run, run_with};
+pub use scenario::{BUILTIN, ControllerSettings, Initial, RobotSpec, Scenario, ScenarioError};
 pub use sensors::{FrameStatus, Measurement, SensorOptions, VelocitySource};
 
 /// Re-export of the physics engine, so users match its version.

@@ -1,0 +1,188 @@
+//! Controllers behind one trait, so that every one is compared on equal terms: the same
+//! measurement, reference, control period and wrench-to-wheel allocation (omr-core's
+//! [`WheelLayout::allocate`](omr_core::WheelLayout::allocate), through
+//! [`Plant::step_wrench`](crate::Plant::step_wrench)).
+//!
+//! | name | what |
+//! |---|---|
+//! | `rbf` | the improved RBF controller (default): `Config::improved()`, 25 neurons, prior from the offline fit ([`rbf`]) |
+//! | `rbf-paper` | the paper's plain law: `Config::paper()`, fixed neurons, no pre-training, no PD assist ([`rbf_paper`]) |
+//! | `pd` | the same `J^T Kd s` feedback, same `Kd` and `lambda`, no network ([`pd`]) |
+//! | `ct` | computed torque with the true nominal model: the oracle bound ([`ct`]) |
+//!
+//! Adding a controller is one file here plus one line in [`build`] and [`CONTROLLERS`].
+//!
+//! Every controller refuses a non-finite measurement the way omr-core does: zero wrench,
+//! state unchanged, [`Terms::rejected`] set.
+
+use omr_core::nalgebra::Vector3;
+use omr_core::{Config, PdAssist, wrap_angle};
+use serde::Serialize;
+
+use crate::model::RigidModel;
+use crate::reference::ReferenceSample;
+use crate::robot::Robot;
+use crate::scenario::{ControllerSettings, ScenarioError};
+use crate::sensors::Measurement;
+
+pub mod ct;
+pub mod pd;
+pub mod rbf;
+pub mod rbf_paper;
+
+/// The controllers [`build`] knows, the default first.
+pub const CONTROLLERS: [&str; 4] = ["rbf", "rbf-paper", "pd", "ct"];
+
+/// Each term of one control step, for logging. Terms a controller does not have are zero.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Terms {
+    /// Network output `W^T phi` (RBF controllers), N, N, N m, body frame.
+    pub network: [f64; 3],
+    /// Feedback `J^T Kd s`.
+    pub feedback: [f64; 3],
+    /// Robust term (RBF controllers).
+    pub robust: [f64; 3],
+    /// Parallel PD assist (`rbf` during the learning stage).
+    pub pd: [f64; 3],
+    /// Model feed-forward `M dv_r + C(v) v_r + F(v_r)` (`ct`).
+    pub model: [f64; 3],
+    /// Filtered error `s` the controller computed from its measurement, world frame.
+    pub s: [f64; 3],
+    /// `||W||_F` after the step (0 without a network).
+    pub w_norm: f64,
+    /// Awake neurons (0 without a network).
+    pub awake: usize,
+    /// The step was refused (non-finite measurement): the wrench is zero.
+    pub rejected: bool,
+    /// omr-core's fault bits ([`omr_core::Faults`]), 0 for the other controllers.
+    pub faults: u16,
+}
+
+/// What one control step commands.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Command {
+    /// Body wrench `[Fx, Fy, Mz]`, N, N, N m.
+    pub tau: Vector3<f64>,
+    /// Its terms.
+    pub terms: Terms,
+}
+
+/// A controller: measurement and reference in, body wrench out.
+pub trait Controller: Send + core::fmt::Debug {
+    /// Its name (one of [`CONTROLLERS`] for the built-in ones).
+    fn name(&self) -> &'static str;
+    /// Back to the state it was built in (adapted weights, clocks).
+    fn reset(&mut self);
+    /// One control step over `dt` seconds.
+    fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command;
+    /// Neurons in its network, 0 without one.
+    fn neurons(&self) -> usize {
+        0
+    }
+}
+
+/// Everything a controller may be built from.
+#[derive(Clone, Copy, Debug)]
+pub struct Context<'a> {
+    /// The robot at the start of the run (its nominal parameters).
+    pub robot: &'a Robot,
+    /// Whether the plant runs the wheel-ground model (`false`: ideal wheels).
+    pub friction: bool,
+    /// Gains and other overrides from the scenario.
+    pub settings: &'a ControllerSettings,
+    /// Control period, s.
+    pub dt: f64,
+}
+
+/// Builds the controller called `name` (see [`CONTROLLERS`]).
+pub fn build(name: &str, ctx: &Context<'_>) -> Result<Box<dyn Controller>, ScenarioError> {
+    Ok(match name {
+        "rbf" => Box::new(rbf::Rbf::new(ctx)?),
+        "rbf-paper" => Box::new(rbf_paper::RbfPaper::new(ctx)?),
+        "pd" => Box::new(pd::Pd::new(ctx)?),
+        "ct" => Box::new(ct::ComputedTorque::new(ctx)?),
+        _ => return Err(ScenarioError::UnknownController(name.to_string())),
+    })
+}
+
+/// `config` with the scenario's overrides applied, validated (errors name `controller.<field>`).
+pub(crate) fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Result<Config<f64>, ScenarioError> {
+    let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
+    if let Some(x) = s.kd {
+        config.kd = v(x);
+    }
+    if let Some(x) = s.lam {
+        config.lam = v(x);
+    }
+    if let Some(x) = s.gamma {
+        config.gamma = v(x);
+    }
+    if let Some(x) = s.zeta {
+        config.zeta = x;
+    }
+    if let Some(x) = s.eps_n {
+        config.eps_n = x;
+    }
+    if let Some(x) = s.d_b {
+        config.d_b = x;
+    }
+    if let Some(x) = s.boundary_layer {
+        config.boundary_layer = x;
+    }
+    if let Some(x) = s.w_max {
+        config.w_max = x;
+    }
+    if let Some(x) = s.width {
+        config.width = x;
+    }
+    if let Some(pd) = &mut config.pd {
+        let d = PdAssist::<f64>::default();
+        *pd = PdAssist {
+            kp: s.pd_kp.map(v).unwrap_or(d.kp),
+            kv: s.pd_kv.map(v).unwrap_or(d.kv),
+            fade: s.pd_fade.unwrap_or(d.fade),
+        };
+    }
+    config.validate().map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
+    Ok(config)
+}
+
+/// The errors and virtual reference of control-law.md steps 1-5, from a measurement.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Tracking {
+    /// `s = de + lambda e`, world frame.
+    pub s: Vector3<f64>,
+    /// `v_r = J^T dq_r`.
+    pub v_r: Vector3<f64>,
+    /// `dv_r = J^T (ddq_r - dJ v_r)`.
+    pub dv_r: Vector3<f64>,
+}
+
+impl Tracking {
+    /// `None` for a non-finite measurement.
+    pub fn new(q: &Vector3<f64>, v: &Vector3<f64>, r: &ReferenceSample, lam: &Vector3<f64>) -> Option<Self> {
+        if !(q.iter().chain(v.iter()).all(|x| x.is_finite())) {
+            return None;
+        }
+        let (sn, cs) = q[2].sin_cos();
+        let to_body = |x: &Vector3<f64>| Vector3::new(cs * x[0] + sn * x[1], -sn * x[0] + cs * x[1], x[2]);
+        let mut e = r.q - q;
+        e[2] = wrap_angle(e[2]);
+        let jv = Vector3::new(cs * v[0] - sn * v[1], sn * v[0] + cs * v[1], v[2]);
+        let de = r.dq - jv;
+        let le = lam.component_mul(&e);
+        let s = de + le;
+        let dq_r = r.dq + le;
+        let ddq_r = r.ddq + lam.component_mul(&de);
+        let v_r = to_body(&dq_r);
+        // J^T dJ v_r = omega [-v_r,y, v_r,x, 0] (dJ as in control-law.md, rotated back).
+        let w = v[2];
+        let dv_r = to_body(&ddq_r) - Vector3::new(-w * v_r[1], w * v_r[0], 0.0);
+        Some(Self { s, v_r, dv_r })
+    }
+}
+
+/// The nominal model the model-based parts use (see [`crate::model`]).
+pub(crate) fn nominal(ctx: &Context<'_>) -> Result<RigidModel, ScenarioError> {
+    RigidModel::new(ctx.robot, ctx.friction).map_err(ScenarioError::Sim)
+}

@@ -1,0 +1,49 @@
+//! `pd`: the feedback part of the RBF law alone, `tau = J^T Kd s` with `s = de + lambda e`,
+//! the same `Kd` and `lambda` as the RBF controllers (scenario overrides included); no
+//! network, no robust term, no model.
+
+use omr_core::Config;
+use omr_core::nalgebra::Vector3;
+
+use super::{Command, Context, Controller, Terms, Tracking, configure};
+use crate::reference::ReferenceSample;
+use crate::scenario::ScenarioError;
+use crate::sensors::Measurement;
+
+/// The PD baseline.
+#[derive(Clone, Debug)]
+pub struct Pd {
+    kd: Vector3<f64>,
+    lam: Vector3<f64>,
+}
+
+impl Pd {
+    /// `Kd` and `lambda` of `Config::paper()` with the scenario's overrides.
+    pub fn new(ctx: &Context<'_>) -> Result<Self, ScenarioError> {
+        let c = configure(Config::paper(), ctx.settings)?;
+        Ok(Self { kd: c.kd, lam: c.lam })
+    }
+}
+
+impl Controller for Pd {
+    fn name(&self) -> &'static str {
+        "pd"
+    }
+
+    fn reset(&mut self) {}
+
+    fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, _dt: f64) -> Command {
+        let Some(tr) = Tracking::new(&meas.q, &meas.v, reference, &self.lam) else {
+            return Command { tau: Vector3::zeros(), terms: Terms { rejected: true, ..Terms::default() } };
+        };
+        let feedback = body(meas.q[2], &self.kd.component_mul(&tr.s));
+        Command { tau: feedback, terms: Terms { feedback: feedback.into(), s: tr.s.into(), ..Terms::default() } }
+    }
+}
+
+/// `J(phi)^T x`.
+#[inline]
+pub(crate) fn body(phi: f64, x: &Vector3<f64>) -> Vector3<f64> {
+    let (s, c) = phi.sin_cos();
+    Vector3::new(c * x[0] + s * x[1], -s * x[0] + c * x[1], x[2])
+}

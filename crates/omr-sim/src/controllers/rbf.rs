@@ -1,0 +1,214 @@
+//! `rbf`: the improved controller (the default), omr-core's `Config::improved()` with
+//! [`NEURONS`] = 25 neurons: leak toward the prior, parallel PD assist in the learning
+//! stage, divergence monitor, dormant neurons.
+//!
+//! **The prior (NN-A), the paper's offline stage.** Before the run, a 25-neuron network is
+//! fitted with omr-core's [`omr_core::fit::fit`] to inverse-dynamics samples of the
+//! robot's *nominal* model: mass and inertia (payload and reflected wheel inertia included,
+//! [`RigidModel`]) and a nominal viscous friction, the viscous part `D` of the
+//! wheel-ground losses, *not* the Coulomb rolling resistance and nothing the scenario does
+//! (floor, events, disturbances): what a designer knows from a datasheet. The online
+//! network B starts as a copy of it and learns the rest. The samples are
+//! `X = [dv, v, v, q]` with `tau = M dv + C(v) v + D v`, drawn uniformly within
+//! [`PRIOR_SPEED`] and [`PRIOR_ACCELERATION`] (`q = 0`: its scale is 0); centres by k-means++
+//! on the scaled samples and [`PRIOR_LLOYD`] Lloyd iterations, widths `Config::width` (1, the
+//! paper), ridge least squares and [`PRIOR_EPOCHS`] gradient epochs on [`PRIOR_SAMPLES`]
+//! samples. It takes 15-20 ms and is cached per robot and input scale within the process,
+//! so a batch of runs pays it once. The normalized fit error is 0.0145 for the walker
+//! (0.0141 youbot, 0.0125 ROSbot XL; the paper's target is 0.01).
+//!
+//! **Input scaling.** The network sees `x = X * input_scale`. Defaults: the velocities
+//! over [`VELOCITY_SCALE`], the accelerations over [`ACCELERATION_SCALE`]
+//! ([`ControllerSettings::velocity_scale`], [`ControllerSettings::acceleration_scale`]) and
+//! the pose dropped (scale 0): the dynamics of a robot on a flat floor do not depend on
+//! where it is, a run 20 m from the origin would otherwise put every neuron out of reach,
+//! and a centre coordinate for an input that is always 0 only scales every activation down.
+//! See the crate docs ("Controllers") for what the scaling and the centres do to tracking.
+
+use std::sync::Mutex;
+
+use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
+use omr_core::nalgebra::{SVector, Vector3};
+use omr_core::network::{INPUTS, Network};
+use omr_core::{Config, Input, Output};
+
+use super::{Command, Context, Controller, Terms, configure, nominal};
+use crate::disturbance::{stream_rng, uniform};
+use crate::model::RigidModel;
+use crate::reference::ReferenceSample;
+use crate::scenario::{ControllerSettings, ScenarioError};
+use crate::sensors::Measurement;
+
+/// Neurons of the RBF controllers (the paper's 25).
+pub const NEURONS: usize = 25;
+
+/// Inverse-dynamics samples of the offline fit.
+pub const PRIOR_SAMPLES: usize = 400;
+
+/// Gradient epochs of the offline fit after the least-squares weights.
+pub const PRIOR_EPOCHS: usize = 20;
+
+/// Lloyd iterations after the k-means++ seeding of the prior's centres.
+pub const PRIOR_LLOYD: usize = 10;
+
+/// Default speed scale `[m/s, m/s, rad/s]` of the network inputs.
+pub const VELOCITY_SCALE: [f64; 3] = [1.0, 1.0, 1.0];
+
+/// Default acceleration scale `[m/s^2, m/s^2, rad/s^2]` of the network inputs.
+pub const ACCELERATION_SCALE: [f64; 3] = [1.0, 1.0, 1.0];
+
+/// The box the offline samples are drawn from: speeds within `[m/s, m/s, rad/s]`.
+pub const PRIOR_SPEED: [f64; 3] = [0.5, 0.5, 0.5];
+
+/// ... and accelerations within `[m/s^2, m/s^2, rad/s^2]`.
+pub const PRIOR_ACCELERATION: [f64; 3] = [0.5, 0.5, 0.5];
+
+type Net = omr_core::Controller<f64, NEURONS>;
+
+/// The improved RBF controller.
+#[derive(Clone, Debug)]
+pub struct Rbf {
+    ctrl: Net,
+    initial: Net,
+    report: FitReport<f64>,
+}
+
+impl Rbf {
+    /// Fits (or takes from the cache) the prior and builds the controller.
+    pub fn new(ctx: &Context<'_>) -> Result<Self, ScenarioError> {
+        let mut config = configure(Config::improved(), ctx.settings)?;
+        config.input_scale = input_scale(ctx.settings, true);
+        config.validate().map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
+        let model = nominal(ctx)?;
+        let (prior, report) = prior(&model, &config.input_scale, config.width, config.seed)?;
+        let ctrl = Net::from_prior(config, prior)
+            .map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
+        Ok(Self { initial: ctrl.clone(), ctrl, report })
+    }
+
+    /// How well the prior fits the nominal model.
+    pub fn fit_report(&self) -> &FitReport<f64> {
+        &self.report
+    }
+
+    /// The omr-core controller inside.
+    pub fn inner(&self) -> &Net {
+        &self.ctrl
+    }
+}
+
+impl Controller for Rbf {
+    fn name(&self) -> &'static str {
+        "rbf"
+    }
+
+    fn reset(&mut self) {
+        self.ctrl = self.initial.clone();
+    }
+
+    fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command {
+        step_core(&mut self.ctrl, meas, reference, dt)
+    }
+
+    fn neurons(&self) -> usize {
+        NEURONS
+    }
+}
+
+/// One omr-core step, with the terms copied out.
+pub(crate) fn step_core(c: &mut Net, meas: &Measurement, r: &ReferenceSample, dt: f64) -> Command {
+    let input = Input { q: meas.q, v: meas.v, q_d: r.q, dq_d: r.dq, ddq_d: r.ddq };
+    let o: Output<f64> = c.step(&input, dt);
+    let terms = Terms {
+        network: o.network.into(),
+        feedback: o.feedback.into(),
+        robust: o.robust.into(),
+        pd: o.pd.into(),
+        model: [0.0; 3],
+        s: o.s.into(),
+        w_norm: o.w_norm,
+        awake: o.awake,
+        rejected: o.faults.is_rejected(),
+        faults: o.faults.bits(),
+    };
+    Command { tau: o.tau, terms }
+}
+
+/// The network input scale: `input_scale` if given, else (with `scaled`) velocities and
+/// accelerations over their scales and the pose dropped, or (without) all ones.
+pub(crate) fn input_scale(s: &ControllerSettings, scaled: bool) -> SVector<f64, INPUTS> {
+    if let Some(x) = s.input_scale {
+        return SVector::from_column_slice(&x);
+    }
+    if !scaled && s.velocity_scale.is_none() && s.acceleration_scale.is_none() {
+        return SVector::repeat(1.0);
+    }
+    let v = s.velocity_scale.unwrap_or(VELOCITY_SCALE);
+    let a = s.acceleration_scale.unwrap_or(ACCELERATION_SCALE);
+    let mut x = SVector::zeros();
+    for k in 0..3 {
+        x[k] = 1.0 / a[k];
+        x[3 + k] = 1.0 / v[k];
+        x[6 + k] = 1.0 / v[k];
+    }
+    x
+}
+
+/// Priors kept in the process-wide cache (the oldest goes first).
+const PRIOR_CACHE: usize = 32;
+
+type CacheEntry = (String, Network<f64, NEURONS>, FitReport<f64>);
+static PRIORS: Mutex<Vec<CacheEntry>> = Mutex::new(Vec::new());
+
+/// The offline fit of NN-A on the nominal model (see the module docs), cached.
+pub(crate) fn prior(
+    model: &RigidModel,
+    scale: &SVector<f64, INPUTS>,
+    width: f64,
+    seed: u64,
+) -> Result<(Network<f64, NEURONS>, FitReport<f64>), ScenarioError> {
+    // Debug formatting of f64 round-trips exactly: equal keys mean equal inputs.
+    let key = format!("{model:?} {scale:?} {width:?} {seed}");
+    if let Ok(cache) = PRIORS.lock() {
+        if let Some((_, net, rep)) = cache.iter().find(|(k, _, _)| *k == key) {
+            return Ok((net.clone(), *rep));
+        }
+    }
+    let mut rng = stream_rng(seed, 0xF17_0000);
+    let mut xs = Vec::with_capacity(PRIOR_SAMPLES);
+    let mut taus = Vec::with_capacity(PRIOR_SAMPLES);
+    for _ in 0..PRIOR_SAMPLES {
+        let mut dv = Vector3::zeros();
+        let mut v = Vector3::zeros();
+        for k in 0..3 {
+            dv[k] = (2.0 * uniform(&mut rng) - 1.0) * PRIOR_ACCELERATION[k];
+            v[k] = (2.0 * uniform(&mut rng) - 1.0) * PRIOR_SPEED[k];
+        }
+        let tau = model.mass_matrix * dv + model.coriolis(&v, &v) + model.viscous * v;
+        let mut x = [0.0; INPUTS];
+        for k in 0..3 {
+            x[k] = dv[k];
+            x[3 + k] = v[k];
+            x[6 + k] = v[k];
+        }
+        xs.push(x);
+        taus.push([tau[0], tau[1], tau[2]]);
+    }
+    let opts = FitOptions {
+        centres: CentreInit::KMeansPlusPlus { seed, iterations: PRIOR_LLOYD },
+        widths: WidthInit::Fixed(width),
+        input_scale: *scale,
+        max_epochs: PRIOR_EPOCHS,
+        ..FitOptions::default()
+    };
+    let mut scratch = vec![0.0; scratch_len(NEURONS)];
+    let (net, report) = fit::<f64, NEURONS>(&xs, &taus, &opts, &mut scratch, |_, _| {})
+        .map_err(|e| ScenarioError::invalid("controller", format!("offline fit of the prior failed: {e}")))?;
+    if let Ok(mut cache) = PRIORS.lock() {
+        if cache.len() >= PRIOR_CACHE {
+            cache.remove(0);
+        }
+        cache.push((key, net.clone(), report));
+    }
+    Ok((net, report))
+}

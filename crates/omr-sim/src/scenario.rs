@@ -1,0 +1,587 @@
+//! Scenarios: TOML files naming the robot, the reference, the run's timing, disturbances,
+//! events, sensors and controller overrides. The built-in ones ([`BUILTIN`]) are embedded
+//! in the crate from `crates/omr-sim/scenarios/`.
+//!
+//! ```toml
+//! name = "example"
+//! robot = "walker"            # a preset (see omr_sim::PRESETS), or an inline [robot] table
+//! duration = 60.0             # s
+//! dt = 0.001                  # physics step, s (default 1 ms)
+//! control_rate = 500.0        # Hz, physics rate / an integer (default: every step)
+//! transient = 10.0            # s excluded from the "after" metrics (default 10 % of duration)
+//! friction = true             # wheel-ground model (false: ideal wheels)
+//! seed = 0                    # default seed (a run may override it)
+//! reference = { type = "circle", radius = 1.0, period = 40.0 }
+//! initial = { offset = [0.1, -0.1, 0.05] }  # start pose = q_d(0) + offset, at rest
+//! controller = { kd = [200, 200, 100], lam = [0.5, 0.5, 0.5] }
+//!
+//! [[disturbances]]
+//! kind = { type = "random-bounded", bound = [3, 3, 2], hold = 0.05 }
+//!
+//! [[events]]
+//! at = 30.0
+//! action = { type = "wheel-fault", wheel = 1, fault = "zero-torque" }
+//! ```
+//!
+//! Also `payload` (replaces the robot's own payload), `substeps`, `sensors`, `walls` and
+//! `floor`, in the shapes of [`PlantOptions`] and [`Payload`]. Every table refuses unknown
+//! keys. A bad file is refused with an error that names the line, the column and the field:
+//!
+//! ```text
+//! line 4, column 1: unknown field `duraton`, expected one of ...
+//! line 12, column 31: invalid `disturbances[0].kind.hold`: must be positive
+//! ```
+//!
+//! for a typo and for a value out of its domain (values are checked after parsing and
+//! traced back to the file).
+
+use omr_core::nalgebra::Vector3;
+use serde::de::{self, Deserializer, MapAccess, Visitor};
+use serde::{Deserialize, Serialize};
+
+use crate::disturbance::{Disturbance, Event};
+use crate::error::SimError;
+use crate::plant::{FloorRegion, PlantOptions, STATE_LIMIT, Wall};
+use crate::reference::Reference;
+use crate::robot::{PRESETS, Payload, Robot};
+use crate::sensors::SensorOptions;
+
+/// Names of the built-in scenarios.
+pub const BUILTIN: [&str; 8] = [
+    "paper-fig4",
+    "paper-fig5",
+    "circle",
+    "figure-eight",
+    "rounded-square",
+    "payload-drop",
+    "ice-patch",
+    "wheel-fault",
+];
+
+/// The text of a built-in scenario.
+pub fn builtin_source(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "paper-fig4" => include_str!("../scenarios/paper-fig4.toml"),
+        "paper-fig5" => include_str!("../scenarios/paper-fig5.toml"),
+        "circle" => include_str!("../scenarios/circle.toml"),
+        "figure-eight" => include_str!("../scenarios/figure-eight.toml"),
+        "rounded-square" => include_str!("../scenarios/rounded-square.toml"),
+        "payload-drop" => include_str!("../scenarios/payload-drop.toml"),
+        "ice-patch" => include_str!("../scenarios/ice-patch.toml"),
+        "wheel-fault" => include_str!("../scenarios/wheel-fault.toml"),
+        _ => return None,
+    })
+}
+
+/// Why a scenario was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ScenarioError {
+    /// The file is not valid TOML, or does not have the scenario's shape (unknown or
+    /// missing field, wrong type).
+    #[error("{}{}", location(*line, *column), parse_message(field, message))]
+    Parse {
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// 1-based column (characters), when known.
+        column: Option<usize>,
+        /// Path of the value the error is in (`controller.kd`, `disturbances[0].kind`), when
+        /// it is inside one (empty at the top level).
+        field: String,
+        /// What is wrong (an unknown field names itself).
+        message: String,
+    },
+    /// A value is out of its domain.
+    #[error("{}invalid `{field}`: {reason}", location(*line, *column))]
+    Invalid {
+        /// Path of the field, e.g. `duration`, `controller.kd` or `disturbances[0].kind.hold`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+        /// 1-based line of the value (or of the nearest enclosing table present in the file).
+        line: Option<usize>,
+        /// 1-based column.
+        column: Option<usize>,
+    },
+    /// No built-in scenario has this name.
+    #[error("unknown scenario `{0}` (built-in: {list})", list = BUILTIN.join(", "))]
+    UnknownScenario(String),
+    /// No controller has this name.
+    #[error("unknown controller `{0}` (known: {list})", list = crate::controllers::CONTROLLERS.join(", "))]
+    UnknownController(String),
+    /// The simulator refused something (not a field of the file).
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+fn parse_message(field: &str, message: &str) -> String {
+    // An unknown `[table]` is its own span: do not say it is in itself.
+    let own = message.strip_prefix("unknown field `").and_then(|m| m.split('`').next());
+    if field.is_empty() || own.is_some_and(|name| field == name || field.ends_with(&format!(".{name}"))) {
+        message.to_string()
+    } else if message.starts_with("unknown field") || message.starts_with("missing field") {
+        format!("{message} (in `{field}`)")
+    } else {
+        format!("`{field}`: {message}")
+    }
+}
+
+fn location(line: Option<usize>, column: Option<usize>) -> String {
+    match (line, column) {
+        (Some(l), Some(c)) => format!("line {l}, column {c}: "),
+        (Some(l), None) => format!("line {l}: "),
+        _ => String::new(),
+    }
+}
+
+impl ScenarioError {
+    pub(crate) fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self::Invalid { field: field.into(), reason: reason.into(), line: None, column: None }
+    }
+
+    /// The field the error is about, when it is about one.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::Invalid { field, .. } => Some(field),
+            Self::Parse { field, .. } if !field.is_empty() => Some(field),
+            Self::Sim(SimError::InvalidParameter { field, .. }) => Some(field),
+            _ => None,
+        }
+    }
+
+    /// The 1-based line, when known.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            Self::Parse { line, .. } | Self::Invalid { line, .. } => *line,
+            _ => None,
+        }
+    }
+}
+
+/// The robot of a scenario: a preset by name, or every parameter inline.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum RobotSpec {
+    /// A name from [`PRESETS`] (or `paper`, an alias of `walker`).
+    Preset(String),
+    /// An inline robot table.
+    Inline(Box<Robot>),
+}
+
+impl<'de> Deserialize<'de> for RobotSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RobotSpec;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                write!(f, "a robot preset name ({}) or a robot table", PRESETS.join(", "))
+            }
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<RobotSpec, E> {
+                match Robot::preset(s) {
+                    Some(_) => Ok(RobotSpec::Preset(s.to_owned())),
+                    None => {
+                        Err(E::custom(format!("unknown robot preset `{s}`, expected one of {}", PRESETS.join(", "))))
+                    }
+                }
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<RobotSpec, A::Error> {
+                Robot::deserialize(de::value::MapAccessDeserializer::new(map)).map(|r| RobotSpec::Inline(Box::new(r)))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Where the robot starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Initial {
+    /// Start pose minus the reference pose at `t = 0`, world frame, m, m, rad.
+    pub offset: [f64; 3],
+    /// Start body velocity, m/s, m/s, rad/s (default at rest).
+    pub velocity: [f64; 3],
+}
+
+/// Controller overrides. Every field is optional; what is set replaces the controller's
+/// own default (`Config::paper()` or `Config::improved()` of omr-core). `kd` and `lam` apply
+/// to every controller (so `pd` and `ct` use the same feedback), the rest to the RBF ones.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSettings {
+    /// Feedback gain `Kd`, per axis.
+    pub kd: Option<[f64; 3]>,
+    /// Filtered-error slope `lambda`, 1/s.
+    pub lam: Option<[f64; 3]>,
+    /// Adaptation gain `Gamma`, per output.
+    pub gamma: Option<[f64; 3]>,
+    /// e-modification leakage `zeta`.
+    pub zeta: Option<f64>,
+    /// Approximation-error bound `eps_N` of the robust term, N.
+    pub eps_n: Option<f64>,
+    /// Disturbance bound `d_B` of the robust term, N.
+    pub d_b: Option<f64>,
+    /// Boundary layer of the robust term, m/s (0: the paper's discontinuous term).
+    pub boundary_layer: Option<f64>,
+    /// Bound on `||W||_F`.
+    pub w_max: Option<f64>,
+    /// Neuron width `sigma` (scaled input units).
+    pub width: Option<f64>,
+    /// PD assist proportional gain (`rbf`).
+    pub pd_kp: Option<[f64; 3]>,
+    /// PD assist derivative gain (`rbf`).
+    pub pd_kv: Option<[f64; 3]>,
+    /// PD assist fade time, s (`rbf`).
+    pub pd_fade: Option<f64>,
+    /// Speed scale of the network inputs `[m/s, m/s, rad/s]` (`rbf`; see [`crate::controllers::rbf`]).
+    pub velocity_scale: Option<[f64; 3]>,
+    /// Acceleration scale of the network inputs `[m/s^2, m/s^2, rad/s^2]`.
+    pub acceleration_scale: Option<[f64; 3]>,
+    /// The whole 12-entry input scale `[dv_r, v_r, v, q]`, instead of the two above.
+    pub input_scale: Option<[f64; 12]>,
+}
+
+fn default_dt() -> f64 {
+    1e-3
+}
+fn yes() -> bool {
+    true
+}
+fn one() -> usize {
+    1
+}
+
+/// A scenario, as read from TOML (see the module docs). [`Scenario::from_toml`] parses
+/// and validates; the fields are public for programs that build or edit one (call
+/// [`Scenario::validate`] after editing).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// What it shows.
+    #[serde(default)]
+    pub description: String,
+    /// The robot.
+    pub robot: RobotSpec,
+    /// A payload replacing the robot's own (a preset has none).
+    #[serde(default)]
+    pub payload: Option<Payload>,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Physics step, s.
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// Control rate, Hz (default `1 / dt`); the physics rate must be an integer multiple of it.
+    #[serde(default)]
+    pub control_rate: Option<f64>,
+    /// Start of the "after the transient" metrics, s (default 10 % of the duration).
+    #[serde(default)]
+    pub transient: Option<f64>,
+    /// Wheel-ground model on (`false`: ideal wheels).
+    #[serde(default = "yes")]
+    pub friction: bool,
+    /// rapier solver substeps.
+    #[serde(default = "one")]
+    pub substeps: usize,
+    /// Default seed of the disturbances and sensor noise.
+    #[serde(default)]
+    pub seed: u64,
+    /// The reference trajectory.
+    pub reference: Reference,
+    /// Start state.
+    #[serde(default)]
+    pub initial: Initial,
+    /// Controller overrides.
+    #[serde(default)]
+    pub controller: ControllerSettings,
+    /// Sensors.
+    #[serde(default)]
+    pub sensors: SensorOptions,
+    /// Disturbance wrenches.
+    #[serde(default)]
+    pub disturbances: Vec<Disturbance>,
+    /// Timed events.
+    #[serde(default)]
+    pub events: Vec<Event>,
+    /// Walls.
+    #[serde(default)]
+    pub walls: Vec<Wall>,
+    /// Floor regions present from the start.
+    #[serde(default)]
+    pub floor: Vec<FloorRegion>,
+}
+
+/// Longest accepted scenario, s (a week of simulated time).
+pub const MAX_DURATION: f64 = 7.0 * 86400.0;
+
+impl Scenario {
+    /// Parses and validates a scenario file. Errors carry the line and column.
+    pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
+        let sc: Self = toml::from_str(text).map_err(|e| {
+            let (line, column, field) = match e.span() {
+                Some(span) => {
+                    let (l, c) = line_col(text, span.start);
+                    let field = toml::de::DeTable::parse(text)
+                        .map(|root| path_at(root.get_ref(), span.start))
+                        .unwrap_or_default();
+                    (Some(l), Some(c), field)
+                }
+                None => (None, None, String::new()),
+            };
+            ScenarioError::Parse { line, column, field, message: e.message().trim_end().to_string() }
+        })?;
+        sc.validate().map_err(|e| locate(e, text))?;
+        Ok(sc)
+    }
+
+    /// A built-in scenario by name (see [`BUILTIN`]).
+    pub fn builtin(name: &str) -> Result<Self, ScenarioError> {
+        let text = builtin_source(name).ok_or_else(|| ScenarioError::UnknownScenario(name.to_string()))?;
+        Self::from_toml(text)
+    }
+
+    /// The robot, with the scenario's payload if it gives one.
+    pub fn robot(&self) -> Robot {
+        let mut r = match &self.robot {
+            RobotSpec::Preset(name) => Robot::preset(name).unwrap_or_else(Robot::walker),
+            RobotSpec::Inline(r) => (**r).clone(),
+        };
+        if self.payload.is_some() {
+            r.payload = self.payload;
+        }
+        r
+    }
+
+    /// The plant options for a run with `seed`.
+    pub fn plant_options(&self, seed: u64) -> PlantOptions {
+        PlantOptions {
+            dt: self.dt,
+            friction: self.friction,
+            seed,
+            substeps: self.substeps,
+            sensors: self.sensors.clone(),
+            disturbances: self.disturbances.clone(),
+            events: self.events.clone(),
+            walls: self.walls.clone(),
+            floor: self.floor.clone(),
+        }
+    }
+
+    /// Physics steps per control step (zero-order hold in between).
+    pub fn control_ratio(&self) -> usize {
+        match self.control_rate {
+            Some(rate) => ((1.0 / (rate * self.dt)).round() as usize).max(1),
+            None => 1,
+        }
+    }
+
+    /// Number of physics steps of the whole run.
+    pub fn steps(&self) -> u64 {
+        (self.duration / self.dt).round() as u64
+    }
+
+    /// Start of the "after the transient" window, s.
+    pub fn transient_end(&self) -> f64 {
+        self.transient.unwrap_or(0.1 * self.duration)
+    }
+
+    /// Start pose and body velocity.
+    pub fn initial_state(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let q0 = self.reference.at(0.0).q;
+        let o = self.initial.offset;
+        let v = self.initial.velocity;
+        (q0 + Vector3::new(o[0], o[1], o[2]), Vector3::new(v[0], v[1], v[2]))
+    }
+
+    /// Checks every value; the error names the field (without a line: see [`Scenario::from_toml`]).
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let bad = |f: &str, r: &str| Err(ScenarioError::invalid(f, r));
+        if !(self.duration.is_finite() && self.duration > 0.0) {
+            return bad("duration", "must be positive and finite");
+        }
+        if self.duration > MAX_DURATION {
+            return bad("duration", "at most a week (604800 s)");
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0 && self.dt <= 0.1) {
+            return bad("dt", "must be positive, at most 0.1 s");
+        }
+        if self.duration < self.dt {
+            return bad("duration", "shorter than one step");
+        }
+        if let Some(rate) = self.control_rate {
+            if !(rate.is_finite() && rate > 0.0) {
+                return bad("control_rate", "must be positive and finite");
+            }
+            let ratio = 1.0 / (rate * self.dt);
+            if ratio < 1.0 - 1e-9 {
+                return bad("control_rate", "above the physics rate 1 / dt");
+            }
+            if (ratio - ratio.round()).abs() > 1e-6 * ratio {
+                return bad("control_rate", "the physics rate 1 / dt must be an integer multiple of it");
+            }
+        }
+        if let Some(t) = self.transient {
+            if !(t.is_finite() && t >= 0.0 && t < self.duration) {
+                return bad("transient", "must be in [0, duration)");
+            }
+        }
+        for (k, x) in self.initial.offset.iter().enumerate() {
+            if !(x.is_finite() && x.abs() <= STATE_LIMIT) {
+                return bad(&format!("initial.offset[{k}]"), "must be finite and at most 1e6");
+            }
+        }
+        for (k, x) in self.initial.velocity.iter().enumerate() {
+            if !(x.is_finite() && x.abs() <= STATE_LIMIT) {
+                return bad(&format!("initial.velocity[{k}]"), "must be finite and at most 1e6");
+            }
+        }
+        self.reference.validate().map_err(sim_to_field)?;
+        self.controller.validate()?;
+        // The robot and the plant options, through the plant's own checks.
+        let robot = self.robot();
+        let inline = matches!(self.robot, RobotSpec::Inline(_));
+        robot.validate().map_err(|e| match e {
+            SimError::InvalidParameter { field, reason } => {
+                let own = if field.starts_with("payload") { self.payload.is_none() } else { true };
+                let prefix = if inline && own { "robot." } else { "" };
+                ScenarioError::invalid(format!("{prefix}{field}"), reason)
+            }
+            e => ScenarioError::Sim(e),
+        })?;
+        crate::Plant::new(robot, self.plant_options(self.seed)).map_err(sim_to_field)?;
+        // The start state, as the plant's reset checks it.
+        let (q, v) = self.initial_state();
+        if !(q.iter().chain(v.iter()).all(|x| x.is_finite() && x.abs() <= STATE_LIMIT)) {
+            return bad("initial", "start state out of range");
+        }
+        Ok(())
+    }
+}
+
+fn sim_to_field(e: SimError) -> ScenarioError {
+    match e {
+        SimError::InvalidParameter { field, reason } => ScenarioError::invalid(field, reason),
+        e => ScenarioError::Sim(e),
+    }
+}
+
+impl ControllerSettings {
+    /// Checks the scales (the gains are checked by omr-core when a controller is built).
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let pos3 = |f: &str, x: &Option<[f64; 3]>| match x {
+            Some(a) => match a.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+                Some(k) => Err(ScenarioError::invalid(format!("controller.{f}[{k}]"), "must be positive and finite")),
+                None => Ok(()),
+            },
+            None => Ok(()),
+        };
+        pos3("velocity_scale", &self.velocity_scale)?;
+        pos3("acceleration_scale", &self.acceleration_scale)?;
+        if let Some(a) = &self.input_scale {
+            if let Some(k) = a.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(ScenarioError::invalid(format!("controller.input_scale[{k}]"), "must be finite, >= 0"));
+            }
+        }
+        // The gains through omr-core's own validation, on both base configs.
+        crate::controllers::configure(omr_core::Config::paper(), self)?;
+        crate::controllers::configure(omr_core::Config::improved(), self)?;
+        Ok(())
+    }
+}
+
+/// 1-based line and column (in characters) of byte offset `at`.
+fn line_col(text: &str, at: usize) -> (usize, usize) {
+    let at = at.min(text.len());
+    let before = &text.as_bytes()[..at];
+    let line = before.iter().filter(|b| **b == b'\n').count() + 1;
+    let start = before.iter().rposition(|b| *b == b'\n').map_or(0, |p| p + 1);
+    let col = text.get(start..at).map_or(at - start, |s| s.chars().count()) + 1;
+    (line, col)
+}
+
+/// Adds the line and column of `field` in `text` to an `Invalid` error: the value's, or
+/// that of the nearest enclosing key present in the file.
+fn locate(e: ScenarioError, text: &str) -> ScenarioError {
+    let ScenarioError::Invalid { field, reason, .. } = e else { return e };
+    let span = toml::de::DeTable::parse(text).ok().and_then(|root| find_span(&root, &field));
+    let (line, column) = match span {
+        Some(at) => {
+            let (l, c) = line_col(text, at);
+            (Some(l), Some(c))
+        }
+        None => (None, None),
+    };
+    ScenarioError::Invalid { field, reason, line, column }
+}
+
+/// Byte offset of the deepest part of `path` (`a.b[2].c`) found in the document.
+fn find_span(root: &toml::Spanned<toml::de::DeTable<'_>>, path: &str) -> Option<usize> {
+    use toml::de::DeValue;
+    enum Seg<'a> {
+        Key(&'a str),
+        Index(usize),
+    }
+    let mut segs = Vec::new();
+    for part in path.split('.') {
+        let mut it = part.split('[');
+        if let Some(k) = it.next().filter(|k| !k.is_empty()) {
+            segs.push(Seg::Key(k));
+        }
+        for idx in it {
+            match idx.trim_end_matches(']').parse::<usize>() {
+                Ok(i) => segs.push(Seg::Index(i)),
+                Err(_) => break,
+            }
+        }
+    }
+    let mut table = Some(root.get_ref());
+    let mut array: Option<&toml::de::DeArray<'_>> = None;
+    let mut best = None;
+    for seg in segs {
+        let value = match (seg, table, array) {
+            (Seg::Key(k), Some(t), _) => t.get(k),
+            (Seg::Index(i), _, Some(a)) => a.get(i),
+            _ => None,
+        };
+        let Some(value) = value else { break };
+        best = Some(value.span().start);
+        table = None;
+        array = None;
+        match value.get_ref() {
+            DeValue::Table(t) => table = Some(t),
+            DeValue::Array(a) => array = Some(a),
+            _ => {}
+        }
+    }
+    best
+}
+
+/// Path (`a.b[2].c`) of the innermost value whose span contains byte offset `at`. Every
+/// value is searched: a table opened by a `[header]` does not span its body.
+fn path_at(table: &toml::de::DeTable<'_>, at: usize) -> String {
+    use toml::de::DeValue;
+    /// Best (deepest) match below `v`, whose own path is `path`.
+    fn walk(v: &toml::Spanned<DeValue<'_>>, at: usize, path: &str, depth: usize, best: &mut (usize, String)) {
+        if v.span().contains(&at) && depth >= best.0 {
+            *best = (depth, path.to_string());
+        }
+        match v.get_ref() {
+            DeValue::Table(t) => {
+                for (k, c) in t.iter() {
+                    walk(c, at, &format!("{path}.{}", k.get_ref()), depth + 1, best);
+                }
+            }
+            DeValue::Array(a) => {
+                for (i, c) in a.iter().enumerate() {
+                    walk(c, at, &format!("{path}[{i}]"), depth + 1, best);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut best = (0, String::new());
+    for (k, v) in table.iter() {
+        walk(v, at, k.get_ref(), 1, &mut best);
+    }
+    best.1
+}
