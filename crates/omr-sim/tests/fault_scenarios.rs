@@ -1,0 +1,98 @@
+//! Every fault scenario (`payload-drop`, `ice-patch`, `wheel-fault`) completes with every
+//! controller, with finite outputs throughout: series, metrics, terms. The faults really
+//! happen: the payload leaves, the wheels slip on the ice, the controllers refuse the NaN
+//! sensor frames, the failed wheel delivers nothing.
+
+use omr_sim::{CONTROLLERS, Run, RunOptions, Scenario, Simulation, run};
+
+fn finite_run(r: &Run) {
+    let s = &r.series;
+    assert_eq!(s.t.len() as u64, r.metrics.steps / 10 + 1, "{} {}", r.scenario, r.controller);
+    let mut all = Vec::new();
+    all.extend(s.t.iter().chain(&s.w_norm).chain(&s.s_norm).copied());
+    for v in s.q.iter().chain(&s.q_d).chain(&s.tau).chain(&s.disturbance) {
+        all.extend(v);
+    }
+    for t in &s.terms {
+        for v in [t.network, t.feedback, t.robust, t.pd, t.model, t.s] {
+            all.extend(v);
+        }
+        all.push(t.w_norm);
+    }
+    let m = &r.metrics;
+    all.extend([
+        m.position_rms,
+        m.position_max,
+        m.position_rms_after,
+        m.position_max_after,
+        m.heading_rms,
+        m.heading_rms_after,
+        m.wrench_rms,
+        m.body_energy,
+        m.wheel_energy,
+        m.saturation_fraction,
+        m.slip_fraction,
+        m.final_w_norm,
+        m.w_max,
+        m.ultimate_s,
+    ]);
+    if let Some(t) = m.theorem1 {
+        all.extend([t.bound, t.w_max, t.d_qmin]);
+    }
+    if let Some(i) = all.iter().position(|x| !x.is_finite()) {
+        panic!("{} {}: value {i} is {}", r.scenario, r.controller, all[i]);
+    }
+}
+
+fn run_all(name: &str) -> Vec<Run> {
+    let sc = Scenario::builtin(name).unwrap();
+    CONTROLLERS
+        .iter()
+        .map(|c| {
+            let r = run(&sc, c, &RunOptions::default()).unwrap();
+            finite_run(&r);
+            assert_eq!(r.metrics.steps, (sc.duration * 1000.0).round() as u64);
+            r
+        })
+        .collect()
+}
+
+#[test]
+fn payload_drop() {
+    for r in run_all("payload-drop") {
+        // Tracking survives losing a quarter of the mass.
+        assert!(r.metrics.position_max_after < 0.3, "{}: {:?}", r.controller, r.metrics);
+    }
+    // The payload is really gone after 40 s.
+    let sc = Scenario::builtin("payload-drop").unwrap();
+    let mut c = omr_sim::controllers::build(
+        "pd",
+        &omr_sim::controllers::Context { robot: &sc.robot(), friction: true, settings: &sc.controller, dt: sc.dt },
+    )
+    .unwrap();
+    let mut sim = Simulation::new(&sc, c.as_mut(), &RunOptions::default()).unwrap();
+    for _ in 0..39_990 {
+        sim.step().unwrap();
+    }
+    assert!(sim.plant().state().payload.is_some());
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    assert!(sim.plant().state().payload.is_none());
+}
+
+#[test]
+fn ice_patch() {
+    for r in run_all("ice-patch") {
+        assert!(r.metrics.slip_fraction > 0.05, "{}: slip {}", r.controller, r.metrics.slip_fraction);
+    }
+}
+
+#[test]
+fn wheel_fault() {
+    for r in run_all("wheel-fault") {
+        // 20 NaN frames at 1 kHz: 20 refused control steps, zero wrench, nothing else.
+        assert_eq!(r.metrics.rejected_steps, 20, "{}", r.controller);
+        assert!(r.metrics.position_max_after > 0.05, "{}: the locked wheel must show", r.controller);
+    }
+}
