@@ -31,5 +31,6 @@ run cargo build -p omr-core --features std
 
 section "docs (rustdoc, warnings denied)"
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-core --no-deps
+run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-sim --no-deps
 
 section "all checks passed"
