@@ -401,10 +401,11 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let wn = self.weight_norm();
         // The leak coefficient dt g zeta ||s|| must itself be finite: 1 - inf times a zero
         // weight would be NaN even though the growth bound (which multiplies it by ||W||) is 0.
-        let leak = g_max * cfg.zeta * ns;
+        let leak = (g_max * cfg.zeta) * ns;
         let growth = wn + leak * wn + g_max * nsb;
         let (network, w_norm) = if leak <= self.w_safe && growth.is_finite() && growth <= self.w_safe {
-            let c = dtg * (cfg.zeta * ns);
+            // In the order the guard above used: zeta * ||s|| alone can overflow.
+            let c = (dtg * cfg.zeta) * ns;
             let a = Vector3::repeat(T::one()) - c;
             let mut b = dtg.component_mul(&s_b);
             // Anti-windup: while the wheels saturate, do not learn in the direction that
@@ -423,7 +424,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
             // toward the bound (step 13 scales them too).
             self.w_norm2 = n2 + self.asleep_n2;
             let norm = T::sqrt_fast(self.w_norm2);
-            if norm > cfg.w_max {
+            // A computed norm a few ulps below w_max can hide an exact one above it: the
+            // bound acts from 4 eps below, and scales to 8 eps below.
+            if norm > cfg.w_max * (T::one() - T::of(4.0) * T::EPS) {
                 // Scale a hair below w_max so that round-off never leaves ||W|| above it.
                 let k = cfg.w_max / norm * (T::one() - T::of(8.0) * T::EPS);
                 network::scale_weights(&mut self.net.weights, k);
@@ -444,8 +447,14 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // Compensated sum (Kahan): `elapsed_c` holds what the last additions rounded off.
         let y = dt - self.elapsed_c;
         let t = self.elapsed + y;
-        self.elapsed_c = (t - self.elapsed) - y;
-        self.elapsed = t;
+        if t.is_finite() && (t - self.elapsed).is_finite() {
+            self.elapsed_c = (t - self.elapsed) - y;
+            self.elapsed = t;
+        } else {
+            // Saturates at the largest finite time (reachable only with dt_max near MAX).
+            self.elapsed = T::MAX;
+            self.elapsed_c = T::zero();
+        }
         let mut w_norm = w_norm;
         let (dormancy, divergence) = (cfg.dormancy, cfg.divergence);
         if let Some(d) = dormancy {

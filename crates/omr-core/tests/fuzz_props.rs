@@ -17,11 +17,9 @@
 //!   format version 1 does not carry) steps bit-identically.
 //!
 //! `FUZZ_PROPS_CASES=N` runs `N` cases per property instead of the few hundred here.
-//! Configs that can hit two open bugs these properties found (see `known_open_bug`,
-//! and the ignored tests in `regression_leak_overflow.rs` and
-//! `regression_clock_overflow.rs`) are skipped until `step` is fixed, and the weight
-//! bound is checked with an `8 eps` tolerance for the third
-//! (`regression_weight_bound_rounding.rs`).
+//! Three bugs these properties found are fixed and kept as regressions:
+//! `regression_leak_overflow.rs`, `regression_clock_overflow.rs` and
+//! `regression_weight_bound_rounding.rs`.
 
 mod common;
 
@@ -380,32 +378,11 @@ fn step_case() -> impl Strategy<Value = StepCase> {
     (prop::array::uniform15(input_val()), prop_oneof![3 => 0.0001..0.02f64, 1 => val()], action())
 }
 
-/// Configs where one of the two open bugs of `step` can strike are skipped (delete this
-/// once they are fixed): `zeta ||s||` overflowing although the leak factor is finite
-/// (tests/regression_leak_overflow.rs; `||s||` is at most the controller's range
-/// `1e-3 sqrt(MAX)`), and the operation clock overflowing (tests/regression_clock_overflow.rs;
-/// a case runs fewer than 10^4 steps).
-fn known_open_bug<T: Real>(cfg: &Config<T>) -> bool {
-    let range = T::MAX.sqrt() * T::of(1e-3);
-    !(cfg.zeta * range).is_finite() || cfg.dt_max > T::MAX / T::of(1e4)
-}
-
-/// The third open bug (tests/regression_weight_bound_rounding.rs): the projection of
-/// step 13 compares a computed norm that can round down to `w_max` while the exact norm
-/// is an ulp above. Tolerated here as `8 eps` (relative) until fixed; anything beyond is a
-/// failure.
-fn bound_with_open_bug<T: Real>(w_max: f64) -> f64 {
-    w_max * (1.0 + 8.0 * T::EPS.to_f64())
-}
-
 fn run_sequence<T: Real>(tw: &Tweak, steps: &[StepCase]) -> Result<(), TestCaseError> {
     let cfg = tw.config::<T>();
-    if known_open_bug(&cfg) {
-        return Ok(());
-    }
     let Ok(mut c) = Controller::<T, K>::new(cfg) else { return Ok(()) };
     let w_max = cfg.w_max.to_f64();
-    let bound = bound_with_open_bug::<T>(w_max);
+    let bound = w_max;
     let mut twin: Option<Controller<T, K>> = None;
     let mut buf = vec![0u8; Controller::<T, K>::STATE_BYTES];
     for (i, (x, dt, action)) in steps.iter().enumerate() {

@@ -1,4 +1,4 @@
-//! Regression (open, ignored until fixed in `step`): with `dt_max` near the largest finite value, the operation clock `elapsed` overflows to +inf and then turns NaN, so `Controller::elapsed()` is not finite and a saved state no longer loads (`PersistError::NotFinite { what: "elapsed" }`).
+//! Regression (fixed): with `dt_max` near the largest finite value, the operation clock `elapsed` overflows to +inf and then turns NaN, so `Controller::elapsed()` is not finite and a saved state no longer loads (`PersistError::NotFinite { what: "elapsed" }`).
 //!
 //! Found by the `step_sequence` fuzz target (fuzz/). `elapsed` is a Kahan sum: once
 //! `elapsed + y` overflows, the compensation `(t - elapsed) - y` is +inf, the next `y =
@@ -30,13 +30,11 @@ fn clock_stays_finite<T: Real>() {
 }
 
 #[test]
-#[ignore = "open bug: elapsed overflows (see the file's first line)"]
 fn clock_stays_finite_f64() {
     clock_stays_finite::<f64>();
 }
 
 #[test]
-#[ignore = "open bug: elapsed overflows (see the file's first line)"]
 fn clock_stays_finite_f32() {
     clock_stays_finite::<f32>();
 }

@@ -1,4 +1,4 @@
-//! Regression (open, ignored until fixed in `step`): a huge `zeta` with a tiny `dt_max` turns the weights NaN: the leak factor is checked as `(dt gamma zeta) ||s||` (finite) but applied as `dt gamma (zeta ||s||)`, whose inner product overflows to inf, so `1 - inf` times a zero weight is NaN.
+//! Regression (fixed): a huge `zeta` with a tiny `dt_max` turns the weights NaN: the leak factor is checked as `(dt gamma zeta) ||s||` (finite) but applied as `dt gamma (zeta ||s||)`, whose inner product overflows to inf, so `1 - inf` times a zero weight is NaN.
 //!
 //! Found by the proptest version of the `step_sequence` fuzz target (tests/fuzz_props.rs,
 //! 20 000 cases). Both configs are valid (every field finite and non-negative). A fix:
@@ -22,14 +22,12 @@ fn weights_stay_finite<T: Real>(zeta: f64, dt_max: f64, s: f64) {
 }
 
 #[test]
-#[ignore = "open bug: leak factor overflow (see the file's first line)"]
 fn leak_factor_does_not_overflow_f64() {
     // The minimal case proptest found: zeta ||s|| = 5e308 overflows, dt gamma zeta ||s|| = 4.5e2.
     weights_stay_finite::<f64>(1e300, 4.511572872196397e-309, 5e8);
 }
 
 #[test]
-#[ignore = "open bug: leak factor overflow (see the file's first line)"]
 fn leak_factor_does_not_overflow_f32() {
     weights_stay_finite::<f32>(1e38, 1e-30, 10.0);
 }

@@ -1,4 +1,4 @@
-//! Regression (open, ignored until fixed in `step`): with dormancy on, `||W||_F` can end a step one ulp above `w_max`: step 13 compares the *computed* norm, `sqrt(n2_awake + n2_asleep)`, which rounds down to exactly `w_max` while the exact norm is above it, so the projection does not run.
+//! Regression (fixed): with dormancy on, `||W||_F` can end a step one ulp above `w_max`: step 13 compares the *computed* norm, `sqrt(n2_awake + n2_asleep)`, which rounds down to exactly `w_max` while the exact norm is above it, so the projection does not run.
 //!
 //! Found by the proptest version of the `step_sequence` fuzz target (tests/fuzz_props.rs,
 //! 40 000 cases): `Config::improved()` (dormancy on) with `w_max = 1e9`, a large body
@@ -14,7 +14,6 @@ use omr_core::nalgebra::Vector3;
 use omr_core::{Config, Controller, Input};
 
 #[test]
-#[ignore = "open bug: ||W|| one ulp above w_max (see the file's first line)"]
 fn weight_norm_never_exceeds_w_max_by_rounding() {
     let cfg = Config::<f64> { w_max: 1e9, ..Config::improved() };
     let mut c = Controller::<f64, 25>::new(cfg).unwrap();
