@@ -48,4 +48,7 @@ fn metrics_match_the_series() {
     assert!(m.awake_min <= m.awake && m.awake_min > 0);
     assert!(m.wheel_energy > m.body_energy && m.body_energy > 0.0);
     assert_eq!((m.saturation_fraction, m.slip_fraction, m.rejected_steps), (0.0, 0.0, 0));
+    // Serializable (serde): the metrics as TOML.
+    let text = toml::to_string(m).unwrap();
+    assert!(text.contains("position_rms_after = ") && text.contains("[theorem1]"), "{text}");
 }

@@ -125,3 +125,29 @@ fn unknown_names() {
     let e = omr_sim::run(&sc, "lqr", &Default::default()).unwrap_err();
     assert!(e.to_string().contains("unknown controller `lqr`"), "{e}");
 }
+
+#[test]
+fn mangled_files_are_refused_without_panicking() {
+    // Every built-in with one character deleted, or replaced by one of a few troublemakers,
+    // at spread-out positions: parsing returns Ok or an error, never panics.
+    for name in omr_sim::BUILTIN {
+        let text = omr_sim::scenario::builtin_source(name).unwrap();
+        let chars: Vec<char> = text.chars().collect();
+        let step = (chars.len() / 150).max(1);
+        for at in (0..chars.len()).step_by(step) {
+            for with in [None, Some('-'), Some('['), Some('"'), Some('9'), Some('é'), Some('\n')] {
+                let mut m = chars.clone();
+                match with {
+                    None => {
+                        m.remove(at);
+                    }
+                    Some(c) => m[at] = c,
+                }
+                let s: String = m.into_iter().collect();
+                if let Err(e) = Scenario::from_toml(&s) {
+                    assert!(!e.to_string().is_empty());
+                }
+            }
+        }
+    }
+}
