@@ -36,7 +36,8 @@
 //!
 //! All integers and scalars little-endian. `B` is the scalar size (4 for `f32`, 8 for
 //! `f64`), `K` the neuron count. Matrices are stored column-major (as nalgebra holds
-//! them): all `K` entries of input 0, then input 1, and so on.
+//! them): the `K` entries of column 0 (input 0 of every centre, or output `Fx` of every
+//! weight row), then column 1, and so on.
 //!
 //! | offset | size | field | value |
 //! |---|---|---|---|
