@@ -201,27 +201,10 @@ pub fn run(case: &Case) {
     }
 }
 
-/// Configs where one of two open bugs of `step` can strike are skipped, so that fuzzing
-/// looks for new ones (delete once fixed): `zeta ||s||` overflowing although the leak
-/// factor is finite (crates/omr-core/tests/regression_leak_overflow.rs; `||s||` is at
-/// most the controller's range `1e-3 sqrt(MAX)`), and the operation clock overflowing
-/// (regression_clock_overflow.rs, found by this target; a case runs at most
-/// [`MAX_STEPS`] steps).
-pub fn known_open_bug<T: Real>(cfg: &Config<T>) -> bool {
-    let range = T::MAX.sqrt() * T::of(1e-3);
-    !(cfg.zeta * range).is_finite() || cfg.dt_max > T::MAX / T::of(1e4)
-}
-
 fn run_on<T: Real, const K: usize>(case: &Case) {
     let cfg = case.tweak.config::<T>();
-    if known_open_bug(&cfg) {
-        return;
-    }
     let Ok(mut c) = Controller::<T, K>::new(cfg) else { return };
     let w_max = cfg.w_max.to_f64();
-    // The third open bug (regression_weight_bound_rounding.rs): the exact norm can end an
-    // ulp above w_max. Tolerated up to 8 eps until fixed.
-    let bound = w_max * (1.0 + 8.0 * T::EPS.to_f64());
     // The loaded copy after a save/load, stepped alongside when it must agree exactly.
     let mut twin: Option<Controller<T, K>> = None;
     let mut buf = vec![0u8; Controller::<T, K>::STATE_BYTES];
@@ -268,7 +251,7 @@ fn run_on<T: Real, const K: usize>(case: &Case) {
             check_output(&o, &what);
             assert!(c.weights().iter().all(|w| w.is_finite()), "{}: weights not finite", what());
             let n = frobenius(c.weights());
-            assert!(n <= bound, "{}: ||W||_F = {n:e} > w_max = {w_max:e}", what());
+            assert!(n <= w_max, "{}: ||W||_F = {n:e} > w_max = {w_max:e}", what());
             assert!(c.weight_norm().to_f64() <= w_max, "{}: weight_norm() above w_max", what());
             if o.faults.is_rejected() {
                 assert!(o.tau.iter().all(|&t| t == T::zero()), "{}: a refused step's tau", what());
