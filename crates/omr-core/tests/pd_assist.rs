@@ -14,7 +14,7 @@
 
 mod common;
 
-use common::{RawNet, Rng, input_of};
+use common::{RawNet, Rng, f3, input_of, norm3 as norm, to_body, to_world};
 use omr_core::nalgebra::Vector3;
 use omr_core::{Config, ConfigError, Controller, DtPolicy, Faults, INPUTS, Input, Output, PdAssist, Real};
 use std::f64::consts::PI;
@@ -22,26 +22,6 @@ use std::f64::consts::PI;
 // ---------------------------------------------------------------------------------
 // The reference.
 // ---------------------------------------------------------------------------------
-
-/// `J(phi)^T x`.
-fn to_body(phi: f64, x: [f64; 3]) -> [f64; 3] {
-    let (s, c) = (phi.sin(), phi.cos());
-    [c * x[0] + s * x[1], -s * x[0] + c * x[1], x[2]]
-}
-
-/// `J(phi) x`.
-fn to_world(phi: f64, x: [f64; 3]) -> [f64; 3] {
-    let (s, c) = (phi.sin(), phi.cos());
-    [c * x[0] - s * x[1], s * x[0] + c * x[1], x[2]]
-}
-
-fn f3<T: Real>(v: &Vector3<T>) -> [f64; 3] {
-    [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()]
-}
-
-fn norm(x: [f64; 3]) -> f64 {
-    (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
-}
 
 /// One step's terms as the law defines them, with the scales to compare them at.
 #[derive(Debug)]

@@ -15,7 +15,7 @@
 
 mod common;
 
-use common::{RawNet, Rng, frobenius, input_of};
+use common::{RawNet, Rng, f3, frobenius, input_of, norm3 as norm, to_body, to_world};
 use omr_core::nalgebra::{SMatrix, Vector3};
 use omr_core::{Config, ConfigError, Controller, Divergence, Faults, INPUTS, Input, Network, PdAssist, Real};
 
@@ -24,24 +24,6 @@ const TOL: f64 = 1e-12;
 // ---------------------------------------------------------------------------------
 // The reference.
 // ---------------------------------------------------------------------------------
-
-fn to_body(phi: f64, x: [f64; 3]) -> [f64; 3] {
-    let (s, c) = (phi.sin(), phi.cos());
-    [c * x[0] + s * x[1], -s * x[0] + c * x[1], x[2]]
-}
-
-fn to_world(phi: f64, x: [f64; 3]) -> [f64; 3] {
-    let (s, c) = (phi.sin(), phi.cos());
-    [c * x[0] - s * x[1], s * x[0] + c * x[1], x[2]]
-}
-
-fn f3<T: Real>(v: &Vector3<T>) -> [f64; 3] {
-    [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()]
-}
-
-fn norm(x: [f64; 3]) -> f64 {
-    (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
-}
 
 /// What the adaptive law needs from one step: steps 1-7 and 9.
 #[derive(Debug)]

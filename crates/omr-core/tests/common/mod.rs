@@ -168,3 +168,25 @@ pub fn output_bits<T: Real>(o: &Output<T>) -> Vec<u64> {
 pub fn vectors<T: Real>(o: &Output<T>) -> [Vector3<T>; 8] {
     [o.tau, o.network, o.feedback, o.robust, o.e, o.de, o.s, o.s_b]
 }
+
+/// `J(phi)^T x`, written out (the tests' own rotation, not the crate's).
+pub fn to_body(phi: f64, x: [f64; 3]) -> [f64; 3] {
+    let (s, c) = (phi.sin(), phi.cos());
+    [c * x[0] + s * x[1], -s * x[0] + c * x[1], x[2]]
+}
+
+/// `J(phi) x`.
+pub fn to_world(phi: f64, x: [f64; 3]) -> [f64; 3] {
+    let (s, c) = (phi.sin(), phi.cos());
+    [c * x[0] - s * x[1], s * x[0] + c * x[1], x[2]]
+}
+
+/// A vector of the crate's scalar as f64s.
+pub fn f3<T: Real>(v: &Vector3<T>) -> [f64; 3] {
+    [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()]
+}
+
+/// Euclidean norm of a 3-vector.
+pub fn norm3(x: [f64; 3]) -> f64 {
+    (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
+}
