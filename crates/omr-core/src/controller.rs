@@ -123,10 +123,14 @@ pub struct Controller<T: Real, const K: usize> {
     stamp: SVector<T, K>,
     /// Per slot: has its activation ever reached the threshold (or was it placed)?
     used: [bool; K],
+    /// At least the number of slots not `used` (exact unless something outside the
+    /// dormancy code marked slots used): novelty skips its search for one when it is 0.
+    never_used: usize,
     /// Per slot: a permanent id (slots move when neurons sleep and wake).
     ids: [u32; K],
-    /// Per id: its slot, the inverse of `ids` (checked against `ids` where it is used, and
-    /// rebuilt if something reset `ids` without it).
+    /// Per id: its slot, the inverse of `ids`, kept in step by every swap. Only used while
+    /// some neuron sleeps; rebuilt from `ids` when one falls asleep with all awake, so code
+    /// that replaces `ids` wholesale must leave every neuron awake (as a load does).
     rows: [u32; K],
     /// The id the round-robin wake test (rule 3) looks at next.
     wake_cursor: usize,
@@ -186,6 +190,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             awake: K,
             stamp: SVector::zeros(),
             used: [false; K],
+            never_used: K,
             ids: core::array::from_fn(|i| i as u32),
             rows: core::array::from_fn(|i| i as u32),
             wake_cursor: 0,
@@ -547,19 +552,49 @@ impl<T: Real, const K: usize> Controller<T, K> {
         }
     }
 
-    /// The row of neuron `id`. `rows` is checked against `ids` and rebuilt when they
-    /// disagree (after something replaced `ids` wholesale).
-    fn row_of(&mut self, id: usize) -> usize {
-        let r = self.rows[id] as usize;
-        if r < K && self.ids[r] as usize == id {
-            return r;
+    /// The first sleeping neuron among the `budget` ids from `from` on (cyclically), and
+    /// how many awake ones were passed over before it (`rows[id] >= awake` is asleep).
+    /// The first few ids one by one (usually most neurons sleep), then sixteen at a time
+    /// without branches, so that passing over many awake ones costs little too.
+    fn next_asleep(&self, from: usize, budget: usize) -> Option<(usize, usize)> {
+        const FIRST: usize = 4;
+        const CHUNK: usize = 16;
+        let awake = self.awake as u32;
+        let (mut id, mut skipped) = (from, 0);
+        while skipped < budget.min(FIRST) {
+            if self.rows[id] >= awake {
+                return Some((id, skipped));
+            }
+            id = if id + 1 == K { 0 } else { id + 1 };
+            skipped += 1;
         }
-        for (r, &i) in self.ids.iter().enumerate() {
-            if let Some(slot) = self.rows.get_mut(i as usize) {
+        while skipped < budget {
+            let end = (id + (budget - skipped)).min(K);
+            let start = id;
+            while id < end {
+                let n = (end - id).min(CHUNK);
+                let mask =
+                    self.rows[id..id + n].iter().enumerate().fold(0u32, |m, (l, &r)| m | (((r >= awake) as u32) << l));
+                if mask != 0 {
+                    let l = mask.trailing_zeros() as usize;
+                    return Some((id + l, skipped + (id - start) + l));
+                }
+                id += n;
+            }
+            skipped += end - start;
+            id = 0;
+        }
+        None
+    }
+
+    /// Rebuilds `rows` from `ids`, and the count of never-used slots from `used`.
+    fn rebuild_pool_maps(&mut self) {
+        for (r, &id) in self.ids.iter().enumerate() {
+            if let Some(slot) = self.rows.get_mut(id as usize) {
                 *slot = r as u32;
             }
         }
-        self.rows[id] as usize
+        self.never_used = self.used.iter().filter(|&&u| !u).count();
     }
 
     /// `d^2 / (2 sigma^2)` of row `i` from the scaled input `x`.
@@ -593,19 +628,20 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let thr = d.activation_threshold;
         let now = self.elapsed;
         let near = |p: T| p > T::zero() && p >= thr;
-        let mut max_phi = T::zero();
-        for i in 0..self.awake {
-            let p = self.phi[i];
-            if near(p) {
-                self.stamp[i] = now;
-                self.used[i] = true;
-            }
-            max_phi = max_phi.max(p);
-        }
+        // Rule 1's bookkeeping in one branch-free pass over the awake rows: stamps of the
+        // near ones and `used` (which only matters while some slot is unused), whether a
+        // far one is due to sleep, whether any responds above the novelty threshold.
+        let track = self.never_used > 0;
+        let limits = [thr, now, d.sleep_after, d.novelty_threshold];
+        let scan = network::scan(&self.phi, &mut self.stamp, &mut self.used, self.awake, limits, track);
+        self.never_used = self.never_used.saturating_sub(scan.fresh);
         let mut moved = false;
-        // Rule 2, from the end so that a swap never skips a row. A zero threshold means
-        // nothing is ever far, so nothing sleeps.
-        if thr > T::zero() {
+        // Rule 2, from the end so that a swap never skips a row; only when some far row
+        // is due. A zero threshold means nothing is ever far, so nothing sleeps.
+        if thr > T::zero() && scan.due {
+            if self.awake == K {
+                self.rebuild_pool_maps();
+            }
             let mut i = self.awake;
             while i > 0 {
                 i -= 1;
@@ -616,26 +652,29 @@ impl<T: Real, const K: usize> Controller<T, K> {
             }
         }
         // Rule 3: the next `wake_checks` sleeping neurons in the cyclic order of their ids
-        // (an order that waking and sleeping do not disturb, unlike the rows').
+        // (an order that waking and sleeping do not disturb, unlike the rows'), passing
+        // over at most `K` ids.
         if self.awake < K && d.wake_checks > 0 {
             let mut id = self.wake_cursor % K;
-            let (mut tested, mut scanned) = (0, 0);
-            while tested < d.wake_checks && scanned < K {
-                let r = self.row_of(id);
-                if r >= self.awake {
-                    tested += 1;
-                    if self.z(r, x) <= self.cutoff {
-                        self.wake(r);
-                        moved = true;
-                    }
+            let (mut tested, mut budget) = (0, K);
+            while tested < d.wake_checks && budget > 0 {
+                let Some((found, skipped)) = self.next_asleep(id, budget) else {
+                    id = (id + budget) % K;
+                    break;
+                };
+                budget -= skipped + 1;
+                tested += 1;
+                let r = self.rows[found] as usize;
+                if self.z(r, x) <= self.cutoff {
+                    self.wake(r);
+                    moved = true;
                 }
-                id = if id + 1 == K { 0 } else { id + 1 };
-                scanned += 1;
+                id = if found + 1 == K { 0 } else { found + 1 };
             }
             self.wake_cursor = id;
         }
         // Rule 4.
-        if d.novelty_threshold > T::zero() && max_phi < d.novelty_threshold && ns >= d.s_floor {
+        if d.novelty_threshold > T::zero() && !scan.responds && ns >= d.s_floor {
             moved |= self.novelty(d, x);
         }
         if moved {
@@ -659,14 +698,22 @@ impl<T: Real, const K: usize> Controller<T, K> {
             return true;
         }
         // A never-used slot first (asleep before awake), else the longest-idle sleeping one.
-        let never = |c: &Self, lo: usize, hi: usize| (lo..hi).find(|&i| !c.used[i]);
-        let mut oldest: Option<usize> = None;
-        for i in self.awake..K {
-            if oldest.is_none_or(|j| self.stamp[i] < self.stamp[j]) {
-                oldest = Some(i);
+        let mut slot = None;
+        if self.never_used > 0 {
+            let never = |c: &Self, lo: usize, hi: usize| (lo..hi).find(|&i| !c.used[i]);
+            slot = never(self, self.awake, K).or_else(|| never(self, 0, self.awake));
+            if slot.is_none() {
+                self.never_used = 0;
             }
         }
-        let Some(slot) = never(self, self.awake, K).or_else(|| never(self, 0, self.awake)).or(oldest) else {
+        if slot.is_none() {
+            for i in self.awake..K {
+                if slot.is_none_or(|j| self.stamp[i] < self.stamp[j]) {
+                    slot = Some(i);
+                }
+            }
+        }
+        let Some(slot) = slot else {
             return false;
         };
         // Width from the distance to the nearest other centre (scaled input units).
@@ -690,6 +737,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
         for j in 0..3 {
             self.net.weights[(slot, j)] = T::zero();
             self.leak[(slot, j)] = T::zero();
+        }
+        if !self.used[slot] {
+            self.never_used = self.never_used.saturating_sub(1);
         }
         self.used[slot] = true;
         if slot >= self.awake {

@@ -308,6 +308,53 @@ impl<T: Real> Active<T> {
     }
 }
 
+/// What [`scan`] found over the awake rows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Scan {
+    /// Some row is far and has been for `sleep_after` (`now - stamp >= sleep_after`).
+    pub(crate) due: bool,
+    /// Some row's activation reaches the novelty threshold.
+    pub(crate) responds: bool,
+    /// Rows that were near for the first time (counted only when `used` is tracked).
+    pub(crate) fresh: usize,
+}
+
+/// Dormancy's bookkeeping after the pass, over the awake rows `0..n`, without branches:
+/// a row is near when `phi > 0` and `phi >= threshold`; a near row gets `stamp = now`
+/// and (when `track_used`) `used = true`, counted in [`Scan::fresh`] if it was not. Only
+/// element-wise selects and integer reductions, so both loops vectorize.
+#[inline(always)]
+fn scan_body<T: Real, const K: usize>(
+    phi: &SVector<T, K>,
+    stamp: &mut SVector<T, K>,
+    used: &mut [bool; K],
+    n: usize,
+    [threshold, now, sleep_after, novelty]: [T; 4],
+    track_used: bool,
+) -> Scan {
+    let [phi] = &phi.data.0;
+    let [stamp] = &mut stamp.data.0;
+    let n = n.min(K);
+    let (phi, stamp, used) = (&phi[..n], &mut stamp[..n], &mut used[..n]);
+    let (mut due, mut responds) = (0u32, 0u32);
+    for (&p, s) in phi.iter().zip(stamp.iter_mut()) {
+        let near = (p > T::zero()) & (p >= threshold);
+        let s0 = *s;
+        *s = if near { now } else { s0 };
+        due |= (!near & (now - s0 >= sleep_after)) as u32;
+        responds |= (p >= novelty) as u32;
+    }
+    let mut fresh = 0u32;
+    if track_used {
+        for (&p, u) in phi.iter().zip(used.iter_mut()) {
+            let near = (p > T::zero()) & (p >= threshold);
+            fresh += (near & !*u) as u32;
+            *u |= near;
+        }
+    }
+    Scan { due: due != 0, responds: responds != 0, fresh: fresh as usize }
+}
+
 /// What the weight pass does after the hidden layer.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Pass<T: Real> {
@@ -575,6 +622,11 @@ dispatched! {
 }
 
 dispatched! {
+    /// Dormancy's per-step bookkeeping over the awake rows (see `scan_body`).
+    fn scan / scan_on(phi: &SVector<T, K>, stamp: &mut SVector<T, K>, used: &mut [bool; K], n: usize, thresholds: [T; 4], track_used: bool) -> Scan = scan_body
+}
+
+dispatched! {
     /// Step 7 alone.
     fn hidden / hidden_on(x: &[T; INPUTS], net: &Network<T, K>, phi: &mut SVector<T, K>) -> () = hidden_only
 }
@@ -724,6 +776,64 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Dormancy's scan, on every instruction set this CPU has, against the rules written
+    /// plainly: stamps and `used` of the near rows, `due`, `responds`, `fresh`.
+    fn scan_matches_plain_rules<T: Real, const K: usize>(seed: u64) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let kernels: [Option<Kernel>; 4] =
+            [Kernel::get(Isa::Baseline), Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512), Some(Kernel::best())];
+        for round in 0..60 {
+            let phi = SVector::<T, K>::from_fn(|_, _| {
+                let u = uniform(&mut rng, 0.0, 1.0);
+                T::of(if u < 0.3 { 0.0 } else { u })
+            });
+            let stamp0 = SVector::<T, K>::from_fn(|_, _| T::of(uniform(&mut rng, 0.0, 2.0)));
+            let used0: [bool; K] = core::array::from_fn(|_| uniform(&mut rng, 0.0, 1.0) < 0.5);
+            let n = (rng.next_u64() as usize) % (K + 1);
+            let (thr, now) = (T::of(uniform(&mut rng, 0.0, 0.6)), T::of(2.0 + uniform(&mut rng, 0.0, 1.0)));
+            let (sleep_after, novelty) = (T::of(uniform(&mut rng, 0.0, 2.5)), T::of(uniform(&mut rng, 0.0, 1.0)));
+            let track = round % 3 != 0;
+            // The rules, one row at a time.
+            let (mut stamp_w, mut used_w) = (stamp0, used0);
+            let (mut due_w, mut responds_w, mut fresh_w) = (false, false, 0);
+            for i in 0..n {
+                let p = phi[i];
+                let near = p > T::zero() && p >= thr;
+                if near {
+                    stamp_w[i] = now;
+                    if track && !used_w[i] {
+                        fresh_w += 1;
+                        used_w[i] = true;
+                    }
+                } else if now - stamp0[i] >= sleep_after {
+                    due_w = true;
+                }
+                responds_w |= p >= novelty;
+            }
+            for kernel in kernels.iter().flatten() {
+                let (mut stamp, mut used) = (stamp0, used0);
+                let got = scan_on(*kernel, &phi, &mut stamp, &mut used, n, [thr, now, sleep_after, novelty], track);
+                let isa = kernel.isa();
+                let want = Scan { due: due_w, responds: responds_w, fresh: fresh_w };
+                assert_eq!(got, want, "{isa:?}, K = {K}, n = {n}");
+                assert!(bits(stamp.as_slice()).eq(bits(stamp_w.as_slice())), "stamps, {isa:?}, K = {K}");
+                assert_eq!(used, used_w, "used, {isa:?}, K = {K}");
+            }
+        }
+    }
+
+    #[test]
+    fn dormancy_scan_matches_the_plain_rules_on_every_isa() {
+        scan_matches_plain_rules::<f64, 1>(41);
+        scan_matches_plain_rules::<f64, 7>(42);
+        scan_matches_plain_rules::<f64, 25>(43);
+        scan_matches_plain_rules::<f64, 100>(44);
+        scan_matches_plain_rules::<f64, 401>(45);
+        scan_matches_plain_rules::<f32, 9>(46);
+        scan_matches_plain_rules::<f32, 100>(47);
+        scan_matches_plain_rules::<f32, 400>(48);
     }
 
     #[test]
