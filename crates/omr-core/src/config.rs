@@ -103,26 +103,60 @@ impl<T: Real> Default for Divergence<T> {
 /// prefix: moving neurons permutes the rows of `centres`, `widths`, `weights` and of the
 /// prior alike. [`Controller::neuron_ids`](crate::Controller::neuron_ids) gives each row's
 /// permanent id.
+///
+/// # The defaults
+///
+/// Tuned in closed loop on the independent plant of the workspace tests (walker, 1 kHz,
+/// the bounded random disturbance; eq. 35 and the figure-eight, seeds 1-4, K = 25, 100,
+/// 400; `cargo run --release -p omr-tests --features omr-core/std --example
+/// dormancy_tuning`), against the same `Config::paper()` with every neuron awake, which is
+/// what [`Config::improved`](crate::Config::improved) pairs them with. A high
+/// `activation_threshold` (0.35) keeps only the neurons near the input awake and computed;
+/// a high `novelty_threshold` (0.96) wakes or places a neuron whenever none responds
+/// strongly while `||s|| >= s_floor`, and `width_factor` 3 within `[0.3, 3]` makes a
+/// placed neuron wide. In those runs about six neurons were placed in 100 s (the first in
+/// the first step, at `max_width`; the others when `||s||` reached `s_floor`), and the
+/// wide placed neurons carry most of the learning. Results (BENCHMARKS.md, "Dormant
+/// neurons"): at K = 400, 1.8-3.4 % of the pool awake on average (at most 7.5 %), a
+/// position error after the transient of 0.48-0.66 of the all-awake one (worst seed
+/// 0.70), a step 4-5 times cheaper on the benchmark's recorded inputs; at K = 25 and 100
+/// the error is 0.12-0.25 of all-awake.
+///
+/// What that comparison flatters: `Config::paper()`'s width 1 suits this plant badly. An
+/// all-awake network with `width` 2-3 tracks 8-36 times better than it (5-17 times
+/// better than these defaults; scaling the pose inputs by 0.5 alone gains 2.6-3.4 times),
+/// and against that network no setting found keeps the error within 10 % with a quarter
+/// of the pool awake: wide neurons are near the input everywhere, so the far mask either
+/// cuts neurons that matter or cuts few. Retune the thresholds with the widths.
+///
+/// Sensitivities seen: `novelty_threshold` matters most (0.2-0.4: worse than all awake;
+/// 0.85-0.98: better); `activation_threshold` trades awake neurons for a little accuracy
+/// (0.2-0.4 all beat all-awake); `sleep_after` (0.2-2 s) and `wake_checks` (2-8) change
+/// neither error nor awake count much, and each wake check costs a distance on a cold row;
+/// `s_floor` is a cliff: at 0.03 m/s only the first neuron is placed and the error is
+/// 1.6-2.2 times all-awake. The defaults before this tuning (0.01, 0.2, width factor 1 in
+/// `[0.05, 5]`, 8 checks) kept 80 % of the pool awake and a step cost more than with no
+/// dormancy.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Dormancy<T: Real> {
     /// Activation below which an awake neuron counts as far. Unitless, in `[0, 1)`.
-    /// Default `0.01`.
+    /// Default `0.35`.
     pub activation_threshold: T,
     /// Seconds a neuron must stay far before it sleeps. Units: s. Default `0.5`.
     /// Must be finite and `>= 0`.
     pub sleep_after: T,
-    /// Sleeping neurons tested for waking per step. Default `8`.
+    /// Sleeping neurons tested for waking per step. Default `4`.
     pub wake_checks: usize,
     /// Largest awake activation below which the input counts as novel. Unitless, in
-    /// `[0, 1]`. Default `0.2`; 0 disables placing neurons.
+    /// `[0, 1]`. Default `0.96`; 0 disables placing neurons.
     pub novelty_threshold: T,
     /// Smallest `||s||` at which novelty places a neuron. Units: m/s. Default `0.01`.
     pub s_floor: T,
-    /// New width = `width_factor` x distance to the nearest centre. Default `1`. `> 0`.
+    /// New width = `width_factor` x distance to the nearest centre. Default `3`. `> 0`.
     pub width_factor: T,
-    /// Smallest width of a placed neuron, scaled input units. Default `0.05`. `> 0`.
+    /// Smallest width of a placed neuron, scaled input units. Default `0.3`. `> 0`.
     pub min_width: T,
-    /// Largest width of a placed neuron, scaled input units. Default `5`. `>= min_width`.
+    /// Largest width of a placed neuron, scaled input units. Default `3`. `>= min_width`.
     pub max_width: T,
 }
 
@@ -130,14 +164,14 @@ impl<T: Real> Default for Dormancy<T> {
     fn default() -> Self {
         let t = T::of;
         Self {
-            activation_threshold: t(0.01),
+            activation_threshold: t(0.35),
             sleep_after: t(0.5),
-            wake_checks: 8,
-            novelty_threshold: t(0.2),
+            wake_checks: 4,
+            novelty_threshold: t(0.96),
             s_floor: t(0.01),
-            width_factor: T::one(),
-            min_width: t(0.05),
-            max_width: t(5.0),
+            width_factor: t(3.0),
+            min_width: t(0.3),
+            max_width: t(3.0),
         }
     }
 }
