@@ -124,7 +124,7 @@ impl<T: Real> Default for Divergence<T> {
 ///
 /// What that comparison flatters: `Config::paper()`'s width 1 suits this plant badly. An
 /// all-awake network with `width` 2-3 tracks 8-36 times better than it (5-17 times
-/// better than these defaults; scaling the pose inputs by 0.5 alone gains 2.6-3.4 times),
+/// better than these defaults; halving the `dv_r` and `q` inputs alone gains 2.6-3.4 times),
 /// and against that network no setting found keeps the error within 10 % with a quarter
 /// of the pool awake: wide neurons are near the input everywhere, so the far mask either
 /// cuts neurons that matter or cuts few. Retune the thresholds with the widths.
