@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, non_negative, positive};
 use crate::plant::FloorRegion;
-use crate::robot::Payload;
+use crate::robot::{Ground, Payload};
 
 /// An external wrench added to the chassis, `[Fx, Fy, Mz]` (N, N, N m).
 ///
@@ -303,6 +303,21 @@ pub enum Action {
         /// Number of frames.
         frames: u32,
     },
+    /// Every motor's torque limit becomes `scale` times its rated `torque_max` (thermal
+    /// derating, a sagging battery), until the next such event or a reset; `scale = 1`
+    /// restores it. The allocation is not told: it still plans for the rated limit, and
+    /// the motors clip what they cannot deliver, as a controller that does not know of the
+    /// derating would see it.
+    MotorDerate {
+        /// Fraction of the rated torque, in `[0, 1]`.
+        scale: f64,
+    },
+    /// The robot rolls onto another floor: every wheel-ground parameter is replaced (floor
+    /// regions then scale the new `mu`), until the next such event or a reset.
+    Ground {
+        /// The new floor.
+        ground: Ground,
+    },
 }
 
 impl Event {
@@ -314,7 +329,15 @@ impl Event {
             }
             Action::AddPayload { payload } => payload.validate(&format!("{at}.action.payload")),
             Action::FloorPatch { region } => region.validate(&format!("{at}.action.region")),
+            Action::MotorDerate { scale } => derate_scale(&format!("{at}.action.scale"), *scale),
+            Action::Ground { ground } => ground.validate(&format!("{at}.action.ground")),
             _ => Ok(()),
         }
     }
+}
+
+/// Checks a motor derating factor: finite, in `[0, 1]`.
+pub(crate) fn derate_scale(field: &str, scale: f64) -> Result<(), SimError> {
+    non_negative(field, scale)?;
+    if scale > 1.0 { Err(SimError::param(field, "at most 1")) } else { Ok(()) }
 }

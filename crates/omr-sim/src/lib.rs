@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod campaign;
 pub mod controllers;
 pub mod disturbance;
 mod error;
@@ -11,8 +12,10 @@ pub mod robot;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;
+pub mod timing;
 pub mod wheel_model;
 
+pub use campaign::{Perturbation, Recovery, recovery, run_perturbed, trend};
 pub use controllers::{CONTROLLERS, Command, Controller, Terms};
 pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Frame, WheelFault};
 pub use error::SimError;
@@ -23,6 +26,7 @@ pub use robot::{GRAVITY, Ground, MAX_WHEELS, Motor, Mount, PRESETS, Payload, Rob
 pub use runner::{Metrics, Run, RunOptions, Series, Simulation, Theorem1, run, run_with};
 pub use scenario::{BUILTIN, ControllerSettings, Initial, RobotSpec, Scenario, ScenarioError};
 pub use sensors::{FrameStatus, Measurement, SensorOptions, VelocitySource};
+pub use timing::{Timing, TimingFault, TimingFaultKind};
 
 /// Re-export of the physics engine, so users match its version.
 pub use rapier2d_f64;

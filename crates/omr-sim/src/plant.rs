@@ -8,9 +8,9 @@ use rapier2d_f64::prelude::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::disturbance::{Action, Disturbance, DisturbanceState, Event, WheelFault, total_wrench};
+use crate::disturbance::{Action, Disturbance, DisturbanceState, Event, WheelFault, derate_scale, total_wrench};
 use crate::error::{SimError, finite, positive};
-use crate::robot::{GRAVITY, Layout, MAX_WHEELS, Mount, Payload, Robot};
+use crate::robot::{GRAVITY, Ground, Layout, MAX_WHEELS, Mount, Payload, Robot};
 use crate::sensors::{Measurement, SensorOptions, Sensors, Truth};
 use crate::wheel_model::{inverse3, invert_free, motor_envelope, normal_loads, pgs, rolling_resistance};
 
@@ -238,6 +238,10 @@ pub struct Plant {
     torque: [f64; MAX_WHEELS],
     force: [f64; MAX_WHEELS],
     faults: [WheelFault; MAX_WHEELS],
+    /// Fraction of the rated motor torque the motors can deliver ([`Action::MotorDerate`]).
+    torque_scale: f64,
+    /// The floor under the wheels ([`Action::Ground`]; the robot's own after a reset).
+    ground: Ground,
     /// `B_i^T M^-1 B_j` (chassis, plus a rigidly mounted payload).
     btmb: [[f64; MAX_WHEELS]; MAX_WHEELS],
     /// The traction solve's matrix for the current faults, which wheels it solves for, and
@@ -306,6 +310,8 @@ impl Plant {
             torque: [0.0; MAX_WHEELS],
             force: [0.0; MAX_WHEELS],
             faults: [WheelFault::None; MAX_WHEELS],
+            torque_scale: 1.0,
+            ground: robot.ground,
             btmb: [[0.0; MAX_WHEELS]; MAX_WHEELS],
             a_mat: [[0.0; MAX_WHEELS]; MAX_WHEELS],
             a_inv: None,
@@ -388,7 +394,7 @@ impl Plant {
     }
 
     /// Puts the robot at pose `q` (world) with body velocity `v`, wheels rolling without
-    /// slip, motors at zero torque, faults cleared, the robot's own payload back, floor
+    /// slip, motors at zero torque, faults and derating cleared, the robot's own floor back, the robot's own payload back, floor
     /// patches removed, events and disturbances rewound and every random stream re-seeded:
     /// a run after `reset` repeats bit for bit. Refused (state unchanged) for non-finite or
     /// absurd values.
@@ -433,6 +439,8 @@ impl Plant {
         self.last_angle = self.world.bodies[chassis].rotation().angle();
         self.phi = q[2];
         self.faults = [WheelFault::None; MAX_WHEELS];
+        self.torque_scale = 1.0;
+        self.ground = self.robot.ground;
         self.refresh_solver();
         self.torque = [0.0; MAX_WHEELS];
         self.force = [0.0; MAX_WHEELS];
@@ -586,6 +594,33 @@ impl Plant {
         Ok(())
     }
 
+    /// Derates every motor to `scale` times its rated torque (1 restores it; see
+    /// [`Action::MotorDerate`]) until the next call or a reset. Refused (nothing changed)
+    /// for a `scale` that is not finite or outside `[0, 1]`.
+    pub fn set_motor_derate(&mut self, scale: f64) -> Result<(), SimError> {
+        derate_scale("scale", scale)?;
+        self.torque_scale = scale;
+        Ok(())
+    }
+
+    /// Replaces the floor under the wheels (see [`Action::Ground`]) until the next call or
+    /// a reset. Refused (nothing changed) for a parameter out of its domain.
+    pub fn set_ground(&mut self, ground: Ground) -> Result<(), SimError> {
+        ground.validate("ground")?;
+        self.ground = ground;
+        Ok(())
+    }
+
+    /// The floor under the wheels now.
+    pub fn ground(&self) -> &Ground {
+        &self.ground
+    }
+
+    /// The motors' current fraction of their rated torque (1 unless derated).
+    pub fn motor_derate(&self) -> f64 {
+        self.torque_scale
+    }
+
     /// The next `frames` sensor frames are NaN.
     pub fn inject_sensor_nan(&mut self, frames: u32) {
         self.sensors.nan_frames = self.sensors.nan_frames.max(frames);
@@ -645,6 +680,8 @@ impl Plant {
                     self.inject_sensor_dropout(frames);
                     Ok(())
                 }
+                Action::MotorDerate { scale } => self.set_motor_derate(scale),
+                Action::Ground { ground } => self.set_ground(ground),
             };
         }
     }
@@ -656,7 +693,7 @@ impl Plant {
                 scale = r.mu_scale;
             }
         }
-        self.robot.ground.mu * scale
+        self.ground.mu * scale
     }
 
     /// Weight and centre of mass (chassis frame) carried by the wheels, and the payload's
@@ -691,7 +728,7 @@ impl Plant {
         let r = self.layout.radius;
         let jw = self.robot.wheel.inertia;
         let motor = self.robot.motor;
-        let ground = self.robot.ground;
+        let ground = self.ground;
 
         // Chassis state at the start of the step.
         let (pos, rot, lv, om) = {
@@ -722,7 +759,9 @@ impl Plant {
         // Motors.
         for i in 0..n {
             let target = match self.faults[i] {
-                WheelFault::None => motor_envelope(cmd[i], self.w[i], motor.torque_max, motor.speed_max),
+                WheelFault::None => {
+                    motor_envelope(cmd[i], self.w[i], motor.torque_max * self.torque_scale, motor.speed_max)
+                }
                 _ => 0.0,
             };
             self.torque[i] = if self.faults[i] == WheelFault::None {

@@ -7,6 +7,7 @@
 //! | `circle` | `center + R (cos w t, sin w t)`, counter-clockwise | fixed, or tangent to the path |
 //! | `figure-eight` | `x = a sin(w t)`, `y = b sin(2 w t)` (a lemniscate of Gerono) | `h sin(w t)` |
 //! | `rounded-square` | the Lamé curve `|x/a|^n + |y/a|^n = 1` (even `n`), by polar angle | fixed |
+//! | `hold` | a fixed set-point: no motion, so nothing excites the network (the drift soak) | fixed |
 //!
 //! `w = 2 pi / period` throughout.
 //!
@@ -110,6 +111,14 @@ pub enum Reference {
         #[serde(default)]
         heading: f64,
     },
+    /// A fixed set-point: velocity and acceleration zero. The least exciting reference
+    /// there is: the network's inputs stay near one point, the classic setting for
+    /// parameter drift of an adaptive law (see the drift soak in `docs/results.md`).
+    Hold {
+        /// The pose `[x, y, phi]`, m, m, rad. Default the origin.
+        #[serde(default)]
+        pose: [f64; 3],
+    },
 }
 
 impl Reference {
@@ -141,6 +150,12 @@ impl Reference {
                 }
                 positive(&p("period"), *period)?;
                 finite(&p("heading"), *heading)
+            }
+            Self::Hold { pose } => {
+                for (k, x) in pose.iter().enumerate() {
+                    finite(&p(&format!("pose[{k}]")), *x)?;
+                }
+                Ok(())
             }
         }
     }
@@ -207,6 +222,11 @@ impl Reference {
                     ddq: Vector3::new(w * w * x2, w * w * y2, 0.0),
                 }
             }
+            Self::Hold { pose } => ReferenceSample {
+                q: Vector3::new(pose[0], pose[1], pose[2]),
+                dq: Vector3::zeros(),
+                ddq: Vector3::zeros(),
+            },
         }
     }
 }
@@ -223,6 +243,7 @@ mod tests {
             Reference::FigureEight { a: 1.5, b: 0.75, period: 50.0, heading_amplitude: 1.5 },
             Reference::RoundedSquare { half_side: 1.0, exponent: 4, period: 60.0, heading: 0.0 },
             Reference::RoundedSquare { half_side: 2.0, exponent: 10, period: 60.0, heading: 0.3 },
+            Reference::Hold { pose: [0.5, -1.0, 0.3] },
         ]
     }
 

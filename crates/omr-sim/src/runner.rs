@@ -4,7 +4,9 @@
 //! [`Scenario::control_ratio`] steps on the measurement the sensors deliver then and the
 //! reference at that instant, and its wrench is held (zero-order hold) until the next
 //! control step. The wrench goes to the wheels through omr-core's allocation with
-//! direction-keeping saturation ([`Plant::step_wrench`]).
+//! direction-keeping saturation ([`Plant::step_wrench`]). [`Scenario::timing`] perturbs that
+//! schedule (jitter, missed deadlines, repeated calls with `dt = 0`; see [`crate::timing`]):
+//! the controller is always handed the time since its previous step.
 //!
 //! Determinism: everything random is seeded (disturbances and sensor noise from the run's
 //! seed, the networks' centres from their config seed), nothing depends on wall time or
@@ -22,6 +24,7 @@ use crate::model::RigidModel;
 use crate::plant::Plant;
 use crate::reference::ReferenceSample;
 use crate::scenario::{Scenario, ScenarioError};
+use crate::timing::Schedule;
 
 /// How to run.
 #[derive(Clone, Debug, PartialEq)]
@@ -184,7 +187,7 @@ pub struct Simulation<'a> {
     dt: f64,
     steps: u64,
     k: u64,
-    ratio: u64,
+    schedule: Schedule,
     control_dt: f64,
     sample_every: u64,
     lam: Vector3<f64>,
@@ -256,7 +259,7 @@ impl<'a> Simulation<'a> {
             dt,
             steps,
             k: 0,
-            ratio,
+            schedule: Schedule::new(&scenario.timing, seed, ratio, dt),
             control_dt: ratio as f64 * dt,
             sample_every,
             lam: base.lam,
@@ -280,6 +283,7 @@ impl<'a> Simulation<'a> {
         self.plant.reset(&q0, &v0).map_err(ScenarioError::Sim)?;
         self.ctrl.reset();
         self.k = 0;
+        self.schedule = Schedule::new(&self.scenario.timing, self.seed, self.scenario.control_ratio() as u64, self.dt);
         self.awake_min = usize::MAX;
         self.r = self.scenario.reference.at(0.0);
         self.cmd = Command::default();
@@ -317,19 +321,23 @@ impl<'a> Simulation<'a> {
         }
         let k = self.k;
         let acc = &mut self.acc;
-        if k % self.ratio == 0 {
-            let mut cmd = self.ctrl.step(self.plant.measure(), &self.r, self.control_dt);
-            if !cmd.tau.iter().all(|x| x.is_finite()) {
-                cmd.tau = Vector3::zeros();
-                cmd.terms.rejected = true;
+        if let Some(call) = self.schedule.due(k) {
+            // The call itself, then the repeated ones at the same instant (dt = 0): what the
+            // last call returns is applied.
+            for dt in core::iter::once(call.dt).chain(core::iter::repeat_n(0.0, call.repeats as usize)) {
+                let mut cmd = self.ctrl.step(self.plant.measure(), &self.r, dt);
+                if !cmd.tau.iter().all(|x| x.is_finite()) {
+                    cmd.tau = Vector3::zeros();
+                    cmd.terms.rejected = true;
+                }
+                acc.control_steps += 1;
+                acc.rejected += cmd.terms.rejected as u64;
+                acc.w_max = acc.w_max.max(cmd.terms.w_norm);
+                if self.neurons > 0 {
+                    self.awake_min = self.awake_min.min(cmd.terms.awake);
+                }
+                self.cmd = cmd;
             }
-            acc.control_steps += 1;
-            acc.rejected += cmd.terms.rejected as u64;
-            acc.w_max = acc.w_max.max(cmd.terms.w_norm);
-            if self.neurons > 0 {
-                self.awake_min = self.awake_min.min(cmd.terms.awake);
-            }
-            self.cmd = cmd;
         }
         let cmd = &self.cmd;
         self.plant.step_wrench(&cmd.tau).map_err(ScenarioError::Sim)?;

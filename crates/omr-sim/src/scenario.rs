@@ -24,7 +24,8 @@
 //! ```
 //!
 //! Also `payload` (replaces the robot's own payload), `substeps`, `sensors`, `walls` and
-//! `floor`, in the shapes of [`PlantOptions`] and [`Payload`]. Every table refuses unknown
+//! `floor`, in the shapes of [`PlantOptions`] and [`Payload`], and `timing` (control-loop
+//! faults, [`Timing`]). Every table refuses unknown
 //! keys. A bad file is refused with an error that names the line, the column and the field:
 //!
 //! ```text
@@ -45,6 +46,7 @@ use crate::plant::{FloorRegion, PlantOptions, STATE_LIMIT, Wall};
 use crate::reference::Reference;
 use crate::robot::{PRESETS, Payload, Robot};
 use crate::sensors::SensorOptions;
+use crate::timing::Timing;
 
 /// Names of the built-in scenarios.
 pub const BUILTIN: [&str; 8] = [
@@ -309,6 +311,9 @@ pub struct Scenario {
     /// Floor regions present from the start.
     #[serde(default)]
     pub floor: Vec<FloorRegion>,
+    /// Control-loop timing: jitter, missed deadlines, repeated calls (default nominal).
+    #[serde(default)]
+    pub timing: Timing,
 }
 
 /// Longest accepted scenario, s (a week of simulated time).
@@ -436,6 +441,7 @@ impl Scenario {
             }
         }
         self.reference.validate().map_err(sim_to_field)?;
+        self.timing.validate().map_err(sim_to_field)?;
         self.controller.validate()?;
         // The robot and the plant options, through the plant's own checks.
         let robot = self.robot();

@@ -1,0 +1,46 @@
+//! The fault campaign (docs/results.md, "Fault campaign"): every case of
+//! `omr_sim::campaign::FAULTS` on `paper-fig4`, the recovery of the position error after it.
+//!
+//! `cargo run --release -p omr-sim --example fault_campaign -- [controller] [seed,...]`
+//! (default `rbf`, seed 1, the scenario's own).
+
+use omr_sim::campaign::{FAULTS, fault_case, recovery};
+use omr_sim::{RunOptions, run};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let controller = args.first().map_or("rbf", String::as_str);
+    let seeds: Vec<u64> = match args.get(1) {
+        Some(s) => s.split(',').map(str::parse).collect::<Result<_, _>>()?,
+        None => vec![1],
+    };
+    println!("controller `{controller}`, seeds {seeds:?}; level = RMS position error over a trailing 1 s window");
+    println!(
+        "| fault | seed | pre-fault level | peak level | peak at | recovery | max ||W|| before | max ||W|| after | refused steps | saturated | slipping |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for name in FAULTS {
+        let case = fault_case(name)?;
+        for &seed in &seeds {
+            let r = run(&case.scenario, controller, &RunOptions { seed: Some(seed), ..RunOptions::default() })?;
+            let rec = recovery(&r.series, case.fault_at, 1.0, 10.0).ok_or("series too short")?;
+            let s = &r.series;
+            let w_before = s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t <= case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
+            let w_after = s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t > case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
+            let m = &r.metrics;
+            println!(
+                "| {name} | {seed} | {:.3} mm | {:.3} mm | +{:.2} s | {} | {:.2} | {:.2} | {} | {:.4} | {:.4} |",
+                rec.before * 1e3,
+                rec.peak * 1e3,
+                rec.peak_at - case.fault_at,
+                rec.time.map_or("not within the run".to_string(), |t| format!("{t:.2} s")),
+                w_before,
+                w_after,
+                m.rejected_steps,
+                m.saturation_fraction,
+                m.slip_fraction,
+            );
+        }
+    }
+    Ok(())
+}
