@@ -25,8 +25,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let r = run(&case.scenario, controller, &RunOptions { seed: Some(seed), ..RunOptions::default() })?;
             let rec = recovery(&r.series, case.fault_at, 1.0, 10.0).ok_or("series too short")?;
             let s = &r.series;
-            let w_before = s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t <= case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
-            let w_after = s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t > case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
+            let w_before =
+                s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t <= case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
+            let w_after =
+                s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t > case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
             let m = &r.metrics;
             println!(
                 "| {name} | {seed} | {:.3} mm | {:.3} mm | +{:.2} s | {} | {:.2} | {:.2} | {} | {:.4} | {:.4} |",

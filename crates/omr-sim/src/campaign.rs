@@ -248,15 +248,27 @@ pub fn fault_case(name: &str) -> Result<FaultCase, ScenarioError> {
             sc.dt = 2e-4;
             sc.control_rate = Some(1000.0);
             sc.timing.faults.push(TimingFault { at: t0, kind: TimingFaultKind::Jitter { amount: 0.9, duration: 5.0 } });
-            ("dt-jitter", "5 s of +-90 % jitter of the 1 ms control period (0.2 to 1.8 ms, on a 0.2 ms physics step)", Some(t0 + 5.0))
+            (
+                "dt-jitter",
+                "5 s of +-90 % jitter of the 1 ms control period (0.2 to 1.8 ms, on a 0.2 ms physics step)",
+                Some(t0 + 5.0),
+            )
         }
         "missed-deadlines" => {
             sc.timing.faults = burst(TimingFaultKind::Missed { periods: 9 });
-            ("missed-deadlines", "2 s of missing 9 deadlines in 10: the wrench held 10 ms, dt = 10 x nominal", Some(t0 + 2.0))
+            (
+                "missed-deadlines",
+                "2 s of missing 9 deadlines in 10: the wrench held 10 ms, dt = 10 x nominal",
+                Some(t0 + 2.0),
+            )
         }
         "dt-zero" => {
             sc.timing.faults = burst(TimingFaultKind::Repeat { calls: 1 });
-            ("dt-zero", "2 s of a second call with dt = 0 after every tenth step (refused: zero wrench for 1 ms)", Some(t0 + 2.0))
+            (
+                "dt-zero",
+                "2 s of a second call with dt = 0 after every tenth step (refused: zero wrench for 1 ms)",
+                Some(t0 + 2.0),
+            )
         }
         "wheel-failure" => {
             sc.events.push(event(t0, Action::WheelFault { wheel: 1, fault: WheelFault::ZeroTorque }));
@@ -265,12 +277,20 @@ pub fn fault_case(name: &str) -> Result<FaultCase, ScenarioError> {
         "motor-saturation" => {
             sc.events.push(event(t0, Action::MotorDerate { scale: 0.05 }));
             sc.events.push(event(t0 + 5.0, Action::MotorDerate { scale: 1.0 }));
-            ("motor-saturation", "5 s of the motors derated to 5 % of their torque (0.35 N m): they saturate", Some(t0 + 5.0))
+            (
+                "motor-saturation",
+                "5 s of the motors derated to 5 % of their torque (0.35 N m): they saturate",
+                Some(t0 + 5.0),
+            )
         }
         "payload-step" => {
             let robot = sc.robot();
-            let payload =
-                Payload { mass: 0.5 * robot.mass, inertia: 0.5 * robot.inertia, offset: [0.0, 0.0], mount: Mount::Fixed };
+            let payload = Payload {
+                mass: 0.5 * robot.mass,
+                inertia: 0.5 * robot.inertia,
+                offset: [0.0, 0.0],
+                mount: Mount::Fixed,
+            };
             sc.events.push(event(t0, Action::AddPayload { payload }));
             ("payload-step", "+50 % mass and inertia (a 45 kg load) put on at the centre, for good", None)
         }

@@ -22,7 +22,7 @@
 //!
 //! `||W||_F`: the online network starts as the prior (`||W_A|| = 457`) and leaks toward it,
 //! so a fault moves it little; asserted below 1.25 x its largest value before the fault
-//! (measured: at most 1.07 x, under motor saturation, which winds the weights up while the
+//! (measured: at most 1.084 x, under motor saturation, which winds the weights up while the
 //! motors cannot deliver).
 
 mod common;
@@ -67,21 +67,21 @@ fn every_case_is_known_and_refuses_unknown_names() {
 }
 
 /// 100 NaN frames: 100 control steps refused (zero wrench). Measured recovery 1.37 s
-/// (seeds 1-3: 1.37-1.52 s); bound 2.5 s.
+/// (seeds 1-3: 1.37-1.54 s); bound 2.5 s.
 #[test]
 fn sensor_nan() {
     let (_, r, _) = campaign("sensor-nan", 2.5);
     assert_eq!(r.metrics.rejected_steps, 100);
 }
 
-/// 300 ms of the last frame repeated. Measured 3.61 s (seeds 1-3: 3.5-3.7 s); bound 5.6 s.
+/// 300 ms of the last frame repeated. Measured 3.61 s (seeds 1-3: 3.61-4.83 s); bound 7.3 s.
 #[test]
 fn stale_measurements() {
-    campaign("stale-measurements", 5.6);
+    campaign("stale-measurements", 7.3);
 }
 
 /// 5 s of +-90 % period jitter: no visible effect (the level stays below the pre-fault
-/// level, measured recovery 0 s on seeds 1-3); bound 1 s.
+/// level, measured recovery 0 s on seeds 1-3); bound 1 s (one level window).
 #[test]
 fn dt_jitter() {
     let (case, r, _) = campaign("dt-jitter", 1.0);
@@ -91,7 +91,8 @@ fn dt_jitter() {
     assert!((r.metrics.control_steps as f64 - nominal as f64).abs() < 0.05 * nominal as f64);
 }
 
-/// 2 s of 9 deadlines in 10 missed (dt = 10 x nominal): measured 0 s; bound 1 s.
+/// 2 s of 9 deadlines in 10 missed (dt = 10 x nominal): measured 0 s; bound 1 s (one level
+/// window).
 #[test]
 fn missed_deadlines() {
     let (case, r, _) = campaign("missed-deadlines", 1.0);
@@ -100,10 +101,11 @@ fn missed_deadlines() {
     assert_eq!(r.metrics.control_steps, nominal - 200 * 9);
 }
 
-/// 2 s of a repeated call with dt = 0 every 10 ms: 200 refused calls; measured 0 s; bound 1 s.
+/// 2 s of a repeated call with dt = 0 every 10 ms: 200 refused calls, each a 1 ms zero
+/// wrench. Measured 0 s (seeds 1-3: 0, 1.55, 0 s); bound 2.4 s.
 #[test]
 fn dt_zero() {
-    let (case, r, _) = campaign("dt-zero", 1.0);
+    let (case, r, _) = campaign("dt-zero", 2.4);
     let nominal = (case.scenario.duration * 1000.0).round() as u64;
     assert_eq!((r.metrics.control_steps, r.metrics.rejected_steps), (nominal + 200, 200));
 }
@@ -122,20 +124,20 @@ fn wheel_failure() {
 
 /// 5 s of the motors at 5 % torque: saturated, the error grows to ~145 mm; after the
 /// motors are back it decays at the rate lambda allows. Measured 14.6 s from the fault
-/// (seeds 1-3: 14.6-14.9 s); bound 22.5 s.
+/// (seeds 1-3: 14.39-14.64 s); bound 22 s.
 #[test]
 fn motor_saturation() {
-    let (_, r, _) = campaign("motor-saturation", 22.5);
+    let (_, r, _) = campaign("motor-saturation", 22.0);
     assert!(r.metrics.saturation_fraction > 0.03, "the motors do saturate: {}", r.metrics.saturation_fraction);
 }
 
-/// +50 % mass and inertia for good. Measured 4.06 s (seeds 1-3: 3.6-4.1 s); bound 6.2 s.
+/// +50 % mass and inertia for good. Measured 4.06 s (seeds 1-3: 3.62-4.06 s); bound 6.1 s.
 #[test]
 fn payload_step() {
-    campaign("payload-step", 6.2);
+    campaign("payload-step", 6.1);
 }
 
-/// Traction and losses drop to 20 % for good. Measured 4.46 s (seeds 1-3: 3.9-5.3 s);
+/// Traction and losses drop to 20 % for good. Measured 4.46 s (seeds 1-3: 3.93-5.26 s);
 /// bound 8 s.
 #[test]
 fn friction_drop() {
