@@ -16,7 +16,7 @@
 //! state unchanged, [`Terms::rejected`] set.
 
 use omr_core::nalgebra::Vector3;
-use omr_core::{Config, PdAssist, wrap_angle};
+use omr_core::{Config, Input, Output, PdAssist, Real, wrap_angle};
 use serde::Serialize;
 
 use crate::model::RigidModel;
@@ -65,6 +65,35 @@ pub struct Command {
     pub tau: Vector3<f64>,
     /// Its terms.
     pub terms: Terms,
+}
+
+impl Command {
+    /// The command of one omr-core step, every term copied for logging (the RBF
+    /// controllers here and any omr-core controller driven through [`run_with`](crate::run_with)).
+    /// Generic over the scalar so that f32 controllers report the same way.
+    pub fn from_output<T: Real>(o: &Output<T>) -> Self {
+        let a = |v: &Vector3<T>| [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()];
+        let terms = Terms {
+            network: a(&o.network),
+            feedback: a(&o.feedback),
+            robust: a(&o.robust),
+            pd: a(&o.pd),
+            model: [0.0; 3],
+            s: a(&o.s),
+            w_norm: o.w_norm.to_f64(),
+            awake: o.awake,
+            rejected: o.faults.is_rejected(),
+            faults: o.faults.bits(),
+        };
+        Self { tau: Vector3::from(a(&o.tau)), terms }
+    }
+}
+
+/// omr-core's input for a measurement and the reference at the same instant (rounded
+/// once for an f32 controller).
+pub fn core_input<T: Real>(meas: &Measurement, r: &ReferenceSample) -> Input<T> {
+    let c = |v: &Vector3<f64>| v.map(T::of);
+    Input { q: c(&meas.q), v: c(&meas.v), q_d: c(&r.q), dq_d: c(&r.dq), ddq_d: c(&r.ddq) }
 }
 
 /// A controller: measurement and reference in, body wrench out.

@@ -30,9 +30,9 @@ use std::sync::Mutex;
 use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::{INPUTS, Network};
-use omr_core::{Config, Input, Output};
+use omr_core::Config;
 
-use super::{Command, Context, Controller, Terms, configure, nominal};
+use super::{Command, Context, Controller, configure, core_input, nominal};
 use crate::disturbance::{stream_rng, uniform};
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
@@ -117,21 +117,7 @@ impl Controller for Rbf {
 
 /// One omr-core step, with the terms copied out.
 pub(crate) fn step_core(c: &mut Net, meas: &Measurement, r: &ReferenceSample, dt: f64) -> Command {
-    let input = Input { q: meas.q, v: meas.v, q_d: r.q, dq_d: r.dq, ddq_d: r.ddq };
-    let o: Output<f64> = c.step(&input, dt);
-    let terms = Terms {
-        network: o.network.into(),
-        feedback: o.feedback.into(),
-        robust: o.robust.into(),
-        pd: o.pd.into(),
-        model: [0.0; 3],
-        s: o.s.into(),
-        w_norm: o.w_norm,
-        awake: o.awake,
-        rejected: o.faults.is_rejected(),
-        faults: o.faults.bits(),
-    };
-    Command { tau: o.tau, terms }
+    Command::from_output(&c.step(&core_input(meas, r), dt))
 }
 
 /// The network input scale: `input_scale` if given, else (with `scaled`) velocities and

@@ -1,0 +1,44 @@
+"""omr: the direct adaptive RBF-NN controller and simulator for omni-directional mobile
+robots, from Rust (omr-core, omr-sim) with numpy in and out.
+
+>>> import omr
+>>> ctrl = omr.Controller(neurons=25, pd=None, dormancy=None)
+>>> tau = ctrl.step((0, 0, 0), (0, 0, 0), (0.1, 0, 0), (0, 0, 0), (0, 0, 0), 0.001)
+>>> run = omr.simulate("paper-fig4", controller="rbf", seed=0, duration=1.0)
+"""
+
+from ._omr import (
+    NEURONS,
+    Controller,
+    Dormancy,
+    LogNotAvailable,
+    Network,
+    OmrError,
+    PdAssist,
+    Robot,
+    Run,
+    Scenario,
+    Simulator,
+    __version__,
+    fit,
+    scenarios,
+    simulate,
+)
+
+__all__ = [
+    "NEURONS",
+    "Controller",
+    "Dormancy",
+    "LogNotAvailable",
+    "Network",
+    "OmrError",
+    "PdAssist",
+    "Robot",
+    "Run",
+    "Scenario",
+    "Simulator",
+    "__version__",
+    "fit",
+    "scenarios",
+    "simulate",
+]

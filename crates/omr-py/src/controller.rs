@@ -1,0 +1,735 @@
+//! `omr.Controller`, `omr.PdAssist`, `omr.Dormancy`, `omr.Network` and `omr.fit`.
+
+use numpy::{PyArray1, PyArrayMethods};
+use omr_core::fit::{CentreInit, FitOptions, WidthInit};
+use omr_core::nalgebra::{SVector, Vector3};
+use omr_core::network::INPUTS;
+use omr_core::{Config, ConfigError, Dormancy as CoreDormancy, Input, PdAssist as CorePd};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict, PyList, PyTuple, PyType};
+
+use crate::OmrError;
+use crate::blob;
+use crate::convert::{finite_array, positive, type_error, value_error, vec3};
+use crate::core::{AnyController, AnyNetwork, Dtype, NEURONS, Out, fit_network, new_controller};
+
+fn choices() -> String {
+    NEURONS.map(|n| n.to_string()).join(", ")
+}
+
+fn check_neurons(k: usize) -> PyResult<usize> {
+    if NEURONS.contains(&k) {
+        Ok(k)
+    } else {
+        Err(value_error("neurons", format!("{k} is not a supported count; choose one of {}", choices())))
+    }
+}
+
+fn parse_dtype(s: &str) -> PyResult<Dtype> {
+    Dtype::parse(s).ok_or_else(|| value_error("dtype", format!("{s:?} is not supported; use \"float64\" or \"float32\"")))
+}
+
+/// A refused configuration as `ValueError` naming the keyword argument.
+fn config_error(e: ConfigError) -> PyErr {
+    value_error(e.field(), e)
+}
+
+fn array1<'py>(py: Python<'py>, d: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, d)
+}
+
+fn matrix<'py>(py: Python<'py>, d: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyAny>> {
+    let rows = d.len() / cols;
+    Ok(PyArray1::from_vec(py, d).reshape([rows, cols])?.into_any())
+}
+
+/// The parallel PD assist of the learning stage (`tau += beta(t) J^T (kp e + kv de)`,
+/// `beta` fading from 1 to 0 over `fade` seconds). Pass it as `Controller(pd=...)`;
+/// `pd=None` switches the assist off.
+#[pyclass(module = "omr._omr", frozen, eq, from_py_object)]
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct PdAssist {
+    /// Proportional gain per axis, N/m, N/m, N m/rad. Default (400, 400, 200).
+    #[pyo3(get)]
+    kp: (f64, f64, f64),
+    /// Derivative gain per axis, N/(m/s), N/(m/s), N m/(rad/s). Default (100, 100, 50).
+    #[pyo3(get)]
+    kv: (f64, f64, f64),
+    /// Fade-out time, s. Default 10.
+    #[pyo3(get)]
+    fade: f64,
+}
+
+fn tuple3(v: &Vector3<f64>) -> (f64, f64, f64) {
+    (v[0], v[1], v[2])
+}
+
+#[pymethods]
+impl PdAssist {
+    /// Keyword-only; the defaults are omr-core's `PdAssist::default()`.
+    #[new]
+    #[pyo3(signature = (*, kp=None, kv=None, fade=None))]
+    fn new(kp: Option<&Bound<'_, PyAny>>, kv: Option<&Bound<'_, PyAny>>, fade: Option<f64>) -> PyResult<Self> {
+        let d = CorePd::<f64>::default();
+        let kp = kp.map(|o| vec3(o, "kp")).transpose()?.map_or(d.kp, Vector3::from);
+        let kv = kv.map(|o| vec3(o, "kv")).transpose()?.map_or(d.kv, Vector3::from);
+        let fade = fade.unwrap_or(d.fade);
+        let p = Self { kp: tuple3(&kp), kv: tuple3(&kv), fade };
+        let cfg = Config { pd: Some(p.core()), ..Config::paper() };
+        cfg.validate().map_err(|e| value_error(e.field().trim_start_matches("pd."), e))?;
+        Ok(p)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("PdAssist(kp={:?}, kv={:?}, fade={:?})", self.kp, self.kv, self.fade)
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let py = slf.py();
+        let kw = PyDict::new(py);
+        let s = slf.get();
+        kw.set_item("kp", s.kp)?;
+        kw.set_item("kv", s.kv)?;
+        kw.set_item("fade", s.fade)?;
+        reduce_kwargs(slf.as_any(), kw)
+    }
+}
+
+impl PdAssist {
+    fn core(&self) -> CorePd<f64> {
+        CorePd { kp: Vector3::new(self.kp.0, self.kp.1, self.kp.2), kv: Vector3::new(self.kv.0, self.kv.1, self.kv.2), fade: self.fade }
+    }
+}
+
+/// Pickles a keyword-only class as `_rebuild(cls, kwargs)`.
+fn reduce_kwargs<'py>(
+    obj: &Bound<'py, PyAny>,
+    kw: Bound<'py, PyDict>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+    let py = obj.py();
+    let rebuild = py.import("omr._omr")?.getattr("_rebuild")?;
+    let args = PyTuple::new(py, [obj.get_type().into_any(), kw.into_any()])?;
+    Ok((rebuild, args, PyDict::new(py)))
+}
+
+/// Calls `cls(**kwargs)`: how keyword-only classes are unpickled.
+#[pyfunction]
+pub(crate) fn _rebuild<'py>(cls: &Bound<'py, PyType>, kwargs: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyAny>> {
+    cls.call((), Some(kwargs))
+}
+
+/// Dormant neurons: the hidden layer as a fixed pool in which far neurons sleep (output 0,
+/// not updated, weights kept) and wake when the input comes near or is novel. Pass it as
+/// `Controller(dormancy=...)`; `dormancy=None` keeps every neuron awake (the plain law).
+#[pyclass(module = "omr._omr", frozen, eq, from_py_object)]
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Dormancy {
+    /// Activation below which an awake neuron counts as far, in [0, 1). Default 0.35.
+    #[pyo3(get)]
+    activation_threshold: f64,
+    /// Seconds far before a neuron sleeps. Default 0.5.
+    #[pyo3(get)]
+    sleep_after: f64,
+    /// Sleeping neurons tested for waking per step. Default 4.
+    #[pyo3(get)]
+    wake_checks: usize,
+    /// Largest awake activation below which the input is novel, in [0, 1]. Default 0.96.
+    #[pyo3(get)]
+    novelty_threshold: f64,
+    /// Smallest ||s|| at which novelty places a neuron, m/s. Default 0.01.
+    #[pyo3(get)]
+    s_floor: f64,
+    /// A placed neuron's width over the distance to the nearest centre. Default 3.
+    #[pyo3(get)]
+    width_factor: f64,
+    /// Smallest width of a placed neuron (scaled input units). Default 0.3.
+    #[pyo3(get)]
+    min_width: f64,
+    /// Largest width of a placed neuron (scaled input units). Default 3.
+    #[pyo3(get)]
+    max_width: f64,
+}
+
+#[pymethods]
+impl Dormancy {
+    /// Keyword-only; the defaults are omr-core's `Dormancy::default()` (tuned in closed loop).
+    #[new]
+    #[pyo3(signature = (*, activation_threshold=None, sleep_after=None, wake_checks=None, novelty_threshold=None, s_floor=None, width_factor=None, min_width=None, max_width=None))]
+    fn new(
+        activation_threshold: Option<f64>,
+        sleep_after: Option<f64>,
+        wake_checks: Option<usize>,
+        novelty_threshold: Option<f64>,
+        s_floor: Option<f64>,
+        width_factor: Option<f64>,
+        min_width: Option<f64>,
+        max_width: Option<f64>,
+    ) -> PyResult<Self> {
+        let d = CoreDormancy::<f64>::default();
+        let s = Self {
+            activation_threshold: activation_threshold.unwrap_or(d.activation_threshold),
+            sleep_after: sleep_after.unwrap_or(d.sleep_after),
+            wake_checks: wake_checks.unwrap_or(d.wake_checks),
+            novelty_threshold: novelty_threshold.unwrap_or(d.novelty_threshold),
+            s_floor: s_floor.unwrap_or(d.s_floor),
+            width_factor: width_factor.unwrap_or(d.width_factor),
+            min_width: min_width.unwrap_or(d.min_width),
+            max_width: max_width.unwrap_or(d.max_width),
+        };
+        let cfg = Config { dormancy: Some(s.core()), ..Config::paper() };
+        cfg.validate().map_err(|e| value_error(e.field().trim_start_matches("dormancy."), e))?;
+        Ok(s)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Dormancy(activation_threshold={:?}, sleep_after={:?}, wake_checks={}, novelty_threshold={:?}, s_floor={:?}, width_factor={:?}, min_width={:?}, max_width={:?})",
+            self.activation_threshold,
+            self.sleep_after,
+            self.wake_checks,
+            self.novelty_threshold,
+            self.s_floor,
+            self.width_factor,
+            self.min_width,
+            self.max_width
+        )
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let py = slf.py();
+        let s = slf.get();
+        let kw = PyDict::new(py);
+        kw.set_item("activation_threshold", s.activation_threshold)?;
+        kw.set_item("sleep_after", s.sleep_after)?;
+        kw.set_item("wake_checks", s.wake_checks)?;
+        kw.set_item("novelty_threshold", s.novelty_threshold)?;
+        kw.set_item("s_floor", s.s_floor)?;
+        kw.set_item("width_factor", s.width_factor)?;
+        kw.set_item("min_width", s.min_width)?;
+        kw.set_item("max_width", s.max_width)?;
+        reduce_kwargs(slf.as_any(), kw)
+    }
+}
+
+impl Dormancy {
+    fn core(&self) -> CoreDormancy<f64> {
+        CoreDormancy {
+            activation_threshold: self.activation_threshold,
+            sleep_after: self.sleep_after,
+            wake_checks: self.wake_checks,
+            novelty_threshold: self.novelty_threshold,
+            s_floor: self.s_floor,
+            width_factor: self.width_factor,
+            min_width: self.min_width,
+            max_width: self.max_width,
+        }
+    }
+}
+
+/// `pd=` / `dormancy=`: left out (the improved controller's default), `None` (off), or given.
+#[derive(Debug)]
+pub(crate) enum Part {
+    Default,
+    Off,
+    Given(Py<PyAny>),
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Part {
+    type Error = PyErr;
+    fn extract(ob: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        Ok(if ob.is_none() { Part::Off } else { Part::Given(ob.to_owned().unbind()) })
+    }
+}
+
+/// The direct adaptive RBF-NN controller (omr-core's `Controller`), `neurons` Gaussian
+/// neurons, f64 or f32.
+///
+/// All parameters are keyword-only. Defaults: the paper's gains (`Config::paper()`), with
+/// the improved controller's parallel PD assist (`PdAssist()`) and dormant neurons
+/// (`Dormancy()`); `pd=None` / `dormancy=None` switch those off, and with both off `step`
+/// is exactly control-law.md. The weights leak toward the prior network (zero for a
+/// controller built here, the fitted weights for `Controller.from_network`). The divergence
+/// monitor is off.
+#[pyclass(module = "omr._omr")]
+#[derive(Debug)]
+pub(crate) struct Controller {
+    pub(crate) core: Box<dyn AnyController>,
+    last: Out,
+}
+
+fn vec_or(o: Option<&Bound<'_, PyAny>>, arg: &str, d: Vector3<f64>) -> PyResult<Vector3<f64>> {
+    Ok(match o {
+        Some(o) => Vector3::from(vec3(o, arg)?),
+        None => d,
+    })
+}
+
+impl Controller {
+    pub(crate) fn from_core(core: Box<dyn AnyController>) -> Self {
+        let last = Out { w_norm: frobenius(&core.weights()), awake: core.awake(), ..Out::default() };
+        Self { core, last }
+    }
+}
+
+fn frobenius(w: &[f64]) -> f64 {
+    w.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+#[pymethods]
+impl Controller {
+    /// Builds and validates the controller; a bad value raises `ValueError` naming it.
+    #[new]
+    #[pyo3(signature = (*, neurons=25, kd=None, lam=None, gamma=None, zeta=0.01, eps_n=0.5, d_b=5.0, boundary_layer=0.05, w_max=f64::INFINITY, input_scale=None, pd=Part::Default, dormancy=Part::Default, seed=0, dtype="float64"))]
+    fn new(
+        py: Python<'_>,
+        neurons: usize,
+        kd: Option<&Bound<'_, PyAny>>,
+        lam: Option<&Bound<'_, PyAny>>,
+        gamma: Option<&Bound<'_, PyAny>>,
+        zeta: f64,
+        eps_n: f64,
+        d_b: f64,
+        boundary_layer: f64,
+        w_max: f64,
+        input_scale: Option<&Bound<'_, PyAny>>,
+        pd: Part,
+        dormancy: Part,
+        seed: u64,
+        dtype: &str,
+    ) -> PyResult<Self> {
+        let (k, dtype, config) = parse_config(
+            py,
+            neurons,
+            kd,
+            lam,
+            gamma,
+            [zeta, eps_n, d_b, boundary_layer, w_max],
+            input_scale,
+            pd,
+            dormancy,
+            seed,
+            dtype,
+        )?;
+        let core = new_controller(dtype, k, &config).ok_or_else(|| value_error("neurons", choices()))?.map_err(config_error)?;
+        Ok(Self::from_core(core))
+    }
+
+    /// A controller built around an offline-fitted network (`omr.fit`): the network is its
+    /// prior (NN-A) and the online network's starting point, and the weights leak toward
+    /// it. Takes the same keyword arguments as `Controller(...)`; `neurons` and `dtype`
+    /// come from the network, and `input_scale` defaults to the one it was fitted with.
+    #[classmethod]
+    #[pyo3(signature = (network, **kwargs))]
+    fn from_network(
+        cls: &Bound<'_, PyType>,
+        network: PyRef<'_, Network>,
+        kwargs: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let py = cls.py();
+        let kw = match kwargs {
+            Some(k) => k.copy()?,
+            None => PyDict::new(py),
+        };
+        let net = &network.net;
+        for (name, have) in [("neurons", net.neurons().into_pyobject(py)?.into_any()), ("dtype", net.dtype().name().into_pyobject(py)?.into_any())] {
+            match kw.get_item(name)? {
+                Some(given) if !given.eq(&have)? => {
+                    return Err(value_error(name, format!("{given} does not match the network's {have}")));
+                }
+                _ => kw.set_item(name, have)?,
+            }
+        }
+        if kw.get_item("input_scale")?.is_none() {
+            kw.set_item("input_scale", array1(py, &network.input_scale))?;
+        }
+        let plain: PyRef<'_, Controller> = cls.call((), Some(&kw))?.extract()?;
+        let config = plain.core.config();
+        let core = net.controller(&config).map_err(config_error)?;
+        Ok(Self::from_core(core))
+    }
+
+    /// One control step over `dt` seconds (control-law.md): measured pose `q` (world) and
+    /// body velocity `v`, reference `q_d`, `dq_d`, `ddq_d` (world). Returns the body wrench
+    /// `[Fx, Fy, Mz]` as a (3,) float64 array. A wrong shape, a non-finite value or
+    /// `dt <= 0` raises `ValueError` naming the argument and changes nothing.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: &Bound<'py, PyAny>,
+        q_d: &Bound<'py, PyAny>,
+        dq_d: &Bound<'py, PyAny>,
+        ddq_d: &Bound<'py, PyAny>,
+        dt: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let input = Input {
+            q: vec3(q, "q")?.into(),
+            v: vec3(v, "v")?.into(),
+            q_d: vec3(q_d, "q_d")?.into(),
+            dq_d: vec3(dq_d, "dq_d")?.into(),
+            ddq_d: vec3(ddq_d, "ddq_d")?.into(),
+        };
+        positive(dt, "dt")?;
+        let o = self.core.step(&input, dt);
+        if o.faults.is_rejected() {
+            // Inputs were checked above: only a finite value near overflow gets here.
+            return Err(value_error("q", format!("step refused by the controller ({:?}); state unchanged", o.faults)));
+        }
+        self.last = o;
+        Ok(PyArray1::from_slice(py, &o.tau))
+    }
+
+    /// Each term of the last step: `tau`, `e`, `de`, `s`, `s_b`, `phi` (K,), `f_hat`
+    /// (network term), `feedback`, `robust`, `pd` (arrays), `awake` (int), `w_norm`,
+    /// `dt_used` (floats), `flags` (list of fault-flag names).
+    #[getter]
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let o = &self.last;
+        let d = PyDict::new(py);
+        for (k, x) in [
+            ("tau", &o.tau),
+            ("e", &o.e),
+            ("de", &o.de),
+            ("s", &o.s),
+            ("s_b", &o.s_b),
+            ("f_hat", &o.network),
+            ("feedback", &o.feedback),
+            ("robust", &o.robust),
+            ("pd", &o.pd),
+        ] {
+            d.set_item(k, array1(py, x))?;
+        }
+        d.set_item("phi", array1(py, &self.core.phi()))?;
+        d.set_item("awake", o.awake)?;
+        d.set_item("w_norm", o.w_norm)?;
+        d.set_item("dt_used", o.dt_used)?;
+        let flags = PyList::empty(py);
+        for (name, _) in o.faults.iter_names() {
+            flags.append(name)?;
+        }
+        d.set_item("flags", flags)?;
+        Ok(d)
+    }
+
+    /// Centres, (K, 12) float64, in scaled input units. Assigning checks shape and
+    /// finiteness (`ValueError`, state unchanged).
+    #[getter]
+    fn get_centers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        matrix(py, self.core.centres(), INPUTS)
+    }
+
+    #[setter]
+    fn set_centers(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let d = finite_array(value, "centers", &[self.core.neurons(), INPUTS])?;
+        self.core.set_centres(&d).map_err(|e| value_error("centers", e))
+    }
+
+    /// Widths sigma_i, (K,) float64, each > 0. Assigning checks them (`ValueError`, state
+    /// unchanged).
+    #[getter]
+    fn get_widths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array1(py, &self.core.widths())
+    }
+
+    #[setter]
+    fn set_widths(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let d = finite_array(value, "widths", &[self.core.neurons()])?;
+        self.core.set_widths(&d).map_err(|e| value_error("widths", e))
+    }
+
+    /// Output weights W, (K, 3) float64. Assigning checks shape, finiteness and
+    /// `||W||_F <= w_max` (`ValueError`, state unchanged).
+    #[getter]
+    fn get_weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        matrix(py, self.core.weights(), 3)
+    }
+
+    #[setter]
+    fn set_weights(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let d = finite_array(value, "weights", &[self.core.neurons(), 3])?;
+        self.core.set_weights(&d).map_err(|e| value_error("weights", e))
+    }
+
+    /// Number of neurons K.
+    #[getter]
+    fn neurons(&self) -> usize {
+        self.core.neurons()
+    }
+
+    /// "float64" or "float32".
+    #[getter]
+    fn dtype(&self) -> &'static str {
+        self.core.dtype().name()
+    }
+
+    /// Awake neurons (K without dormancy).
+    #[getter]
+    fn awake(&self) -> usize {
+        self.core.awake()
+    }
+
+    /// Seconds of operation: the sum of the `dt` of accepted steps.
+    #[getter]
+    fn elapsed(&self) -> f64 {
+        self.core.elapsed()
+    }
+
+    /// Back to the start: the online network becomes the prior again (zero weights on the
+    /// initial centres for a controller built with `Controller(...)`), clocks restart.
+    fn reset(&mut self) {
+        self.core.reset();
+        self.last = Out { w_norm: frobenius(&self.core.weights()), awake: self.core.awake(), ..Out::default() };
+    }
+
+    /// The whole controller (configuration and adapted state, omr-core's persistence
+    /// format inside, CRC-checked) as bytes; `Controller.from_bytes` rebuilds it.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let b = blob::encode(self.core.dtype(), self.core.neurons(), &self.core.config(), &self.core.save());
+        PyBytes::new(py, &b)
+    }
+
+    /// Rebuilds a controller from `to_bytes()`; corrupted or foreign data raises
+    /// `ValueError` naming `data`.
+    #[staticmethod]
+    fn from_bytes(data: &[u8]) -> PyResult<Self> {
+        let p = blob::decode(data).map_err(|e| value_error("data", e))?;
+        let core = new_controller(p.dtype, p.neurons, &p.config)
+            .ok_or_else(|| value_error("data", format!("unsupported neuron count {}", p.neurons)))?
+            .map_err(|e| value_error("data", format!("stored configuration refused: {e}")))?;
+        let mut c = Self::from_core(core);
+        c.core.load(p.state).map_err(|e| value_error("data", format!("stored state refused: {e:?}")))?;
+        c.last.w_norm = frobenius(&c.core.weights());
+        c.last.awake = c.core.awake();
+        Ok(c)
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let py = slf.py();
+        let f = slf.get_type().getattr("from_bytes")?;
+        Ok((f, (slf.borrow().to_bytes(py),)))
+    }
+
+    fn __copy__(&self) -> Self {
+        Self { core: self.core.clone_box(), last: self.last }
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.__copy__()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Controller(neurons={}, dtype={:?})", self.core.neurons(), self.core.dtype().name())
+    }
+}
+
+fn parse_config(
+    py: Python<'_>,
+    neurons: usize,
+    kd: Option<&Bound<'_, PyAny>>,
+    lam: Option<&Bound<'_, PyAny>>,
+    gamma: Option<&Bound<'_, PyAny>>,
+    scalars: [f64; 5],
+    input_scale: Option<&Bound<'_, PyAny>>,
+    pd: Part,
+    dormancy: Part,
+    seed: u64,
+    dtype: &str,
+) -> PyResult<(usize, Dtype, Config<f64>)> {
+    let k = check_neurons(neurons)?;
+    let dtype = parse_dtype(dtype)?;
+    let base = Config::<f64>::paper();
+    let [zeta, eps_n, d_b, boundary_layer, w_max] = scalars;
+    let scale = match input_scale {
+        Some(o) if !o.is_none() => SVector::<f64, INPUTS>::from_column_slice(&finite_array(o, "input_scale", &[INPUTS])?),
+        _ => base.input_scale,
+    };
+    let pd = match pd {
+        Part::Default => Some(CorePd::default()),
+        Part::Off => None,
+        Part::Given(o) => Some(
+            o.bind(py).extract::<PdAssist>().map_err(|_| type_error("pd", "expected omr.PdAssist or None"))?.core(),
+        ),
+    };
+    let dormancy = match dormancy {
+        Part::Default => Some(CoreDormancy::default()),
+        Part::Off => None,
+        Part::Given(o) => Some(
+            o.bind(py).extract::<Dormancy>().map_err(|_| type_error("dormancy", "expected omr.Dormancy or None"))?.core(),
+        ),
+    };
+    let config = Config {
+        kd: vec_or(kd, "kd", base.kd)?,
+        lam: vec_or(lam, "lam", base.lam)?,
+        gamma: vec_or(gamma, "gamma", base.gamma)?,
+        zeta,
+        eps_n,
+        d_b,
+        boundary_layer,
+        w_max,
+        input_scale: scale,
+        seed,
+        leak_to_prior: true,
+        pd,
+        dormancy,
+        ..base
+    };
+    config.validate().map_err(config_error)?;
+    Ok((k, dtype, config))
+}
+
+/// An RBF network fitted offline by `omr.fit` (the paper's RBF-NN-A), with the fit's report.
+/// Build a controller around it with `Controller.from_network(network, ...)`.
+#[pyclass(module = "omr._omr", frozen)]
+#[derive(Debug)]
+pub(crate) struct Network {
+    net: Box<dyn AnyNetwork>,
+    input_scale: Vec<f64>,
+    /// Normalized error of the least-squares weights (epoch 0).
+    #[pyo3(get)]
+    least_squares_error: f64,
+    /// Normalized error at the end.
+    #[pyo3(get)]
+    final_error: f64,
+    /// Gradient-refinement epochs run.
+    #[pyo3(get)]
+    epochs: usize,
+    /// True if `final_error <= target_error`.
+    #[pyo3(get)]
+    converged: bool,
+    /// Normalized error after every epoch, starting with the least-squares fit.
+    #[pyo3(get)]
+    errors: Vec<f64>,
+}
+
+#[pymethods]
+impl Network {
+    /// Centres, (K, 12) float64, scaled input units.
+    #[getter]
+    fn centers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        matrix(py, self.net.centres(), INPUTS)
+    }
+
+    /// Widths, (K,) float64.
+    #[getter]
+    fn widths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array1(py, &self.net.widths())
+    }
+
+    /// Output weights, (K, 3) float64.
+    #[getter]
+    fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        matrix(py, self.net.weights(), 3)
+    }
+
+    /// The input scale the network was fitted with, (12,) float64.
+    #[getter]
+    fn input_scale<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array1(py, &self.input_scale)
+    }
+
+    /// Number of neurons K.
+    #[getter]
+    fn neurons(&self) -> usize {
+        self.net.neurons()
+    }
+
+    /// "float64" or "float32".
+    #[getter]
+    fn dtype(&self) -> &'static str {
+        self.net.dtype().name()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Network(neurons={}, final_error={:?}, epochs={})", self.net.neurons(), self.final_error, self.epochs)
+    }
+}
+
+/// Fits a network to inverse-dynamics samples offline (omr-core's `fit`): `X` (N, 12) raw
+/// network inputs `[dv_r, v_r, v, q]` per sample, `tau` (N, 3) the wrenches. Centres:
+/// `centres="random"` (uniform in `[-centre_range, centre_range]`, the paper) or
+/// `"kmeans"` (k-means++ and `kmeans_iterations` Lloyd steps); widths: `width` for all
+/// (the paper: 1), or `width_factor` times the distance to the nearest other centre; then
+/// ridge least squares and gradient refinement (`learning_rate`, `max_epochs`,
+/// `target_error`: the paper's 0.3, 300, 0.01). Runs without the GIL.
+#[pyfunction]
+#[pyo3(signature = (X, tau, *, neurons=25, dtype="float64", centres="random", seed=0, centre_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-6, learning_rate=0.3, max_epochs=300, target_error=0.01))]
+#[allow(non_snake_case)]
+pub(crate) fn fit(
+    py: Python<'_>,
+    X: &Bound<'_, PyAny>,
+    tau: &Bound<'_, PyAny>,
+    neurons: usize,
+    dtype: &str,
+    centres: &str,
+    seed: u64,
+    centre_range: f64,
+    kmeans_iterations: usize,
+    width: f64,
+    width_factor: Option<f64>,
+    input_scale: Option<&Bound<'_, PyAny>>,
+    ridge: f64,
+    learning_rate: f64,
+    max_epochs: usize,
+    target_error: f64,
+) -> PyResult<Network> {
+    let k = check_neurons(neurons)?;
+    let dtype = parse_dtype(dtype)?;
+    let (xd, xs) = crate::convert::array(X, "X")?;
+    if xs.len() != 2 || xs[1] != INPUTS || xs[0] == 0 {
+        return Err(value_error("X", format!("expected shape (N, 12) with N >= 1, got {}", crate::convert::fmt_shape(&xs))));
+    }
+    let n = xs[0];
+    crate::convert::check_finite(&xd, "X", &xs)?;
+    let td = finite_array(tau, "tau", &[n, 3])?;
+    let scale = match input_scale {
+        Some(o) => finite_array(o, "input_scale", &[INPUTS])?,
+        None => vec![1.0; INPUTS],
+    };
+    let centres = match centres {
+        "random" => CentreInit::Random { seed, range: centre_range },
+        "kmeans" => CentreInit::KMeansPlusPlus { seed, iterations: kmeans_iterations },
+        other => return Err(value_error("centres", format!("{other:?}: use \"random\" or \"kmeans\""))),
+    };
+    let widths = match width_factor {
+        Some(factor) => WidthInit::NearestCentre { factor },
+        None => WidthInit::Fixed(width),
+    };
+    let opts = FitOptions {
+        centres,
+        widths,
+        input_scale: SVector::from_column_slice(&scale),
+        ridge,
+        learning_rate,
+        max_epochs,
+        target_error,
+    };
+    let x: Vec<[f64; INPUTS]> = xd.chunks_exact(INPUTS).map(|c| std::array::from_fn(|i| c[i])).collect();
+    let t: Vec<[f64; 3]> = td.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let mut errors = Vec::new();
+    let r = py.detach(|| fit_network(dtype, k, &x, &t, &opts, &mut errors));
+    let (net, report) = match r {
+        None => return Err(value_error("neurons", choices())),
+        Some(Err(omr_core::fit::FitError::BadOption { field })) => {
+            let arg = match field {
+                "centres" => "centre_range",
+                "widths" => if width_factor.is_some() { "width_factor" } else { "width" },
+                f => f,
+            };
+            return Err(value_error(arg, format!("out of range ({field})")));
+        }
+        Some(Err(omr_core::fit::FitError::NotFinite { index })) => {
+            return Err(value_error("X", format!("sample {index} is not finite")));
+        }
+        Some(Err(e)) => return Err(OmrError::new_err(format!("fit failed: {e}"))),
+        Some(Ok(x)) => x,
+    };
+    Ok(Network {
+        net,
+        input_scale: scale,
+        least_squares_error: report.least_squares_error,
+        final_error: report.final_error,
+        epochs: report.epochs,
+        converged: report.converged,
+        errors,
+    })
+}

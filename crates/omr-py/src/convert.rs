@@ -1,0 +1,164 @@
+//! Python values in and out: vectors and matrices checked for shape and finiteness with
+//! the argument named, and Python data <-> TOML values (scenarios, robots and metrics go
+//! through omr-sim's serde types, so its field checks and messages apply unchanged).
+
+use numpy::{AllowTypeChange, PyArray1, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+/// A `ValueError` whose message starts with the argument's name.
+pub(crate) fn value_error(arg: &str, msg: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(format!("{arg}: {msg}"))
+}
+
+/// A `TypeError` whose message starts with the argument's name.
+pub(crate) fn type_error(arg: &str, msg: impl std::fmt::Display) -> PyErr {
+    PyTypeError::new_err(format!("{arg}: {msg}"))
+}
+
+/// A float64 array-like of any shape, flattened in C order, with its shape.
+/// Anything numpy can turn into float64 is accepted (lists, tuples, int arrays).
+pub(crate) fn array(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    if obj.is_instance_of::<PyString>() || obj.is_none() {
+        return Err(type_error(arg, format!("expected an array of numbers, got {}", type_name(obj))));
+    }
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj
+        .extract()
+        .map_err(|e| type_error(arg, format!("expected an array of numbers, got {} ({e})", type_name(obj))))?;
+    let shape = a.shape().to_vec();
+    let data: Vec<f64> = a.as_array().iter().copied().collect();
+    Ok((data, shape))
+}
+
+/// A float64 array of exactly `shape`, every entry finite.
+pub(crate) fn finite_array(obj: &Bound<'_, PyAny>, arg: &str, shape: &[usize]) -> PyResult<Vec<f64>> {
+    let (data, got) = array(obj, arg)?;
+    if got != shape {
+        return Err(value_error(arg, format!("expected shape {}, got {}", fmt_shape(shape), fmt_shape(&got))));
+    }
+    check_finite(&data, arg, shape)?;
+    Ok(data)
+}
+
+/// Refuses the first non-finite entry, naming its index.
+pub(crate) fn check_finite(data: &[f64], arg: &str, shape: &[usize]) -> PyResult<()> {
+    if let Some(i) = data.iter().position(|x| !x.is_finite()) {
+        let at = if shape.len() == 2 && shape[1] > 0 {
+            format!("[{}, {}]", i / shape[1], i % shape[1])
+        } else {
+            format!("[{i}]")
+        };
+        return Err(value_error(arg, format!("entry {at} is {} (must be finite)", data[i])));
+    }
+    Ok(())
+}
+
+/// A 3-vector: a float64 numpy array read directly (the hot path of `Controller.step`),
+/// else anything [`array`] takes. Every entry must be finite.
+pub(crate) fn vec3(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<[f64; 3]> {
+    let v = if let Ok(a) = obj.cast::<PyArray1<f64>>() {
+        let ro = a.try_readonly().map_err(|e| value_error(arg, e))?;
+        match ro.as_slice() {
+            Ok(&[x, y, z]) => [x, y, z],
+            _ => return Err(value_error(arg, format!("expected shape (3,), got {}", fmt_shape(a.shape())))),
+        }
+    } else if let Ok(t) = obj.cast::<PyTuple>()
+        && t.len() == 3
+    {
+        let f = |i: usize| -> PyResult<f64> {
+            t.get_item(i)?
+                .extract::<f64>()
+                .map_err(|_| type_error(arg, format!("entry [{i}] is not a number")))
+        };
+        [f(0)?, f(1)?, f(2)?]
+    } else {
+        let d = finite_array(obj, arg, &[3])?;
+        [d[0], d[1], d[2]]
+    };
+    check_finite(&v, arg, &[3])?;
+    Ok(v)
+}
+
+/// A positive, finite time step.
+pub(crate) fn positive(x: f64, arg: &str) -> PyResult<f64> {
+    if x.is_finite() && x > 0.0 { Ok(x) } else { Err(value_error(arg, format!("must be finite and > 0, got {x}"))) }
+}
+
+pub(crate) fn fmt_shape(s: &[usize]) -> String {
+    match s {
+        [n] => format!("({n},)"),
+        _ => format!("({})", s.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+}
+
+/// Python data (dict, list, tuple, numpy array, str, int, float, bool) to a TOML value.
+/// `None` entries of a dict are left out (TOML has no null: the field takes its default).
+pub(crate) fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
+    if obj.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(obj.extract()?));
+    }
+    if obj.is_instance_of::<PyInt>() {
+        let i: i64 = obj.extract().map_err(|_| value_error(path, "integer out of the 64-bit range"))?;
+        return Ok(toml::Value::Integer(i));
+    }
+    if obj.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(obj.extract()?));
+    }
+    if let Ok(s) = obj.cast::<PyString>() {
+        return Ok(toml::Value::String(s.to_cow()?.into_owned()));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let mut t = toml::Table::new();
+        for (k, v) in d.iter() {
+            let key: String = k.extract().map_err(|_| type_error(path, "dict keys must be strings"))?;
+            if v.is_none() {
+                continue;
+            }
+            let sub = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+            t.insert(key, to_toml(&v, &sub)?);
+        }
+        return Ok(toml::Value::Table(t));
+    }
+    // numpy arrays and scalars: through `tolist()` (nested lists of Python numbers).
+    if obj.hasattr("tolist")? && obj.hasattr("dtype")? {
+        return to_toml(&obj.call_method0("tolist")?, path);
+    }
+    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        let mut a = Vec::new();
+        for (i, v) in obj.try_iter()?.enumerate() {
+            a.push(to_toml(&v?, &format!("{path}[{i}]"))?);
+        }
+        return Ok(toml::Value::Array(a));
+    }
+    Err(type_error(if path.is_empty() { "value" } else { path }, format!("cannot be given as {}", type_name(obj))))
+}
+
+/// A TOML value to Python data (tables become dicts).
+pub(crate) fn from_toml<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        toml::Value::String(s) => PyString::new(py, s).into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(f) => PyFloat::new(py, *f).into_any(),
+        toml::Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
+        toml::Value::Datetime(d) => PyString::new(py, &d.to_string()).into_any(),
+        toml::Value::Array(a) => {
+            let l = PyList::empty(py);
+            for x in a {
+                l.append(from_toml(py, x)?)?;
+            }
+            l.into_any()
+        }
+        toml::Value::Table(t) => {
+            let d = PyDict::new(py);
+            for (k, x) in t {
+                d.set_item(k, from_toml(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}

@@ -1,0 +1,52 @@
+//! Python bindings of omr: the package `omr`, native module `omr._omr` (built by maturin,
+//! `pip install ./crates/omr-py`). The Python API is documented in the package's stubs
+//! (`python/omr/_omr.pyi`) and README; this crate is only glue: omr-core computes every
+//! control step and fit, omr-sim every simulation.
+//!
+//! Errors: `ValueError` / `TypeError` whose message starts with the argument's name, and
+//! [`OmrError`] (`omr.OmrError`) for the rest. Nothing here panics on any input; pyo3
+//! turns a panic into `pyo3_runtime.PanicException` rather than unwinding into Python.
+
+use pyo3::prelude::*;
+
+mod blob;
+mod controller;
+mod convert;
+mod core;
+mod sim;
+
+pyo3::create_exception!(
+    omr,
+    OmrError,
+    pyo3::exceptions::PyException,
+    "Base class of omr's errors other than ValueError and TypeError (a simulation that diverged, a fit that failed)."
+);
+pyo3::create_exception!(
+    omr,
+    LogNotAvailable,
+    OmrError,
+    "simulate(log=...) was asked for an MCAP log, which this build cannot write."
+);
+
+/// The native module `omr._omr`; `omr` re-exports everything public.
+#[pymodule]
+fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("OmrError", py.get_type::<OmrError>())?;
+    m.add("LogNotAvailable", py.get_type::<LogNotAvailable>())?;
+    m.add("NEURONS", core::NEURONS.to_vec())?;
+    m.add_class::<controller::Controller>()?;
+    m.add_class::<controller::PdAssist>()?;
+    m.add_class::<controller::Dormancy>()?;
+    m.add_class::<controller::Network>()?;
+    m.add_class::<sim::Robot>()?;
+    m.add_class::<sim::Simulator>()?;
+    m.add_class::<sim::Scenario>()?;
+    m.add_class::<sim::Run>()?;
+    m.add_function(wrap_pyfunction!(controller::fit, m)?)?;
+    m.add_function(wrap_pyfunction!(controller::_rebuild, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::scenarios, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,549 @@
+//! `omr.Robot`, `omr.Simulator`, `omr.Scenario`, `omr.Run`, `omr.simulate` and
+//! `omr.scenarios`: omr-sim's plant, scenarios and runner, the whole run in Rust.
+
+use numpy::PyArray1;
+use omr_core::nalgebra::Vector3;
+use omr_sim::controllers::{Command, Controller as SimController};
+use omr_sim::{Measurement, Plant, PlantOptions, ReferenceSample, RunOptions, Scenario as SimScenario, ScenarioError, SimError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString, PyTuple};
+
+use crate::OmrError;
+use crate::controller::Controller;
+use crate::convert::{from_toml, positive, to_toml, value_error, vec3};
+use crate::core::AnyController;
+
+fn toml_of<T: serde::Serialize>(x: &T) -> PyResult<toml::Value> {
+    toml::Value::try_from(x).map_err(|e| OmrError::new_err(format!("serialization failed: {e}")))
+}
+
+/// A simulator error: `ValueError` naming the field for bad values, `OmrError` otherwise.
+fn sim_error(e: SimError) -> PyErr {
+    match &e {
+        SimError::InvalidParameter { field, .. } => value_error(field, &e),
+        SimError::NonFinite { what, .. } | SimError::OutOfRange { what, .. } => value_error(what, &e),
+        _ => OmrError::new_err(e.to_string()),
+    }
+}
+
+fn scenario_error(arg: &str, e: ScenarioError) -> PyErr {
+    match e {
+        ScenarioError::Sim(SimError::Diverged { .. }) => OmrError::new_err(e.to_string()),
+        ScenarioError::UnknownController(_) => value_error("controller", e),
+        _ => value_error(arg, e),
+    }
+}
+
+/// A planar omni-directional robot (omr-sim's `Robot`): chassis, wheels, motors, ground.
+/// Keyword-only; anything left out is the `walker` preset's value. `wheels`, `wheel`,
+/// `motor`, `ground` and `payload` are dicts in the shape of the scenario file's `[robot]`
+/// table (e.g. `wheels={"kind": "mecanum", "lx": 0.25, "ly": 0.22}`). A bad value raises
+/// `ValueError` naming the field.
+#[pyclass(module = "omr._omr", frozen, eq, from_py_object)]
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Robot {
+    pub(crate) inner: omr_sim::Robot,
+}
+
+#[pymethods]
+impl Robot {
+    #[new]
+    #[pyo3(signature = (*, name=None, mass=None, inertia=None, footprint=None, wheels=None, wheel=None, motor=None, ground=None, payload=None))]
+    fn new(
+        name: Option<&Bound<'_, PyAny>>,
+        mass: Option<&Bound<'_, PyAny>>,
+        inertia: Option<&Bound<'_, PyAny>>,
+        footprint: Option<&Bound<'_, PyAny>>,
+        wheels: Option<&Bound<'_, PyAny>>,
+        wheel: Option<&Bound<'_, PyAny>>,
+        motor: Option<&Bound<'_, PyAny>>,
+        ground: Option<&Bound<'_, PyAny>>,
+        payload: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let mut table = match toml_of(&omr_sim::Robot::walker())? {
+            toml::Value::Table(t) => t,
+            _ => return Err(OmrError::new_err("robot did not serialize to a table")),
+        };
+        if name.is_none() {
+            table.insert("name".into(), toml::Value::String("custom".into()));
+        }
+        for (key, v) in [
+            ("name", name),
+            ("mass", mass),
+            ("inertia", inertia),
+            ("footprint", footprint),
+            ("wheels", wheels),
+            ("wheel", wheel),
+            ("motor", motor),
+            ("ground", ground),
+            ("payload", payload),
+        ] {
+            if let Some(v) = v {
+                table.insert(key.into(), to_toml(v, key)?);
+            }
+        }
+        Self::from_table(table)
+    }
+
+    /// A preset by name (`omr.Robot.presets()`; "paper" is "walker").
+    #[staticmethod]
+    fn preset(name: &str) -> PyResult<Self> {
+        omr_sim::Robot::preset(name).map(|inner| Self { inner }).ok_or_else(|| {
+            value_error("name", format!("unknown preset {name:?}; choose one of {}", omr_sim::PRESETS.join(", ")))
+        })
+    }
+
+    /// The preset names.
+    #[staticmethod]
+    fn presets() -> Vec<&'static str> {
+        omr_sim::PRESETS.to_vec()
+    }
+
+    /// A robot from a TOML table (the scenario file's `[robot]` shape, as `to_toml` writes).
+    #[staticmethod]
+    fn from_toml(text: &str) -> PyResult<Self> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| value_error("text", e.message()))?;
+        Self::from_table(table)
+    }
+
+    /// This robot as TOML text.
+    fn to_toml(&self) -> PyResult<String> {
+        toml::to_string(&self.inner).map_err(|e| OmrError::new_err(e.to_string()))
+    }
+
+    /// Every parameter as nested dicts (the constructor's keywords).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        from_toml(py, &toml_of(&self.inner)?)
+    }
+
+    /// Name, for logs.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.inner.name
+    }
+
+    /// Chassis mass, kg.
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.inner.mass
+    }
+
+    /// Chassis yaw inertia, kg m^2.
+    #[getter]
+    fn inertia(&self) -> f64 {
+        self.inner.inertia
+    }
+
+    /// Half length and half width of the footprint, m.
+    #[getter]
+    fn footprint(&self) -> (f64, f64) {
+        (self.inner.footprint[0], self.inner.footprint[1])
+    }
+
+    /// Wheel radius, m.
+    #[getter]
+    fn wheel_radius(&self) -> f64 {
+        self.inner.wheel.radius
+    }
+
+    /// Wheel inertia about the axle, kg m^2.
+    #[getter]
+    fn wheel_inertia(&self) -> f64 {
+        self.inner.wheel.inertia
+    }
+
+    /// Number of wheels.
+    #[getter]
+    fn wheel_count(&self) -> usize {
+        self.inner.wheel_count()
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let f = slf.get_type().getattr("from_toml")?;
+        Ok((f, (slf.get().to_toml()?,)))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Robot(name={:?}, mass={:?}, inertia={:?}, wheels={})", self.inner.name, self.inner.mass, self.inner.inertia, self.inner.wheel_count())
+    }
+}
+
+impl Robot {
+    fn from_table(table: toml::Table) -> PyResult<Self> {
+        let inner: omr_sim::Robot = toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| value_error("robot", e.message()))?;
+        inner.validate().map_err(sim_error)?;
+        Ok(Self { inner })
+    }
+}
+
+fn arr3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v.as_slice())
+}
+
+/// The rapier2d plant stepped from Python: `Simulator(robot, dt=0.001, friction=True,
+/// seed=0)`. `friction=False` means ideal wheels (no losses, no traction limit). `step(tau)`
+/// applies a body wrench for one `dt` through the wheel allocation.
+#[pyclass(module = "omr._omr")]
+#[derive(Debug)]
+pub(crate) struct Simulator {
+    plant: Plant,
+}
+
+#[pymethods]
+impl Simulator {
+    #[new]
+    #[pyo3(signature = (robot, dt=0.001, friction=true, seed=0))]
+    fn new(robot: &Robot, dt: f64, friction: bool, seed: u64) -> PyResult<Self> {
+        positive(dt, "dt")?;
+        let opts = PlantOptions { dt, friction, seed, ..PlantOptions::default() };
+        Ok(Self { plant: Plant::new(robot.inner.clone(), opts).map_err(sim_error)? })
+    }
+
+    /// Puts the robot at pose `q` (world) with body velocity `v`, time back to 0, every
+    /// random stream re-seeded. Bad values raise `ValueError` and change nothing.
+    #[pyo3(signature = (q=None, v=None))]
+    fn reset(&mut self, q: Option<&Bound<'_, PyAny>>, v: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let q = q.map(|o| vec3(o, "q")).transpose()?.unwrap_or([0.0; 3]);
+        let v = v.map(|o| vec3(o, "v")).transpose()?.unwrap_or([0.0; 3]);
+        self.plant.reset(&Vector3::from(q), &Vector3::from(v)).map_err(sim_error)
+    }
+
+    /// One physics step with the body wrench `tau` = [Fx, Fy, Mz] (N, N, N m, body frame).
+    fn step(&mut self, tau: &Bound<'_, PyAny>) -> PyResult<()> {
+        let tau = vec3(tau, "tau")?;
+        self.plant.step_wrench(&Vector3::from(tau)).map_err(sim_error)
+    }
+
+    /// Pose [x, y, phi], world frame (m, m, rad).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr3(py, &self.plant.state().q)
+    }
+
+    /// Velocity [vx, vy, w], body frame (m/s, m/s, rad/s).
+    #[getter]
+    fn v<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr3(py, &self.plant.state().v)
+    }
+
+    /// Time, s.
+    #[getter]
+    fn t(&self) -> f64 {
+        self.plant.state().t
+    }
+
+    /// Physics step, s.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.plant.dt()
+    }
+
+    /// What the sensors deliver now: `(q, v)` (with a scenario's noise, delay and
+    /// faults; equal to `(q, v)` for a plain `Simulator`).
+    #[getter]
+    fn measurement<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let m = self.plant.measure();
+        (arr3(py, &m.q), arr3(py, &m.v))
+    }
+
+    /// Kinetic energy of chassis, payload and wheels, J.
+    #[getter]
+    fn kinetic_energy(&self) -> f64 {
+        self.plant.kinetic_energy()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Simulator(robot={:?}, dt={}, t={})", self.plant.robot().name, self.plant.dt(), self.plant.state().t)
+    }
+}
+
+/// A scenario (omr-sim's TOML format): a built-in name (`omr.scenarios()`), TOML text, or
+/// a dict of the same shape. Bad input raises `ValueError` naming the field (and the line
+/// and column for TOML text).
+#[pyclass(module = "omr._omr", frozen)]
+#[derive(Clone, Debug)]
+pub(crate) struct Scenario {
+    pub(crate) inner: SimScenario,
+}
+
+pub(crate) fn parse_scenario(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<SimScenario> {
+    if let Ok(s) = obj.cast::<Scenario>() {
+        return Ok(s.get().inner.clone());
+    }
+    if let Ok(s) = obj.cast::<PyString>() {
+        let s = s.to_cow()?;
+        let s: &str = &s;
+        if omr_sim::BUILTIN.contains(&s) {
+            return SimScenario::builtin(s).map_err(|e| scenario_error(arg, e));
+        }
+        if !s.contains('=') {
+            return Err(value_error(arg, format!("unknown scenario {s:?} (built-in: {})", omr_sim::BUILTIN.join(", "))));
+        }
+        return SimScenario::from_toml(s).map_err(|e| scenario_error(arg, e));
+    }
+    if obj.cast::<PyDict>().is_ok() {
+        let v = to_toml(obj, "")?;
+        let text = toml::to_string(&v).map_err(|e| value_error(arg, e))?;
+        return SimScenario::from_toml(&text).map_err(|e| scenario_error(arg, e));
+    }
+    Err(crate::convert::type_error(arg, "expected a scenario name, TOML text, a dict or omr.Scenario"))
+}
+
+#[pymethods]
+impl Scenario {
+    #[new]
+    fn new(source: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self { inner: parse_scenario(source, "source")? })
+    }
+
+    /// Name.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.inner.name
+    }
+
+    /// Description.
+    #[getter]
+    fn description(&self) -> &str {
+        &self.inner.description
+    }
+
+    /// Length of the run, s.
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration
+    }
+
+    /// Physics step, s.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.dt
+    }
+
+    /// Physics steps per control step (zero-order hold in between).
+    #[getter]
+    fn control_ratio(&self) -> usize {
+        self.inner.control_ratio()
+    }
+
+    /// Control period, s (`control_ratio * dt`).
+    #[getter]
+    fn control_dt(&self) -> f64 {
+        self.inner.control_ratio() as f64 * self.inner.dt
+    }
+
+    /// Wheel-ground model on (false: ideal wheels).
+    #[getter]
+    fn friction(&self) -> bool {
+        self.inner.friction
+    }
+
+    /// Default seed of disturbances and sensor noise.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.inner.seed
+    }
+
+    /// The robot (with the scenario's payload).
+    #[getter]
+    fn robot(&self) -> Robot {
+        Robot { inner: self.inner.robot() }
+    }
+
+    /// The reference at time `t`: `(q_d, dq_d, ddq_d)`, world frame.
+    fn reference<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
+        if !t.is_finite() {
+            return Err(value_error("t", "must be finite"));
+        }
+        let r: ReferenceSample = self.inner.reference.at(t);
+        PyTuple::new(py, [arr3(py, &r.q), arr3(py, &r.dq), arr3(py, &r.ddq)])
+    }
+
+    /// A `Simulator` set up as `simulate` runs this scenario: its plant options
+    /// (disturbances, sensors, events, walls) with `seed` (default: the scenario's), at the
+    /// start state.
+    #[pyo3(signature = (seed=None))]
+    fn simulator(&self, seed: Option<u64>) -> PyResult<Simulator> {
+        let sc = &self.inner;
+        let mut plant = Plant::new(sc.robot(), sc.plant_options(seed.unwrap_or(sc.seed))).map_err(sim_error)?;
+        let (q0, v0) = sc.initial_state();
+        plant.reset(&q0, &v0).map_err(sim_error)?;
+        Ok(Simulator { plant })
+    }
+
+    /// The scenario as TOML text.
+    fn to_toml(&self) -> PyResult<String> {
+        toml::to_string(&self.inner).map_err(|e| OmrError::new_err(e.to_string()))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        Ok((slf.get_type().into_any(), (slf.get().to_toml()?,)))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Scenario({:?})", self.inner.name)
+    }
+}
+
+/// The built-in scenario names.
+#[pyfunction]
+pub(crate) fn scenarios() -> Vec<&'static str> {
+    omr_sim::BUILTIN.to_vec()
+}
+
+/// One finished run: time series sampled at `sample_rate` (numpy arrays, first sample at
+/// t = 0) and the metrics dict (omr-sim's `Metrics`).
+#[pyclass(module = "omr._omr", frozen)]
+#[derive(Debug)]
+pub(crate) struct Run {
+    /// Sample times, (N,) s.
+    #[pyo3(get)]
+    t: Py<PyAny>,
+    /// True pose, (N, 3), world frame.
+    #[pyo3(get)]
+    q: Py<PyAny>,
+    /// Reference pose, (N, 3).
+    #[pyo3(get)]
+    q_d: Py<PyAny>,
+    /// Commanded wrench, (N, 3), body frame.
+    #[pyo3(get)]
+    tau: Py<PyAny>,
+    /// ||W||_F after each sampled control step, (N,).
+    #[pyo3(get)]
+    w_norm: Py<PyAny>,
+    /// ||s|| of the true state, (N,).
+    #[pyo3(get)]
+    s_norm: Py<PyAny>,
+    /// The injected disturbance wrench, (N, 3).
+    #[pyo3(get)]
+    disturbance: Py<PyAny>,
+    /// Metrics over every physics step (dict).
+    #[pyo3(get)]
+    metrics: Py<PyAny>,
+    /// Scenario name.
+    #[pyo3(get)]
+    scenario: String,
+    /// Controller name.
+    #[pyo3(get)]
+    controller: String,
+    /// Seed of disturbances and noise.
+    #[pyo3(get)]
+    seed: u64,
+    /// Physics step, s.
+    #[pyo3(get)]
+    dt: f64,
+    /// Control period, s.
+    #[pyo3(get)]
+    control_dt: f64,
+    /// Simulated time, s.
+    #[pyo3(get)]
+    duration: f64,
+}
+
+fn rows3<'py>(py: Python<'py>, v: &[[f64; 3]]) -> PyResult<Py<PyAny>> {
+    let flat: Vec<f64> = v.iter().flatten().copied().collect();
+    use numpy::PyArrayMethods;
+    Ok(PyArray1::from_vec(py, flat).reshape([v.len(), 3])?.into_any().unbind())
+}
+
+impl Run {
+    fn from_run(py: Python<'_>, r: omr_sim::Run) -> PyResult<Self> {
+        let s = &r.series;
+        Ok(Self {
+            t: PyArray1::from_slice(py, &s.t).into_any().unbind(),
+            q: rows3(py, &s.q)?,
+            q_d: rows3(py, &s.q_d)?,
+            tau: rows3(py, &s.tau)?,
+            w_norm: PyArray1::from_slice(py, &s.w_norm).into_any().unbind(),
+            s_norm: PyArray1::from_slice(py, &s.s_norm).into_any().unbind(),
+            disturbance: rows3(py, &s.disturbance)?,
+            metrics: from_toml(py, &toml_of(&r.metrics)?)?.unbind(),
+            scenario: r.scenario,
+            controller: r.controller,
+            seed: r.seed,
+            dt: r.dt,
+            control_dt: r.control_dt,
+            duration: r.duration,
+        })
+    }
+}
+
+#[pymethods]
+impl Run {
+    fn __repr__(&self) -> String {
+        format!("Run(scenario={:?}, controller={:?}, seed={}, duration={})", self.scenario, self.controller, self.seed, self.duration)
+    }
+}
+
+/// An `omr.Controller` inside omr-sim's runner.
+#[derive(Debug)]
+struct Adapter<'a> {
+    core: &'a mut dyn AnyController,
+}
+
+impl SimController for Adapter<'_> {
+    fn name(&self) -> &'static str {
+        "python"
+    }
+    fn reset(&mut self) {
+        self.core.reset();
+    }
+    fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command {
+        self.core.sim_step(meas, reference, dt)
+    }
+    fn neurons(&self) -> usize {
+        self.core.neurons()
+    }
+}
+
+/// Runs a scenario start to end in Rust, without the GIL, and returns the `Run`.
+///
+/// `scenario`: a built-in name, TOML text, a dict or an `omr.Scenario`. `controller`: a
+/// built-in name ("rbf", "rbf-paper", "pd", "ct") or an `omr.Controller`, which is reset
+/// first and adapts during the run (it holds the learned weights afterwards). `seed`:
+/// disturbances and sensor noise (default: the scenario's). `log`: a path for an MCAP log.
+/// `duration` shortens the run; `sample_rate` (Hz) sets the series' rate.
+#[pyfunction]
+#[pyo3(signature = (scenario, controller=None, seed=None, log=None, *, duration=None, sample_rate=100.0))]
+pub(crate) fn simulate(
+    py: Python<'_>,
+    scenario: &Bound<'_, PyAny>,
+    controller: Option<&Bound<'_, PyAny>>,
+    seed: Option<u64>,
+    log: Option<&Bound<'_, PyAny>>,
+    duration: Option<f64>,
+    sample_rate: f64,
+) -> PyResult<Run> {
+    let sc = parse_scenario(scenario, "scenario")?;
+    if let Some(d) = duration {
+        positive(d, "duration")?;
+    }
+    if !(sample_rate.is_finite() && sample_rate >= 0.0) {
+        return Err(value_error("sample_rate", format!("must be finite and >= 0, got {sample_rate}")));
+    }
+    if let Some(l) = log
+        && !l.is_none()
+    {
+        return Err(crate::LogNotAvailable::new_err(
+            "log: MCAP logging of a run is not available in this build: omr-sim has no library entry point for the MCAP writer yet",
+        ));
+    }
+    let opts = RunOptions { seed, sample_rate, duration };
+    let run = match controller {
+        None => py.detach(|| omr_sim::run(&sc, "rbf", &opts)),
+        Some(c) => {
+            if let Ok(name) = c.cast::<PyString>() {
+                let name = name.to_cow()?.into_owned();
+                py.detach(|| omr_sim::run(&sc, &name, &opts))
+            } else if let Ok(ctrl) = c.cast::<Controller>() {
+                let mut guard = ctrl.try_borrow_mut().map_err(|e| value_error("controller", e))?;
+                let core: &mut dyn AnyController = guard.core.as_mut();
+                py.detach(|| omr_sim::run_with(&sc, &mut Adapter { core }, &opts))
+            } else {
+                return Err(crate::convert::type_error("controller", "expected a controller name or an omr.Controller"));
+            }
+        }
+    };
+    let run = run.map_err(|e| scenario_error("scenario", e))?;
+    Run::from_run(py, run)
+}
