@@ -69,7 +69,7 @@ impl PdAssist {
     /// Keyword-only; the defaults are omr-core's `PdAssist::default()`.
     #[new]
     #[pyo3(signature = (*, kp=None, kv=None, fade=None))]
-    fn new(kp: Option<&Bound<'_, PyAny>>, kv: Option<&Bound<'_, PyAny>>, fade: Option<f64>) -> PyResult<Self> {
+    fn new(kp: Option<&Bound<'_, PyAny>>, kv: Option<&Bound<'_, PyAny>>, #[pyo3(from_py_with = crate::convert::arg_fade)] fade: Option<f64>) -> PyResult<Self> {
         let d = CorePd::<f64>::default();
         let kp = kp.map(|o| vec3(o, "kp")).transpose()?.map_or(d.kp, Vector3::from);
         let kv = kv.map(|o| vec3(o, "kv")).transpose()?.map_or(d.kv, Vector3::from);
@@ -84,7 +84,7 @@ impl PdAssist {
         format!("PdAssist(kp={:?}, kv={:?}, fade={:?})", self.kp, self.kv, self.fade)
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
         let py = slf.py();
         let kw = PyDict::new(py);
         let s = slf.get();
@@ -105,11 +105,11 @@ impl PdAssist {
 fn reduce_kwargs<'py>(
     obj: &Bound<'py, PyAny>,
     kw: Bound<'py, PyDict>,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
     let py = obj.py();
     let rebuild = py.import("omr._omr")?.getattr("_rebuild")?;
     let args = PyTuple::new(py, [obj.get_type().into_any(), kw.into_any()])?;
-    Ok((rebuild, args, PyDict::new(py)))
+    Ok((rebuild, args))
 }
 
 /// Calls `cls(**kwargs)`: how keyword-only classes are unpickled.
@@ -156,14 +156,14 @@ impl Dormancy {
     #[new]
     #[pyo3(signature = (*, activation_threshold=None, sleep_after=None, wake_checks=None, novelty_threshold=None, s_floor=None, width_factor=None, min_width=None, max_width=None))]
     fn new(
-        activation_threshold: Option<f64>,
-        sleep_after: Option<f64>,
-        wake_checks: Option<usize>,
-        novelty_threshold: Option<f64>,
-        s_floor: Option<f64>,
-        width_factor: Option<f64>,
-        min_width: Option<f64>,
-        max_width: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg_activation_threshold)] activation_threshold: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg_sleep_after)] sleep_after: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg_wake_checks)] wake_checks: Option<usize>,
+        #[pyo3(from_py_with = crate::convert::arg_novelty_threshold)] novelty_threshold: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg_s_floor)] s_floor: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg_width_factor)] width_factor: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg_min_width)] min_width: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg_max_width)] max_width: Option<f64>,
     ) -> PyResult<Self> {
         let d = CoreDormancy::<f64>::default();
         let s = Self {
@@ -195,7 +195,7 @@ impl Dormancy {
         )
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
         let py = slf.py();
         let s = slf.get();
         let kw = PyDict::new(py);
@@ -279,23 +279,23 @@ fn frobenius(w: &[f64]) -> f64 {
 impl Controller {
     /// Builds and validates the controller; a bad value raises `ValueError` naming it.
     #[new]
-    #[pyo3(signature = (*, neurons=25, kd=None, lam=None, gamma=None, zeta=0.01, eps_n=0.5, d_b=5.0, boundary_layer=0.05, w_max=f64::INFINITY, input_scale=None, pd=Part::Default, dormancy=Part::Default, seed=0, dtype="float64"))]
+    #[pyo3(signature = (*, neurons=25, kd=None, lam=None, gamma=None, zeta=0.01, eps_n=0.5, d_b=5.0, boundary_layer=0.05, w_max=f64::INFINITY, input_scale=None, pd=Part::Default, dormancy=Part::Default, seed=0, dtype="float64".to_string()), text_signature = "(*, neurons=25, kd=None, lam=None, gamma=None, zeta=0.01, eps_n=0.5, d_b=5.0, boundary_layer=0.05, w_max=..., input_scale=None, pd=..., dormancy=..., seed=0, dtype='float64')")]
     fn new(
         py: Python<'_>,
-        neurons: usize,
+        #[pyo3(from_py_with = crate::convert::arg_neurons)] neurons: usize,
         kd: Option<&Bound<'_, PyAny>>,
         lam: Option<&Bound<'_, PyAny>>,
         gamma: Option<&Bound<'_, PyAny>>,
-        zeta: f64,
-        eps_n: f64,
-        d_b: f64,
-        boundary_layer: f64,
-        w_max: f64,
+        #[pyo3(from_py_with = crate::convert::arg_zeta)] zeta: f64,
+        #[pyo3(from_py_with = crate::convert::arg_eps_n)] eps_n: f64,
+        #[pyo3(from_py_with = crate::convert::arg_d_b)] d_b: f64,
+        #[pyo3(from_py_with = crate::convert::arg_boundary_layer)] boundary_layer: f64,
+        #[pyo3(from_py_with = crate::convert::arg_w_max)] w_max: f64,
         input_scale: Option<&Bound<'_, PyAny>>,
         pd: Part,
         dormancy: Part,
-        seed: u64,
-        dtype: &str,
+        #[pyo3(from_py_with = crate::convert::arg_seed)] seed: u64,
+        #[pyo3(from_py_with = crate::convert::arg_dtype)] dtype: String,
     ) -> PyResult<Self> {
         let (k, dtype, config) = parse_config(
             py,
@@ -360,7 +360,7 @@ impl Controller {
         q_d: &Bound<'py, PyAny>,
         dq_d: &Bound<'py, PyAny>,
         ddq_d: &Bound<'py, PyAny>,
-        dt: f64,
+        #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let input = Input {
             q: vec3(q, "q")?.into(),
@@ -491,8 +491,8 @@ impl Controller {
     /// Rebuilds a controller from `to_bytes()`; corrupted or foreign data raises
     /// `ValueError` naming `data`.
     #[staticmethod]
-    fn from_bytes(data: &[u8]) -> PyResult<Self> {
-        let p = blob::decode(data).map_err(|e| value_error("data", e))?;
+    fn from_bytes(#[pyo3(from_py_with = crate::convert::arg_data)] data: Vec<u8>) -> PyResult<Self> {
+        let p = blob::decode(&data).map_err(|e| value_error("data", e))?;
         let core = new_controller(p.dtype, p.neurons, &p.config)
             .ok_or_else(|| value_error("data", format!("unsupported neuron count {}", p.neurons)))?
             .map_err(|e| value_error("data", format!("stored configuration refused: {e}")))?;
@@ -533,10 +533,10 @@ fn parse_config(
     pd: Part,
     dormancy: Part,
     seed: u64,
-    dtype: &str,
+    dtype: String,
 ) -> PyResult<(usize, Dtype, Config<f64>)> {
     let k = check_neurons(neurons)?;
-    let dtype = parse_dtype(dtype)?;
+    let dtype = parse_dtype(&dtype)?;
     let base = Config::<f64>::paper();
     let [zeta, eps_n, d_b, boundary_layer, w_max] = scalars;
     let scale = match input_scale {
@@ -652,28 +652,28 @@ impl Network {
 /// ridge least squares and gradient refinement (`learning_rate`, `max_epochs`,
 /// `target_error`: the paper's 0.3, 300, 0.01). Runs without the GIL.
 #[pyfunction]
-#[pyo3(signature = (X, tau, *, neurons=25, dtype="float64", centres="random", seed=0, centre_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-6, learning_rate=0.3, max_epochs=300, target_error=0.01))]
+#[pyo3(signature = (X, tau, *, neurons=25, dtype="float64".to_string(), centres="random".to_string(), seed=0, centre_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-6, learning_rate=0.3, max_epochs=300, target_error=0.01), text_signature = "(X, tau, *, neurons=25, dtype='float64', centres='random', seed=0, centre_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-06, learning_rate=0.3, max_epochs=300, target_error=0.01)")]
 #[allow(non_snake_case)]
 pub(crate) fn fit(
     py: Python<'_>,
     X: &Bound<'_, PyAny>,
     tau: &Bound<'_, PyAny>,
-    neurons: usize,
-    dtype: &str,
-    centres: &str,
-    seed: u64,
-    centre_range: f64,
-    kmeans_iterations: usize,
-    width: f64,
-    width_factor: Option<f64>,
+    #[pyo3(from_py_with = crate::convert::arg_neurons)] neurons: usize,
+    #[pyo3(from_py_with = crate::convert::arg_dtype)] dtype: String,
+    #[pyo3(from_py_with = crate::convert::arg_centres)] centres: String,
+    #[pyo3(from_py_with = crate::convert::arg_seed)] seed: u64,
+    #[pyo3(from_py_with = crate::convert::arg_centre_range)] centre_range: f64,
+    #[pyo3(from_py_with = crate::convert::arg_kmeans_iterations)] kmeans_iterations: usize,
+    #[pyo3(from_py_with = crate::convert::arg_width)] width: f64,
+    #[pyo3(from_py_with = crate::convert::arg_width_factor)] width_factor: Option<f64>,
     input_scale: Option<&Bound<'_, PyAny>>,
-    ridge: f64,
-    learning_rate: f64,
-    max_epochs: usize,
-    target_error: f64,
+    #[pyo3(from_py_with = crate::convert::arg_ridge)] ridge: f64,
+    #[pyo3(from_py_with = crate::convert::arg_learning_rate)] learning_rate: f64,
+    #[pyo3(from_py_with = crate::convert::arg_max_epochs)] max_epochs: usize,
+    #[pyo3(from_py_with = crate::convert::arg_target_error)] target_error: f64,
 ) -> PyResult<Network> {
     let k = check_neurons(neurons)?;
-    let dtype = parse_dtype(dtype)?;
+    let dtype = parse_dtype(&dtype)?;
     let (xd, xs) = crate::convert::array(X, "X")?;
     if xs.len() != 2 || xs[1] != INPUTS || xs[0] == 0 {
         return Err(value_error("X", format!("expected shape (N, 12) with N >= 1, got {}", crate::convert::fmt_shape(&xs))));
@@ -685,7 +685,7 @@ pub(crate) fn fit(
         Some(o) => finite_array(o, "input_scale", &[INPUTS])?,
         None => vec![1.0; INPUTS],
     };
-    let centres = match centres {
+    let centres = match &*centres {
         "random" => CentreInit::Random { seed, range: centre_range },
         "kmeans" => CentreInit::KMeansPlusPlus { seed, iterations: kmeans_iterations },
         other => return Err(value_error("centres", format!("{other:?}: use \"random\" or \"kmeans\""))),
@@ -732,4 +732,33 @@ pub(crate) fn fit(
         converged: report.converged,
         errors,
     })
+}
+
+/// Benchmark helper, not API: `n` steps of `ctrl`'s Rust controller on one input with no
+/// Python in the loop (the same trait call `Controller.step` makes); returns the seconds.
+#[pyfunction]
+pub(crate) fn _bench_step(
+    ctrl: &Bound<'_, Controller>,
+    q: &Bound<'_, PyAny>,
+    v: &Bound<'_, PyAny>,
+    q_d: &Bound<'_, PyAny>,
+    dq_d: &Bound<'_, PyAny>,
+    ddq_d: &Bound<'_, PyAny>,
+    #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64,
+    #[pyo3(from_py_with = crate::convert::arg_max_epochs)] n: usize,
+) -> PyResult<f64> {
+    let input = Input {
+        q: vec3(q, "q")?.into(),
+        v: vec3(v, "v")?.into(),
+        q_d: vec3(q_d, "q_d")?.into(),
+        dq_d: vec3(dq_d, "dq_d")?.into(),
+        ddq_d: vec3(ddq_d, "ddq_d")?.into(),
+    };
+    positive(dt, "dt")?;
+    let mut c = ctrl.try_borrow_mut().map_err(|e| value_error("ctrl", e))?;
+    let start = std::time::Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(c.core.step(std::hint::black_box(&input), dt));
+    }
+    Ok(start.elapsed().as_secs_f64())
 }

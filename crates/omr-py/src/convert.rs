@@ -162,3 +162,77 @@ pub(crate) fn from_toml<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound
         }
     })
 }
+
+/// Per-argument extractors for scalars (`#[pyo3(from_py_with = ...)]`): pyo3 0.30 puts the
+/// argument's name only in an exception note, so a wrong type would not name it.
+macro_rules! named_args {
+    ($($f:ident: $t:ty = $name:literal),* $(,)?) => { $(
+        pub(crate) fn $f(o: &Bound<'_, PyAny>) -> PyResult<$t> {
+            extract_named::<$t>(o, $name)
+        }
+    )* };
+}
+
+fn extract_named<T: for<'a, 'py> FromPyObject<'a, 'py>>(o: &Bound<'_, PyAny>, name: &str) -> PyResult<T> {
+    o.extract::<T>().map_err(|e| {
+        let e: PyErr = e.into();
+        if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(o.py()) {
+            value_error(name, format!("out of range ({e})"))
+        } else {
+            type_error(name, format!("expected {}, got {}", python_type::<T>(), type_name(o)))
+        }
+    })
+}
+
+/// How the extracted Rust type reads to a Python user.
+fn python_type<T>() -> &'static str {
+    let t = std::any::type_name::<T>();
+    let opt = t.contains("Option<");
+    match (t.contains("f64"), t.contains("u64") || t.contains("usize"), t.contains("String"), t.contains("bool"), opt) {
+        (true, _, _, _, false) => "a float",
+        (true, _, _, _, true) => "a float or None",
+        (_, true, _, _, false) => "a non-negative int",
+        (_, true, _, _, true) => "a non-negative int or None",
+        (_, _, true, _, _) => "a str",
+        (_, _, _, true, _) => "a bool",
+        _ if t.contains("u8") => "bytes",
+        _ => "another type",
+    }
+}
+
+named_args! {
+    arg_dt: f64 = "dt",
+    arg_t: f64 = "t",
+    arg_zeta: f64 = "zeta",
+    arg_eps_n: f64 = "eps_n",
+    arg_d_b: f64 = "d_b",
+    arg_boundary_layer: f64 = "boundary_layer",
+    arg_w_max: f64 = "w_max",
+    arg_neurons: usize = "neurons",
+    arg_seed: u64 = "seed",
+    arg_dtype: String = "dtype",
+    arg_friction: bool = "friction",
+    arg_fade: Option<f64> = "fade",
+    arg_activation_threshold: Option<f64> = "activation_threshold",
+    arg_sleep_after: Option<f64> = "sleep_after",
+    arg_wake_checks: Option<usize> = "wake_checks",
+    arg_novelty_threshold: Option<f64> = "novelty_threshold",
+    arg_s_floor: Option<f64> = "s_floor",
+    arg_width_factor: Option<f64> = "width_factor",
+    arg_min_width: Option<f64> = "min_width",
+    arg_max_width: Option<f64> = "max_width",
+    arg_centres: String = "centres",
+    arg_centre_range: f64 = "centre_range",
+    arg_kmeans_iterations: usize = "kmeans_iterations",
+    arg_width: f64 = "width",
+    arg_ridge: f64 = "ridge",
+    arg_learning_rate: f64 = "learning_rate",
+    arg_max_epochs: usize = "max_epochs",
+    arg_target_error: f64 = "target_error",
+    arg_opt_seed: Option<u64> = "seed",
+    arg_duration: Option<f64> = "duration",
+    arg_sample_rate: f64 = "sample_rate",
+    arg_name: String = "name",
+    arg_text: String = "text",
+    arg_data: Vec<u8> = "data",
+}

@@ -46,6 +46,7 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::Run>()?;
     m.add_function(wrap_pyfunction!(controller::fit, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_rebuild, m)?)?;
+    m.add_function(wrap_pyfunction!(controller::_bench_step, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::scenarios, m)?)?;
     Ok(())

@@ -87,8 +87,8 @@ impl Robot {
 
     /// A preset by name (`omr.Robot.presets()`; "paper" is "walker").
     #[staticmethod]
-    fn preset(name: &str) -> PyResult<Self> {
-        omr_sim::Robot::preset(name).map(|inner| Self { inner }).ok_or_else(|| {
+    fn preset(#[pyo3(from_py_with = crate::convert::arg_name)] name: String) -> PyResult<Self> {
+        omr_sim::Robot::preset(&name).map(|inner| Self { inner }).ok_or_else(|| {
             value_error("name", format!("unknown preset {name:?}; choose one of {}", omr_sim::PRESETS.join(", ")))
         })
     }
@@ -101,8 +101,8 @@ impl Robot {
 
     /// A robot from a TOML table (the scenario file's `[robot]` shape, as `to_toml` writes).
     #[staticmethod]
-    fn from_toml(text: &str) -> PyResult<Self> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| value_error("text", e.message()))?;
+    fn from_toml(#[pyo3(from_py_with = crate::convert::arg_text)] text: String) -> PyResult<Self> {
+        let table: toml::Table = toml::from_str(&text).map_err(|e| value_error("text", e.message()))?;
         Self::from_table(table)
     }
 
@@ -193,7 +193,7 @@ pub(crate) struct Simulator {
 impl Simulator {
     #[new]
     #[pyo3(signature = (robot, dt=0.001, friction=true, seed=0))]
-    fn new(robot: &Robot, dt: f64, friction: bool, seed: u64) -> PyResult<Self> {
+    fn new(robot: PyRef<'_, Robot>, #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64, #[pyo3(from_py_with = crate::convert::arg_friction)] friction: bool, #[pyo3(from_py_with = crate::convert::arg_seed)] seed: u64) -> PyResult<Self> {
         positive(dt, "dt")?;
         let opts = PlantOptions { dt, friction, seed, ..PlantOptions::default() };
         Ok(Self { plant: Plant::new(robot.inner.clone(), opts).map_err(sim_error)? })
@@ -351,7 +351,7 @@ impl Scenario {
     }
 
     /// The reference at time `t`: `(q_d, dq_d, ddq_d)`, world frame.
-    fn reference<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
+    fn reference<'py>(&self, py: Python<'py>, #[pyo3(from_py_with = crate::convert::arg_t)] t: f64) -> PyResult<Bound<'py, PyTuple>> {
         if !t.is_finite() {
             return Err(value_error("t", "must be finite"));
         }
@@ -363,7 +363,7 @@ impl Scenario {
     /// (disturbances, sensors, events, walls) with `seed` (default: the scenario's), at the
     /// start state.
     #[pyo3(signature = (seed=None))]
-    fn simulator(&self, seed: Option<u64>) -> PyResult<Simulator> {
+    fn simulator(&self, #[pyo3(from_py_with = crate::convert::arg_opt_seed)] seed: Option<u64>) -> PyResult<Simulator> {
         let sc = &self.inner;
         let mut plant = Plant::new(sc.robot(), sc.plant_options(seed.unwrap_or(sc.seed))).map_err(sim_error)?;
         let (q0, v0) = sc.initial_state();
@@ -509,10 +509,10 @@ pub(crate) fn simulate(
     py: Python<'_>,
     scenario: &Bound<'_, PyAny>,
     controller: Option<&Bound<'_, PyAny>>,
-    seed: Option<u64>,
+    #[pyo3(from_py_with = crate::convert::arg_opt_seed)] seed: Option<u64>,
     log: Option<&Bound<'_, PyAny>>,
-    duration: Option<f64>,
-    sample_rate: f64,
+    #[pyo3(from_py_with = crate::convert::arg_duration)] duration: Option<f64>,
+    #[pyo3(from_py_with = crate::convert::arg_sample_rate)] sample_rate: f64,
 ) -> PyResult<Run> {
     let sc = parse_scenario(scenario, "scenario")?;
     if let Some(d) = duration {
