@@ -113,3 +113,22 @@ def test_other_objects_pickle():
     assert sc2.name == sc.name and sc2.to_toml() == sc.to_toml()
     for t in (0.0, 1.3, 7.7):
         assert all(np.array_equal(x, y) for x, y in zip(sc.reference(t), sc2.reference(t)))
+
+
+@pytest.mark.xfail(strict=True, reason="omr-core persistence format v1 does not carry the dormancy bookkeeping "
+                   "(a load marks every neuron used and last near now), so a restored controller with dormancy "
+                   "places new neurons differently from the original; the format bump that adds it fixes this")
+def test_round_trip_of_a_fresh_dormant_controller_runs_identically():
+    a = omr.Controller(neurons=25)
+    b = pickle.loads(pickle.dumps(a))
+    ra = omr.simulate("paper-fig4", controller=a, seed=1, duration=0.5)
+    rb = omr.simulate("paper-fig4", controller=b, seed=1, duration=0.5)
+    assert np.array_equal(ra.q, rb.q)
+
+
+def test_round_trip_of_a_fresh_plain_controller_runs_identically():
+    a = omr.Controller(neurons=25, dormancy=None)
+    b = pickle.loads(pickle.dumps(a))
+    ra = omr.simulate("paper-fig4", controller=a, seed=1, duration=0.5)
+    rb = omr.simulate("paper-fig4", controller=b, seed=1, duration=0.5)
+    assert np.array_equal(ra.q, rb.q) and np.array_equal(a.weights, b.weights)
