@@ -23,7 +23,9 @@ run cargo clippy --manifest-path tests/firmware/Cargo.toml --release --target-di
 run cargo clippy --manifest-path fuzz/Cargo.toml --all-targets --target-dir target/fuzz-check -- -D warnings
 
 section "tests (unit, integration, doc tests, the counting-allocator test and the firmware link check)"
-run cargo test --workspace
+# omr-py is a Python extension module (pyo3): a test binary of it would need libpython to
+# link, so cargo leaves it out and pytest tests it below, through the built wheel.
+run cargo test --workspace --exclude omr-py
 
 section "omr-core builds without std and with std"
 run cargo build -p omr-core --no-default-features
@@ -32,5 +34,18 @@ run cargo build -p omr-core --features std
 section "docs (rustdoc, warnings denied)"
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-core --no-deps
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-sim --no-deps
+run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-py --no-deps
+
+section "Python package omr (crates/omr-py): wheel into a venv, pytest, stubtest"
+# One release build of the abi3 wheel by maturin (the build backend pip fetches), then the
+# tests against the installed package, as a user would have it.
+venv=target/py-venv
+run python3 -m venv "$venv"
+run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check ./crates/omr-py numpy pytest mypy matplotlib
+(
+    cd crates/omr-py
+    run ../../"$venv"/bin/python -m pytest -q -p no:cacheprovider tests
+    run ../../"$venv"/bin/python -m mypy.stubtest omr._omr
+)
 
 section "all checks passed"

@@ -26,7 +26,8 @@ fn check_neurons(k: usize) -> PyResult<usize> {
 }
 
 fn parse_dtype(s: &str) -> PyResult<Dtype> {
-    Dtype::parse(s).ok_or_else(|| value_error("dtype", format!("{s:?} is not supported; use \"float64\" or \"float32\"")))
+    Dtype::parse(s)
+        .ok_or_else(|| value_error("dtype", format!("{s:?} is not supported; use \"float64\" or \"float32\"")))
 }
 
 /// A refused configuration as `ValueError` naming the keyword argument.
@@ -69,7 +70,11 @@ impl PdAssist {
     /// Keyword-only; the defaults are omr-core's `PdAssist::default()`.
     #[new]
     #[pyo3(signature = (*, kp=None, kv=None, fade=None))]
-    fn new(kp: Option<&Bound<'_, PyAny>>, kv: Option<&Bound<'_, PyAny>>, #[pyo3(from_py_with = crate::convert::arg_fade)] fade: Option<f64>) -> PyResult<Self> {
+    fn new(
+        kp: Option<&Bound<'_, PyAny>>,
+        kv: Option<&Bound<'_, PyAny>>,
+        #[pyo3(from_py_with = crate::convert::arg_fade)] fade: Option<f64>,
+    ) -> PyResult<Self> {
         let d = CorePd::<f64>::default();
         let kp = kp.map(|o| vec3(o, "kp")).transpose()?.map_or(d.kp, Vector3::from);
         let kv = kv.map(|o| vec3(o, "kv")).transpose()?.map_or(d.kv, Vector3::from);
@@ -97,7 +102,11 @@ impl PdAssist {
 
 impl PdAssist {
     fn core(&self) -> CorePd<f64> {
-        CorePd { kp: Vector3::new(self.kp.0, self.kp.1, self.kp.2), kv: Vector3::new(self.kv.0, self.kv.1, self.kv.2), fade: self.fade }
+        CorePd {
+            kp: Vector3::new(self.kp.0, self.kp.1, self.kp.2),
+            kv: Vector3::new(self.kv.0, self.kv.1, self.kv.2),
+            fade: self.fade,
+        }
     }
 }
 
@@ -310,7 +319,9 @@ impl Controller {
             seed,
             dtype,
         )?;
-        let core = new_controller(dtype, k, &config).ok_or_else(|| value_error("neurons", choices()))?.map_err(config_error)?;
+        let core = new_controller(dtype, k, &config)
+            .ok_or_else(|| value_error("neurons", choices()))?
+            .map_err(config_error)?;
         Ok(Self::from_core(core))
     }
 
@@ -331,7 +342,10 @@ impl Controller {
             None => PyDict::new(py),
         };
         let net = &network.net;
-        for (name, have) in [("neurons", net.neurons().into_pyobject(py)?.into_any()), ("dtype", net.dtype().name().into_pyobject(py)?.into_any())] {
+        for (name, have) in [
+            ("neurons", net.neurons().into_pyobject(py)?.into_any()),
+            ("dtype", net.dtype().name().into_pyobject(py)?.into_any()),
+        ] {
             match kw.get_item(name)? {
                 Some(given) if !given.eq(&have)? => {
                     return Err(value_error(name, format!("{given} does not match the network's {have}")));
@@ -540,7 +554,9 @@ fn parse_config(
     let base = Config::<f64>::paper();
     let [zeta, eps_n, d_b, boundary_layer, w_max] = scalars;
     let scale = match input_scale {
-        Some(o) if !o.is_none() => SVector::<f64, INPUTS>::from_column_slice(&finite_array(o, "input_scale", &[INPUTS])?),
+        Some(o) if !o.is_none() => {
+            SVector::<f64, INPUTS>::from_column_slice(&finite_array(o, "input_scale", &[INPUTS])?)
+        }
         _ => base.input_scale,
     };
     let pd = match pd {
@@ -554,7 +570,10 @@ fn parse_config(
         Part::Default => Some(CoreDormancy::default()),
         Part::Off => None,
         Part::Given(o) => Some(
-            o.bind(py).extract::<Dormancy>().map_err(|_| type_error("dormancy", "expected omr.Dormancy or None"))?.core(),
+            o.bind(py)
+                .extract::<Dormancy>()
+                .map_err(|_| type_error("dormancy", "expected omr.Dormancy or None"))?
+                .core(),
         ),
     };
     let config = Config {
@@ -676,7 +695,10 @@ pub(crate) fn fit(
     let dtype = parse_dtype(&dtype)?;
     let (xd, xs) = crate::convert::array(X, "X")?;
     if xs.len() != 2 || xs[1] != INPUTS || xs[0] == 0 {
-        return Err(value_error("X", format!("expected shape (N, 12) with N >= 1, got {}", crate::convert::fmt_shape(&xs))));
+        return Err(value_error(
+            "X",
+            format!("expected shape (N, 12) with N >= 1, got {}", crate::convert::fmt_shape(&xs)),
+        ));
     }
     let n = xs[0];
     crate::convert::check_finite(&xd, "X", &xs)?;
@@ -712,7 +734,13 @@ pub(crate) fn fit(
         Some(Err(omr_core::fit::FitError::BadOption { field })) => {
             let arg = match field {
                 "centres" => "centre_range",
-                "widths" => if width_factor.is_some() { "width_factor" } else { "width" },
+                "widths" => {
+                    if width_factor.is_some() {
+                        "width_factor"
+                    } else {
+                        "width"
+                    }
+                }
                 f => f,
             };
             return Err(value_error(arg, format!("out of range ({field})")));

@@ -67,9 +67,7 @@ pub(crate) fn vec3(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<[f64; 3]> {
         && t.len() == 3
     {
         let f = |i: usize| -> PyResult<f64> {
-            t.get_item(i)?
-                .extract::<f64>()
-                .map_err(|_| type_error(arg, format!("entry [{i}] is not a number")))
+            t.get_item(i)?.extract::<f64>().map_err(|_| type_error(arg, format!("entry [{i}] is not a number")))
         };
         [f(0)?, f(1)?, f(2)?]
     } else {

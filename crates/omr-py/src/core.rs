@@ -323,6 +323,9 @@ pub(crate) fn new_controller(
         .map(|c| Box::new(c) as Box<dyn AnyController>))
 }
 
+/// A fitted network and the fit's report.
+pub(crate) type Fitted = (Box<dyn AnyNetwork>, FitReport<f64>);
+
 /// Fits a network to the samples with omr-core's offline fit (`None`: unsupported count).
 /// `errors` receives the normalized error of every epoch (0: the least-squares fit).
 pub(crate) fn fit_network(
@@ -332,7 +335,7 @@ pub(crate) fn fit_network(
     tau: &[[f64; 3]],
     opts: &FitOptions<f64>,
     errors: &mut Vec<f64>,
-) -> Option<Result<(Box<dyn AnyNetwork>, FitReport<f64>), FitError>> {
+) -> Option<Result<Fitted, FitError>> {
     dispatch!(dtype, k, |T, K| fit_as::<T, K>(x, tau, opts, errors))
 }
 
@@ -341,7 +344,7 @@ fn fit_as<T: Real, const K: usize>(
     tau: &[[f64; 3]],
     opts: &FitOptions<f64>,
     errors: &mut Vec<f64>,
-) -> Result<(Box<dyn AnyNetwork>, FitReport<f64>), FitError>
+) -> Result<Fitted, FitError>
 where
     Network<T, K>: Send + Sync,
     omr_core::Controller<T, K>: Send + Sync,

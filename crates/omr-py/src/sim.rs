@@ -4,7 +4,9 @@
 use numpy::PyArray1;
 use omr_core::nalgebra::Vector3;
 use omr_sim::controllers::{Command, Controller as SimController};
-use omr_sim::{Measurement, Plant, PlantOptions, ReferenceSample, RunOptions, Scenario as SimScenario, ScenarioError, SimError};
+use omr_sim::{
+    Measurement, Plant, PlantOptions, ReferenceSample, RunOptions, Scenario as SimScenario, ScenarioError, SimError,
+};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
 
@@ -164,13 +166,20 @@ impl Robot {
     }
 
     fn __repr__(&self) -> String {
-        format!("Robot(name={:?}, mass={:?}, inertia={:?}, wheels={})", self.inner.name, self.inner.mass, self.inner.inertia, self.inner.wheel_count())
+        format!(
+            "Robot(name={:?}, mass={:?}, inertia={:?}, wheels={})",
+            self.inner.name,
+            self.inner.mass,
+            self.inner.inertia,
+            self.inner.wheel_count()
+        )
     }
 }
 
 impl Robot {
     fn from_table(table: toml::Table) -> PyResult<Self> {
-        let inner: omr_sim::Robot = toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| value_error("robot", e.message()))?;
+        let inner: omr_sim::Robot =
+            toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| value_error("robot", e.message()))?;
         inner.validate().map_err(sim_error)?;
         Ok(Self { inner })
     }
@@ -193,7 +202,12 @@ pub(crate) struct Simulator {
 impl Simulator {
     #[new]
     #[pyo3(signature = (robot, dt=0.001, friction=true, seed=0))]
-    fn new(robot: PyRef<'_, Robot>, #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64, #[pyo3(from_py_with = crate::convert::arg_friction)] friction: bool, #[pyo3(from_py_with = crate::convert::arg_seed)] seed: u64) -> PyResult<Self> {
+    fn new(
+        robot: PyRef<'_, Robot>,
+        #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64,
+        #[pyo3(from_py_with = crate::convert::arg_friction)] friction: bool,
+        #[pyo3(from_py_with = crate::convert::arg_seed)] seed: u64,
+    ) -> PyResult<Self> {
         positive(dt, "dt")?;
         let opts = PlantOptions { dt, friction, seed, ..PlantOptions::default() };
         Ok(Self { plant: Plant::new(robot.inner.clone(), opts).map_err(sim_error)? })
@@ -277,7 +291,10 @@ pub(crate) fn parse_scenario(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<SimS
             return SimScenario::builtin(s).map_err(|e| scenario_error(arg, e));
         }
         if !s.contains('=') {
-            return Err(value_error(arg, format!("unknown scenario {s:?} (built-in: {})", omr_sim::BUILTIN.join(", "))));
+            return Err(value_error(
+                arg,
+                format!("unknown scenario {s:?} (built-in: {})", omr_sim::BUILTIN.join(", ")),
+            ));
         }
         return SimScenario::from_toml(s).map_err(|e| scenario_error(arg, e));
     }
@@ -351,7 +368,11 @@ impl Scenario {
     }
 
     /// The reference at time `t`: `(q_d, dq_d, ddq_d)`, world frame.
-    fn reference<'py>(&self, py: Python<'py>, #[pyo3(from_py_with = crate::convert::arg_t)] t: f64) -> PyResult<Bound<'py, PyTuple>> {
+    fn reference<'py>(
+        &self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = crate::convert::arg_t)] t: f64,
+    ) -> PyResult<Bound<'py, PyTuple>> {
         if !t.is_finite() {
             return Err(value_error("t", "must be finite"));
         }
@@ -471,7 +492,10 @@ impl Run {
 #[pymethods]
 impl Run {
     fn __repr__(&self) -> String {
-        format!("Run(scenario={:?}, controller={:?}, seed={}, duration={})", self.scenario, self.controller, self.seed, self.duration)
+        format!(
+            "Run(scenario={:?}, controller={:?}, seed={}, duration={})",
+            self.scenario, self.controller, self.seed, self.duration
+        )
     }
 }
 
@@ -540,7 +564,10 @@ pub(crate) fn simulate(
                 let core: &mut dyn AnyController = guard.core.as_mut();
                 py.detach(|| omr_sim::run_with(&sc, &mut Adapter { core }, &opts))
             } else {
-                return Err(crate::convert::type_error("controller", "expected a controller name or an omr.Controller"));
+                return Err(crate::convert::type_error(
+                    "controller",
+                    "expected a controller name or an omr.Controller",
+                ));
             }
         }
     };

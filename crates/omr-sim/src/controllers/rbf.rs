@@ -27,10 +27,10 @@
 
 use std::sync::Mutex;
 
+use omr_core::Config;
 use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::{INPUTS, Network};
-use omr_core::Config;
 
 use super::{Command, Context, Controller, configure, core_input, nominal};
 use crate::disturbance::{stream_rng, uniform};
