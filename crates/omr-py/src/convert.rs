@@ -58,10 +58,17 @@ pub(crate) fn check_finite(data: &[f64], arg: &str, shape: &[usize]) -> PyResult
 /// else anything [`array`] takes. Every entry must be finite.
 pub(crate) fn vec3(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<[f64; 3]> {
     let v = if let Ok(a) = obj.cast::<PyArray1<f64>>() {
-        let ro = a.try_readonly().map_err(|e| value_error(arg, e))?;
-        match ro.as_slice() {
-            Ok(&[x, y, z]) => [x, y, z],
-            _ => return Err(value_error(arg, format!("expected shape (3,), got {}", fmt_shape(a.shape())))),
+        if a.len() != 3 {
+            return Err(value_error(arg, format!("expected shape (3,), got {}", fmt_shape(a.shape()))));
+        }
+        // Read directly rather than through `try_readonly`, whose borrow tracking costs
+        // more than the control step itself. SAFETY: the GIL is held and nothing runs
+        // between this read and the copy, so no Rust or Python code can write the array
+        // meanwhile; `get` bounds-checks and follows the array's strides.
+        let g = |i: usize| unsafe { a.get([i]).copied() };
+        match (g(0), g(1), g(2)) {
+            (Some(x), Some(y), Some(z)) => [x, y, z],
+            _ => return Err(value_error(arg, "could not read the array")),
         }
     } else if let Ok(t) = obj.cast::<PyTuple>()
         && t.len() == 3
