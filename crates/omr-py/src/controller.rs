@@ -90,13 +90,7 @@ impl PdAssist {
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
-        let py = slf.py();
-        let kw = PyDict::new(py);
-        let s = slf.get();
-        kw.set_item("kp", s.kp)?;
-        kw.set_item("kv", s.kv)?;
-        kw.set_item("fade", s.fade)?;
-        reduce_kwargs(slf.as_any(), kw)
+        reduce_kwargs(slf.as_any(), &["kp", "kv", "fade"])
     }
 }
 
@@ -110,12 +104,13 @@ impl PdAssist {
     }
 }
 
-/// Pickles a keyword-only class as `_rebuild(cls, kwargs)`.
-fn reduce_kwargs<'py>(
-    obj: &Bound<'py, PyAny>,
-    kw: Bound<'py, PyDict>,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+/// Pickles a keyword-only class as `_rebuild(cls, {field: obj.field})`.
+fn reduce_kwargs<'py>(obj: &Bound<'py, PyAny>, fields: &[&str]) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
     let py = obj.py();
+    let kw = PyDict::new(py);
+    for f in fields {
+        kw.set_item(*f, obj.getattr(*f)?)?;
+    }
     let rebuild = py.import("omr._omr")?.getattr("_rebuild")?;
     let args = PyTuple::new(py, [obj.get_type().into_any(), kw.into_any()])?;
     Ok((rebuild, args))
@@ -205,18 +200,19 @@ impl Dormancy {
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
-        let py = slf.py();
-        let s = slf.get();
-        let kw = PyDict::new(py);
-        kw.set_item("activation_threshold", s.activation_threshold)?;
-        kw.set_item("sleep_after", s.sleep_after)?;
-        kw.set_item("wake_checks", s.wake_checks)?;
-        kw.set_item("novelty_threshold", s.novelty_threshold)?;
-        kw.set_item("s_floor", s.s_floor)?;
-        kw.set_item("width_factor", s.width_factor)?;
-        kw.set_item("min_width", s.min_width)?;
-        kw.set_item("max_width", s.max_width)?;
-        reduce_kwargs(slf.as_any(), kw)
+        reduce_kwargs(
+            slf.as_any(),
+            &[
+                "activation_threshold",
+                "sleep_after",
+                "wake_checks",
+                "novelty_threshold",
+                "s_floor",
+                "width_factor",
+                "min_width",
+                "max_width",
+            ],
+        )
     }
 }
 
@@ -259,6 +255,20 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Part {
 /// is exactly control-law.md. The weights leak toward the prior network (zero for a
 /// controller built here, the fitted weights for `Controller.from_network`). The divergence
 /// monitor is off.
+///
+/// Parameters (units; default):
+/// - `neurons`: K, one of 25, 50, 100, 200, 400 (25).
+/// - `kd`: feedback gain per axis, N/(m/s), N/(m/s), N m/(rad/s) (None: (200, 200, 100)).
+/// - `lam`: filtered-error slope per axis, 1/s (None: (0.5, 0.5, 0.5)).
+/// - `gamma`: adaptation gain per output (None: (200, 200, 100)).
+/// - `zeta`: e-modification leakage, unitless (0.01).
+/// - `eps_n`: network error bound of the robust term, N (0.5).
+/// - `d_b`: disturbance bound of the robust term, N (5.0).
+/// - `boundary_layer`: robust term's boundary layer, m/s (0.05; 0 is the paper's sign term).
+/// - `w_max`: bound on ||W||_F, N (inf: none).
+/// - `input_scale`: (12,) multipliers of the network input `[dv_r, v_r, v, q]` (None: ones).
+/// - `pd`: `PdAssist` or None (`PdAssist()`). `dormancy`: `Dormancy` or None (`Dormancy()`).
+/// - `seed`: seed of the random initial centres (0). `dtype`: "float64" or "float32" ("float64").
 #[pyclass(module = "omr._omr")]
 #[derive(Debug)]
 pub(crate) struct Controller {
