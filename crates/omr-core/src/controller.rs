@@ -315,6 +315,14 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// itself would leave the safe range, the wrench is still computed but the weights are
     /// held ([`Faults::ADAPTATION_HELD`]).
     pub fn step(&mut self, input: &Input<T>, dt: T) -> Output<T> {
+        step_dispatched(self, input, dt)
+    }
+
+    /// The body of [`Controller::step`], compiled once per instruction set (see
+    /// `step_dispatched`): with the network kernels inlined into it, the scalar work around
+    /// them uses the same instruction set and overlaps with them.
+    #[inline(always)]
+    fn step_body(&mut self, input: &Input<T>, dt: T) -> Output<T> {
         let cfg = &self.config;
         let mut faults = Faults::empty();
         if !input.all_finite() {
@@ -424,7 +432,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
                 }
             }
             let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
-            let (f_hat, n2) = network::pass(&x, &mut self.net, &mut self.phi, &pass, &self.leak, &act);
+            let (f_hat, n2) = network::pass_body(&x, &mut self.net, &mut self.phi, &pass, &self.leak, &act);
             // The passes see the awake rows only; sleeping weights are unchanged but count
             // toward the bound (step 13 scales them too).
             self.w_norm2 = n2 + self.asleep_n2;
@@ -442,7 +450,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             (f_hat, self.weight_norm())
         } else {
             faults |= Faults::ADAPTATION_HELD;
-            (network::pass(&x, &mut self.net, &mut self.phi, &Pass::Output, &self.leak, &act).0, wn)
+            (network::pass_body(&x, &mut self.net, &mut self.phi, &Pass::Output, &self.leak, &act).0, wn)
         };
 
         let mut tau = network + feedback + robust;
@@ -751,6 +759,17 @@ impl<T: Real, const K: usize> Controller<T, K> {
     }
 }
 
+#[inline(always)]
+fn step_body<T: Real, const K: usize>(c: &mut Controller<T, K>, input: &Input<T>, dt: T) -> Output<T> {
+    c.step_body(input, dt)
+}
+
+network::dispatched! {
+    /// The whole step on the best instruction set of this CPU (one dispatch per step; the
+    /// copies perform the same IEEE operations in the same order, so they agree bit for bit).
+    fn step_dispatched / step_on(c: &mut Controller<T, K>, input: &Input<T>, dt: T) -> Output<T> = step_body
+}
+
 /// Euclidean norm of a 3-vector that neither underflows nor overflows: the plain sum of
 /// squares when it is comfortably normal, a rescaled one otherwise (tiny `s_b` must still
 /// give a unit direction for the robust term).
@@ -779,5 +798,83 @@ pub fn wrap_angle<T: Real>(a: T) -> T {
         let r = s.atan2(c);
         // atan2 returns -pi for sin = -0: the interval is closed at +pi.
         if r <= -pi { pi } else { r }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Dormancy;
+    use crate::network::{Isa, Kernel};
+    use nalgebra::Vector3;
+
+    fn bits<T: Real>(v: &[T]) -> impl Iterator<Item = u64> + '_ {
+        v.iter().map(|x| x.to_f64().to_bits())
+    }
+
+    /// Every instruction-set copy of the step agrees bit for bit with the baseline copy:
+    /// outputs and state over a few hundred steps of a moving reference, with the plain law
+    /// and with dormancy, the prior leak and the PD assist on.
+    fn copies_agree<T: Real, const K: usize>(cfg: Config<T>) -> usize {
+        let kernels = [Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512)];
+        let base = Kernel::get(Isa::Baseline).expect("the baseline always runs");
+        let mut compared = 0;
+        for kernel in kernels.into_iter().flatten() {
+            let mut a = Controller::<T, K>::new(cfg).expect("valid config");
+            let mut b = a.clone();
+            for k in 0..400 {
+                let t = k as f64 * 0.01;
+                let v3 = |x: f64, y: f64, z: f64| Vector3::new(T::of(x), T::of(y), T::of(z));
+                let input = Input {
+                    q: v3(0.3 * t.sin(), 0.1 * t, 0.2 * (0.7 * t).cos()),
+                    v: v3(0.3 * t.cos(), 0.1, -0.14 * (0.7 * t).sin()),
+                    q_d: v3(t.sin(), 0.2 * t, 0.0),
+                    dq_d: v3(t.cos(), 0.2, 0.0),
+                    ddq_d: v3(-t.sin(), 0.0, 0.0),
+                };
+                let dt = T::of(1e-3);
+                let oa = step_on(base, &mut a, &input, dt);
+                let ob = step_on(kernel, &mut b, &input, dt);
+                let terms = |o: &Output<T>| {
+                    let mut v = [T::zero(); 28];
+                    for (i, t) in
+                        [o.tau, o.network, o.feedback, o.robust, o.pd, o.e, o.de, o.s, o.s_b].iter().enumerate()
+                    {
+                        v[3 * i..3 * i + 3].copy_from_slice(t.as_slice());
+                    }
+                    v[27] = o.w_norm;
+                    v
+                };
+                assert!(bits(&terms(&oa)).eq(bits(&terms(&ob))), "{:?}, step {k}", kernel.isa());
+                assert_eq!((oa.awake, oa.faults), (ob.awake, ob.faults));
+                assert!(bits(a.weights().as_slice()).eq(bits(b.weights().as_slice())));
+                assert!(bits(a.phi().as_slice()).eq(bits(b.phi().as_slice())));
+            }
+            compared += 1;
+        }
+        compared
+    }
+
+    #[test]
+    fn every_instruction_set_copy_of_the_step_is_bit_identical() {
+        let mut improved = Config::<f64>::paper();
+        improved.dormancy = Some(Dormancy::default());
+        improved.leak_to_prior = true;
+        let mut improved32 = Config::<f32>::paper();
+        improved32.dormancy = Some(Dormancy::default());
+        let n = copies_agree::<f64, 25>(Config::paper())
+            + copies_agree::<f64, 100>(improved)
+            + copies_agree::<f32, 25>(Config::paper())
+            + copies_agree::<f64, 3>(Config::paper())
+            + copies_agree::<f32, 400>(improved32)
+            + copies_agree::<f32, 400>(Config::improved());
+        // These machines have AVX2 and AVX-512: both copies are compared in every case.
+        #[cfg(all(feature = "std", target_arch = "x86_64"))]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            assert!(n >= 6, "compared {n} copies");
+        }
+        // Without std only the baseline copy exists.
+        #[cfg(not(all(feature = "std", target_arch = "x86_64")))]
+        assert_eq!(n, 0);
     }
 }

@@ -11,9 +11,11 @@
 //! neurons (identical values); the weight pass masks them out with selects, so every
 //! neuron is counted once and no scalar tail loop is left.
 //!
-//! CPU features: with the `std` feature on x86_64 the two kernels (`hidden` and
-//! `pass`) pick, at run time, a copy of the same generic body compiled for AVX-512 or
-//! AVX2 + FMA; otherwise the body compiled for the crate's own target features runs.
+//! CPU features: with the `std` feature on x86_64 the kernels pick, at run time, a copy of
+//! the same generic body compiled for AVX-512 or AVX2 + FMA; otherwise the body compiled
+//! for the crate's own target features runs. `Controller::step` is dispatched as a whole
+//! (the network pass inlined into it), so its scalar work is compiled for the same
+//! instruction set and overlaps with the kernels: 8 % off the f32 K = 25 step.
 //! No FMA is ever written or contracted (Rust never fuses `a * b + c` by itself), so every
 //! copy performs the same IEEE operations in the same order and gives bit-identical
 //! results; a unit test checks that.
@@ -279,10 +281,37 @@ fn hidden_group<T: Real, const K: usize, const G: usize, const MASKED: bool>(
             }
         }
     }
+    let mut arg = [[T::zero(); LANES]; G];
     for g in 0..G {
-        let (Some(iv), Some(out)) = (block(inv, base[g]), block_mut(phi, base[g])) else { return };
+        let Some(iv) = block(inv, base[g]) else { return };
         for l in 0..LANES {
-            let p = T::exp_nonpos(-(d2[g][l] * iv[l]));
+            arg[g][l] = -(d2[g][l] * iv[l]);
+        }
+    }
+    if T::BYTES == 8 {
+        // Eight f64 fill a register already: block by block.
+        for a in &mut arg {
+            for v in a {
+                *v = T::exp_nonpos(*v);
+            }
+        }
+    } else {
+        // f32: one flat loop over all G blocks. Element-wise, so the vector width is free
+        // (16 lanes on AVX-512 rather than two halves of 8) and no value changes: 17-29 %
+        // off the f32 step at K = 100 and 400.
+        for v in arg.as_flattened_mut() {
+            *v = T::exp_nonpos(*v);
+        }
+    }
+    for g in 0..G {
+        let Some(out) = block_mut(phi, base[g]) else { return };
+        // A block moved back to end at `K` stores only the lanes past the block before it
+        // (theirs hold the same values). Overlapping stores made the weight pass's loads of
+        // `phi` span two stores, which the store buffer cannot forward: they waited for the
+        // stores to reach the cache (the hottest instruction of the f32 K = 25 step).
+        let skip = if base[g] < (first + g) * LANES { LANES - K % LANES } else { 0 };
+        for l in skip..LANES {
+            let p = arg[g][l];
             let keep = !MASKED || (base[g] + l < act.active && p >= act.threshold);
             out[l] = if keep { p } else { T::zero() };
         }
@@ -496,7 +525,7 @@ fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool, const MASKED: b
 
 /// The whole network part of a step: the hidden layer into `phi`, then the weight pass.
 #[inline(always)]
-fn pass_body<T: Real, const K: usize>(
+pub(crate) fn pass_body<T: Real, const K: usize>(
     x: &[T; INPUTS],
     net: &mut Network<T, K>,
     phi: &mut SVector<T, K>,
@@ -570,7 +599,7 @@ impl Kernel {
     }
 
     /// The instruction set.
-    #[cfg(test)]
+    #[cfg_attr(not(all(feature = "std", target_arch = "x86_64")), allow(dead_code))]
     pub(crate) fn isa(self) -> Isa {
         self.0
     }
@@ -584,12 +613,12 @@ macro_rules! dispatched {
         $(#[$m])*
         #[inline]
         pub(crate) fn $name<T: Real, const K: usize>($($arg: $ty),*) -> $ret {
-            $on(Kernel::best(), $($arg),*)
+            $on($crate::network::Kernel::best(), $($arg),*)
         }
 
         /// The same, on the given instruction set.
         #[inline]
-        pub(crate) fn $on<T: Real, const K: usize>(kernel: Kernel, $($arg: $ty),*) -> $ret {
+        pub(crate) fn $on<T: Real, const K: usize>(kernel: $crate::network::Kernel, $($arg: $ty),*) -> $ret {
             #[cfg(all(feature = "std", target_arch = "x86_64"))]
             {
                 #[target_feature(enable = "avx512f")]
@@ -600,13 +629,13 @@ macro_rules! dispatched {
                 unsafe fn avx2<T: Real, const K: usize>($($arg: $ty),*) -> $ret {
                     $body($($arg),*)
                 }
-                match kernel.0 {
+                match kernel.isa() {
                     // SAFETY: a `Kernel` holding `Avx512` is only made after the CPU was
                     // seen to support AVX-512F.
-                    Isa::Avx512 => return unsafe { avx512::<T, K>($($arg),*) },
+                    $crate::network::Isa::Avx512 => return unsafe { avx512::<T, K>($($arg),*) },
                     // SAFETY: likewise for AVX2 and FMA.
-                    Isa::Avx2 => return unsafe { avx2::<T, K>($($arg),*) },
-                    Isa::Baseline => {}
+                    $crate::network::Isa::Avx2 => return unsafe { avx2::<T, K>($($arg),*) },
+                    $crate::network::Isa::Baseline => {}
                 }
             }
             let _ = kernel;
@@ -614,7 +643,10 @@ macro_rules! dispatched {
         }
     };
 }
+pub(crate) use dispatched;
 
+// The step inlines `pass_body` into its own dispatched copies; the tests call these.
+#[cfg(test)]
 dispatched! {
     /// Steps 7, 8 and 12: the hidden layer into `phi`, then `f_hat` and the weight update
     /// ([`Pass`]). Returns `f_hat` (weights before the update) and `||W_new||_F^2`.
