@@ -7,52 +7,12 @@
 //!
 //! Run: `cargo bench -p omr-benches --bench step`.
 
-use std::f64::consts::PI;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use omr_core::nalgebra::{SVector, Vector3};
-use omr_core::{Config, Controller, INPUTS, Input, Real};
-
-const RING: usize = 64;
-const DT: f64 = 1e-3;
-
-/// 64 inputs along the paper's reference, with tracking errors of a few cm / mrad.
-fn ring<T: Real>() -> Vec<Input<T>> {
-    let w = 2.0 * PI / 100.0;
-    (0..RING)
-        .map(|i| {
-            let t = i as f64 * 100.0 / RING as f64;
-            let (s, c) = (w * t).sin_cos();
-            let q_d = [s, 2.0 * s, 0.0];
-            let dq_d = [w * c, 2.0 * w * c, 0.0];
-            let ddq_d = [-w * w * s, -2.0 * w * w * s, 0.0];
-            // Deterministic, irregular small errors.
-            let a = (i as f64 * 0.7).sin();
-            let b = (i as f64 * 1.3).cos();
-            let q = [q_d[0] - 0.02 * a, q_d[1] + 0.03 * b, 0.01 * (a - b)];
-            let (sp, cp) = q[2].sin_cos();
-            // Measured world velocity near the reference, expressed in the body frame.
-            let vw = [dq_d[0] + 0.01 * b, dq_d[1] - 0.015 * a];
-            let v = [cp * vw[0] + sp * vw[1], cp * vw[1] - sp * vw[0], 0.005 * a * b];
-            let v3 = |x: [f64; 3]| Vector3::new(T::of(x[0]), T::of(x[1]), T::of(x[2]));
-            Input { q: v3(q), v: v3(v), q_d: v3(q_d), dq_d: v3(dq_d), ddq_d: v3(ddq_d) }
-        })
-        .collect()
-}
-
-/// The paper's configuration (25 neurons' gains, widths 1, centres in [-1, 1]^12), with the
-/// weights warmed up over 1000 steps so the update works on non-trivial values.
-fn controller<T: Real, const K: usize>() -> Controller<T, K> {
-    let mut cfg = Config::<T>::paper();
-    cfg.seed = 7;
-    let mut c = Controller::<T, K>::new(cfg).expect("valid config");
-    let inputs = ring::<T>();
-    for k in 0..1000 {
-        c.step(&inputs[k % RING], T::of(DT));
-    }
-    c
-}
+use omr_benches::{DT, RING, exp_arguments, ring, warmed as controller};
+use omr_core::nalgebra::SVector;
+use omr_core::{INPUTS, Real};
 
 fn bench_step<T: Real, const K: usize>(cr: &mut Criterion, name: &str) {
     let inputs = ring::<T>();
@@ -83,13 +43,8 @@ fn bench_hidden<T: Real, const K: usize>(cr: &mut Criterion, name: &str) {
     });
 }
 
-fn values<T: Real>() -> [T; 25] {
-    // The magnitudes the hidden layer sees: -||x - c||^2 / 2 over a few units.
-    core::array::from_fn(|i| T::of(-0.1 - 0.37 * i as f64))
-}
-
 fn exp_floor(cr: &mut Criterion) {
-    let xs64 = values::<f64>();
+    let xs64 = exp_arguments::<f64>();
     cr.bench_function("exp_floor/f64/25", |b| {
         b.iter(|| {
             let mut acc = 0.0;
@@ -99,7 +54,7 @@ fn exp_floor(cr: &mut Criterion) {
             black_box(acc)
         })
     });
-    let xs32 = values::<f32>();
+    let xs32 = exp_arguments::<f32>();
     cr.bench_function("exp_floor/f32/25", |b| {
         b.iter(|| {
             let mut acc = 0.0f32;
