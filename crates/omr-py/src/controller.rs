@@ -396,8 +396,17 @@ impl Controller {
         positive(dt, "dt")?;
         let o = self.core.step(&input, dt);
         if o.faults.is_rejected() {
-            // Inputs were checked above: only a finite value near overflow gets here.
-            return Err(value_error("q", format!("step refused by the controller ({:?}); state unchanged", o.faults)));
+            // Inputs were checked above: only finite values so large that an intermediate
+            // would overflow get here. Name the argument holding the largest of them.
+            let args =
+                [("q", &input.q), ("v", &input.v), ("q_d", &input.q_d), ("dq_d", &input.dq_d), ("ddq_d", &input.ddq_d)];
+            let big = |v: &Vector3<f64>| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let (name, _) =
+                args.iter().fold(("q", -1.0), |(n, m), (a, v)| if big(v) > m { (a, big(v)) } else { (n, m) });
+            return Err(value_error(
+                name,
+                format!("values so large that the step would overflow ({:?}); refused, state unchanged", o.faults),
+            ));
         }
         self.last = o;
         Ok(PyArray1::from_slice(py, &o.tau))

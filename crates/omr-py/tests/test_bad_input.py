@@ -46,6 +46,22 @@ def test_step_refuses_non_numbers(ctrl, arg, bad):
     refused(ctrl, TypeError, arg, lambda: ctrl.step(**kw))
 
 
+@pytest.mark.parametrize("arg", ["q", "v", "q_d", "dq_d", "ddq_d"])
+@pytest.mark.parametrize("huge", [1e200, -1e300, 1.7e308])
+def test_step_refuses_finite_values_near_overflow(ctrl, arg, huge):
+    """Finite but absurd: omr-core refuses the step (state unchanged); the error names the argument."""
+    kw = dict(GOOD, **{arg: (huge, 0.0, 0.0)})
+    refused(ctrl, ValueError, arg, lambda: ctrl.step(**kw))
+
+
+def test_a_huge_dt_is_clamped_not_refused(ctrl):
+    """dt above dt_max (0.05 s) runs as dt_max (omr-core's DtPolicy::Clamp), as documented."""
+    before = ctrl.elapsed
+    ctrl.step(**dict(GOOD, dt=1e300))
+    assert ctrl.elapsed == pytest.approx(before + 0.05)
+    assert "DT_ABOVE_MAX" in ctrl.diagnostics["flags"]
+
+
 @pytest.mark.parametrize("dt", [0.0, -0.001, math.nan, math.inf, -math.inf])
 def test_step_refuses_bad_dt(ctrl, dt):
     kw = dict(GOOD, dt=dt)

@@ -1,0 +1,68 @@
+"""simulate and fit release the GIL: another Python thread keeps running while they work.
+
+The main thread stamps the time while the call runs in a worker thread. With the GIL held
+for the call the main thread cannot run Python meanwhile, so its longest gap between two
+stamps is about the whole call; with the GIL released the gaps stay short."""
+
+import threading
+import time
+
+import numpy as np
+
+import omr
+
+
+def longest_pause(work):
+    """(longest gap between this thread's stamps during `work`'s call, call length, result)."""
+    started, done = threading.Event(), threading.Event()
+    span = {}
+
+    def target():
+        started.set()
+        t0 = time.perf_counter()
+        span["value"] = work()
+        span["t"] = (t0, time.perf_counter())
+        done.set()
+
+    t = threading.Thread(target=target)
+    t.start()
+    started.wait()
+    stamps = []
+    while not done.is_set():
+        stamps.append(time.perf_counter())
+    t.join()
+    t0, t1 = span["t"]
+    inside = [t0] + [s for s in stamps if t0 < s < t1] + [t1]
+    return max(b - a for a, b in zip(inside, inside[1:])), t1 - t0, span["value"]
+
+
+def test_a_call_holding_the_gil_is_detected():
+    """The probe itself: a Rust loop that keeps the GIL (the benchmark helper) shows one long pause."""
+    c = omr.Controller(neurons=400, pd=None, dormancy=None)
+    z = np.zeros(3)
+    pause, length, _ = longest_pause(lambda: omr._omr._bench_step(c, z, z, np.ones(3), z, z, 0.001, 200_000))
+    assert length > 0.05 and pause > 0.5 * length, (pause, length)
+
+
+def test_simulate_releases_the_gil():
+    pause, length, run = longest_pause(
+        lambda: omr.simulate("paper-fig4", controller="rbf-paper", duration=30.0, sample_rate=0.0))
+    assert run.metrics["steps"] == 30_000
+    assert length > 0.05 and pause < 0.5 * length, (pause, length)
+
+
+def test_simulate_with_a_python_controller_releases_the_gil():
+    ctrl = omr.Controller(neurons=100)
+    pause, length, run = longest_pause(
+        lambda: omr.simulate("paper-fig4", controller=ctrl, duration=30.0, sample_rate=0.0))
+    assert run.controller == "python" and ctrl.elapsed > 29.0
+    assert length > 0.05 and pause < 0.5 * length, (pause, length)
+
+
+def test_fit_releases_the_gil():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (2000, 12))
+    tau = np.sin(X[:, :3]) * 10
+    pause, length, net = longest_pause(lambda: omr.fit(X, tau, neurons=100, max_epochs=30, target_error=0.0))
+    assert net.epochs == 30
+    assert length > 0.05 and pause < 0.5 * length, (pause, length)
