@@ -290,6 +290,17 @@ impl Controller {
     }
 }
 
+/// The five vectors of a step, each checked (shape, finite) with its argument named.
+fn step_input(a: [&Bound<'_, PyAny>; 5]) -> PyResult<Input<f64>> {
+    Ok(Input {
+        q: vec3(a[0], "q")?.into(),
+        v: vec3(a[1], "v")?.into(),
+        q_d: vec3(a[2], "q_d")?.into(),
+        dq_d: vec3(a[3], "dq_d")?.into(),
+        ddq_d: vec3(a[4], "ddq_d")?.into(),
+    })
+}
+
 fn frobenius(w: &[f64]) -> f64 {
     w.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
@@ -386,13 +397,7 @@ impl Controller {
         ddq_d: &Bound<'py, PyAny>,
         #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let input = Input {
-            q: vec3(q, "q")?.into(),
-            v: vec3(v, "v")?.into(),
-            q_d: vec3(q_d, "q_d")?.into(),
-            dq_d: vec3(dq_d, "dq_d")?.into(),
-            ddq_d: vec3(ddq_d, "ddq_d")?.into(),
-        };
+        let input = step_input([q, v, q_d, dq_d, ddq_d])?;
         positive(dt, "dt")?;
         let o = self.core.step(&input, dt);
         if o.faults.is_rejected() {
@@ -794,13 +799,7 @@ pub(crate) fn _bench_step(
     #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64,
     #[pyo3(from_py_with = crate::convert::arg_max_epochs)] n: usize,
 ) -> PyResult<f64> {
-    let input = Input {
-        q: vec3(q, "q")?.into(),
-        v: vec3(v, "v")?.into(),
-        q_d: vec3(q_d, "q_d")?.into(),
-        dq_d: vec3(dq_d, "dq_d")?.into(),
-        ddq_d: vec3(ddq_d, "ddq_d")?.into(),
-    };
+    let input = step_input([q, v, q_d, dq_d, ddq_d])?;
     positive(dt, "dt")?;
     let mut c = ctrl.try_borrow_mut().map_err(|e| value_error("ctrl", e))?;
     let start = std::time::Instant::now();
