@@ -186,6 +186,8 @@ pub enum Reference {
         /// period, s.
         period: f64,
     },
+    /// A fixed set-point (velocity and acceleration zero): nothing excites the network.
+    Hold([f64; 3]),
 }
 
 impl Reference {
@@ -202,6 +204,7 @@ impl Reference {
                 let (s, c) = (w * t).sin_cos();
                 ([s, 2.0 * s, 0.0], [w * c, 2.0 * w * c, 0.0], [-w * w * s, -2.0 * w * w * s, 0.0])
             }
+            Self::Hold(q) => (q, [0.0; 3], [0.0; 3]),
             Self::FigureEight { a, b, h, period } => {
                 let w = 2.0 * PI / period;
                 let (s1, c1) = (w * t).sin_cos();
@@ -240,6 +243,8 @@ pub struct Scenario {
     pub transient: f64,
     /// The ultimate `||s||` is the maximum over the last `tail` seconds.
     pub tail: f64,
+    /// Record `(t, ||W||_F)` in [`Run::w_trace`] every this many seconds (0: not at all).
+    pub trace_every: f64,
 }
 
 impl Scenario {
@@ -256,6 +261,7 @@ impl Scenario {
             duration: 100.0,
             transient: 20.0,
             tail: 20.0,
+            trace_every: 0.0,
         }
     }
 }
@@ -296,6 +302,8 @@ pub struct Run {
     pub s_mismatch: f64,
     /// The steps run.
     pub steps: usize,
+    /// `(t, ||W||_F)` every [`Scenario::trace_every`] seconds (empty if 0).
+    pub w_trace: Vec<(f64, f64)>,
 }
 
 /// The theorem bounds on the ultimate `||s||`, from the run's own values.
@@ -330,6 +338,7 @@ pub fn run_closed_loop<const K: usize>(ctrl: &mut Controller<f64, K>, sc: &Scena
     let lam = ctrl.config().lam;
     let steps = (sc.duration / sc.dt).round() as usize;
     let mut r = Run { steps, ..Run::default() };
+    let trace = if sc.trace_every > 0.0 { ((sc.trace_every / sc.dt).round() as usize).max(1) } else { 0 };
     let (mut n_all, mut n_after, mut n_tail) = (0usize, 0usize, 0usize);
     let (mut pos2, mut pos2_after, mut head2, mut head2_after, mut s2_tail) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for k in 0..steps {
@@ -368,6 +377,9 @@ pub fn run_closed_loop<const K: usize>(ctrl: &mut Controller<f64, K>, sc: &Scena
         let wn = ctrl.weights().iter().map(|w| w * w).sum::<f64>().sqrt();
         r.w_max = r.w_max.max(wn);
         r.w_final = wn;
+        if trace > 0 && k % trace == 0 {
+            r.w_trace.push((t, wn));
+        }
         r.tau_max = r.tau_max.max(out.tau.norm());
 
         let tau_d = dist.at(t);

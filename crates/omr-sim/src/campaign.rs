@@ -182,6 +182,94 @@ pub fn trend(t: &[f64], y: &[f64]) -> Option<f64> {
     if stt > 0.0 { Some(sty / stt) } else { None }
 }
 
+/// Start of the Monte Carlo's "after the transient" window, s: the learning transient of
+/// `rbf` on `paper-fig4` (pretrained.rs: 50 mm in the first 5 s, 2 mm in [10, 20] s).
+pub const MONTE_CARLO_TRANSIENT: f64 = 10.0;
+
+/// The Monte Carlo's bound on every run's max position error after the transient, m:
+/// 1.5 x the largest of the 1000-run campaign (9.6 mm), far inside what the feedback alone
+/// guarantees (`docs/results.md`, "Monte Carlo").
+pub const MONTE_CARLO_BOUND: f64 = 0.015;
+
+/// The drift soak's disturbance bound per axis `[N, N, N m]` (paper-fig4's).
+pub const SOAK_BOUND: [f64; 3] = [3.0, 3.0, 2.0];
+
+/// The drift soak's scenario: the `rbf-paper` law's setting (the paper's gains, its
+/// e-modification `zeta` as given, no weight bound) holding a fixed set-point for
+/// `duration` s under `paper-fig4`'s random bounded disturbance, starting on the set-point
+/// at rest. Nothing excites the network: the setting where an adaptive law without
+/// leakage drifts.
+pub fn soak_scenario(zeta: f64, duration: f64) -> Result<Scenario, ScenarioError> {
+    use crate::disturbance::{Disturbance, DisturbanceKind, Envelope, Frame};
+    use crate::reference::Reference;
+    let mut sc = Scenario::builtin("paper-fig4")?;
+    sc.name = "drift-soak".into();
+    sc.description = "a fixed set-point under a random bounded disturbance".into();
+    sc.duration = duration;
+    sc.transient = None;
+    sc.reference = Reference::Hold { pose: [0.0, 0.0, 0.0] };
+    sc.initial = Default::default();
+    sc.controller.zeta = Some(zeta);
+    sc.controller.w_max = None;
+    sc.disturbances = vec![Disturbance {
+        kind: DisturbanceKind::RandomBounded { bound: SOAK_BOUND, hold: 0.05, filter: 0.0 },
+        start: 0.0,
+        end: f64::INFINITY,
+        envelope: Envelope::Constant,
+        frame: Frame::Body,
+    }];
+    sc.validate()?;
+    Ok(sc)
+}
+
+/// What a drift soak measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Soak {
+    /// Least-squares slope of `||W||_F` over the second half, 1/s (units of W per s).
+    pub slope: f64,
+    /// Mean `||W||_F` over the second half.
+    pub mean: f64,
+    /// `||W||_F` at half time and at the end.
+    pub half: f64,
+    /// `||W||_F` at the end.
+    pub end: f64,
+    /// RMS position error over the second half, m.
+    pub position_rms: f64,
+    /// Physics steps run.
+    pub steps: u64,
+}
+
+impl Soak {
+    /// The second half's trend as a fraction of the mean: `slope (T / 2) / mean`, the
+    /// relative rise of `||W||` the trend line gives over the half.
+    pub fn relative_rise(&self, duration: f64) -> f64 {
+        self.slope * 0.5 * duration / self.mean
+    }
+}
+
+/// Runs the drift soak ([`soak_scenario`]) with `rbf-paper`, `||W||_F` sampled at 10 Hz.
+pub fn drift_soak(zeta: f64, duration: f64) -> Result<Soak, ScenarioError> {
+    let sc = soak_scenario(zeta, duration)?;
+    let r = crate::runner::run(&sc, "rbf-paper", &RunOptions { sample_rate: 10.0, ..RunOptions::default() })?;
+    let s = &r.series;
+    let from = s.t.iter().position(|t| *t >= 0.5 * duration).unwrap_or(0);
+    let (t, w) = (&s.t[from..], &s.w_norm[from..]);
+    let slope = trend(t, w).ok_or_else(|| ScenarioError::invalid("duration", "too short for a trend"))?;
+    let mean = w.iter().sum::<f64>() / w.len() as f64;
+    let mut e2 = 0.0;
+    for (q, q_d) in s.q[from..].iter().zip(&s.q_d[from..]) {
+        e2 += (q_d[0] - q[0]).powi(2) + (q_d[1] - q[1]).powi(2);
+    }
+    Ok(Soak {
+        slope,
+        mean,
+        half: w[0],
+        end: w[w.len() - 1],
+        position_rms: (e2 / w.len() as f64).sqrt(),
+        steps: r.metrics.steps,
+    })
+}
+
 /// The fault campaign's cases, in order (see [`fault_case`]).
 pub const FAULTS: [&str; 9] = [
     "sensor-nan",
