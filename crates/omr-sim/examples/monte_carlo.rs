@@ -37,6 +37,17 @@ struct Args {
     bound: f64,
 }
 
+/// A row of the table: name, unit, the quantity.
+type Row = (&'static str, &'static str, fn(&Outcome) -> f64);
+
+/// What one run measured.
+struct Outcome {
+    p: Perturbation,
+    max_after: f64,
+    rms_after: f64,
+    ultimate: f64,
+}
+
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let i = ((sorted.len() - 1) as f64 * p).round() as usize;
     sorted[i]
@@ -63,23 +74,22 @@ fn campaign(a: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let bar = ProgressBar::new(a.runs);
     bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, eta {eta}")?);
     let t0 = Instant::now();
-    let results: Vec<(Perturbation, f64, f64, f64)> = samples
+    let results: Vec<Outcome> = samples
         .par_iter()
         .map(|p| {
             let r = run_perturbed(&sc, &a.controller, p, &opts)?;
             bar.inc(1);
             let m = r.metrics;
-            Ok((*p, m.position_max_after, m.position_rms_after, m.ultimate_s))
+            Ok(Outcome {
+                p: *p,
+                max_after: m.position_max_after,
+                rms_after: m.position_rms_after,
+                ultimate: m.ultimate_s,
+            })
         })
         .collect::<Result<_, omr_sim::ScenarioError>>()?;
     bar.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
-    let stats = |f: &dyn Fn(&(Perturbation, f64, f64, f64)) -> f64| {
-        let mut v: Vec<f64> = results.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        let mean = v.iter().sum::<f64>() / v.len() as f64;
-        (mean, percentile(&v, 0.5), percentile(&v, 0.9), percentile(&v, 0.99), v[v.len() - 1])
-    };
     println!(
         "paper-fig4, controller `{}`, {} runs (samples {}..{}), spread +-{:.0} %, {} s each, transient {} s; {:.1} s wall",
         a.controller,
@@ -93,36 +103,36 @@ fn campaign(a: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     );
     println!("| quantity | mean | p50 | p90 | p99 | max |");
     println!("|---|---|---|---|---|---|");
-    for (name, unit, f) in [
-        (
-            "max position error after the transient",
-            1e3,
-            &(|r: &(Perturbation, f64, f64, f64)| r.1) as &dyn Fn(&_) -> f64,
-        ),
-        ("RMS position error after the transient", 1e3, &|r: &(Perturbation, f64, f64, f64)| r.2),
-        ("ultimate ||s|| (last 10 %)", 1e3, &|r: &(Perturbation, f64, f64, f64)| r.3),
-    ] {
-        let (mean, p50, p90, p99, max) = stats(f);
-        let u = if name.contains("||s||") { "mm/s" } else { "mm" };
+    let rows: [Row; 3] = [
+        ("max position error after the transient", "mm", |o| o.max_after),
+        ("RMS position error after the transient", "mm", |o| o.rms_after),
+        ("ultimate ||s|| (last 10 %)", "mm/s", |o| o.ultimate),
+    ];
+    for (name, u, f) in rows {
+        let mut v: Vec<f64> = results.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let [p50, p90, p99] = [0.5, 0.9, 0.99].map(|q| percentile(&v, q));
+        let max = v[v.len() - 1];
         println!(
             "| {name} | {:.3} {u} | {:.3} {u} | {:.3} {u} | {:.3} {u} | {:.3} {u} |",
-            mean * unit,
-            p50 * unit,
-            p90 * unit,
-            p99 * unit,
-            max * unit
+            mean * 1e3,
+            p50 * 1e3,
+            p90 * 1e3,
+            p99 * 1e3,
+            max * 1e3
         );
     }
-    let worst = results.iter().max_by(|x, y| x.1.total_cmp(&y.1)).ok_or("no runs")?;
+    let worst = results.iter().max_by(|x, y| x.max_after.total_cmp(&y.max_after)).ok_or("no runs")?;
     println!(
         "worst run: mass x{:.3}, inertia x{:.3}, friction x{:.3}, seed {}: {:.3} mm",
-        worst.0.mass,
-        worst.0.inertia,
-        worst.0.friction,
-        worst.0.seed,
-        worst.1 * 1e3
+        worst.p.mass,
+        worst.p.inertia,
+        worst.p.friction,
+        worst.p.seed,
+        worst.max_after * 1e3
     );
-    let above = results.iter().filter(|r| r.1 > a.bound).count();
+    let above = results.iter().filter(|r| r.max_after > a.bound).count();
     println!("bound {:.1} mm: {above} of {} runs above it", a.bound * 1e3, a.runs);
     Ok(above == 0)
 }
