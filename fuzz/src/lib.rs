@@ -9,7 +9,7 @@
 //!   infinities, huge and tiny values included) with resets and save/load round trips.
 //!   `step` never panics, every output is finite, `||W||_F <= w_max` (an exact norm
 //!   computed here), a refused step changes nothing, every state the controller reaches
-//!   saves and loads back, and (without dormancy) the loaded copy steps bit-identically.
+//!   saves and loads back, and the loaded copy steps bit-identically (dormancy included).
 
 use omr_core::nalgebra::SMatrix;
 use omr_core::{Controller, Output, Real};

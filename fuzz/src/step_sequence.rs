@@ -6,8 +6,8 @@
 //! `Controller::new` refuses end the case. Actions between steps: a step repeated up to
 //! 32 times (so that clocks, fades, windows and sleep timers are reached), `reset`,
 //! `reset_to_prior`, and a save/load round trip into a fresh controller of the same
-//! config, which then steps alongside and (without dormancy, whose bookkeeping format
-//! version 1 does not carry) must agree bit for bit.
+//! config, which then steps alongside and must agree bit for bit (dormancy included:
+//! format version 2 carries its bookkeeping).
 
 use arbitrary::Arbitrary;
 use omr_core::nalgebra::{SVector, Vector3};
@@ -237,7 +237,7 @@ fn run_on<T: Real, const K: usize>(case: &Case) {
                     panic!("step {i}: a state the controller reached itself does not load back: {e:?}");
                 }
                 assert!(snapshot(&fresh).0 == buf, "step {i}: the loaded state saves different bytes");
-                twin = cfg.dormancy.is_none().then_some(fresh);
+                twin = Some(fresh);
             }
         }
         for r in 0..reps {

@@ -129,8 +129,8 @@ pub struct Controller<T: Real, const K: usize> {
     /// Per slot: a permanent id (slots move when neurons sleep and wake).
     ids: [u32; K],
     /// Per id: its slot, the inverse of `ids`, kept in step by every swap. Only used while
-    /// some neuron sleeps; rebuilt from `ids` when one falls asleep with all awake, so code
-    /// that replaces `ids` wholesale must leave every neuron awake (as a load does).
+    /// some neuron sleeps; rebuilt from `ids` when one falls asleep with all awake, and by
+    /// a load (which replaces `ids` wholesale).
     rows: [u32; K],
     /// The id the round-robin wake test (rule 3) looks at next.
     wake_cursor: usize,

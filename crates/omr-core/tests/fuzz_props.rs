@@ -13,8 +13,8 @@
 //!   sequence of inputs and `dt` from the same values, with repeats, resets and save/load
 //!   round trips. `step` never panics, every output is finite, `||W||_F <= w_max` (an
 //!   exact norm computed here), a refused step returns zero and changes nothing, every
-//!   state reached saves and loads back, and the loaded copy (without dormancy, which
-//!   format version 1 does not carry) steps bit-identically.
+//!   state reached saves and loads back, and the loaded copy (dormancy, its bookkeeping
+//!   and the rest of the state included since format version 2) steps bit-identically.
 //!
 //! `FUZZ_PROPS_CASES=N` runs `N` cases per property instead of the few hundred here.
 //! Three bugs these properties found are fixed and kept as regressions:
@@ -411,7 +411,7 @@ fn run_sequence<T: Real>(tw: &Tweak, steps: &[StepCase]) -> Result<(), TestCaseE
                 let r = fresh.load(&buf[..n]);
                 prop_assert!(r.is_ok(), "step {}: a state the controller reached does not load back: {:?}", i, r);
                 prop_assert!(snapshot(&fresh).0 == buf, "step {}: the loaded state saves different bytes", i);
-                twin = cfg.dormancy.is_none().then_some(fresh);
+                twin = Some(fresh);
             }
         }
         for r in 0..reps {

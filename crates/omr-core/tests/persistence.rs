@@ -12,14 +12,20 @@
 //!   a clone): every single-bit flip of a saved buffer (all bits, K = 25, f32 and f64),
 //!   every shorter length, longer buffers, another K or scalar type, other header values,
 //!   and crafted buffers with a valid CRC holding NaN or infinities, bad widths, negative
-//!   times, or weights above `w_max`.
+//!   times, weights above `w_max`, a `||W||^2` that is not the weights', dormancy
+//!   bookkeeping that is not a valid pool (ids not a permutation, awake above K, a wake
+//!   cursor out of range, flags other than 0 or 1), a saturated wrench stored with the
+//!   flag off, sleeping neurons for a controller without dormancy; and version 1 buffers.
+//! - The dormancy bookkeeping and the anti-windup memory round-trip (awake count, ids,
+//!   the next steps bit-identical); the closed-loop resume is `persistence_resume.rs`.
 
 mod common;
 
 use common::{Rng, output_bits, state_bits};
 use omr_core::nalgebra::{SMatrix, SVector};
 use omr_core::{
-    Config, Controller, Divergence, Dormancy, INPUTS, Input, PaperController, PdAssist, PersistError, Real, persist,
+    Config, Controller, Divergence, Dormancy, Faults, INPUTS, Input, PaperController, PdAssist, PersistError, Real,
+    WheelLayout, persist,
 };
 
 // ---------------------------------------------------------------------------------------
@@ -102,6 +108,15 @@ struct Layout {
     elapsed: usize,
     elapsed_c: usize,
     diverging: usize,
+    leak: usize,
+    stamps: usize,
+    w_norm2: usize,
+    sat_tau: usize,
+    ids: usize,
+    awake: usize,
+    cursor: usize,
+    used: usize,
+    saturated: usize,
     crc: usize,
 }
 
@@ -116,7 +131,16 @@ fn layout<T: Real, const K: usize>() -> Layout {
     let elapsed = prior_weights + 3 * K * b;
     let elapsed_c = elapsed + b;
     let diverging = elapsed_c + b;
-    let crc = diverging + b;
+    let leak = diverging + b;
+    let stamps = leak + 3 * K * b;
+    let w_norm2 = stamps + K * b;
+    let sat_tau = w_norm2 + b;
+    let ids = sat_tau + 3 * b;
+    let awake = ids + 4 * K;
+    let cursor = awake + 4;
+    let used = cursor + 4;
+    let saturated = used + K;
+    let crc = saturated + 1;
     assert_eq!(crc + 4, Controller::<T, K>::STATE_BYTES);
     Layout {
         b,
@@ -129,6 +153,15 @@ fn layout<T: Real, const K: usize>() -> Layout {
         elapsed,
         elapsed_c,
         diverging,
+        leak,
+        stamps,
+        w_norm2,
+        sat_tau,
+        ids,
+        awake,
+        cursor,
+        used,
+        saturated,
         crc,
     }
 }
@@ -141,13 +174,16 @@ fn get<T: Real>(buf: &[u8], at: usize) -> T {
     T::read_le(&buf[at..]).unwrap()
 }
 
-/// Every scalar readable through the public API, as bits: centres, widths, weights,
-/// `phi` and `||W||` (`state_bits`), the prior's centres, widths and weights, `elapsed`.
+/// Everything readable through the public API, as bits: centres, widths, weights,
+/// `phi` and `||W||` (`state_bits`), the prior's centres, widths and weights, `elapsed`,
+/// the awake count and the neuron ids.
 fn public_bits<T: Real, const K: usize>(c: &Controller<T, K>) -> Vec<u64> {
     let mut v = state_bits(c);
     let p = c.prior();
     let all = p.centres().iter().chain(p.widths().iter()).chain(p.weights().iter());
     v.extend(all.chain(core::iter::once(&c.elapsed())).map(|x| x.to_f64().to_bits()));
+    v.push(c.awake() as u64);
+    v.extend(c.neuron_ids().iter().map(|&i| u64::from(i)));
     v
 }
 
@@ -259,26 +295,89 @@ fn round_trip_with_the_paper_config_and_no_prior() {
     }
 }
 
-/// Version 1 does not carry the dormancy bookkeeping: a loaded controller has every
-/// neuron awake, the weights in the stored row order, and steps on finite.
+/// A mecanum layout whose 3 N m limit the random inputs below reach often.
+fn wheels<T: Real>() -> WheelLayout<T, 4> {
+    WheelLayout::mecanum(T::of(0.3), T::of(0.25), T::of(0.1), T::of(3.0)).unwrap()
+}
+
+/// The dormancy config of the tests: neurons fall asleep after 10 ms far.
+fn dormant_config<T: Real>(w_max: f64) -> Config<T> {
+    Config { dormancy: Some(Dormancy { sleep_after: T::of(0.01), ..Dormancy::default() }), ..config(w_max) }
+}
+
+/// Inputs that wander: each entry a random walk within +-`bound` (steps of 1 % of it),
+/// so that neurons are near the input long enough to learn, then fall behind.
+struct Walk([f64; 15], f64);
+
+impl Walk {
+    fn new(bound: f64) -> Self {
+        Self([0.0; 15], bound)
+    }
+
+    fn next<T: Real>(&mut self, rng: &mut Rng) -> Input<T> {
+        for x in &mut self.0 {
+            *x = (*x + rng.sym(0.01 * self.1)).clamp(-self.1, self.1);
+        }
+        let r: common::Raw = core::array::from_fn(|v| core::array::from_fn(|j| self.0[3 * v + j]));
+        common::input_of(&r)
+    }
+}
+
+/// A controller with dormancy, stepped through `step_with_wheels` on wandering inputs
+/// until (after `steps` at least) some neurons sleep, the weights are not zero and the
+/// last allocation saturated.
+fn dormant<T: Real, const K: usize>(seed: u64, steps: usize) -> Controller<T, K> {
+    let mut rng = Rng::new(seed);
+    let mut walk = Walk::new(3.0);
+    let w = wheels::<T>();
+    let mut c = Controller::<T, K>::new(dormant_config(50.0)).unwrap();
+    for i in 0..steps + 20_000 {
+        let (_, a) = c.step_with_wheels(&walk.next(&mut rng), T::of(0.001), &w);
+        if i >= steps && a.saturated() && c.awake() < K && c.awake() > 0 && c.weight_norm() > T::of(0.1) {
+            return c;
+        }
+    }
+    panic!("no saturated step with sleeping neurons and non-zero weights");
+}
+
+/// The dormancy bookkeeping and the anti-windup memory survive a save and load into a
+/// fresh controller: awake count, ids, and the following steps (with the wheels) bit for
+/// bit, sleeps, wakes and placements included.
 #[test]
-fn dormancy_restarts_all_awake_after_a_load() {
-    let cfg = Config::<f64> { dormancy: Some(Dormancy { sleep_after: 0.01, ..Dormancy::default() }), ..config(50.0) };
-    let mut a = Controller::<f64, 25>::new(cfg).unwrap();
-    let mut rng = Rng::new(21);
-    for _ in 0..300 {
-        a.step(&random_input(&mut rng, 3.0), 0.001);
+fn dormancy_and_saturation_round_trip() {
+    fn check<T: Real, const K: usize>(seed: u64) {
+        let mut a = dormant::<T, K>(seed, 300);
+        let bytes = saved(&a);
+        let l = layout::<T, K>();
+        assert_eq!(bytes[l.saturated], 1, "saved right after a saturated allocation");
+        assert_eq!(u32::from_le_bytes(bytes[l.awake..l.awake + 4].try_into().unwrap()) as usize, a.awake());
+        let mut b = Controller::<T, K>::new(dormant_config(50.0)).unwrap();
+        b.load(&bytes).unwrap();
+        assert_eq!(saved(&b), bytes);
+        assert_eq!(b.awake(), a.awake());
+        assert_eq!(b.neuron_ids(), a.neuron_ids());
+        assert!(b.neuron_ids() != &core::array::from_fn::<u32, K, _>(|i| i as u32), "rows have moved");
+        let w = wheels::<T>();
+        let mut rng = Rng::new(seed + 1);
+        let mut walk = Walk::new(3.0);
+        let (mut held, mut moved, mut awake) = (0, 0, a.awake());
+        for i in 0..2000 {
+            let inp = walk.next::<T>(&mut rng);
+            let (oa, aa) = a.step_with_wheels(&inp, T::of(0.001), &w);
+            let (ob, ab) = b.step_with_wheels(&inp, T::of(0.001), &w);
+            assert_eq!(output_bits(&oa), output_bits(&ob), "step {i} after the load");
+            assert_eq!(oa.awake, ob.awake, "step {i}");
+            assert_eq!(aa.torques, ab.torques, "step {i}");
+            held += usize::from(oa.faults.contains(Faults::ANTI_WINDUP));
+            moved += usize::from(oa.awake != awake);
+            awake = oa.awake;
+        }
+        assert!(held > 0 && moved > 0, "anti-windup held {held} steps, the awake count moved {moved} times");
+        assert_eq!(saved(&a), saved(&b));
     }
-    let mut b = Controller::<f64, 25>::new(cfg).unwrap();
-    b.load(&saved(&a)).unwrap();
-    assert_eq!(b.awake(), 25);
-    assert_eq!(b.neuron_ids(), &core::array::from_fn::<u32, 25, _>(|i| i as u32));
-    assert_eq!(b.weights(), a.weights());
-    for _ in 0..100 {
-        let o = b.step(&random_input(&mut rng, 3.0), 0.001);
-        assert!(o.tau.iter().all(|x| x.is_finite()));
-        assert!(b.weight_norm() <= 50.0);
-    }
+    check::<f64, 25>(21);
+    check::<f32, 25>(22);
+    check::<f64, 7>(23);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -290,8 +389,8 @@ fn format_matches_the_table<T: Real, const K: usize>() {
     let l = layout::<T, K>();
     assert_eq!(&buf[0..4], b"OMRS");
     assert_eq!(&buf[0..4], &persist::MAGIC);
-    assert_eq!(u16::from_le_bytes([buf[4], buf[5]]), 1);
-    assert_eq!(persist::VERSION, 1);
+    assert_eq!(u16::from_le_bytes([buf[4], buf[5]]), 2);
+    assert_eq!(persist::VERSION, 2);
     assert_eq!(usize::from(buf[6]), l.b);
     assert_eq!(buf[7], 0);
     assert_eq!(u32::from_le_bytes(buf[8..12].try_into().unwrap()) as usize, K);
@@ -313,8 +412,53 @@ fn format_matches_the_table<T: Real, const K: usize>() {
         }
     }
     assert!(same(l.elapsed, c.elapsed()));
+    // Without dormancy: every neuron awake in its own row, never stamped, never used;
+    // no saturation memory after plain steps; the leak target is the prior.
+    for i in 0..K {
+        assert_eq!(u32_at(&buf, l.ids + 4 * i), i as u32);
+        assert!(same(l.stamps + i * b, T::zero()));
+        assert_eq!(buf[l.used + i], 0);
+        for j in 0..3 {
+            assert!(same(l.leak + (j * K + i) * b, c.prior().weights()[(i, j)]));
+        }
+    }
+    assert_eq!(u32_at(&buf, l.awake), K as u32);
+    assert_eq!(u32_at(&buf, l.cursor), 0);
+    assert_eq!(buf[l.saturated], 0);
+    assert!(buf[l.sat_tau..l.ids].iter().all(|&x| x == 0), "no saturation: +0 wrenches");
+    assert_eq!(T::sqrt_fast(get::<T>(&buf, l.w_norm2)).to_f64().to_bits(), c.weight_norm().to_f64().to_bits());
     let stored = u32::from_le_bytes(buf[l.crc..].try_into().unwrap());
     assert_eq!(stored, crc32(&buf[..l.crc]), "CRC-32/IEEE of everything before it");
+}
+
+fn u32_at(buf: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes(buf[at..at + 4].try_into().unwrap())
+}
+
+/// The dormancy sections of a controller whose neurons sleep, wake and are placed.
+fn dormancy_sections_match_the_table<T: Real, const K: usize>() {
+    let c = dormant::<T, K>(35, 500);
+    let buf = saved(&c);
+    let l = layout::<T, K>();
+    let b = l.b;
+    let get_t = |at: usize| get::<T>(&buf, at).to_f64();
+    let ids: Vec<u32> = (0..K).map(|i| u32_at(&buf, l.ids + 4 * i)).collect();
+    assert_eq!(ids.as_slice(), c.neuron_ids().as_slice());
+    assert_eq!(u32_at(&buf, l.awake) as usize, c.awake());
+    assert!((u32_at(&buf, l.cursor) as usize) < K);
+    assert!(buf[l.used..l.used + K].iter().all(|&u| u <= 1));
+    assert!(buf[l.used..l.used + K].contains(&1), "some neuron was used");
+    for i in 0..K {
+        let st = get_t(l.stamps + i * b);
+        assert!(st >= 0.0 && st <= c.elapsed().to_f64(), "stamp {i} = {st}");
+        // The leak target's row is the prior's, or zero where novelty placed a neuron.
+        let leak: Vec<f64> = (0..3).map(|j| get_t(l.leak + (j * K + i) * b)).collect();
+        let prior: Vec<f64> = (0..3).map(|j| c.prior().weights()[(i, j)].to_f64()).collect();
+        assert!(leak == prior || leak == [0.0; 3], "leak row {i}: {leak:?} against the prior's {prior:?}");
+    }
+    assert_eq!(buf[l.saturated], 1);
+    assert!((0..3).any(|j| get_t(l.sat_tau + j * b) != 0.0), "the saturated wrench is stored");
+    assert_eq!(T::sqrt_fast(get::<T>(&buf, l.w_norm2)).to_f64().to_bits(), c.weight_norm().to_f64().to_bits());
 }
 
 #[test]
@@ -323,8 +467,13 @@ fn saved_bytes_follow_the_format_table() {
     format_matches_the_table::<f32, 25>();
     format_matches_the_table::<f64, 25>();
     format_matches_the_table::<f64, 3>();
-    assert_eq!(PaperController::<f32>::STATE_BYTES, 3232);
-    assert_eq!(PaperController::<f64>::STATE_BYTES, 6444);
+    dormancy_sections_match_the_table::<f32, 25>();
+    dormancy_sections_match_the_table::<f64, 25>();
+    dormancy_sections_match_the_table::<f64, 9>();
+    // 16 + (36 K + 7) B + 5 K + 9 + 4 at K = 25.
+    assert_eq!(PaperController::<f32>::STATE_BYTES, 16 + 907 * 4 + 125 + 13);
+    assert_eq!(PaperController::<f32>::STATE_BYTES, 3782);
+    assert_eq!(PaperController::<f64>::STATE_BYTES, 7410);
 }
 
 #[test]
@@ -372,14 +521,14 @@ fn every_bit_flip_is_refused<T: Real, const K: usize>() -> usize {
 #[test]
 fn every_single_bit_flip_is_refused_f32() {
     let t = std::time::Instant::now();
-    assert_eq!(every_bit_flip_is_refused::<f32, 25>(), 8 * 3232);
+    assert_eq!(every_bit_flip_is_refused::<f32, 25>(), 8 * 3782);
     eprintln!("f32: every single-bit flip refused in {:?}", t.elapsed());
 }
 
 #[test]
 fn every_single_bit_flip_is_refused_f64() {
     let t = std::time::Instant::now();
-    assert_eq!(every_bit_flip_is_refused::<f64, 25>(), 8 * 6444);
+    assert_eq!(every_bit_flip_is_refused::<f64, 25>(), 8 * 7410);
     eprintln!("f64: every single-bit flip refused in {:?}", t.elapsed());
 }
 
@@ -465,7 +614,15 @@ fn other_header_values_are_refused_even_with_a_valid_crc() {
     };
     refuse(&mut c, &edit(0, b"OMRT"), PersistError::BadMagic, "magic");
     refuse(&mut c, &edit(0, b"omrs"), PersistError::BadMagic, "magic, lower case");
-    refuse(&mut c, &edit(4, &2u16.to_le_bytes()), PersistError::UnsupportedVersion { found: 2 }, "version 2");
+    refuse(&mut c, &edit(4, &3u16.to_le_bytes()), PersistError::UnsupportedVersion { found: 3 }, "version 3");
+    refuse(&mut c, &edit(4, &1u16.to_le_bytes()), PersistError::UnsupportedVersion { found: 1 }, "version 1");
+    // A whole version-1 state (its layout: the sections up to `diverging`, then the CRC).
+    let l = layout::<f64, 25>();
+    let mut v1 = good[..l.leak].to_vec();
+    v1[4..6].copy_from_slice(&1u16.to_le_bytes());
+    v1.extend(crc32(&v1).to_le_bytes());
+    assert_eq!(v1.len(), 16 + (32 * 25 + 3) * 8 + 4, "the size of a version-1 state");
+    refuse(&mut c, &v1, PersistError::UnsupportedVersion { found: 1 }, "a version-1 state");
     refuse(&mut c, &edit(4, &0u16.to_le_bytes()), PersistError::UnsupportedVersion { found: 0 }, "version 0");
     refuse(&mut c, &edit(6, &[2]), PersistError::ScalarMismatch { found: 2, expected: 8 }, "scalar tag 2");
     refuse(&mut c, &edit(7, &[1]), PersistError::BadReserved { found: 1 }, "reserved byte");
@@ -507,6 +664,10 @@ fn crafted_contents<T: Real, const K: usize>() {
         ("elapsed", l.elapsed, 1),
         ("elapsed_c", l.elapsed_c, 1),
         ("diverging", l.diverging, 1),
+        ("leak", l.leak, 3 * K),
+        ("stamps", l.stamps, K),
+        ("w_norm2", l.w_norm2, 1),
+        ("saturated.tau", l.sat_tau, 3),
     ];
     for (what, at, len) in sections {
         for idx in [0, len / 2, len - 1] {
@@ -532,7 +693,7 @@ fn crafted_contents<T: Real, const K: usize>() {
         refuse(&mut c, &craft(at, huge), PersistError::BadWidth { what, index: 0 }, "huge");
     }
     // Negative times (and -0, which is not negative).
-    for (what, at) in [("elapsed", l.elapsed), ("diverging", l.diverging)] {
+    for (what, at) in [("elapsed", l.elapsed), ("diverging", l.diverging), ("stamps", l.stamps + (K - 1) * l.b)] {
         refuse(&mut c, &craft(at, t(-1e-3)), PersistError::Negative { what }, what);
         let mut d = c.clone();
         d.load(&craft(at, t(-0.0))).unwrap();
@@ -548,6 +709,109 @@ fn non_finite_values_bad_widths_and_negative_times_are_refused_with_a_valid_crc(
     crafted_contents::<f64, 8>();
 }
 
+/// The dormancy sections, `||W||^2` and the anti-windup memory, crafted with a valid CRC.
+fn crafted_bookkeeping<T: Real, const K: usize>() {
+    let t = T::of;
+    let mut c = dormant::<T, K>(131, 300);
+    let good = saved(&c);
+    let l = layout::<T, K>();
+    let craft = |edits: &[(usize, &[u8])]| {
+        let mut b = good.clone();
+        for &(at, bytes) in edits {
+            b[at..at + bytes.len()].copy_from_slice(bytes);
+        }
+        fix_crc(&mut b);
+        b
+    };
+    let scalar = |x: T| {
+        let mut v = vec![0u8; l.b];
+        x.write_le(&mut v);
+        v
+    };
+    let ids: Vec<u32> = c.neuron_ids().to_vec();
+    let awake = c.awake();
+    assert!(awake > 0 && awake < K);
+
+    // Ids: a repeat (row K-1 takes row 0's id), an id out of range, u32::MAX.
+    let id0 = ids[0].to_le_bytes();
+    let at_last = l.ids + 4 * (K - 1);
+    refuse(&mut c, &craft(&[(at_last, &id0)]), PersistError::NotAPermutation { index: K - 1 }, "repeated id");
+    let kk = (K as u32).to_le_bytes();
+    refuse(&mut c, &craft(&[(l.ids + 4, &kk)]), PersistError::NotAPermutation { index: 1 }, "id K");
+    let max = u32::MAX.to_le_bytes();
+    refuse(&mut c, &craft(&[(l.ids, &max)]), PersistError::NotAPermutation { index: 0 }, "id u32::MAX");
+    // Two ids exchanged is still a permutation: accepted, and the ids follow.
+    let (a0, a1) = (ids[0].to_le_bytes(), ids[1].to_le_bytes());
+    let mut d = c.clone();
+    d.load(&craft(&[(l.ids, &a1), (l.ids + 4, &a0)])).unwrap();
+    assert_eq!((d.neuron_ids()[0], d.neuron_ids()[1]), (ids[1], ids[0]));
+
+    // Counts.
+    let over = |what, found: u32, max: usize| PersistError::OutOfRange { what, found: found.into(), max: max as u64 };
+    let k1 = (K as u32 + 1).to_le_bytes();
+    refuse(&mut c, &craft(&[(l.awake, &k1)]), over("awake", K as u32 + 1, K), "awake K + 1");
+    refuse(&mut c, &craft(&[(l.cursor, &kk)]), over("wake_cursor", K as u32, K - 1), "cursor K");
+    refuse(&mut c, &craft(&[(l.cursor, &max)]), over("wake_cursor", u32::MAX, K - 1), "cursor u32::MAX");
+    // Every neuron awake, or none, is a valid pool.
+    let mut d = c.clone();
+    d.load(&craft(&[(l.awake, &kk)])).unwrap();
+    assert_eq!(d.awake(), K);
+    d.load(&craft(&[(l.awake, &0u32.to_le_bytes())])).unwrap();
+    assert_eq!(d.awake(), 0);
+
+    // Flags.
+    let flag = |what, index, found| PersistError::BadFlag { what, index, found };
+    refuse(&mut c, &craft(&[(l.used + K / 2, &[2])]), flag("used", K / 2, 2), "used = 2");
+    refuse(&mut c, &craft(&[(l.used, &[0xff])]), flag("used", 0, 0xff), "used = 255");
+    refuse(&mut c, &craft(&[(l.saturated, &[2])]), flag("saturated", 0, 2), "saturated = 2");
+    // The flag off with a wrench stored; the flag off with +0 wrenches loads (and -0 does not).
+    let inconsistent = |what| PersistError::Inconsistent { what };
+    assert_eq!(good[l.saturated], 1);
+    refuse(&mut c, &craft(&[(l.saturated, &[0])]), inconsistent("saturated.tau"), "wrench without the flag");
+    let zeros = vec![0u8; 3 * l.b];
+    let mut d = c.clone();
+    d.load(&craft(&[(l.saturated, &[0]), (l.sat_tau, &zeros)])).unwrap();
+    let neg0 = scalar(t(-0.0));
+    let b = craft(&[(l.saturated, &[0]), (l.sat_tau, &zeros), (l.sat_tau + l.b, &neg0)]);
+    refuse(&mut c, &b, inconsistent("saturated.tau"), "-0 without the flag");
+
+    // ||W||^2: negative, above w_max^2, not the weights' sum of squares (by a little and
+    // by a lot); a few ulps off is summation order and loads.
+    let n2 = get::<T>(&good, l.w_norm2);
+    refuse(&mut c, &craft(&[(l.w_norm2, &scalar(t(-1.0)))]), PersistError::Negative { what: "w_norm2" }, "negative");
+    let above = PersistError::AboveWeightBound { what: "w_norm2" };
+    refuse(&mut c, &craft(&[(l.w_norm2, &scalar(t(50.0 * 50.0 * 1.01)))]), above, "above w_max^2");
+    for f in [1.001, 0.999, 2.0, 0.0] {
+        let b = craft(&[(l.w_norm2, &scalar(n2 * t(f)))]);
+        refuse(&mut c, &b, inconsistent("w_norm2"), &format!("||W||^2 times {f}"));
+    }
+    let mut d = c.clone();
+    let ulps = n2 * (T::one() + t(4.0) * T::EPS);
+    d.load(&craft(&[(l.w_norm2, &scalar(ulps))])).unwrap();
+    assert_eq!(d.weight_norm().to_f64().to_bits(), T::sqrt_fast(ulps).to_f64().to_bits(), "held as stored");
+
+    // The leak target above w_max.
+    let big = scalar(t(60.0));
+    let b = craft(&[(l.leak + l.b, &big)]);
+    refuse(&mut c, &b, PersistError::AboveWeightBound { what: "leak" }, "leak above w_max");
+
+    // Sleeping neurons into a controller without dormancy; with every neuron awake it loads.
+    let mut plain = Controller::<T, K>::new(config(50.0)).unwrap();
+    let want = PersistError::SleepingWithoutDormancy { awake: awake as u64, neurons: K as u64 };
+    refuse(&mut plain, &good, want, "sleeping neurons without dormancy");
+    plain.load(&craft(&[(l.awake, &kk)])).unwrap();
+    assert_eq!(plain.awake(), K);
+
+    c.load(&good).unwrap();
+}
+
+#[test]
+fn bad_bookkeeping_is_refused_with_a_valid_crc() {
+    crafted_bookkeeping::<f32, 25>();
+    crafted_bookkeeping::<f64, 25>();
+    crafted_bookkeeping::<f64, 9>();
+}
+
 fn weights_above_w_max<T: Real, const K: usize>() {
     let t = T::of;
     let w_max = 10.0;
@@ -559,6 +823,10 @@ fn weights_above_w_max<T: Real, const K: usize>() {
             let mut b = good.clone();
             for i in 0..3 * K {
                 put(&mut b, at + i * l.b, t(w(i)));
+            }
+            // The stored ||W||^2 follows the online weights (it is checked against them).
+            if what == "net.weights" {
+                put(&mut b, l.w_norm2, t((0..3 * K).map(|i| w(i) * w(i)).sum::<f64>()));
             }
             fix_crc(&mut b);
             b
@@ -606,6 +874,11 @@ fn errors_display_and_are_errors() {
         PersistError::Negative { what: "elapsed" },
         PersistError::BadWidth { what: "prior.widths", index: 3 },
         PersistError::AboveWeightBound { what: "net.weights" },
+        PersistError::Inconsistent { what: "w_norm2" },
+        PersistError::NotAPermutation { index: 7 },
+        PersistError::OutOfRange { what: "awake", found: 26, max: 25 },
+        PersistError::BadFlag { what: "used", index: 4, found: 2 },
+        PersistError::SleepingWithoutDormancy { awake: 3, neurons: 25 },
     ];
     let texts: Vec<String> = all.iter().map(|e| e.to_string()).collect();
     for (e, s) in all.iter().zip(&texts) {
@@ -616,4 +889,9 @@ fn errors_display_and_are_errors() {
     assert_eq!(unique.len(), texts.len(), "{texts:#?}");
     assert!(texts[5].contains("24") && texts[5].contains("25") && texts[5].contains("neurons"));
     assert!(texts[11].contains("prior.widths[3]"));
+    assert!(texts[13].contains("w_norm2"));
+    assert!(texts[14].contains("ids[7]"));
+    assert!(texts[15].contains("awake") && texts[15].contains("26") && texts[15].contains("25"));
+    assert!(texts[16].contains("used[4]") && texts[16].contains('2'));
+    assert!(texts[17].contains('3') && texts[17].contains("25") && texts[17].contains("dormancy"));
 }

@@ -7,42 +7,50 @@
 //!
 //! # What is saved
 //!
-//! Everything adaptation changes: the online network B and the prior A (centres, widths,
-//! weights of each), the operation clock (`elapsed`, the PD fade clock, with the
-//! compensation term of its Kahan sum) and the divergence monitor's timer. Not saved,
-//! because the loading side recomputes or owns them, or they only concern the last step:
+//! Everything the next steps depend on, so that a controller that loads a state and then
+//! steps produces bit-identical outputs to the one that saved it (and saves the same
+//! bytes again), given the same config and inputs, with or without dormancy, with
+//! [`Controller::step`] or [`Controller::step_with_wheels`]:
+//!
+//! - the online network B and the prior A (centres, widths, weights of each) and the leak
+//!   target of `leak_to_prior` (the prior's weights with the rows that novelty re-placed
+//!   zeroed);
+//! - the operation clock (`elapsed`, the PD fade clock, with the compensation term of its
+//!   Kahan sum) and the divergence monitor's timer;
+//! - `||W||_F^2` as the controller holds it (the step accumulates it in the order of its
+//!   passes, awake rows first, which can differ from a fresh sum in the last bits);
+//! - the anti-windup memory of [`Controller::step_with_wheels`] (whether the last
+//!   allocation saturated, and the wrench that did);
+//! - the dormancy bookkeeping ([`Dormancy`](crate::Dormancy)): the number awake (the
+//!   awake neurons are rows `0..awake`), each row's permanent id, its stamp (when it was
+//!   last near, or fell asleep), whether it was ever used, and the id the round-robin wake
+//!   test looks at next.
+//!
+//! Not saved, because the loading side recomputes or owns them, or they only concern the
+//! last step and the next step recomputes them before reading them:
 //!
 //! - the [`Config`](crate::Config): the loading controller keeps its own, and the loaded
 //!   weights must be within *its* `w_max`;
 //! - `1 / (2 sigma^2)` per neuron, recomputed from the widths with the same function
 //!   the width setters use (so it is bit-identical to the saving side's);
-//! - `||W||_F^2`, recomputed from the weights in the order the step uses;
+//! - the sleeping rows' sum of squares (recomputed from the weights and `awake`), the
+//!   id-to-row map (the inverse of the ids) and the count of never-used neurons (from
+//!   the used flags);
 //! - the last step's activations `phi` ([`Controller::phi`]), which read zero after a
-//!   load, as after [`Controller::reset`]; the next step recomputes them;
-//! - whether the last [`Controller::step_with_wheels`] saturated (its anti-windup
-//!   memory): cleared, as by a reset;
-//! - in this version, the dormancy bookkeeping ([`Dormancy`](crate::Dormancy)): which
-//!   neurons are awake, their idle clocks, whether each was ever used, the neuron ids.
-//!   After a load every neuron is awake, in the stored row order (ids `0..K`), counted
-//!   as used and as last near at the loaded `elapsed`; dormancy then puts the far ones
-//!   back to sleep after `sleep_after`. The leak target of `leak_to_prior` is the loaded
-//!   prior's weights (rows that novelty re-placed are no longer zeroed in it).
+//!   load, as after [`Controller::reset`].
 //!
-//! Without dormancy (the default), a controller that loads a state and then steps
-//! produces bit-identical outputs to the one that saved it, given the same config and
-//! inputs (with `step_with_wheels`, from the first step after one that did not saturate).
-//!
-//! # Format, version 1
+//! # Format, version 2
 //!
 //! All integers and scalars little-endian. `B` is the scalar size (4 for `f32`, 8 for
 //! `f64`), `K` the neuron count. Matrices are stored column-major (as nalgebra holds
 //! them): the `K` entries of column 0 (input 0 of every centre, or output `Fx` of every
-//! weight row), then column 1, and so on.
+//! weight row), then column 1, and so on. Per-neuron sections are in row order (rows move
+//! when neurons sleep and wake; the ids say which neuron each row holds).
 //!
 //! | offset | size | field | value |
 //! |---|---|---|---|
 //! | 0 | 4 | magic | `b"OMRS"` |
-//! | 4 | 2 | format version | `u16`, 1 |
+//! | 4 | 2 | format version | `u16`, 2 |
 //! | 6 | 1 | scalar tag | `u8`, 4 (`f32`) or 8 (`f64`): `B` |
 //! | 7 | 1 | reserved | `u8`, 0 |
 //! | 8 | 4 | neurons | `u32`, `K` |
@@ -57,43 +65,77 @@
 //! | | `B` | elapsed | seconds of operation |
 //! | | `B` | elapsed compensation | what the Kahan sum of `elapsed` last rounded off |
 //! | | `B` | diverging | seconds `\|\|s\|\|` has been above the divergence bound |
+//! | | `3 K B` | leak target | `K x 3`, column-major |
+//! | | `K B` | stamps | seconds of operation, per row |
+//! | | `B` | `\|\|W\|\|_F^2` | as held by the controller |
+//! | | `3 B` | saturated wrench | `[Fx, Fy, Mz]` of the last saturated allocation, zeros if none |
+//! | | `4 K` | ids | `u32` per row, a permutation of `0..K` |
+//! | | `4` | awake | `u32`, at most `K` |
+//! | | `4` | wake cursor | `u32`, below `K` (0 when `K = 0`) |
+//! | | `K` | used | `u8` per row, 0 or 1 |
+//! | | `1` | saturated | `u8`, 0 or 1 |
 //! | `STATE_BYTES - 4` | 4 | CRC-32 | `u32`, IEEE (zlib, `CRC_32_ISO_HDLC`) of every byte before it |
 //!
-//! So `STATE_BYTES = 16 + (32 K + 3) B + 4`: 3 232 bytes for `f32` and 6 444 for `f64`
-//! at `K = 25`.
+//! So `STATE_BYTES = 16 + (36 K + 7) B + 5 K + 9 + 4`: 3 782 bytes for `f32` and 7 410
+//! for `f64` at `K = 25`.
+//!
+//! **Version 1** (the same layout up to `diverging`, without the dormancy bookkeeping,
+//! the leak target, `||W||^2` and the anti-windup memory) **is refused** with
+//! [`PersistError::UnsupportedVersion`]: it cannot resume bit-identically (after such a
+//! load every neuron was awake and counted as used, so a dormant controller behaved
+//! differently from the one that saved it), and no reading rule could make up what it
+//! does not hold. A v1 state's networks and clocks are at the offsets above; a caller
+//! that wants them must read them itself and use the setters.
 //!
 //! # What a load refuses
 //!
 //! In this order, with the first failure reported ([`PersistError`]): a wrong magic, a
-//! version other than 1, another scalar type, a non-zero reserved byte, another `K`,
+//! version other than 2, another scalar type, a non-zero reserved byte, another `K`,
 //! input or output count; a buffer shorter than `STATE_BYTES` (truncated) or **longer**
 //! (trailing bytes: the format carries no length of its own, so a buffer that is not
 //! exactly what [`Controller::save`] wrote is refused rather than guessed at; pass
-//! `&buf[..n]` with the `n` that `save` returned); a CRC mismatch; then the contents:
-//! a non-finite centre, width or weight, a width whose `1 / (2 sigma^2)` is not a
-//! finite positive number, weights of either network with `||W||_F` above the loading
-//! controller's `w_max` (the prior is what a reset copies into B, so it must meet the
-//! bound too), a non-finite or negative `elapsed` or `diverging`, and a non-finite
-//! compensation term.
+//! `&buf[..n]` with the `n` that `save` returned); a CRC mismatch; then the contents,
+//! section by section in the order of the table:
+//!
+//! - a non-finite centre, width or weight, a width whose `1 / (2 sigma^2)` is not a
+//!   finite positive number, weights of either network with `||W||_F` above the loading
+//!   controller's `w_max` (the prior is what a reset copies into B, so it must meet the
+//!   bound too);
+//! - a non-finite or negative `elapsed` or `diverging`, a non-finite compensation term;
+//! - a non-finite leak target or one with `||.||_F` above `w_max` (the leak pulls the
+//!   weights toward it);
+//! - a non-finite or negative stamp;
+//! - a stored `||W||_F^2` that is not finite, is negative, has its square root above
+//!   `w_max`, or differs from the sum of squares of the stored weights by more than
+//!   summation order explains (`2 (3 K + 2) eps` relative, plus `3 K` times the smallest
+//!   normal number);
+//! - a non-finite saturated wrench;
+//! - ids that are not a permutation of `0..K` (the first row holding an id that is out of
+//!   range or repeated is named), `awake` above `K`, a wake cursor not below `K`;
+//! - a used flag or the saturated flag other than 0 or 1, a non-zero saturated wrench with
+//!   the flag at 0 (one state, one encoding: an accepted buffer saves back to the same
+//!   bytes);
+//! - sleeping neurons (`awake < K`) when the loading controller has no dormancy: it would
+//!   step over every row while counting the sleeping ones' weights twice.
 //!
 //! # Adding a section
 //!
-//! (For maintainers.) A later version appends sections, for instance per-neuron flags:
-//! one line in `save` (a `Writer` call), one parse line and one commit line in `load` (a
-//! `Reader` call, then the write into `self`), and its size in `payload_bytes`; bump
-//! [`VERSION`]. A unit test checks that save and load each consume exactly
-//! `STATE_BYTES`.
+//! (For maintainers.) A later version appends sections: one line in `save` (a `Writer`
+//! call), one parse line and one commit line in `load` (a `Reader` call, then the write
+//! into `self`), and its size in `payload_bytes`; bump [`VERSION`]. A unit test checks
+//! that save and load each consume exactly `STATE_BYTES`.
 //!
 //! # Resources
 //!
 //! `load` keeps one `K x 3` weight matrix on the stack, to compute `||W||_F` exactly as
-//! the step does before accepting (9.6 KB for `f64` at `K = 400`); nothing else of size
-//! `K` is copied. The CRC uses a 1 KB table in static memory.
+//! the step does before accepting (9.6 KB for `f64` at `K = 400`), and `K` flags to check
+//! that the ids are a permutation; nothing else of size `K` is copied. The CRC uses a 1 KB
+//! table in static memory.
 
 use core::fmt;
 use core::marker::PhantomData;
 
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, Vector3};
 
 use super::Controller;
 use crate::Real;
@@ -102,7 +144,7 @@ use crate::network::{self, INPUTS, Network};
 /// The first four bytes of every saved state.
 pub const MAGIC: [u8; 4] = *b"OMRS";
 /// The format version this code writes and reads.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Bytes before the payload.
 const HEADER: usize = 16;
 /// Bytes of the trailing CRC-32.
@@ -114,7 +156,7 @@ const OUTPUTS: usize = 3;
 /// A `static` so that its 1 KB table exists once and is never copied.
 static CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
-/// Payload bytes of format version 1 (between the header and the CRC). One term per section.
+/// Payload bytes of format version 2 (between the header and the CRC). One term per section.
 const fn payload_bytes(k: usize, b: usize) -> usize {
     let network = k * (INPUTS + 1 + OUTPUTS) * b;
     network // B
@@ -122,6 +164,15 @@ const fn payload_bytes(k: usize, b: usize) -> usize {
         + b // elapsed
         + b // elapsed_c
         + b // diverging
+        + k * OUTPUTS * b // leak target
+        + k * b // stamps
+        + b // w_norm2
+        + OUTPUTS * b // saturated wrench
+        + 4 * k // ids
+        + 4 // awake
+        + 4 // wake cursor
+        + k // used
+        + 1 // saturated flag
 }
 
 /// Why a [`Controller::save`] or [`Controller::load`] was refused. On a refused load the
@@ -205,8 +256,47 @@ pub enum PersistError {
     },
     /// Stored weights have `||W||_F` above the loading controller's `w_max`.
     AboveWeightBound {
-        /// `"net.weights"` or `"prior.weights"`.
+        /// `"net.weights"`, `"prior.weights"`, `"leak"` or `"w_norm2"`.
         what: &'static str,
+    },
+    /// A stored value contradicts the rest of the state: `"w_norm2"` (not the sum of
+    /// squares of the stored weights) or `"saturated.tau"` (a wrench stored with the
+    /// saturated flag at 0).
+    Inconsistent {
+        /// The field.
+        what: &'static str,
+    },
+    /// The stored neuron ids are not a permutation of `0..K`.
+    NotAPermutation {
+        /// The first row whose id is out of range or repeats an earlier row's.
+        index: usize,
+    },
+    /// A stored count or index is beyond its limit.
+    OutOfRange {
+        /// `"awake"` (at most `K`) or `"wake_cursor"` (below `K`).
+        what: &'static str,
+        /// The stored value.
+        found: u64,
+        /// The largest value allowed.
+        max: u64,
+    },
+    /// A stored flag is neither 0 nor 1.
+    BadFlag {
+        /// `"used"` or `"saturated"`.
+        what: &'static str,
+        /// Row of the flag (0 for `"saturated"`).
+        index: usize,
+        /// Its value.
+        found: u8,
+    },
+    /// The state has sleeping neurons but the loading controller has no
+    /// [`Dormancy`](crate::Dormancy): without it every row is stepped, and the sleeping
+    /// rows' weights would be counted twice in `||W||`.
+    SleepingWithoutDormancy {
+        /// Awake neurons in the state.
+        awake: u64,
+        /// `K`.
+        neurons: u64,
     },
 }
 
@@ -240,6 +330,20 @@ impl fmt::Display for PersistError {
             Self::AboveWeightBound { what } => {
                 write!(f, "state field `{what}`: Frobenius norm exceeds this controller's w_max")
             }
+            Self::Inconsistent { what } => write!(f, "state field `{what}` contradicts the rest of the state"),
+            Self::NotAPermutation { index } => {
+                write!(f, "state field `ids[{index}]` is out of range or repeated: ids must be a permutation of 0..K")
+            }
+            Self::OutOfRange { what, found, max } => {
+                write!(f, "state field `{what}` is {found}, at most {max} allowed")
+            }
+            Self::BadFlag { what, index, found } => {
+                write!(f, "state field `{what}[{index}]` is {found}, must be 0 or 1")
+            }
+            Self::SleepingWithoutDormancy { awake, neurons } => write!(
+                f,
+                "state has {awake} of {neurons} neurons awake, but this controller has no dormancy to keep the rest asleep"
+            ),
         }
     }
 }
@@ -288,6 +392,10 @@ impl<'a> Writer<'a> {
 
     fn scalar<T: Real>(&mut self, x: T) {
         self.scalars(core::slice::from_ref(&x));
+    }
+
+    fn u32(&mut self, x: u32) {
+        self.bytes(&x.to_le_bytes());
     }
 
     fn network<T: Real, const K: usize>(&mut self, net: &Network<T, K>) {
@@ -363,6 +471,30 @@ impl<'a> Reader<'a> {
         Scalars { bytes: self.take(n * T::BYTES), _t: PhantomData }
     }
 
+    /// `n` finite scalars, not negative: times.
+    fn times<T: Real>(&mut self, n: usize, what: &'static str) -> Result<Scalars<'a, T>, PersistError> {
+        let t = self.scalars::<T>(n).check_finite(what)?;
+        if t.iter().any(|x| x < T::zero()) { Err(PersistError::Negative { what }) } else { Ok(t) }
+    }
+
+    /// `n` little-endian `u32`s.
+    fn u32s(&mut self, n: usize) -> impl Iterator<Item = u32> + 'a {
+        self.take(4 * n).chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+    }
+
+    fn u32(&mut self) -> u32 {
+        self.u32s(1).next().unwrap_or(0)
+    }
+
+    /// `n` flags, each 0 or 1.
+    fn flags(&mut self, n: usize, what: &'static str) -> Result<&'a [u8], PersistError> {
+        let b = self.take(n);
+        match b.iter().position(|&f| f > 1) {
+            Some(index) => Err(PersistError::BadFlag { what, index, found: b[index] }),
+            None => Ok(b),
+        }
+    }
+
     /// One finite scalar.
     fn scalar<T: Real>(&mut self, what: &'static str) -> Result<T, PersistError> {
         Ok(self.scalars::<T>(1).check_finite(what)?.iter().next().unwrap_or(T::zero()))
@@ -387,14 +519,26 @@ impl<'a> Reader<'a> {
         if let Some(index) = widths.iter().position(|s| network::check_width(s).is_err()) {
             return Err(PersistError::BadWidth { what: names.widths, index });
         }
-        let weights = self.scalars::<T>(K * OUTPUTS).check_finite(names.weights)?;
+        let weights = self.weights(names.weights, w_max, scratch)?;
+        Ok(NetworkBytes { centres, widths, weights })
+    }
+
+    /// A `K x 3` weight matrix: finite, `||.||_F` within `w_max`, computed in `scratch`
+    /// exactly as the step does.
+    fn weights<T: Real, const K: usize>(
+        &mut self,
+        what: &'static str,
+        w_max: T,
+        scratch: &mut SMatrix<T, K, 3>,
+    ) -> Result<Scalars<'a, T>, PersistError> {
+        let weights = self.scalars::<T>(K * OUTPUTS).check_finite(what)?;
         weights.write_to(scratch.as_mut_slice());
         let n2 = network::frobenius2(scratch);
         // Written so that an overflowing sum of squares (inf) is refused too.
         if !(n2.is_finite() && T::sqrt_fast(n2) <= w_max) {
-            return Err(PersistError::AboveWeightBound { what: names.weights });
+            return Err(PersistError::AboveWeightBound { what });
         }
-        Ok(NetworkBytes { centres, widths, weights })
+        Ok(weights)
     }
 }
 
@@ -407,13 +551,15 @@ fn u32_at(b: &[u8], at: usize) -> u32 {
 }
 
 impl<T: Real, const K: usize> Controller<T, K> {
-    /// Bytes of a saved state: `16 + (32 K + 3) B + 4` for `B`-byte scalars (the
+    /// Bytes of a saved state: `16 + (36 K + 7) B + 5 K + 9 + 4` for `B`-byte scalars (the
     /// [format](crate::persist)). Usable as an array length for a concrete controller
     /// type: `[0u8; PaperController::<f32>::STATE_BYTES]`.
     pub const STATE_BYTES: usize = HEADER + payload_bytes(K, T::BYTES) + CRC_BYTES;
 
     /// Writes the adapted state (both networks, the operation clock, the divergence
-    /// timer) to `buf[..STATE_BYTES]` and returns [`STATE_BYTES`](Self::STATE_BYTES);
+    /// timer, the dormancy bookkeeping, the anti-windup memory: everything the next steps
+    /// depend on, see [the format](crate::persist)) to `buf[..STATE_BYTES]` and returns
+    /// [`STATE_BYTES`](Self::STATE_BYTES);
     /// the rest of `buf` is left as it was. Refused, writing nothing, when `buf` is too
     /// short. Never allocates.
     ///
@@ -455,6 +601,21 @@ impl<T: Real, const K: usize> Controller<T, K> {
         w.scalar(self.elapsed);
         w.scalar(self.elapsed_c);
         w.scalar(self.diverging);
+        w.scalars(self.leak.as_slice());
+        w.scalars(self.stamp.as_slice());
+        w.scalar(self.w_norm2);
+        // No saturation is stored as +0 wrenches: one encoding per state.
+        w.scalars(self.saturated.unwrap_or_else(Vector3::zeros).as_slice());
+        for &id in &self.ids {
+            w.u32(id);
+        }
+        // Both at most K, which fits (a K beyond u32 is refused by the header anyway).
+        w.u32(self.awake as u32);
+        w.u32(self.wake_cursor as u32);
+        for &u in &self.used {
+            w.bytes(&[u8::from(u)]);
+        }
+        w.bytes(&[u8::from(self.saturated.is_some())]);
         Ok(w.finish())
     }
 
@@ -465,9 +626,10 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// unchanged bit for bit, when the buffer is not a valid state for this controller:
     /// bad magic, version, scalar type, dimensions, length (shorter or longer), CRC, or
     /// contents (non-finite values, bad widths, weights above this controller's
-    /// `w_max`); the [format](crate::persist) lists the checks in order. On success
-    /// `||W||_F` and `1 / (2 sigma^2)` are recomputed, `phi` reads zero, and the next step
-    /// continues exactly where the saved controller would have. The config is not part
+    /// `w_max`, dormancy bookkeeping that is not a valid pool, sleeping neurons without
+    /// dormancy); the [format](crate::persist) lists the checks in order. On success
+    /// `1 / (2 sigma^2)` is recomputed, `phi` reads zero, and the next step continues
+    /// exactly where the saved controller would have, bit for bit. The config is not part
     /// of the state: this controller's own applies. Never allocates.
     pub fn load(&mut self, buf: &[u8]) -> Result<(), PersistError> {
         let n = Self::STATE_BYTES;
@@ -520,6 +682,49 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let elapsed = r.time::<T>("elapsed")?;
         let elapsed_c = r.scalar::<T>("elapsed_c")?;
         let diverging = r.time::<T>("diverging")?;
+        let leak = r.weights("leak", w_max, &mut scratch)?;
+        let stamps = r.times::<T>(K, "stamps")?;
+        let w_norm2 = r.time::<T>("w_norm2")?;
+        if T::sqrt_fast(w_norm2) > w_max {
+            return Err(PersistError::AboveWeightBound { what: "w_norm2" });
+        }
+        // The step sums the squares in another order (awake rows, then sleeping ones):
+        // the two sums of the same 3 K positive terms differ by at most about 3 K eps
+        // relative, plus what underflowing squares lose.
+        net.weights.write_to(scratch.as_mut_slice());
+        let sum = network::frobenius2(&scratch);
+        let terms = T::of((3 * K) as f64);
+        let tol = sum * (terms + T::of(2.0)) * T::of(2.0) * T::EPS + terms * T::MIN_POSITIVE;
+        if (w_norm2 - sum).abs() > tol {
+            return Err(PersistError::Inconsistent { what: "w_norm2" });
+        }
+        let sat_tau = r.scalars::<T>(OUTPUTS).check_finite("saturated.tau")?;
+        let ids = r.take(4 * K);
+        let mut seen = [false; K];
+        for (index, c) in ids.chunks_exact(4).enumerate() {
+            let id = u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as usize;
+            match seen.get_mut(id) {
+                Some(s) if !*s => *s = true,
+                _ => return Err(PersistError::NotAPermutation { index }),
+            }
+        }
+        let awake = r.u32();
+        if awake as usize > K {
+            return Err(PersistError::OutOfRange { what: "awake", found: awake.into(), max: K as u64 });
+        }
+        let cursor = r.u32();
+        if cursor as usize >= K.max(1) {
+            let max = K.saturating_sub(1) as u64;
+            return Err(PersistError::OutOfRange { what: "wake_cursor", found: cursor.into(), max });
+        }
+        let used = r.flags(K, "used")?;
+        let saturated = r.flags(1, "saturated")?.first().copied().unwrap_or(0) == 1;
+        if !saturated && sat_tau.iter().any(|x| x.to_f64().to_bits() != 0) {
+            return Err(PersistError::Inconsistent { what: "saturated.tau" });
+        }
+        if (awake as usize) < K && self.config.dormancy.is_none() {
+            return Err(PersistError::SleepingWithoutDormancy { awake: awake.into(), neurons: K as u64 });
+        }
 
         // Nothing can fail from here on.
         net.write_to(&mut self.net);
@@ -527,27 +732,33 @@ impl<T: Real, const K: usize> Controller<T, K> {
         self.elapsed = elapsed;
         self.elapsed_c = elapsed_c;
         self.diverging = diverging;
+        leak.write_to(self.leak.as_mut_slice());
+        stamps.write_to(self.stamp.as_mut_slice());
+        self.w_norm2 = w_norm2;
+        let mut tau = Vector3::zeros();
+        sat_tau.write_to(tau.as_mut_slice());
+        self.saturated = saturated.then_some(tau);
+        for (id, c) in self.ids.iter_mut().zip(ids.chunks_exact(4)) {
+            *id = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        }
+        self.awake = awake as usize;
+        self.wake_cursor = cursor as usize;
+        for (u, &b) in self.used.iter_mut().zip(used) {
+            *u = b == 1;
+        }
         self.after_load();
         Ok(())
     }
 }
 
 impl<T: Real, const K: usize> Controller<T, K> {
-    /// Everything derived from the loaded sections, and the dormancy bookkeeping that
-    /// version 1 does not carry: all neurons awake in the stored order (ids `0..K`),
-    /// each counted as used (so novelty never takes a trained neuron for a fresh slot)
-    /// and as last near at the loaded `elapsed` (so none sleeps before `sleep_after`).
-    /// The anti-windup memory of the last step is cleared.
+    /// Everything derived from the loaded sections: the id-to-row map and the count of
+    /// never-used slots (from the ids and the used flags), the sleeping rows' sum of
+    /// squares; `phi` reads zero (the next step recomputes every awake row's before
+    /// anything reads it; sleeping rows' are zero anyway).
     fn after_load(&mut self) {
-        self.saturated = None;
-        self.leak = self.prior.weights;
-        self.awake = K;
-        self.stamp.fill(self.elapsed);
-        self.used = [true; K];
-        self.ids = core::array::from_fn(|i| i as u32);
-        self.wake_cursor = 0;
+        self.rebuild_pool_maps();
         self.asleep_n2 = self.sleeping_norm2();
-        self.w_norm2 = network::frobenius2(&self.net.weights);
         self.phi.fill(T::zero());
     }
 }
@@ -564,7 +775,7 @@ mod tests {
         let mut buf = [0u8; 8192];
         let n = c.save(&mut buf).unwrap();
         assert_eq!(n, Controller::<T, K>::STATE_BYTES);
-        assert_eq!(n, 16 + (32 * K + 3) * T::BYTES + 4);
+        assert_eq!(n, 16 + (36 * K + 7) * T::BYTES + 5 * K + 9 + 4);
         let body = &buf[HEADER..n - CRC_BYTES];
         let mut r = Reader { rest: body };
         let mut scratch = SMatrix::<T, K, 3>::zeros();
@@ -574,6 +785,15 @@ mod tests {
         r.time::<T>("elapsed").unwrap();
         r.scalar::<T>("elapsed_c").unwrap();
         r.time::<T>("diverging").unwrap();
+        r.weights::<T, K>("leak", w_max, &mut scratch).ok().unwrap();
+        r.times::<T>(K, "stamps").ok().unwrap();
+        r.time::<T>("w_norm2").unwrap();
+        r.scalars::<T>(OUTPUTS).check_finite("saturated.tau").ok().unwrap();
+        assert_eq!(r.u32s(K).count(), K);
+        assert_eq!(r.u32(), K as u32, "awake");
+        r.u32();
+        r.flags(K, "used").unwrap();
+        r.flags(1, "saturated").unwrap();
         assert!(r.rest.is_empty(), "{} payload bytes left unread", r.rest.len());
     }
 
