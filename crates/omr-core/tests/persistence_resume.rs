@@ -148,7 +148,7 @@ fn resumes_bit_identically<T: Real, const K: usize>() {
     // falls asleep, inside the PD fade, and after it.
     let probe = run::<T, K>(&[]);
     let first_sleep = (1..STEPS).find(|&k| probe.awake[k] < probe.awake[k - 1]).expect("some neuron falls asleep");
-    let held = (1..1000).filter(|&k| probe.held[k]).last().expect("the start saturates and holds learning");
+    let held = (1..1000).rev().find(|&k| probe.held[k]).expect("the start saturates and holds learning");
     let at = [held, first_sleep + 1, 2345, 6400];
     // Saved before the first step of each window and after its last.
     let both: Vec<usize> = at.iter().flat_map(|&k| [k, k + N]).collect();
