@@ -115,9 +115,8 @@ def test_other_objects_pickle():
         assert all(np.array_equal(x, y) for x, y in zip(sc.reference(t), sc2.reference(t)))
 
 
-@pytest.mark.xfail(strict=True, reason="omr-core persistence format v1 does not carry the dormancy bookkeeping "
-                   "(a load marks every neuron used and last near now), so a restored controller with dormancy "
-                   "places new neurons differently from the original; the format bump that adds it fixes this")
+# omr-core's format v2 carries the dormancy bookkeeping (v1 marked every neuron used on a
+# load, so this was a strict xfail until then).
 def test_round_trip_of_a_fresh_dormant_controller_runs_identically():
     a = omr.Controller(neurons=25)
     b = pickle.loads(pickle.dumps(a))
