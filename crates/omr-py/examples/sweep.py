@@ -20,8 +20,8 @@ PAPER_KD = np.array([200.0, 200.0, 100.0])
 
 def one_run(job):
     """One (scale, seed) point: runs in a worker, which builds its own Controller from the
-    keyword arguments (a fresh controller: saved states of omr-core's persistence format
-    version 1 do not carry the dormancy bookkeeping, so an unpickled one can differ)."""
+    keyword arguments (a fresh controller; since omr-core's persistence format version 2 an
+    unpickled one would run identically too)."""
     scenario, ctrl_kwargs, seed, duration = job
     ctrl = omr.Controller(**ctrl_kwargs)
     run = omr.simulate(scenario, controller=ctrl, seed=seed, duration=duration, sample_rate=0.0)
