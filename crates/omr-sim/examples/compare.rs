@@ -17,9 +17,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed = args.get(2).map(|s| s.parse::<u64>()).transpose()?;
     println!(
         "| scenario | controller | pos RMS | pos RMS after | pos max after | heading RMS after | wrench RMS | \
-         saturated | slipping | final ||W|| | awake | ultimate ||s|| | eq. 31 | wall |"
+         saturated | slipping | final ||W|| | max ||W|| | awake | ultimate ||s|| | eq. 31 | wall |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for name in list(0, &BUILTIN) {
         let sc = Scenario::builtin(&name)?;
         for c in list(1, &CONTROLLERS) {
@@ -29,7 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let m = &r.metrics;
             let bound = m.theorem1.map_or("-".to_string(), |t| format!("{:.4}", t.bound));
             println!(
-                "| {name} | {c} | {:.2} mm | {:.3} mm | {:.2} mm | {:.2} mrad | {:.1} | {:.3} | {:.3} | {:.2} | {} | {:.4} | {bound} | {:.2} s |",
+                "| {name} | {c} | {:.2} mm | {:.3} mm | {:.2} mm | {:.2} mrad | {:.1} | {:.3} | {:.3} | {:.2} | {:.2} | {} | {:.4} | {bound} | {:.2} s |",
                 m.position_rms * 1e3,
                 m.position_rms_after * 1e3,
                 m.position_max_after * 1e3,
@@ -38,6 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 m.saturation_fraction,
                 m.slip_fraction,
                 m.final_w_norm,
+                m.w_max,
                 m.awake,
                 m.ultimate_s,
                 wall

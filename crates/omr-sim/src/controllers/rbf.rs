@@ -1,6 +1,19 @@
 //! `rbf`: the improved controller (the default), omr-core's `Config::improved()` with
 //! [`NEURONS`] = 25 neurons: leak toward the prior, parallel PD assist in the learning
-//! stage, divergence monitor, dormant neurons.
+//! stage, divergence monitor, dormant neurons, stepped through omr-core's
+//! `step_with_wheels` with the robot's wheel layout and torque limit, so that learning is
+//! held while the wheels saturate (anti-windup).
+//!
+//! **Why the anti-windup.** Stepped with the plain `step`, the controller never learns that
+//! its wrench is being scaled down, and on `wheel-fault` (a wheel locked at 70 s) the
+//! weights wound up: RMS wrench 492 N (the walker's four wheels deliver at most
+//! `4 x 7 N m / 0.0762 m = 367 N` together), 26 % of the steps saturated, `||W||_F` from 457
+//! to 578. Through `step_with_wheels`: 98 N, 21 %, at most 460 (BENCHMARKS.md, "Closed-loop
+//! simulation"); `tests/regression_wheel_fault_windup.rs`. `w_max` stays infinite: the
+//! prior alone has `||W_A||_F = 457` (large weights of opposite signs on overlapping
+//! neurons), so a bound derived from the force range (`||W|| <= ||W_A|| + 367`, what one
+//! fully active neuron could add) would sit far above anything the anti-windup lets the
+//! weights reach and change nothing.
 //!
 //! **The prior (NN-A), the paper's offline stage.** Before the run, a 25-neuron network is
 //! fitted with omr-core's [`omr_core::fit::fit`] to inverse-dynamics samples of the
@@ -36,6 +49,7 @@ use super::{Command, Context, Controller, configure, core_input, nominal};
 use crate::disturbance::{stream_rng, uniform};
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
+use crate::robot::{AnyLayout, Layout};
 use crate::scenario::{ControllerSettings, ScenarioError};
 use crate::sensors::Measurement;
 
@@ -71,6 +85,8 @@ pub struct Rbf {
     ctrl: Net,
     initial: Net,
     report: FitReport<f64>,
+    /// The robot's wheels and torque limit, for the anti-windup of `step_with_wheels`.
+    wheels: AnyLayout,
 }
 
 impl Rbf {
@@ -83,7 +99,8 @@ impl Rbf {
         let (prior, report) = prior(&model, &config.input_scale, config.width, config.seed)?;
         let ctrl = Net::from_prior(config, prior)
             .map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
-        Ok(Self { initial: ctrl.clone(), ctrl, report })
+        let wheels = Layout::new(ctx.robot).map_err(ScenarioError::Sim)?.core;
+        Ok(Self { initial: ctrl.clone(), ctrl, report, wheels })
     }
 
     /// How well the prior fits the nominal model.
@@ -107,7 +124,7 @@ impl Controller for Rbf {
     }
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command {
-        step_core(&mut self.ctrl, meas, reference, dt)
+        step_core(&mut self.ctrl, meas, reference, dt, Some(&self.wheels))
     }
 
     fn neurons(&self) -> usize {
@@ -115,9 +132,27 @@ impl Controller for Rbf {
     }
 }
 
-/// One omr-core step, with the terms copied out.
-pub(crate) fn step_core(c: &mut Net, meas: &Measurement, r: &ReferenceSample, dt: f64) -> Command {
-    Command::from_output(&c.step(&core_input(meas, r), dt))
+/// One omr-core step, with the terms copied out. With `wheels`, through
+/// `step_with_wheels`: the allocation is the one the plant makes of the wrench (omr-core's
+/// `allocate` with the robot's nominal layout and torque limit), and when it saturates the
+/// next step holds the learning that would deepen the saturation (anti-windup). What a
+/// wheel fault does to the wheels the controller does not know.
+pub(crate) fn step_core(
+    c: &mut Net,
+    meas: &Measurement,
+    r: &ReferenceSample,
+    dt: f64,
+    wheels: Option<&AnyLayout>,
+) -> Command {
+    let input = core_input(meas, r);
+    let o = match wheels {
+        None => c.step(&input, dt),
+        Some(AnyLayout::W3(l)) => c.step_with_wheels(&input, dt, l).0,
+        Some(AnyLayout::W4(l)) => c.step_with_wheels(&input, dt, l).0,
+        Some(AnyLayout::W5(l)) => c.step_with_wheels(&input, dt, l).0,
+        Some(AnyLayout::W6(l)) => c.step_with_wheels(&input, dt, l).0,
+    };
+    Command::from_output(&o)
 }
 
 /// The network input scale: `input_scale` if given, else (with `scaled`) velocities and

@@ -41,7 +41,7 @@ impl Controller for RbfPaper {
     }
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command {
-        step_core(&mut self.ctrl, meas, reference, dt)
+        step_core(&mut self.ctrl, meas, reference, dt, None)
     }
 
     fn neurons(&self) -> usize {
