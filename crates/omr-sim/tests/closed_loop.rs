@@ -2,6 +2,19 @@
 //! plant, seed, disturbance, `Kd` and `lambda`): `ct` beats the baselines, `rbf`'s error
 //! after the transient is at most half of `pd`'s and within 2x of `ct`.
 //!
+//! **What `ct` is a bound of.** Issue 4 calls `ct` (computed torque with the true nominal
+//! model) the oracle and expects it best. It is the bound for what *knowing the model*
+//! buys: where the model is exact and nothing unknown acts (`paper-fig4` without the
+//! disturbance) it is best by far, and that is asserted. It is not a bound under an
+//! unknown disturbance: `ct` has no integral action, so the random bounded disturbance
+//! of `paper-fig4` is answered by the feedback `J^T Kd s` alone, while the network's
+//! adaptation (`d f_hat/dt = Gamma phi^T phi s_b`, an integral action) rejects its
+//! low-frequency part. So on `paper-fig4` with the disturbance `rbf` beats `ct`, asserted
+//! as the measured fact it is, with a margin (seed 1: 1.39 mm against 2.23 mm; seeds
+//! 2-5: 1.39-1.41 against 1.78-2.48 mm), and the disturbance is shown to be what limits
+//! `ct` (its error there is over 5x its error without). On the figure-eight, where `rbf`
+//! is limited by the Coulomb friction it learns too slowly, `ct` is best.
+//!
 //! Numbers (seed 1, recorded in BENCHMARKS.md "Closed-loop simulation"): run with
 //! `cargo test -p omr-sim --test closed_loop -- --nocapture` to print them.
 
@@ -48,12 +61,19 @@ fn paper_fig4() {
 /// On `paper-fig4` `rbf` beats the oracle (1.4 mm against 2.2 mm): `ct`'s error there is
 /// the response of pure feedback to the random disturbance, which the network's adaptation
 /// (an integral action of gain `Gamma phi phi^T`) rejects at low frequency. Without the
-/// disturbance the oracle's model is exact and it is best by far.
+/// disturbance the oracle's model is exact and it is best by far. Both facts asserted:
+/// `ct` best without the disturbance (and under 0.5 mm), `rbf` at most 0.8 of `ct` with
+/// it (measured 0.62; 0.57-0.79 over seeds 2-5), and the disturbance raising `ct`'s error
+/// more than 5x (measured 14x), so that it is what limits `ct`.
 #[test]
-fn paper_fig4_without_disturbance_ct_is_best() {
-    let mut sc = Scenario::builtin("paper-fig4").unwrap();
-    sc.disturbances.clear();
-    let [rbf, pd, ct] = ["rbf", "pd", "ct"].map(|c| metrics(&sc, c).position_rms_after);
-    assert!(ct < rbf && ct < pd, "ct {ct}, rbf {rbf}, pd {pd}");
+fn paper_fig4_ct_bounds_the_known_model_not_the_unknown_disturbance() {
+    let with = Scenario::builtin("paper-fig4").unwrap();
+    let mut without = with.clone();
+    without.disturbances.clear();
+    let [rbf, pd, ct] = ["rbf", "pd", "ct"].map(|c| metrics(&without, c).position_rms_after);
+    assert!(ct < rbf && ct < pd, "without the disturbance: ct {ct}, rbf {rbf}, pd {pd}");
     assert!(ct < 0.5e-3, "ct {ct}");
+    let [rbf_d, ct_d] = ["rbf", "ct"].map(|c| metrics(&with, c).position_rms_after);
+    assert!(rbf_d <= 0.8 * ct_d, "with the disturbance rbf {rbf_d} must beat ct {ct_d} by 20 %");
+    assert!(ct_d > 5.0 * ct, "the disturbance must be what limits ct: {ct_d} against {ct} without");
 }
