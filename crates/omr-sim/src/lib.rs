@@ -5,8 +5,10 @@ pub mod campaign;
 pub mod controllers;
 pub mod disturbance;
 mod error;
+pub mod logging;
 pub mod model;
 mod plant;
+pub mod plots;
 pub mod reference;
 pub mod robot;
 pub mod runner;
@@ -19,11 +21,15 @@ pub use campaign::{Perturbation, Recovery, recovery, run_perturbed, trend};
 pub use controllers::{CONTROLLERS, Command, Controller, Terms};
 pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Frame, WheelFault};
 pub use error::SimError;
+pub use logging::{LogOptions, McapLogger, run_scenario};
 pub use model::RigidModel;
 pub use plant::{FloorRegion, INPUT_LIMIT, PayloadState, Plant, PlantOptions, STATE_LIMIT, State, Wall, WheelState};
 pub use reference::{Facing, Reference, ReferenceSample};
 pub use robot::{GRAVITY, Ground, MAX_WHEELS, Motor, Mount, PRESETS, Payload, Robot, Wheel, WheelGeometry};
-pub use runner::{Metrics, Run, RunOptions, Series, Simulation, Theorem1, run, run_with};
+pub use runner::{
+    Metrics, Observer, Run, RunError, RunOptions, Series, Simulation, StepRecord, Theorem1, build_controller, run,
+    run_observed, run_with,
+};
 pub use scenario::{BUILTIN, ControllerSettings, Initial, RobotSpec, Scenario, ScenarioError};
 pub use sensors::{FrameStatus, Measurement, SensorOptions, VelocitySource};
 pub use timing::{Timing, TimingFault, TimingFaultKind};

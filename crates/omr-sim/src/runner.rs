@@ -19,9 +19,11 @@ use omr_core::Config;
 use omr_core::nalgebra::Vector3;
 use serde::Serialize;
 
+use std::path::PathBuf;
+
 use crate::controllers::{self, Command, Context, Controller, Terms};
 use crate::model::RigidModel;
-use crate::plant::Plant;
+use crate::plant::{Plant, State};
 use crate::reference::ReferenceSample;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::timing::Schedule;
@@ -161,11 +163,113 @@ pub struct Run {
 /// Runs `scenario` with the built-in controller `controller` (see
 /// [`controllers::CONTROLLERS`]).
 pub fn run(scenario: &Scenario, controller: &str, opts: &RunOptions) -> Result<Run, ScenarioError> {
+    let mut c = build_controller(scenario, controller)?;
+    run_with(scenario, c.as_mut(), opts)
+}
+
+/// The built-in controller `controller` for `scenario` (its robot, friction, overrides and
+/// control period).
+pub fn build_controller(scenario: &Scenario, controller: &str) -> Result<Box<dyn Controller>, ScenarioError> {
     let robot = scenario.robot();
     let control_dt = scenario.control_ratio() as f64 * scenario.dt;
     let ctx = Context { robot: &robot, friction: scenario.friction, settings: &scenario.controller, dt: control_dt };
-    let mut c = controllers::build(controller, &ctx)?;
-    run_with(scenario, c.as_mut(), opts)
+    controllers::build(controller, &ctx)
+}
+
+/// Why a run with an [`Observer`] (a log, a progress bar) failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The scenario, the controller or the options were refused, or the simulation failed.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// An output (log, plot, metrics file) could not be written.
+    #[error("cannot write `{}`: {reason}", path.display())]
+    Output {
+        /// The file or directory.
+        path: PathBuf,
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+impl RunError {
+    /// An [`RunError::Output`] error for `path`.
+    pub fn output(path: impl Into<PathBuf>, reason: impl core::fmt::Display) -> Self {
+        Self::Output { path: path.into(), reason: reason.to_string() }
+    }
+}
+
+/// What the runner shows an [`Observer`] after every physics step (and once at `t = 0`):
+/// the plant's true state, the reference and the held command at the same instant.
+#[derive(Clone, Copy, Debug)]
+pub struct StepRecord<'s> {
+    /// Physics steps done (0 before the first).
+    pub step: u64,
+    /// Time, s (`step * dt`).
+    pub t: f64,
+    /// The plant's true state after the step.
+    pub state: &'s State,
+    /// The reference at `t`.
+    pub reference: &'s ReferenceSample,
+    /// The command held during the step (zero before the first).
+    pub command: &'s Command,
+    /// A control step ran at the start of this physics step.
+    pub control_step: bool,
+    /// True filtered error `||s||` at `t` (world frame, the metrics' `lambda`).
+    pub s_norm: f64,
+}
+
+/// Watches a run step by step without taking part in it: logs ([`crate::logging::McapLogger`]),
+/// progress bars. The runner owns the loop ([`run_observed`]); an observer only reads
+/// [`Simulation::record`], so every consumer sees the same steps the metrics saw.
+pub trait Observer {
+    /// Before the first step; [`Simulation::record`] is the state at `t = 0`.
+    fn start(&mut self, _sim: &Simulation<'_>) -> Result<(), RunError> {
+        Ok(())
+    }
+    /// After every physics step.
+    fn step(&mut self, sim: &Simulation<'_>) -> Result<(), RunError>;
+    /// After the last step, with the finished run.
+    fn finish(&mut self, _run: &Run) -> Result<(), RunError> {
+        Ok(())
+    }
+}
+
+/// Two observers, in order (e.g. a log and a progress bar).
+impl<A: Observer, B: Observer> Observer for (A, B) {
+    fn start(&mut self, sim: &Simulation<'_>) -> Result<(), RunError> {
+        self.0.start(sim)?;
+        self.1.start(sim)
+    }
+    fn step(&mut self, sim: &Simulation<'_>) -> Result<(), RunError> {
+        self.0.step(sim)?;
+        self.1.step(sim)
+    }
+    fn finish(&mut self, run: &Run) -> Result<(), RunError> {
+        self.0.finish(run)?;
+        self.1.finish(run)
+    }
+}
+
+/// Runs `scenario` with the built-in controller `controller`, showing every step to `obs`.
+/// The run itself is the one [`run`] gives (bit-identical metrics and series).
+pub fn run_observed(
+    scenario: &Scenario,
+    controller: &str,
+    opts: &RunOptions,
+    obs: &mut dyn Observer,
+) -> Result<Run, RunError> {
+    let mut c = build_controller(scenario, controller)?;
+    let mut sim = Simulation::new(scenario, c.as_mut(), opts)?;
+    obs.start(&sim)?;
+    while !sim.done() {
+        sim.step()?;
+        obs.step(&sim)?;
+    }
+    let run = sim.finish()?;
+    obs.finish(&run)?;
+    Ok(run)
 }
 
 /// Runs `scenario` with any controller (it is [`Controller::reset`] first).
@@ -201,6 +305,8 @@ pub struct Simulation<'a> {
     cmd: Command,
     acc: Accumulator,
     series: Series,
+    control_step: bool,
+    s_norm: f64,
 }
 
 impl<'a> Simulation<'a> {
@@ -246,9 +352,11 @@ impl<'a> Simulation<'a> {
         series.disturbance.reserve_exact(n);
         let r = scenario.reference.at(0.0);
         let cmd = Command::default();
+        let s0 = plant.state();
+        let s_norm0 = s_norm(&s0.q, &s0.v, &r, &base.lam);
         if sample_every > 0 {
             let s = plant.state();
-            record(&mut series, 0.0, &s.q, &r, &cmd, s_norm(&s.q, &s.v, &r, &base.lam), &Vector3::zeros());
+            record(&mut series, 0.0, &s.q, &r, &cmd, s_norm0, &Vector3::zeros());
         }
         let neurons = ctrl.neurons();
         Ok(Self {
@@ -273,6 +381,8 @@ impl<'a> Simulation<'a> {
             cmd,
             acc: Accumulator::default(),
             series,
+            control_step: false,
+            s_norm: s_norm0,
         })
     }
 
@@ -288,6 +398,9 @@ impl<'a> Simulation<'a> {
         self.r = self.scenario.reference.at(0.0);
         self.cmd = Command::default();
         self.acc = Accumulator::default();
+        self.control_step = false;
+        let s = self.plant.state();
+        self.s_norm = s_norm(&s.q, &s.v, &self.r, &self.lam);
         let series = &mut self.series;
         for v in [&mut series.t, &mut series.w_norm, &mut series.s_norm] {
             v.clear();
@@ -298,8 +411,7 @@ impl<'a> Simulation<'a> {
         series.terms.clear();
         if self.sample_every > 0 {
             let s = self.plant.state();
-            let sn = s_norm(&s.q, &s.v, &self.r, &self.lam);
-            record(&mut self.series, 0.0, &s.q, &self.r, &self.cmd, sn, &Vector3::zeros());
+            record(&mut self.series, 0.0, &s.q, &self.r, &self.cmd, self.s_norm, &Vector3::zeros());
         }
         Ok(())
     }
@@ -314,6 +426,49 @@ impl<'a> Simulation<'a> {
         &self.plant
     }
 
+    /// The scenario being run.
+    pub fn scenario(&self) -> &Scenario {
+        self.scenario
+    }
+
+    /// The controller's name.
+    pub fn controller_name(&self) -> &'static str {
+        self.ctrl.name()
+    }
+
+    /// Seed of the disturbances and sensor noise.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Physics step, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Control period, s.
+    pub fn control_dt(&self) -> f64 {
+        self.control_dt
+    }
+
+    /// Physics steps the run will take.
+    pub fn total_steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The latest step (or the start state before the first step).
+    pub fn record(&self) -> StepRecord<'_> {
+        StepRecord {
+            step: self.k,
+            t: self.k as f64 * self.dt,
+            state: self.plant.state(),
+            reference: &self.r,
+            command: &self.cmd,
+            control_step: self.control_step,
+            s_norm: self.s_norm,
+        }
+    }
+
     /// One physics step (and a control step when one is due). Past the end it does nothing.
     pub fn step(&mut self) -> Result<(), ScenarioError> {
         if self.done() {
@@ -321,7 +476,9 @@ impl<'a> Simulation<'a> {
         }
         let k = self.k;
         let acc = &mut self.acc;
-        if let Some(call) = self.schedule.due(k) {
+        let due = self.schedule.due(k);
+        self.control_step = due.is_some();
+        if let Some(call) = due {
             // The call itself, then the repeated ones at the same instant (dt = 0): what the
             // last call returns is applied.
             for dt in core::iter::once(call.dt).chain(core::iter::repeat_n(0.0, call.repeats as usize)) {
@@ -350,6 +507,7 @@ impl<'a> Simulation<'a> {
         e[2] = omr_core::wrap_angle(e[2]);
         let pos2 = e[0] * e[0] + e[1] * e[1];
         let sn = s_norm(&s.q, &s.v, &r, &self.lam);
+        self.s_norm = sn;
         acc.pos2 += pos2;
         acc.head2 += e[2] * e[2];
         acc.pos_max = acc.pos_max.max(pos2);

@@ -1,0 +1,778 @@
+//! MCAP logs for Foxglove: an [`Observer`] of the runner that writes what it sees.
+//!
+//! ```no_run
+//! use omr_sim::{RunOptions, Scenario, logging};
+//!
+//! let sc = Scenario::builtin("paper-fig4")?;
+//! let run = logging::run_scenario(&sc, "rbf", &RunOptions::default(), Some("run.mcap".as_ref()))?;
+//! println!("{:.2} mm", run.metrics.position_rms_after * 1e3);
+//! # Ok::<(), omr_sim::RunError>(())
+//! ```
+//!
+//! The logger never steps the simulation: [`crate::runner::run_observed`] owns the loop and
+//! shows every step to the logger ([`Simulation::record`]), so a logged run is the same run
+//! as an unlogged one, bit for bit. Channels (JSON messages, `jsonschema` schemas, the
+//! schema name is the schema file's `title`):
+//!
+//! | topic | schema | when |
+//! |---|---|---|
+//! | `/tf` | `foxglove.FrameTransform` | every log tick: `world -> base_link` (robot) and `world -> reference` |
+//! | `/robot/pose`, `/reference/pose` | `foxglove.PoseInFrame` | every log tick |
+//! | `/robot/path` | `foxglove.PosesInFrame` | every flush: the last [`ROBOT_PATH_SPAN`] s of the path, a pose every 0.1 s |
+//! | `/reference/path` | `foxglove.PosesInFrame` | at `t = 0` and every 10 s: the whole reference, a pose every 0.1 s |
+//! | `/scene` | `foxglove.SceneUpdate` | every flush: footprint and wheels (frame-locked to `base_link`), walls and floor regions (`world`) |
+//! | `/controller/state` | `omr.ControllerState` | every log tick: `e`, `s`, `tau` and its terms, `w_norm`, awake neurons, fault bits |
+//! | `/wheels` | `omr.Wheels` | every log tick: torque, speed, slip, normal load per wheel |
+//! | `/disturbance` | `omr.Disturbance` | every log tick: the injected wrench |
+//! | `/log` | `foxglove.Log` | start and end, scenario events, saturation and slip starting or ending, fault bits changing, refused control steps |
+//!
+//! A log tick is every [`LogOptions::rate`] Hz of simulated time (rounded to whole physics
+//! steps), the first at `t = 0`. Log times are the simulated time in nanoseconds from 0.
+//! A metadata record `omr-sim` holds the scenario (as TOML), the controller and its
+//! overrides, the seed and the timing.
+//!
+//! Durability: messages go into zstd-compressed chunks; at least once per simulated second
+//! ([`LogOptions::flush_every`]) the chunk is closed and written to the file, so a run that
+//! is killed keeps everything but its last second (read it with a linear reader that does
+//! not need the summary, e.g. `mcap::MessageStream` with `IgnoreEndMagic`).
+//!
+//! JSON never holds NaN (serde_json would write `null`): a non-finite value is written as
+//! 0 (NaN) or `±f64::MAX` (infinities), and a warning goes to `/log` once per run.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Compression, WriteOptions, Writer};
+use serde::Serialize;
+use serde_json::json;
+
+use crate::disturbance::{Action, WheelFault};
+use crate::robot::{Robot, WheelGeometry};
+use crate::runner::{Observer, Run, RunError, RunOptions, Simulation, StepRecord, run_observed};
+use crate::scenario::Scenario;
+
+/// How to log.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogOptions {
+    /// Log rate, Hz (default 100). `0` logs every physics step (full rate); a rate above
+    /// the physics rate is the physics rate.
+    pub rate: f64,
+    /// Longest simulated time between two writes to the file, s (default 1; in (0, 1]).
+    pub flush_every: f64,
+    /// zstd level of the chunks (default 3; 1 to 19).
+    pub compression_level: u32,
+}
+
+impl Default for LogOptions {
+    fn default() -> Self {
+        Self { rate: 100.0, flush_every: 1.0, compression_level: 3 }
+    }
+}
+
+impl LogOptions {
+    /// Checks every field (the error names it).
+    pub fn validate(&self) -> Result<(), RunError> {
+        let bad = |field: &str, reason: &str| {
+            Err(RunError::Scenario(crate::ScenarioError::Invalid {
+                field: field.to_string(),
+                reason: reason.to_string(),
+                line: None,
+                column: None,
+            }))
+        };
+        if !(self.rate.is_finite() && self.rate >= 0.0) {
+            return bad("log_rate", "must be finite and >= 0 (0: every physics step)");
+        }
+        if !(self.flush_every.is_finite() && self.flush_every > 0.0 && self.flush_every <= 1.0) {
+            return bad("flush_every", "must be in (0, 1] s");
+        }
+        if !(1..=19).contains(&self.compression_level) {
+            return bad("compression_level", "must be 1 to 19");
+        }
+        Ok(())
+    }
+
+    /// Physics steps between two log ticks, for a physics step `dt`.
+    pub fn every(&self, dt: f64) -> u64 {
+        if self.rate > 0.0 { ((1.0 / (self.rate * dt)).round() as u64).max(1) } else { 1 }
+    }
+}
+
+/// Runs `scenario` with the built-in `controller` and, when `log` is given, writes the MCAP
+/// log there at the default [`LogOptions`]. The run is the one [`crate::run`] gives.
+pub fn run_scenario(
+    scenario: &Scenario,
+    controller: &str,
+    opts: &RunOptions,
+    log: Option<&Path>,
+) -> Result<Run, RunError> {
+    match log {
+        Some(path) => {
+            let mut logger = McapLogger::create(path, &LogOptions::default())?;
+            run_observed(scenario, controller, opts, &mut logger)
+        }
+        None => Ok(crate::run(scenario, controller, opts)?),
+    }
+}
+
+/// Span of the robot path republished at every flush, s.
+pub const ROBOT_PATH_SPAN: f64 = 30.0;
+/// Simulated time between two poses of the published paths, s.
+const PATH_STEP: f64 = 0.1;
+/// Simulated time between two publications of the reference path, s.
+const REFERENCE_PATH_EVERY: f64 = 10.0;
+
+/// The schemas, embedded at build time: (file title, bytes).
+const SCHEMAS: [(&str, &[u8]); 8] = [
+    ("foxglove.FrameTransform", include_bytes!("../schemas/foxglove.FrameTransform.json")),
+    ("foxglove.PoseInFrame", include_bytes!("../schemas/foxglove.PoseInFrame.json")),
+    ("foxglove.PosesInFrame", include_bytes!("../schemas/foxglove.PosesInFrame.json")),
+    ("foxglove.SceneUpdate", include_bytes!("../schemas/foxglove.SceneUpdate.json")),
+    ("foxglove.Log", include_bytes!("../schemas/foxglove.Log.json")),
+    ("omr.ControllerState", include_bytes!("../schemas/omr.ControllerState.json")),
+    ("omr.Wheels", include_bytes!("../schemas/omr.Wheels.json")),
+    ("omr.Disturbance", include_bytes!("../schemas/omr.Disturbance.json")),
+];
+
+/// Every topic with its schema name (registered in this order).
+pub const TOPICS: [(&str, &str); 10] = [
+    ("/tf", "foxglove.FrameTransform"),
+    ("/robot/pose", "foxglove.PoseInFrame"),
+    ("/reference/pose", "foxglove.PoseInFrame"),
+    ("/robot/path", "foxglove.PosesInFrame"),
+    ("/reference/path", "foxglove.PosesInFrame"),
+    ("/scene", "foxglove.SceneUpdate"),
+    ("/controller/state", "omr.ControllerState"),
+    ("/wheels", "omr.Wheels"),
+    ("/disturbance", "omr.Disturbance"),
+    ("/log", "foxglove.Log"),
+];
+
+/// The bytes of the schema called `name` (a file's `title`), for readers and tests.
+pub fn schema(name: &str) -> Option<&'static [u8]> {
+    SCHEMAS.iter().find(|(n, _)| *n == name).map(|(_, b)| *b)
+}
+
+const TF: usize = 0;
+const ROBOT_POSE: usize = 1;
+const REFERENCE_POSE: usize = 2;
+const ROBOT_PATH: usize = 3;
+const REFERENCE_PATH: usize = 4;
+const SCENE: usize = 5;
+const STATE: usize = 6;
+const WHEELS: usize = 7;
+const DISTURBANCE: usize = 8;
+const LOG: usize = 9;
+
+/// foxglove.LogLevel values.
+const INFO: u8 = 2;
+const WARNING: u8 = 3;
+
+/// Writes the MCAP log of a run (see the module docs). Create it, hand it to
+/// [`run_observed`]; it finishes the file when the run ends.
+pub struct McapLogger {
+    path: PathBuf,
+    writer: Option<Writer<BufWriter<File>>>,
+    opts: LogOptions,
+    channels: [u16; 10],
+    sequence: [u32; 10],
+    every: u64,
+    flush_steps: u64,
+    path_steps: u64,
+    reference_path_steps: u64,
+    robot_path: Vec<(f64, [f64; 3])>,
+    events: Vec<(f64, String)>,
+    next_event: usize,
+    saturated: bool,
+    slipping: bool,
+    faults: u16,
+    rejected: bool,
+    warned_nonfinite: bool,
+    nonfinite: bool,
+    buf: Vec<u8>,
+}
+
+impl core::fmt::Debug for McapLogger {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("McapLogger").field("path", &self.path).field("opts", &self.opts).finish_non_exhaustive()
+    }
+}
+
+impl McapLogger {
+    /// Creates (truncates) the file. Errors name the path; a bad option names the field.
+    pub fn create(path: &Path, opts: &LogOptions) -> Result<Self, RunError> {
+        opts.validate()?;
+        let file = File::create(path).map_err(|e| RunError::output(path, e))?;
+        let writer = WriteOptions::new()
+            .compression(Some(Compression::Zstd))
+            .compression_level(opts.compression_level)
+            .library(concat!("omr-sim ", env!("CARGO_PKG_VERSION")))
+            // Chunks are closed by the flushes (at least every simulated second).
+            .chunk_size(None)
+            .create(BufWriter::new(file))
+            .map_err(|e| RunError::output(path, e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            writer: Some(writer),
+            opts: opts.clone(),
+            channels: [0; 10],
+            sequence: [0; 10],
+            every: 1,
+            flush_steps: 1,
+            path_steps: 1,
+            reference_path_steps: 1,
+            robot_path: Vec::new(),
+            events: Vec::new(),
+            next_event: 0,
+            saturated: false,
+            slipping: false,
+            faults: 0,
+            rejected: false,
+            warned_nonfinite: false,
+            nonfinite: false,
+            buf: Vec::with_capacity(4096),
+        })
+    }
+
+    fn err(&self, e: impl core::fmt::Display) -> RunError {
+        RunError::output(&self.path, e)
+    }
+
+    fn writer(&mut self) -> Result<&mut Writer<BufWriter<File>>, RunError> {
+        let path = &self.path;
+        self.writer.as_mut().ok_or_else(|| RunError::output(path, "the log is already finished"))
+    }
+
+    /// Serializes `msg` and writes it on channel slot `ch` at `t`.
+    fn publish<M: Serialize>(&mut self, ch: usize, t: f64, msg: &M) -> Result<(), RunError> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg).map_err(|e| RunError::output(&self.path, e))?;
+        let header = MessageHeader {
+            channel_id: self.channels[ch],
+            sequence: self.sequence[ch],
+            log_time: nanos(t),
+            publish_time: nanos(t),
+        };
+        self.sequence[ch] = self.sequence[ch].wrapping_add(1);
+        let buf = core::mem::take(&mut self.buf);
+        let res = self.writer()?.write_to_known_channel(&header, &buf);
+        self.buf = buf;
+        res.map_err(|e| self.err(e))
+    }
+
+    fn log(&mut self, t: f64, level: u8, message: String) -> Result<(), RunError> {
+        let msg = LogMsg { timestamp: Time::at(t), level, message, name: "omr-sim", file: "runner", line: 0 };
+        self.publish(LOG, t, &msg)
+    }
+
+    /// A finite value, or the documented substitute (and a flag for the warning).
+    fn fin(&mut self, x: f64) -> f64 {
+        if x.is_finite() {
+            x
+        } else {
+            self.nonfinite = true;
+            if x.is_nan() { 0.0 } else { x.signum() * f64::MAX }
+        }
+    }
+
+    fn fin3(&mut self, x: [f64; 3]) -> [f64; 3] {
+        [self.fin(x[0]), self.fin(x[1]), self.fin(x[2])]
+    }
+
+    fn tick(&mut self, rec: &StepRecord<'_>) -> Result<(), RunError> {
+        let t = rec.t;
+        let st = rec.state;
+        let ts = Time::at(t);
+        let q = self.fin3(st.q.into());
+        let q_d = self.fin3(rec.reference.q.into());
+        for (child, p) in [("base_link", q), ("reference", q_d)] {
+            let tf = FrameTransform {
+                timestamp: ts,
+                parent_frame_id: "world",
+                child_frame_id: child,
+                translation: V3 { x: p[0], y: p[1], z: 0.0 },
+                rotation: Quat::yaw(p[2]),
+            };
+            self.publish(TF, t, &tf)?;
+        }
+        self.publish(ROBOT_POSE, t, &PoseInFrame { timestamp: ts, frame_id: "world", pose: Pose::planar(q) })?;
+        self.publish(REFERENCE_POSE, t, &PoseInFrame { timestamp: ts, frame_id: "world", pose: Pose::planar(q_d) })?;
+
+        let cmd = rec.command;
+        let terms = &cmd.terms;
+        let mut e = [q_d[0] - q[0], q_d[1] - q[1], omr_core::wrap_angle(q_d[2] - q[2])];
+        e = self.fin3(e);
+        let state = ControllerState {
+            timestamp: ts,
+            t,
+            q,
+            q_d,
+            e,
+            position_error: e[0].hypot(e[1]),
+            s: self.fin3(terms.s),
+            s_norm: self.fin(rec.s_norm),
+            tau: self.fin3(cmd.tau.into()),
+            network: self.fin3(terms.network),
+            feedback: self.fin3(terms.feedback),
+            robust: self.fin3(terms.robust),
+            pd: self.fin3(terms.pd),
+            model: self.fin3(terms.model),
+            allocation_scale: self.fin(st.allocation_scale),
+            w_norm: self.fin(terms.w_norm),
+            awake: terms.awake,
+            faults: terms.faults,
+            rejected: terms.rejected,
+        };
+        self.publish(STATE, t, &state)?;
+
+        let mut wheels = Vec::with_capacity(st.wheel_count);
+        for w in st.wheels() {
+            wheels.push(WheelMsg {
+                command: self.fin(w.command),
+                torque: self.fin(w.torque),
+                speed: self.fin(w.speed),
+                slip: self.fin(w.slip),
+                slipping: w.slipping,
+                normal: self.fin(w.normal),
+                mu: self.fin(w.mu),
+                force: self.fin(w.force),
+                fault: w.fault,
+            });
+        }
+        self.publish(WHEELS, t, &WheelsMsg { timestamp: ts, wheels })?;
+        let d = self.fin3(st.disturbance.into());
+        let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        self.publish(DISTURBANCE, t, &DisturbanceMsg { timestamp: ts, frame_id: "base_link", wrench: d, norm })?;
+
+        // Events worth a line in /log: transitions seen at the log ticks.
+        let saturated = st.allocation_scale < 1.0;
+        if saturated != self.saturated {
+            self.saturated = saturated;
+            let m = if saturated {
+                format!("wheel torques saturated: wrench scaled by {:.3}", st.allocation_scale)
+            } else {
+                "wheel torques within their limits again".to_string()
+            };
+            self.log(t, if saturated { WARNING } else { INFO }, m)?;
+        }
+        let slipping = st.wheels().iter().any(|w| w.slipping);
+        if slipping != self.slipping {
+            self.slipping = slipping;
+            let m = if slipping {
+                let which: Vec<String> =
+                    st.wheels().iter().enumerate().filter(|(_, w)| w.slipping).map(|(i, _)| i.to_string()).collect();
+                format!("wheel slip: wheel(s) {} at the traction limit", which.join(", "))
+            } else {
+                "no wheel slips".to_string()
+            };
+            self.log(t, if slipping { WARNING } else { INFO }, m)?;
+        }
+        if terms.faults != self.faults {
+            self.faults = terms.faults;
+            self.log(t, WARNING, format!("controller fault bits now {:#06x}", terms.faults))?;
+        }
+        if terms.rejected != self.rejected {
+            self.rejected = terms.rejected;
+            let m = if terms.rejected {
+                "control step refused (non-finite measurement): zero wrench".to_string()
+            } else {
+                "control steps accepted again".to_string()
+            };
+            self.log(t, if terms.rejected { WARNING } else { INFO }, m)?;
+        }
+        if self.nonfinite && !self.warned_nonfinite {
+            self.warned_nonfinite = true;
+            self.log(t, WARNING, "non-finite value written as 0 (NaN) or +-f64::MAX (infinity)".to_string())?;
+        }
+        Ok(())
+    }
+
+    fn scene(&mut self, t: f64, robot: &Robot, scenario: &Scenario) -> Result<(), RunError> {
+        let ts = Time::at(t);
+        let color = |r: f64, g: f64, b: f64, a: f64| json!({"r": r, "g": g, "b": b, "a": a});
+        let cube = |x: f64, y: f64, yaw: f64, sx: f64, sy: f64, sz: f64, c: serde_json::Value| json!({"pose": Pose::planar([x, y, yaw]), "size": V3 { x: sx, y: sy, z: sz }, "color": c});
+        let [hl, hw] = robot.footprint;
+        let mut cubes = vec![cube(0.0, 0.0, 0.0, 2.0 * hl, 2.0 * hw, 0.05, color(0.2, 0.45, 0.85, 0.8))];
+        let r = robot.wheel.radius;
+        // Each wheel as a box 2r long in its rolling plane, 0.4 r wide.
+        for (x, y, yaw) in wheel_poses(robot) {
+            cubes.push(cube(x, y, yaw, 2.0 * r, 0.4 * r, 2.0 * r, color(0.1, 0.1, 0.1, 1.0)));
+        }
+        // A nose showing the heading.
+        cubes.push(cube(0.8 * hl, 0.0, 0.0, 0.2 * hl, 0.2 * hw, 0.06, color(0.95, 0.3, 0.1, 1.0)));
+        let robot_entity = entity(ts, "base_link", "robot", true, cubes);
+        let mut world = Vec::new();
+        for w in &scenario.walls {
+            world.push(cube(
+                w.center[0],
+                w.center[1],
+                w.angle,
+                2.0 * w.half_extents[0],
+                2.0 * w.half_extents[1],
+                0.3,
+                color(0.5, 0.5, 0.5, 1.0),
+            ));
+        }
+        let floors = scenario
+            .floor
+            .iter()
+            .copied()
+            .chain(scenario.events.iter().filter_map(|e| match &e.action {
+                Action::FloorPatch { region } => Some(*region),
+                _ => None,
+            }))
+            .collect::<Vec<_>>();
+        for f in floors {
+            let c = if f.mu_scale < 1.0 { color(0.6, 0.85, 1.0, 0.4) } else { color(0.7, 0.5, 0.3, 0.4) };
+            world.push(cube(
+                0.5 * (f.min[0] + f.max[0]),
+                0.5 * (f.min[1] + f.max[1]),
+                0.0,
+                f.max[0] - f.min[0],
+                f.max[1] - f.min[1],
+                0.002,
+                c,
+            ));
+        }
+        let mut entities = vec![robot_entity];
+        if !world.is_empty() {
+            entities.push(entity(ts, "world", "world", false, world));
+        }
+        self.publish(SCENE, t, &json!({"deletions": [], "entities": entities}))
+    }
+
+    fn robot_path(&mut self, t: f64) -> Result<(), RunError> {
+        let from = t - ROBOT_PATH_SPAN;
+        let poses: Vec<Pose> =
+            self.robot_path.iter().filter(|(tp, _)| *tp >= from - 1e-9).map(|(_, q)| Pose::planar(*q)).collect();
+        self.publish(ROBOT_PATH, t, &PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses })?;
+        // Keep only what the next publication can use.
+        let keep_from = t + self.opts.flush_every - ROBOT_PATH_SPAN;
+        self.robot_path.retain(|(tp, _)| *tp >= keep_from - 1e-9);
+        Ok(())
+    }
+
+    fn reference_path(&mut self, t: f64, scenario: &Scenario, duration: f64) -> Result<(), RunError> {
+        let n = (duration / PATH_STEP).ceil() as usize;
+        let mut poses = Vec::with_capacity(n + 1);
+        for i in 0..=n {
+            let q: [f64; 3] = scenario.reference.at((i as f64 * PATH_STEP).min(duration)).q.into();
+            let q = self.fin3(q);
+            poses.push(Pose::planar(q));
+        }
+        self.publish(REFERENCE_PATH, t, &PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses })
+    }
+
+    fn flush(&mut self) -> Result<(), RunError> {
+        let res = self.writer()?.flush();
+        res.map_err(|e| self.err(e))
+    }
+}
+
+impl Observer for McapLogger {
+    fn start(&mut self, sim: &Simulation<'_>) -> Result<(), RunError> {
+        let sc = sim.scenario();
+        let dt = sim.dt();
+        self.every = self.opts.every(dt);
+        // A flush every whole number of steps not longer than `flush_every` (1e-9: 1 / 1e-3 is 999.99...).
+        self.flush_steps = ((self.opts.flush_every / dt * (1.0 + 1e-9)).floor() as u64).max(1);
+        self.path_steps = ((PATH_STEP / dt).round() as u64).max(1);
+        self.reference_path_steps = ((REFERENCE_PATH_EVERY / dt).round() as u64).max(1);
+        let duration = sim.total_steps() as f64 * dt;
+        let mut events: Vec<(f64, String)> = sc
+            .events
+            .iter()
+            .filter(|e| e.at <= duration)
+            .map(|e| (e.at, format!("event at {} s: {}", e.at, describe(&e.action))))
+            .collect();
+        events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        self.events = events;
+
+        let mut schema_ids = BTreeMap::new();
+        let no_meta = BTreeMap::new();
+        for (name, data) in SCHEMAS {
+            let id = self.writer()?.add_schema(name, "jsonschema", data);
+            schema_ids.insert(name, id.map_err(|e| self.err(e))?);
+        }
+        for (slot, (topic, schema)) in TOPICS.iter().enumerate() {
+            let id = self.writer()?.add_channel(schema_ids[schema], topic, "json", &no_meta);
+            self.channels[slot] = id.map_err(|e| self.err(e))?;
+        }
+        let scenario_toml = toml::to_string(sc).map_err(|e| self.err(format!("scenario as TOML: {e}")))?;
+        let settings = serde_json::to_string(&sc.controller).map_err(|e| self.err(e))?;
+        let robot = sc.robot();
+        let robot_json = serde_json::to_string(&robot).map_err(|e| self.err(e))?;
+        let mut metadata = BTreeMap::new();
+        for (k, v) in [
+            ("scenario", sc.name.clone()),
+            ("scenario_toml", scenario_toml),
+            ("controller", sim.controller_name().to_string()),
+            ("controller_overrides", settings),
+            ("robot", robot_json),
+            ("seed", sim.seed().to_string()),
+            ("dt", dt.to_string()),
+            ("control_dt", sim.control_dt().to_string()),
+            ("duration", duration.to_string()),
+            ("log_rate", (1.0 / (self.every as f64 * dt)).to_string()),
+            ("omr_sim_version", env!("CARGO_PKG_VERSION").to_string()),
+        ] {
+            metadata.insert(k.to_string(), v);
+        }
+        let res = self.writer()?.write_metadata(&Metadata { name: "omr-sim".into(), metadata });
+        res.map_err(|e| self.err(e))?;
+
+        let rec = sim.record();
+        self.log(
+            0.0,
+            INFO,
+            format!(
+                "run started: scenario {}, controller {}, seed {}, {} s at dt = {} s",
+                sc.name,
+                sim.controller_name(),
+                sim.seed(),
+                duration,
+                dt
+            ),
+        )?;
+        self.reference_path(0.0, sc, duration)?;
+        self.scene(0.0, &robot, sc)?;
+        self.robot_path.push((0.0, rec.state.q.into()));
+        self.robot_path(0.0)?;
+        self.tick(&rec)?;
+        self.flush()
+    }
+
+    fn step(&mut self, sim: &Simulation<'_>) -> Result<(), RunError> {
+        let rec = sim.record();
+        let k = rec.step;
+        while let Some((at, m)) = self.events.get(self.next_event).cloned() {
+            // The plant applies it at the start of the first step starting at or after `at`
+            // (within half a step): seen after that step.
+            if (k - 1) as f64 * sim.dt() + 0.5 * sim.dt() < at {
+                break;
+            }
+            self.next_event += 1;
+            self.log(rec.t, WARNING, m)?;
+        }
+        if k % self.path_steps == 0 {
+            self.robot_path.push((rec.t, rec.state.q.into()));
+        }
+        if k % self.every == 0 {
+            self.tick(&rec)?;
+        }
+        if k % self.reference_path_steps == 0 {
+            self.reference_path(rec.t, sim.scenario(), sim.total_steps() as f64 * sim.dt())?;
+        }
+        if k % self.flush_steps == 0 {
+            self.robot_path(rec.t)?;
+            self.scene(rec.t, &sim.scenario().robot(), sim.scenario())?;
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, run: &Run) -> Result<(), RunError> {
+        let t = run.duration;
+        let m = &run.metrics;
+        self.log(
+            t,
+            INFO,
+            format!(
+                "run finished: position RMS {:.3} mm (after {} s: {:.3} mm), heading RMS after {:.3} mrad, ultimate ||s|| {:.5}",
+                m.position_rms * 1e3,
+                m.transient,
+                m.position_rms_after * 1e3,
+                m.heading_rms_after * 1e3,
+                m.ultimate_s
+            ),
+        )?;
+        let mut w = self.writer.take().ok_or_else(|| self.err("the log is already finished"))?;
+        w.finish().map_err(|e| self.err(e))?;
+        let mut inner = w.into_inner();
+        std::io::Write::flush(&mut inner).map_err(|e| self.err(e))?;
+        Ok(())
+    }
+}
+
+fn describe(a: &Action) -> String {
+    match a {
+        Action::WheelFault { wheel, fault } => format!("wheel {wheel} fault {}", fault_name(*fault)),
+        Action::AddPayload { payload } => format!("payload of {} kg put on", payload.mass),
+        Action::DropPayload => "payload dropped".to_string(),
+        Action::FloorPatch { region } => format!("floor patch (mu x {}) appears", region.mu_scale),
+        other => format!("{other:?}"),
+    }
+}
+
+fn fault_name(f: WheelFault) -> &'static str {
+    match f {
+        WheelFault::None => "none (repaired)",
+        WheelFault::ZeroTorque => "zero-torque",
+        WheelFault::Stuck => "stuck",
+    }
+}
+
+/// Wheel centres and rolling-plane headings in the chassis frame (the conventions of
+/// [`WheelGeometry`]: mecanum front-left, front-right, rear-left, rear-right, rolling along
+/// x; omni wheels rolling tangentially).
+fn wheel_poses(robot: &Robot) -> Vec<(f64, f64, f64)> {
+    match &robot.wheels {
+        WheelGeometry::Mecanum { lx, ly } => {
+            vec![(*lx, *ly, 0.0), (*lx, -*ly, 0.0), (-*lx, *ly, 0.0), (-*lx, -*ly, 0.0)]
+        }
+        WheelGeometry::Omni { angles_deg, distance } => angles_deg
+            .iter()
+            .map(|a| {
+                let a = a.to_radians();
+                (distance * a.cos(), distance * a.sin(), a + core::f64::consts::FRAC_PI_2)
+            })
+            .collect(),
+    }
+}
+
+fn entity(ts: Time, frame: &str, id: &str, frame_locked: bool, cubes: Vec<serde_json::Value>) -> serde_json::Value {
+    json!({
+        "timestamp": ts, "frame_id": frame, "id": id, "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": frame_locked, "metadata": [], "arrows": [], "cubes": cubes, "spheres": [],
+        "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []
+    })
+}
+
+/// Simulated time in nanoseconds (negative and non-finite times are 0).
+fn nanos(t: f64) -> u64 {
+    if t.is_finite() && t > 0.0 { (t * 1e9).round() as u64 } else { 0 }
+}
+
+#[derive(Clone, Copy, Debug, Serialize)]
+struct Time {
+    sec: u64,
+    nsec: u32,
+}
+
+impl Time {
+    fn at(t: f64) -> Self {
+        let ns = nanos(t);
+        Self { sec: ns / 1_000_000_000, nsec: (ns % 1_000_000_000) as u32 }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Serialize)]
+struct V3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Clone, Copy, Debug, Serialize)]
+struct Quat {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+impl Quat {
+    /// Rotation by `yaw` about z.
+    fn yaw(yaw: f64) -> Self {
+        let (s, c) = (0.5 * yaw).sin_cos();
+        Self { x: 0.0, y: 0.0, z: s, w: c }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Serialize)]
+struct Pose {
+    position: V3,
+    orientation: Quat,
+}
+
+impl Pose {
+    fn planar(q: [f64; 3]) -> Self {
+        Self { position: V3 { x: q[0], y: q[1], z: 0.0 }, orientation: Quat::yaw(q[2]) }
+    }
+}
+
+#[derive(Serialize)]
+struct FrameTransform<'a> {
+    timestamp: Time,
+    parent_frame_id: &'a str,
+    child_frame_id: &'a str,
+    translation: V3,
+    rotation: Quat,
+}
+
+#[derive(Serialize)]
+struct PoseInFrame<'a> {
+    timestamp: Time,
+    frame_id: &'a str,
+    pose: Pose,
+}
+
+#[derive(Serialize)]
+struct PosesInFrame<'a> {
+    timestamp: Time,
+    frame_id: &'a str,
+    poses: Vec<Pose>,
+}
+
+#[derive(Serialize)]
+struct LogMsg<'a> {
+    timestamp: Time,
+    level: u8,
+    message: String,
+    name: &'a str,
+    file: &'a str,
+    line: u32,
+}
+
+#[derive(Serialize)]
+struct ControllerState {
+    timestamp: Time,
+    t: f64,
+    q: [f64; 3],
+    q_d: [f64; 3],
+    e: [f64; 3],
+    position_error: f64,
+    s: [f64; 3],
+    s_norm: f64,
+    tau: [f64; 3],
+    network: [f64; 3],
+    feedback: [f64; 3],
+    robust: [f64; 3],
+    pd: [f64; 3],
+    model: [f64; 3],
+    allocation_scale: f64,
+    w_norm: f64,
+    awake: usize,
+    faults: u16,
+    rejected: bool,
+}
+
+#[derive(Serialize)]
+struct WheelMsg {
+    command: f64,
+    torque: f64,
+    speed: f64,
+    slip: f64,
+    slipping: bool,
+    normal: f64,
+    mu: f64,
+    force: f64,
+    fault: WheelFault,
+}
+
+#[derive(Serialize)]
+struct WheelsMsg {
+    timestamp: Time,
+    wheels: Vec<WheelMsg>,
+}
+
+#[derive(Serialize)]
+struct DisturbanceMsg<'a> {
+    timestamp: Time,
+    frame_id: &'a str,
+    wrench: [f64; 3],
+    norm: f64,
+}

@@ -1,0 +1,223 @@
+//! The MCAP log read back with the `mcap` crate: every channel with its count, every message
+//! valid against its schema, times monotonic, no null, the metadata, the values equal to an
+//! unlogged run's, events in `/log`, full rate, and refused options.
+
+mod common;
+
+use common::{Log, assert_no_null, read, scratch, stamp, vec3};
+use omr_sim::logging::{LogOptions, McapLogger, TOPICS, run_scenario};
+use omr_sim::{RunError, RunOptions, Scenario, run, run_observed};
+use serde_json::Value;
+
+fn schema_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas")
+}
+
+/// Every message valid against the schema embedded in the file, and that schema is the
+/// repository's file whose `title` is the schema name.
+fn check_schemas(log: &Log) {
+    for (topic, schema_name) in TOPICS {
+        let (name, encoding, data) = log.schemas.get(topic).unwrap_or_else(|| panic!("{topic} has no messages"));
+        assert_eq!(name, schema_name, "{topic}");
+        assert_eq!(encoding, "jsonschema", "{topic}");
+        assert_eq!(log.encodings[topic], "json", "{topic}");
+        let file = std::fs::read(schema_dir().join(format!("{name}.json"))).expect("schema file in the repo");
+        assert_eq!(data, &file, "{topic}: embedded schema differs from schemas/{name}.json");
+        let schema: Value = serde_json::from_slice(data).unwrap();
+        assert_eq!(schema["title"], Value::String(name.clone()), "schema name = the file's title");
+        let validator = jsonschema::validator_for(&schema).unwrap_or_else(|e| panic!("{name}: bad schema: {e}"));
+        for m in log.get(topic) {
+            if let Err(e) = validator.validate(&m.json) {
+                panic!("{topic}: message invalid against {name}: {e}\n{}", m.json);
+            }
+            assert_no_null(topic, &m.json);
+        }
+        // Log times never go back on a channel.
+        for w in log.get(topic).windows(2) {
+            assert!(w[1].log_time >= w[0].log_time, "{topic}: log time goes back");
+        }
+    }
+}
+
+#[test]
+fn foxglove_schemas_are_the_upstream_files() {
+    // The copies in the repo are Foxglove's files unchanged (when the project's shared/ is beside the clone).
+    let shared = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/foxglove-schemas");
+    if !shared.is_dir() {
+        eprintln!("{} not present: skipping the upstream comparison", shared.display());
+        return;
+    }
+    for (_, name) in TOPICS.iter().filter(|(_, n)| n.starts_with("foxglove.")) {
+        let ours = std::fs::read(schema_dir().join(format!("{name}.json"))).unwrap();
+        let upstream = std::fs::read(shared.join(format!("{}.json", name.trim_start_matches("foxglove.")))).unwrap();
+        assert_eq!(ours, upstream, "{name}");
+    }
+}
+
+#[test]
+fn every_channel_reads_back_with_its_count_and_schema_and_the_run_is_unchanged() {
+    let dir = scratch("log");
+    let path = dir.join("run.mcap");
+    let sc = Scenario::builtin("paper-fig4").unwrap();
+    let opts = RunOptions { duration: Some(3.0), ..RunOptions::default() };
+    let logged = run_scenario(&sc, "rbf", &opts, Some(&path)).unwrap();
+    let plain = run(&sc, "rbf", &opts).unwrap();
+    assert_eq!(logged, plain, "logging changed the run");
+
+    let log = read(&path);
+    check_schemas(&log);
+    // 3 s at 100 Hz, the first tick at t = 0: 301 ticks.
+    let ticks = 301;
+    for topic in ["/robot/pose", "/reference/pose", "/controller/state", "/wheels", "/disturbance"] {
+        assert_eq!(log.count(topic), ticks, "{topic}");
+    }
+    assert_eq!(log.count("/tf"), 2 * ticks);
+    // At t = 0 and at every simulated second.
+    assert_eq!(log.count("/robot/path"), 4);
+    assert_eq!(log.count("/scene"), 4);
+    // At t = 0 (then every 10 s).
+    assert_eq!(log.count("/reference/path"), 1);
+    let logs: Vec<&str> = log.get("/log").iter().map(|m| m.json["message"].as_str().unwrap()).collect();
+    assert!(logs.first().unwrap().starts_with("run started"), "{logs:?}");
+    assert!(logs.last().unwrap().starts_with("run finished"), "{logs:?}");
+
+    // The logged samples are the unlogged run's series (same instants, same values), and
+    // the message times are the simulated times.
+    let states = log.get("/controller/state");
+    assert_eq!(states.len(), plain.series.t.len());
+    for (k, m) in states.iter().enumerate() {
+        let t = plain.series.t[k];
+        assert_eq!(m.log_time, (t * 1e9).round() as u64);
+        assert_eq!(stamp(&m.json["timestamp"]), m.log_time);
+        let q = vec3(&m.json["q"]);
+        let q_d = vec3(&m.json["q_d"]);
+        assert_eq!(q, plain.series.q[k], "q at {t}");
+        assert_eq!(q_d, plain.series.q_d[k], "q_d at {t}");
+        assert_eq!(vec3(&m.json["tau"]), plain.series.tau[k], "tau at {t}");
+        assert_eq!(m.json["w_norm"].as_f64().unwrap(), plain.series.w_norm[k]);
+        // e = q_d - q with the heading wrapped, recomputed here.
+        let e = vec3(&m.json["e"]);
+        let mut h = q_d[2] - q[2];
+        while h > std::f64::consts::PI {
+            h -= 2.0 * std::f64::consts::PI;
+        }
+        while h <= -std::f64::consts::PI {
+            h += 2.0 * std::f64::consts::PI;
+        }
+        assert!((e[0] - (q_d[0] - q[0])).abs() < 1e-15 && (e[1] - (q_d[1] - q[1])).abs() < 1e-15);
+        assert!((e[2] - h).abs() < 1e-12);
+        // The terms add up to the wrench (rbf: network + feedback + robust + PD).
+        let sum: Vec<f64> = (0..3)
+            .map(|a| ["network", "feedback", "robust", "pd", "model"].iter().map(|n| vec3(&m.json[*n])[a]).sum())
+            .collect();
+        for a in 0..3 {
+            assert!((sum[a] - plain.series.tau[k][a]).abs() <= 1e-9 * (1.0 + sum[a].abs()), "terms at {t}");
+        }
+    }
+    // /tf: world -> base_link is the pose, the quaternion a rotation about z by the heading.
+    let tf: Vec<&Value> = log.get("/tf").iter().map(|m| &m.json).collect();
+    for (k, pair) in tf.chunks(2).enumerate() {
+        assert_eq!(pair[0]["child_frame_id"], "base_link");
+        assert_eq!(pair[1]["child_frame_id"], "reference");
+        let q = plain.series.q[k];
+        let tr = &pair[0]["translation"];
+        assert_eq!([tr["x"].as_f64().unwrap(), tr["y"].as_f64().unwrap()], [q[0], q[1]]);
+        let r = &pair[0]["rotation"];
+        let (z, w) = (r["z"].as_f64().unwrap(), r["w"].as_f64().unwrap());
+        let yaw = 2.0 * z.atan2(w);
+        assert!((yaw.sin() - q[2].sin()).abs() < 1e-12 && (yaw.cos() - q[2].cos()).abs() < 1e-12);
+        assert!((z * z + w * w - 1.0).abs() < 1e-12);
+    }
+    // /disturbance is the series' disturbance; the wheels are the robot's four.
+    for (k, m) in log.get("/disturbance").iter().enumerate() {
+        assert_eq!(vec3(&m.json["wrench"]), plain.series.disturbance[k]);
+    }
+    for m in log.get("/wheels") {
+        assert_eq!(m.json["wheels"].as_array().unwrap().len(), 4);
+    }
+    // The scene: the robot entity is frame-locked to base_link, footprint + 4 wheels (+ nose).
+    let scene = &log.get("/scene")[0].json["entities"][0];
+    assert_eq!(scene["frame_id"], "base_link");
+    assert_eq!(scene["frame_locked"], true);
+    let robot = sc.robot();
+    let cubes = scene["cubes"].as_array().unwrap();
+    assert_eq!(cubes.len(), 1 + 4 + 1);
+    assert_eq!(cubes[0]["size"]["x"].as_f64().unwrap(), 2.0 * robot.footprint[0]);
+    assert_eq!(cubes[0]["size"]["y"].as_f64().unwrap(), 2.0 * robot.footprint[1]);
+    // The reference path is the reference, every 0.1 s over the run.
+    let path = log.get("/reference/path")[0].json["poses"].as_array().unwrap().clone();
+    assert_eq!(path.len(), 31);
+    for (i, p) in path.iter().enumerate() {
+        let q = sc.reference.at(i as f64 * 0.1).q;
+        assert_eq!(p["position"]["x"].as_f64().unwrap(), q[0]);
+        assert_eq!(p["position"]["y"].as_f64().unwrap(), q[1]);
+    }
+
+    // The metadata record: the scenario round-trips, the controller and seed are named.
+    let (name, md) = log.metadata.first().expect("a metadata record");
+    assert_eq!(name, "omr-sim");
+    assert_eq!(md["controller"], "rbf");
+    assert_eq!(md["seed"], sc.seed.to_string());
+    assert_eq!(md["log_rate"], "100");
+    assert_eq!(Scenario::from_toml(&md["scenario_toml"]).unwrap(), sc);
+    let overrides: Value = serde_json::from_str(&md["controller_overrides"]).unwrap();
+    assert_eq!(overrides["kd"], serde_json::json!([200.0, 200.0, 100.0]));
+}
+
+#[test]
+fn events_are_logged_when_they_happen_and_full_rate_logs_every_step() {
+    let dir = scratch("events");
+    let text = format!(
+        "{}\n[[events]]\nat = 0.25\naction = {{ type = \"wheel-fault\", wheel = 1, fault = \"zero-torque\" }}\n",
+        omr_sim::scenario::builtin_source("paper-fig4").unwrap()
+    );
+    let sc = Scenario::from_toml(&text).unwrap();
+    let path = dir.join("full.mcap");
+    let mut logger = McapLogger::create(&path, &LogOptions { rate: 0.0, ..LogOptions::default() }).unwrap();
+    let opts = RunOptions { duration: Some(0.5), ..RunOptions::default() };
+    run_observed(&sc, "pd", &opts, &mut logger).unwrap();
+    let log = read(&path);
+    check_schemas(&log);
+    assert_eq!(log.count("/controller/state"), 501, "every physics step of 0.5 s at 1 ms, and t = 0");
+    assert_eq!(log.count("/tf"), 2 * 501);
+    let ev: Vec<&common::Msg> =
+        log.get("/log").iter().filter(|m| m.json["message"].as_str().unwrap().starts_with("event at")).collect();
+    assert_eq!(ev.len(), 1);
+    assert!(ev[0].json["message"].as_str().unwrap().contains("wheel 1 fault zero-torque"));
+    // Applied before the step starting at 0.25 s: seen after it, at 0.251 s.
+    assert_eq!(ev[0].log_time, 251_000_000);
+    // From then on the wheel reports its fault.
+    for m in log.get("/wheels") {
+        let f = m.json["wheels"][1]["fault"].as_str().unwrap();
+        assert_eq!(f == "zero-torque", m.log_time >= 251_000_000, "at {} ns", m.log_time);
+    }
+    let (_, md) = &log.metadata[0];
+    assert_eq!(md["log_rate"], "1000");
+}
+
+#[test]
+fn bad_log_options_and_paths_are_refused_naming_them() {
+    let dir = scratch("bad");
+    let path = dir.join("x.mcap");
+    for (opts, field) in [
+        (LogOptions { rate: f64::NAN, ..LogOptions::default() }, "log_rate"),
+        (LogOptions { rate: -1.0, ..LogOptions::default() }, "log_rate"),
+        (LogOptions { flush_every: 2.0, ..LogOptions::default() }, "flush_every"),
+        (LogOptions { flush_every: 0.0, ..LogOptions::default() }, "flush_every"),
+        (LogOptions { compression_level: 0, ..LogOptions::default() }, "compression_level"),
+    ] {
+        let err = McapLogger::create(&path, &opts).unwrap_err();
+        assert!(err.to_string().contains(field), "{err}");
+        assert!(!path.exists(), "a refused option must not create the file");
+    }
+    let missing = dir.join("no/such/dir/run.mcap");
+    let err = McapLogger::create(&missing, &LogOptions::default()).unwrap_err();
+    assert!(matches!(err, RunError::Output { .. }), "{err:?}");
+    assert!(err.to_string().contains("no/such/dir/run.mcap"), "{err}");
+    // A bad scenario option is refused before anything is written.
+    let sc = Scenario::builtin("paper-fig4").unwrap();
+    let opts = RunOptions { duration: Some(-1.0), ..RunOptions::default() };
+    let log = dir.join("neg.mcap");
+    let err = run_scenario(&sc, "rbf", &opts, Some(&log)).unwrap_err();
+    assert!(err.to_string().contains("duration"), "{err}");
+}
