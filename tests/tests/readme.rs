@@ -1,5 +1,8 @@
 //! The README shows the commands CI runs, and its code snippet is part of the crate's
-//! doc-tested example (so the snippet compiles and runs as written, in context).
+//! doc-tested example (so the snippet compiles and runs as written, in context). Its main
+//! command names a real built-in scenario, the files it says the command writes are the
+//! ones `omr-sim run` writes, its picture exists, and every Foxglove topic and plot path it
+//! gives exists in the log's channels and schemas.
 
 use std::path::{Path, PathBuf};
 
@@ -40,7 +43,7 @@ fn readme_starts_with_the_main_job_and_the_test_command_that_ci_runs() {
     let commands: Vec<&str> = first.iter().map(|l| command(l)).filter(|c| !c.is_empty()).collect();
     assert_eq!(
         commands,
-        ["cargo run --release -p omr-tests --example paper_fig4", "bash scripts/test-all.sh"],
+        ["cargo run --release -p omr-sim -- run paper-fig4", "bash scripts/test-all.sh"],
         "the README's first block must be the main job and the full test command"
     );
     // Nothing but the title comes before it.
@@ -83,4 +86,70 @@ fn readme_snippet_is_part_of_the_doc_tested_crate_example() {
             "README line `{line}` is not in the doc-tested example of crates/omr-core/README.md"
         );
     }
+}
+
+/// Every `` `word` `` of the text outside fenced code blocks.
+fn backticked(md: &str) -> Vec<String> {
+    let mut fenced = false;
+    let mut words = Vec::new();
+    for line in md.lines() {
+        if line.trim_start().starts_with("```") {
+            fenced = !fenced;
+            continue;
+        }
+        if !fenced {
+            words.extend(line.split('`').skip(1).step_by(2).map(str::to_owned));
+        }
+    }
+    words
+}
+
+#[test]
+fn readme_main_command_outputs_picture_and_foxglove_paths_are_real() {
+    let readme = read("README.md");
+    // The scenario of the main command is built in.
+    assert!(omr_sim::BUILTIN.contains(&"paper-fig4"));
+    // What it says `run` writes is what `run` writes.
+    for f in omr_sim::plots::PLOTS.iter().chain(&["run.mcap", "metrics.json"]) {
+        assert!(readme.contains(&format!("out/paper-fig4/{f}")), "the README does not list out/paper-fig4/{f}");
+    }
+    // The picture is committed.
+    let img = readme.split("](docs/img/").nth(1).and_then(|r| r.split(')').next()).expect("a picture under docs/img/");
+    let bytes = std::fs::read(root().join("docs/img").join(img)).expect("the README's picture exists");
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "docs/img/{img} is a PNG");
+    // Topics and plot paths: the channel exists, and the path's fields exist in its schema.
+    let mut paths = 0;
+    for word in backticked(&readme) {
+        if !word.starts_with('/') || word.contains(' ') {
+            continue;
+        }
+        let (topic, field) = match omr_sim::logging::TOPICS
+            .iter()
+            .find(|(t, _)| word == *t || word.starts_with(&format!("{t}.")))
+        {
+            Some((t, schema)) => (t.to_string(), (word[t.len()..].trim_start_matches('.').to_string(), *schema)),
+            None => {
+                assert!(!word.starts_with("/controller") && !word.starts_with("/wheels"), "unknown topic in `{word}`");
+                continue;
+            }
+        };
+        let (field, schema_name) = field;
+        if field.is_empty() {
+            continue;
+        }
+        let schema: serde_json::Value =
+            serde_json::from_slice(omr_sim::logging::schema(schema_name).expect("embedded schema")).unwrap();
+        // Walk `a[0].b` through properties and items.
+        let mut node = &schema;
+        for part in field.split('.') {
+            let name = part.split('[').next().unwrap();
+            node = node["properties"].get(name).unwrap_or_else(|| panic!("`{word}`: {topic} has no field `{name}`"));
+            for _ in part.matches('[') {
+                assert_eq!(node["type"], "array", "`{word}`: `{name}` is not an array");
+                node = &node["items"];
+            }
+        }
+        paths += 1;
+    }
+    assert!(paths >= 3, "the README gives at least a few plot paths, found {paths}");
 }

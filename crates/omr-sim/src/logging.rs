@@ -36,8 +36,10 @@
 //! is killed keeps everything but its last second (read it with a linear reader that does
 //! not need the summary, e.g. `mcap::MessageStream` with `IgnoreEndMagic`).
 //!
-//! JSON never holds NaN (serde_json would write `null`): a non-finite value is written as
-//! 0 (NaN) or `±f64::MAX` (infinities), and a warning goes to `/log` once per run.
+//! Numbers are written to [`DIGITS`] significant digits (relative error below 5e-10; the
+//! time stamps and `t` exactly). JSON never holds NaN (serde_json would write `null`): a
+//! non-finite value is written as 0 (NaN) or `±f64::MAX` (infinities), and a warning goes
+//! to `/log` once per run.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -62,13 +64,15 @@ pub struct LogOptions {
     pub rate: f64,
     /// Longest simulated time between two writes to the file, s (default 1; in (0, 1]).
     pub flush_every: f64,
-    /// zstd level of the chunks (default 3; 1 to 19).
+    /// zstd level of the chunks (default 1, the fastest; 1 to 19). With level 3 the 100 Hz
+    /// log of paper-fig4 cost 53 % of the run's wall time against 46 % with level 1, for a
+    /// file 8 % smaller (BENCHMARKS.md "MCAP log").
     pub compression_level: u32,
 }
 
 impl Default for LogOptions {
     fn default() -> Self {
-        Self { rate: 100.0, flush_every: 1.0, compression_level: 3 }
+        Self { rate: 100.0, flush_every: 1.0, compression_level: 1 }
     }
 }
 
@@ -209,6 +213,10 @@ impl McapLogger {
         let writer = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_level(opts.compression_level)
+            // In the simulation's thread: mcap's default (a worker per physical core) competes
+            // with the simulation for the cores and costs more than it saves on chunks this
+            // small, and `compare` already runs one simulation per core.
+            .compression_threads(0)
             .library(concat!("omr-sim ", env!("CARGO_PKG_VERSION")))
             // Chunks are closed by the flushes (at least every simulated second).
             .chunk_size(None)
@@ -268,10 +276,11 @@ impl McapLogger {
         self.publish(LOG, t, &msg)
     }
 
-    /// A finite value, or the documented substitute (and a flag for the warning).
+    /// A finite value to [`DIGITS`] significant digits, or the documented substitute for a
+    /// non-finite one (and a flag for the warning).
     fn fin(&mut self, x: f64) -> f64 {
         if x.is_finite() {
-            x
+            round_sig(x)
         } else {
             self.nonfinite = true;
             if x.is_nan() { 0.0 } else { x.signum() * f64::MAX }
@@ -641,6 +650,28 @@ fn entity(ts: Time, frame: &str, id: &str, frame_locked: bool, cubes: Vec<serde_
     })
 }
 
+/// Significant digits of the logged numbers: relative error below 5e-10, far below anything
+/// a plot shows, and about half the JSON of full precision (17 digits), which compresses
+/// several times better: the log's cost is mostly zstd on those bytes.
+pub const DIGITS: i32 = 9;
+
+/// `x` rounded to [`DIGITS`] significant digits (the nearest double to that decimal, so
+/// serde_json prints at most [`DIGITS`] digits).
+fn round_sig(x: f64) -> f64 {
+    if x == 0.0 {
+        return 0.0;
+    }
+    let e = x.abs().log10().floor() as i32;
+    let k = DIGITS - 1 - e;
+    // 10^k as an exact power for |k| <= 22; beyond, the value is left alone (rare: |x| > 1e13 or < 1e-14).
+    if !(-22..=22).contains(&k) {
+        return x;
+    }
+    let p = 10f64.powi(k.abs());
+    let r = if k >= 0 { (x * p).round() / p } else { (x / p).round() * p };
+    if r.is_finite() { r } else { x }
+}
+
 /// Simulated time in nanoseconds (negative and non-finite times are 0).
 fn nanos(t: f64) -> u64 {
     if t.is_finite() && t > 0.0 { (t * 1e9).round() as u64 } else { 0 }
@@ -678,7 +709,7 @@ impl Quat {
     /// Rotation by `yaw` about z.
     fn yaw(yaw: f64) -> Self {
         let (s, c) = (0.5 * yaw).sin_cos();
-        Self { x: 0.0, y: 0.0, z: s, w: c }
+        Self { x: 0.0, y: 0.0, z: round_sig(s), w: round_sig(c) }
     }
 }
 

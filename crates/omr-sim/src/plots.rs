@@ -126,7 +126,14 @@ fn panel(area: &Area<'_>, title: &str, t: &[f64], y_desc: &str, lines: &[(&str, 
         .x_label_area_size(32)
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..t_end, lo..hi)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc(y_desc).label_style((FAMILY, 13)).draw()?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(y_desc)
+        .label_style((FAMILY, 13))
+        .light_line_style(WHITE)
+        .bold_line_style(BLACK.mix(0.15))
+        .draw()?;
     for (label, color, v) in lines {
         let c = *color;
         chart
@@ -163,7 +170,14 @@ fn path(run: &Run, root: &Area<'_>) -> Res {
         .x_label_area_size(36)
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart.configure_mesh().x_desc("x [m]").y_desc("y [m]").label_style((FAMILY, 13)).draw()?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .label_style((FAMILY, 13))
+        .light_line_style(WHITE)
+        .bold_line_style(BLACK.mix(0.15))
+        .draw()?;
     chart
         .draw_series(LineSeries::new(s.q_d.iter().map(|q| (q[0], q[1])), DESIRED.stroke_width(2)))?
         .label("desired q_d")

@@ -9,6 +9,19 @@ use omr_sim::logging::{LogOptions, McapLogger, TOPICS, run_scenario};
 use omr_sim::{RunError, RunOptions, Scenario, run, run_observed};
 use serde_json::Value;
 
+/// Logged numbers carry 9 significant digits: equal to the run's within 5e-10 relative.
+#[track_caller]
+fn close(logged: f64, exact: f64, what: &str) {
+    assert!((logged - exact).abs() <= 5e-10 * exact.abs() + 1e-300, "{what}: logged {logged} vs {exact}");
+}
+
+#[track_caller]
+fn close3(logged: [f64; 3], exact: [f64; 3], what: &str) {
+    for a in 0..3 {
+        close(logged[a], exact[a], what);
+    }
+}
+
 fn schema_dir() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas")
 }
@@ -91,10 +104,11 @@ fn every_channel_reads_back_with_its_count_and_schema_and_the_run_is_unchanged()
         assert_eq!(stamp(&m.json["timestamp"]), m.log_time);
         let q = vec3(&m.json["q"]);
         let q_d = vec3(&m.json["q_d"]);
-        assert_eq!(q, plain.series.q[k], "q at {t}");
-        assert_eq!(q_d, plain.series.q_d[k], "q_d at {t}");
-        assert_eq!(vec3(&m.json["tau"]), plain.series.tau[k], "tau at {t}");
-        assert_eq!(m.json["w_norm"].as_f64().unwrap(), plain.series.w_norm[k]);
+        close3(q, plain.series.q[k], "q");
+        close3(q_d, plain.series.q_d[k], "q_d");
+        close3(vec3(&m.json["tau"]), plain.series.tau[k], "tau");
+        close(m.json["w_norm"].as_f64().unwrap(), plain.series.w_norm[k], "w_norm");
+        assert_eq!(m.json["t"].as_f64().unwrap(), t, "the time is exact");
         // e = q_d - q with the heading wrapped, recomputed here.
         let e = vec3(&m.json["e"]);
         let mut h = q_d[2] - q[2];
@@ -104,15 +118,30 @@ fn every_channel_reads_back_with_its_count_and_schema_and_the_run_is_unchanged()
         while h <= -std::f64::consts::PI {
             h += 2.0 * std::f64::consts::PI;
         }
-        assert!((e[0] - (q_d[0] - q[0])).abs() < 1e-15 && (e[1] - (q_d[1] - q[1])).abs() < 1e-15);
-        assert!((e[2] - h).abs() < 1e-12);
+        close(e[0], q_d[0] - q[0], "e_x");
+        close(e[1], q_d[1] - q[1], "e_y");
+        assert!((e[2] - h).abs() <= 5e-10 * h.abs() + 1e-15, "e_phi {} vs {h}", e[2]);
         // The terms add up to the wrench (rbf: network + feedback + robust + PD).
-        let sum: Vec<f64> = (0..3)
-            .map(|a| ["network", "feedback", "robust", "pd", "model"].iter().map(|n| vec3(&m.json[*n])[a]).sum())
-            .collect();
+        let terms = ["network", "feedback", "robust", "pd", "model"];
         for a in 0..3 {
-            assert!((sum[a] - plain.series.tau[k][a]).abs() <= 1e-9 * (1.0 + sum[a].abs()), "terms at {t}");
+            let sum: f64 = terms.iter().map(|n| vec3(&m.json[*n])[a]).sum();
+            let size: f64 = terms.iter().map(|n| vec3(&m.json[*n])[a].abs()).sum();
+            assert!((sum - plain.series.tau[k][a]).abs() <= 2e-9 * size + 1e-12, "terms at {t}");
         }
+    }
+    // At most 9 significant digits in the numbers written (the file stays small).
+    let raw = String::from_utf8(serde_json::to_vec(&states[states.len() / 2].json).unwrap()).unwrap();
+    for num in
+        raw.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-')).filter(|w| w.contains('.'))
+    {
+        let mantissa = num.split('e').next().unwrap();
+        let digits = mantissa
+            .trim_start_matches('-')
+            .trim_start_matches(['0', '.'])
+            .chars()
+            .filter(char::is_ascii_digit)
+            .count();
+        assert!(digits <= 9, "{num} has {digits} significant digits");
     }
     // /tf: world -> base_link is the pose, the quaternion a rotation about z by the heading.
     let tf: Vec<&Value> = log.get("/tf").iter().map(|m| &m.json).collect();
@@ -121,16 +150,17 @@ fn every_channel_reads_back_with_its_count_and_schema_and_the_run_is_unchanged()
         assert_eq!(pair[1]["child_frame_id"], "reference");
         let q = plain.series.q[k];
         let tr = &pair[0]["translation"];
-        assert_eq!([tr["x"].as_f64().unwrap(), tr["y"].as_f64().unwrap()], [q[0], q[1]]);
+        close(tr["x"].as_f64().unwrap(), q[0], "tf x");
+        close(tr["y"].as_f64().unwrap(), q[1], "tf y");
         let r = &pair[0]["rotation"];
         let (z, w) = (r["z"].as_f64().unwrap(), r["w"].as_f64().unwrap());
         let yaw = 2.0 * z.atan2(w);
-        assert!((yaw.sin() - q[2].sin()).abs() < 1e-12 && (yaw.cos() - q[2].cos()).abs() < 1e-12);
-        assert!((z * z + w * w - 1.0).abs() < 1e-12);
+        assert!((yaw.sin() - q[2].sin()).abs() < 1e-8 && (yaw.cos() - q[2].cos()).abs() < 1e-8);
+        assert!((z * z + w * w - 1.0).abs() < 1e-8);
     }
     // /disturbance is the series' disturbance; the wheels are the robot's four.
     for (k, m) in log.get("/disturbance").iter().enumerate() {
-        assert_eq!(vec3(&m.json["wrench"]), plain.series.disturbance[k]);
+        close3(vec3(&m.json["wrench"]), plain.series.disturbance[k], "disturbance");
     }
     for m in log.get("/wheels") {
         assert_eq!(m.json["wheels"].as_array().unwrap().len(), 4);
@@ -142,15 +172,15 @@ fn every_channel_reads_back_with_its_count_and_schema_and_the_run_is_unchanged()
     let robot = sc.robot();
     let cubes = scene["cubes"].as_array().unwrap();
     assert_eq!(cubes.len(), 1 + 4 + 1);
-    assert_eq!(cubes[0]["size"]["x"].as_f64().unwrap(), 2.0 * robot.footprint[0]);
-    assert_eq!(cubes[0]["size"]["y"].as_f64().unwrap(), 2.0 * robot.footprint[1]);
+    close(cubes[0]["size"]["x"].as_f64().unwrap(), 2.0 * robot.footprint[0], "footprint");
+    close(cubes[0]["size"]["y"].as_f64().unwrap(), 2.0 * robot.footprint[1], "footprint");
     // The reference path is the reference, every 0.1 s over the run.
     let path = log.get("/reference/path")[0].json["poses"].as_array().unwrap().clone();
     assert_eq!(path.len(), 31);
     for (i, p) in path.iter().enumerate() {
         let q = sc.reference.at(i as f64 * 0.1).q;
-        assert_eq!(p["position"]["x"].as_f64().unwrap(), q[0]);
-        assert_eq!(p["position"]["y"].as_f64().unwrap(), q[1]);
+        close(p["position"]["x"].as_f64().unwrap(), q[0], "path x");
+        close(p["position"]["y"].as_f64().unwrap(), q[1], "path y");
     }
 
     // The metadata record: the scenario round-trips, the controller and seed are named.
