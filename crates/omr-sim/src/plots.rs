@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
@@ -112,6 +113,33 @@ fn range<I: IntoIterator<Item = f64>>(values: I) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Axes, labels and the bold grid only (the fine grid made the PNGs three times larger).
+fn mesh(chart: &mut Chart<'_, '_>, x_desc: &str, y_desc: &str) -> Res {
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FAMILY, 13))
+        .light_line_style(WHITE)
+        .bold_line_style(BLACK.mix(0.15))
+        .draw()?;
+    Ok(())
+}
+
+/// The series' legend, upper right.
+fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> Res {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FAMILY, 13))
+        .draw()?;
+    Ok(())
+}
+
 fn caption(run: &Run, what: &str) -> String {
     format!("{what}: {} / {} / seed {}", run.scenario, run.controller, run.seed)
 }
@@ -126,14 +154,7 @@ fn panel(area: &Area<'_>, title: &str, t: &[f64], y_desc: &str, lines: &[(&str, 
         .x_label_area_size(32)
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..t_end, lo..hi)?;
-    chart
-        .configure_mesh()
-        .x_desc("t [s]")
-        .y_desc(y_desc)
-        .label_style((FAMILY, 13))
-        .light_line_style(WHITE)
-        .bold_line_style(BLACK.mix(0.15))
-        .draw()?;
+    mesh(&mut chart, "t [s]", y_desc)?;
     for (label, color, v) in lines {
         let c = *color;
         chart
@@ -141,14 +162,7 @@ fn panel(area: &Area<'_>, title: &str, t: &[f64], y_desc: &str, lines: &[(&str, 
             .label(*label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, 13))
-        .draw()?;
-    Ok(())
+    legend(&mut chart)
 }
 
 fn path(run: &Run, root: &Area<'_>) -> Res {
@@ -170,14 +184,7 @@ fn path(run: &Run, root: &Area<'_>) -> Res {
         .x_label_area_size(36)
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("x [m]")
-        .y_desc("y [m]")
-        .label_style((FAMILY, 13))
-        .light_line_style(WHITE)
-        .bold_line_style(BLACK.mix(0.15))
-        .draw()?;
+    mesh(&mut chart, "x [m]", "y [m]")?;
     chart
         .draw_series(LineSeries::new(s.q_d.iter().map(|q| (q[0], q[1])), DESIRED.stroke_width(2)))?
         .label("desired q_d")
@@ -192,14 +199,7 @@ fn path(run: &Run, root: &Area<'_>) -> Res {
             Circle::new((d[0], d[1]), 4, DESIRED.filled()),
         ])?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, 13))
-        .draw()?;
-    Ok(())
+    legend(&mut chart)
 }
 
 fn errors(run: &Run, root: &Area<'_>) -> Res {
