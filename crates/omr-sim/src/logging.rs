@@ -36,7 +36,7 @@
 //! is killed keeps everything but its last second (read it with a linear reader that does
 //! not need the summary, e.g. `mcap::MessageStream` with `IgnoreEndMagic`).
 //!
-//! Numbers are written to [`DIGITS`] significant digits (relative error below 5e-10; the
+//! Numbers are written to [`DIGITS`] significant digits (relative error below 5e-9; the
 //! time stamps and `t` exactly). JSON never holds NaN (serde_json would write `null`): a
 //! non-finite value is written as 0 (NaN) or `±f64::MAX` (infinities), and a warning goes
 //! to `/log` once per run.
@@ -314,13 +314,14 @@ impl McapLogger {
         let terms = &cmd.terms;
         let mut e = [q_d[0] - q[0], q_d[1] - q[1], omr_core::wrap_angle(q_d[2] - q[2])];
         e = self.fin3(e);
+        let position_error = self.fin(e[0].hypot(e[1]));
         let state = ControllerState {
             timestamp: ts,
             t,
             q,
             q_d,
             e,
-            position_error: e[0].hypot(e[1]),
+            position_error,
             s: self.fin3(terms.s),
             s_norm: self.fin(rec.s_norm),
             tau: self.fin3(cmd.tau.into()),
@@ -353,7 +354,7 @@ impl McapLogger {
         }
         self.publish(WHEELS, t, &WheelsMsg { timestamp: ts, wheels })?;
         let d = self.fin3(st.disturbance.into());
-        let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let norm = self.fin((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
         self.publish(DISTURBANCE, t, &DisturbanceMsg { timestamp: ts, frame_id: "base_link", wrench: d, norm })?;
 
         // Events worth a line in /log: transitions seen at the log ticks.
@@ -650,7 +651,7 @@ fn entity(ts: Time, frame: &str, id: &str, frame_locked: bool, cubes: Vec<serde_
     })
 }
 
-/// Significant digits of the logged numbers: relative error below 5e-10, far below anything
+/// Significant digits of the logged numbers: relative error below 5e-9, far below anything
 /// a plot shows, and about half the JSON of full precision (17 digits), which compresses
 /// several times better: the log's cost is mostly zstd on those bytes.
 pub const DIGITS: i32 = 9;

@@ -9,10 +9,10 @@ use omr_sim::logging::{LogOptions, McapLogger, TOPICS, run_scenario};
 use omr_sim::{RunError, RunOptions, Scenario, run, run_observed};
 use serde_json::Value;
 
-/// Logged numbers carry 9 significant digits: equal to the run's within 5e-10 relative.
+/// Logged numbers carry 9 significant digits: equal to the run's within 5e-9 relative.
 #[track_caller]
 fn close(logged: f64, exact: f64, what: &str) {
-    assert!((logged - exact).abs() <= 5e-10 * exact.abs() + 1e-300, "{what}: logged {logged} vs {exact}");
+    assert!((logged - exact).abs() <= 5e-9 * exact.abs() + 1e-300, "{what}: logged {logged} vs {exact}");
 }
 
 #[track_caller]
@@ -120,13 +120,13 @@ fn every_channel_reads_back_with_its_count_and_schema_and_the_run_is_unchanged()
         }
         close(e[0], q_d[0] - q[0], "e_x");
         close(e[1], q_d[1] - q[1], "e_y");
-        assert!((e[2] - h).abs() <= 5e-10 * h.abs() + 1e-15, "e_phi {} vs {h}", e[2]);
+        assert!((e[2] - h).abs() <= 5e-9 * h.abs() + 1e-15, "e_phi {} vs {h}", e[2]);
         // The terms add up to the wrench (rbf: network + feedback + robust + PD).
         let terms = ["network", "feedback", "robust", "pd", "model"];
         for a in 0..3 {
             let sum: f64 = terms.iter().map(|n| vec3(&m.json[*n])[a]).sum();
             let size: f64 = terms.iter().map(|n| vec3(&m.json[*n])[a].abs()).sum();
-            assert!((sum - plain.series.tau[k][a]).abs() <= 2e-9 * size + 1e-12, "terms at {t}");
+            assert!((sum - plain.series.tau[k][a]).abs() <= 1e-8 * size + 1e-12, "terms at {t}");
         }
     }
     // At most 9 significant digits in the numbers written (the file stays small).
