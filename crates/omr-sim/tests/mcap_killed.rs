@@ -12,9 +12,17 @@ use common::{read_tolerant, scratch};
 #[test]
 fn a_killed_run_keeps_every_message_up_to_its_last_flush() {
     let dir = scratch("killed");
-    // The whole 100 s run: far longer than the test waits.
+    // paper-fig4 lengthened to an hour: on a quiet machine the 100 s run itself takes about a
+    // second, less than the test may need to see 2 s on disk, and would finish unkilled.
+    let toml = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper-fig4.toml"))
+        .expect("the built-in scenario file");
+    assert!(toml.contains("\nduration = 100.0\n"), "paper-fig4.toml changed: adapt this test");
+    let long = dir.join("long.toml");
+    std::fs::write(&long, toml.replace("\nduration = 100.0\n", "\nduration = 3600.0\n")).unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_omr-sim"))
-        .args(["run", "paper-fig4", "--controller", "pd", "--out"])
+        .arg("run")
+        .arg(&long)
+        .args(["--controller", "pd", "--out"])
         .arg(&dir)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
