@@ -35,6 +35,16 @@
 //! `N` omni wheels at mounting angles `theta_i` (counter-clockwise from `x`) and distance
 //! `L` from the centre: `p_i = L (cos theta_i, sin theta_i)`, drive direction tangent to the
 //! circle, `d_i = (-sin theta_i, cos theta_i)`, so `r w_i = -sin theta_i vx + cos theta_i vy + L omega`.
+//!
+//! # A failed wheel
+//!
+//! When a motor driver reports a dead motor, [`WheelLayout::with_available`] gives the
+//! layout that allocates over the remaining wheels only: `B_a` is `B` with the failed
+//! wheels' columns set to zero, and the allocation is `B_a^T (B_a B_a^T)^-1`, so a failed
+//! wheel is commanded zero torque and the others deliver the whole wrench. Four mecanum
+//! wheels or four or more omni wheels keep full control with any one wheel lost; three omni
+//! wheels do not (refused as [`WheelError::Singular`]). Odometry and `wheel_speeds` keep
+//! every wheel: a motor that delivers no torque still turns its encoder with the wheel.
 
 use core::fmt;
 
@@ -104,6 +114,8 @@ pub struct WheelLayout<T: Real, const N: usize> {
     b_pinv: SMatrix<T, N, 3>,
     /// `(B B^T)^-1`, for least-squares odometry.
     bbt_inv: Matrix3<T>,
+    /// Wheels the allocation may use (all, unless [`WheelLayout::with_available`] said otherwise).
+    available: [bool; N],
 }
 
 impl<T: Real> WheelLayout<T, 4> {
@@ -160,16 +172,32 @@ impl<T: Real, const N: usize> WheelLayout<T, N> {
             b[(1, i)] = dy;
             b[(2, i)] = px * dy - py * dx;
         }
-        let bbt = b * b.transpose();
-        let bbt_inv = bbt.try_inverse().ok_or(WheelError::Singular)?;
-        // A nearly singular layout inverts to huge or non-finite entries: refuse it too.
-        let cond_ok =
-            bbt_inv.iter().all(|x| x.is_finite()) && bbt.norm() * bbt_inv.norm() < T::one() / (T::EPS * T::of(1e3));
-        if !cond_ok {
-            return Err(WheelError::Singular);
-        }
+        let bbt_inv = gram_inverse(&b)?;
         let b_pinv = b.transpose() * bbt_inv;
-        Ok(Self { positions, drive, radius, torque_max, b, b_pinv, bbt_inv })
+        Ok(Self { positions, drive, radius, torque_max, b, b_pinv, bbt_inv, available: [true; N] })
+    }
+
+    /// The same wheels with the allocation restricted to those marked `true` in
+    /// `available` (a failed motor: see the module docs). The failed wheels get zero torque
+    /// and the rest produce the whole wrench; saturation scales the remaining wheels.
+    /// Marking every wheel available again gives back the full allocation.
+    ///
+    /// [`WheelError::Singular`] if the available wheels cannot produce every body wrench
+    /// (the layout this is called on is untouched either way).
+    pub fn with_available(&self, available: [bool; N]) -> Result<Self, WheelError> {
+        let mut b_a = self.b;
+        for (i, ok) in available.iter().enumerate() {
+            if !ok {
+                b_a.set_column(i, &Vector3::zeros());
+            }
+        }
+        let b_pinv = b_a.transpose() * gram_inverse(&b_a)?;
+        Ok(Self { b_pinv, available, ..*self })
+    }
+
+    /// The wheels the allocation uses (`true`: available).
+    pub fn available(&self) -> &[bool; N] {
+        &self.available
     }
 
     /// Contact points, body frame (m).
@@ -197,7 +225,8 @@ impl<T: Real, const N: usize> WheelLayout<T, N> {
         &self.b
     }
 
-    /// Its minimum-norm right inverse `B^T (B B^T)^-1`.
+    /// The allocation: the minimum-norm right inverse `B^T (B B^T)^-1`, over the available
+    /// wheels only (rows of failed wheels are zero; see [`WheelLayout::with_available`]).
     pub fn pseudo_inverse(&self) -> &SMatrix<T, N, 3> {
         &self.b_pinv
     }
@@ -235,6 +264,15 @@ impl<T: Real, const N: usize> WheelLayout<T, N> {
     pub fn body_velocity(&self, w: &SVector<T, N>) -> Vector3<T> {
         self.bbt_inv * (self.b * w) * self.radius
     }
+}
+
+/// `(B B^T)^-1`, refused when singular or so ill-conditioned that it inverts to huge or
+/// non-finite entries.
+fn gram_inverse<T: Real, const N: usize>(b: &SMatrix<T, 3, N>) -> Result<Matrix3<T>, WheelError> {
+    let bbt = b * b.transpose();
+    let inv = bbt.try_inverse().ok_or(WheelError::Singular)?;
+    let cond_ok = inv.iter().all(|x| x.is_finite()) && bbt.norm() * inv.norm() < T::one() / (T::EPS * T::of(1e3));
+    if cond_ok { Ok(inv) } else { Err(WheelError::Singular) }
 }
 
 fn check<T: Real>(field: &'static str, x: T) -> Result<(), WheelError> {
@@ -329,6 +367,60 @@ mod tests {
         let cos = produced.dot(&tau) / (produced.norm() * tau.norm());
         assert!((1.0 - cos).abs() < 1e-12, "direction changed: cos = {cos}");
         assert!((produced - a.wrench).norm() < 1e-9 * tau.norm());
+    }
+
+    /// With wheel `i` failed, the three others are a square system: `B_3 f = tau` solved by
+    /// Cramer's rule here, independent of the crate's Gram-matrix inverse.
+    #[test]
+    fn a_failed_wheel_gets_zero_torque_and_the_others_deliver_the_wrench() {
+        let w = youbot();
+        let tau = Vector3::new(40.0, -25.0, 7.0);
+        for failed in 0..4 {
+            let mut ok = [true; 4];
+            ok[failed] = false;
+            let d = w.with_available(ok).unwrap();
+            assert_eq!(d.available(), &ok);
+            let a = d.allocate(&tau);
+            assert_eq!((a.scale, a.torques[failed]), (1.0, 0.0), "wheel {failed}");
+            let cols: [usize; 3] = core::array::from_fn(|k| if k < failed { k } else { k + 1 });
+            let m = |r: usize, c: usize| w.matrix()[(r, cols[c])];
+            let det3 = |c0: [f64; 3], c1: [f64; 3], c2: [f64; 3]| {
+                c0[0] * (c1[1] * c2[2] - c1[2] * c2[1]) - c1[0] * (c0[1] * c2[2] - c0[2] * c2[1])
+                    + c2[0] * (c0[1] * c1[2] - c0[2] * c1[1])
+            };
+            let col = |c: usize| [m(0, c), m(1, c), m(2, c)];
+            let t = [tau[0], tau[1], tau[2]];
+            let det = det3(col(0), col(1), col(2));
+            let f = [det3(t, col(1), col(2)) / det, det3(col(0), t, col(2)) / det, det3(col(0), col(1), t) / det];
+            for k in 0..3 {
+                let want = f[k] * w.radius();
+                assert!((a.torques[cols[k]] - want).abs() < 1e-12 * want.abs().max(1.0), "wheel {}", cols[k]);
+            }
+            assert!((w.wrench(&a.torques) - tau).norm() < 1e-10 * tau.norm());
+            // Saturation scales the remaining wheels and keeps the direction.
+            let big = d.allocate(&(tau * 100.0));
+            assert!(big.saturated() && big.torques[failed] == 0.0);
+            let produced = w.wrench(&big.torques);
+            assert!((produced - big.wrench).norm() < 1e-9 * big.wrench.norm());
+            assert!((1.0 - produced.dot(&tau) / (produced.norm() * tau.norm())).abs() < 1e-12);
+            // Odometry still uses every encoder.
+            let v = Vector3::new(-0.3, 0.45, 0.9);
+            assert!((d.body_velocity(&w.wheel_speeds(&v)) - v).norm() < 1e-12);
+            // Repaired: the full allocation again, bit for bit.
+            assert_eq!(d.with_available([true; 4]).unwrap(), w);
+        }
+    }
+
+    #[test]
+    fn losing_a_wheel_that_control_needs_is_refused() {
+        let three = WheelLayout::<f64, 3>::omni([0.0, 2.0944, 4.18879], 0.2, 0.05, 1.0).unwrap();
+        assert_eq!(three.with_available([true, false, true]), Err(WheelError::Singular));
+        let four = WheelLayout::<f64, 4>::omni([0.0, 1.5708, 3.14159, 4.71239], 0.2, 0.05, 1.0).unwrap();
+        assert!(four.with_available([false, true, true, true]).is_ok());
+        assert_eq!(four.with_available([false, true, false, true]), Err(WheelError::Singular));
+        assert_eq!(youbot().with_available([false; 4]), Err(WheelError::Singular));
+        // The mecanum pair on one diagonal drives the same way: two wheels are not enough.
+        assert_eq!(youbot().with_available([true, false, false, true]), Err(WheelError::Singular));
     }
 
     #[test]

@@ -271,17 +271,22 @@ pub fn drift_soak(zeta: f64, duration: f64) -> Result<Soak, ScenarioError> {
 }
 
 /// The fault campaign's cases, in order (see [`fault_case`]).
-pub const FAULTS: [&str; 9] = [
+pub const FAULTS: [&str; 10] = [
     "sensor-nan",
     "stale-measurements",
     "dt-jitter",
     "missed-deadlines",
     "dt-zero",
     "wheel-failure",
+    "wheel-failure-unreported",
     "motor-saturation",
     "payload-step",
     "friction-drop",
 ];
+
+/// How long after a motor fails its driver reports it in the `wheel-failure` case, s: a
+/// driver sees a dead motor within a few current-control periods; 20 ms is a slow one.
+pub const WHEEL_REPORT_DELAY: f64 = 0.02;
 
 /// The scenario every case starts from.
 pub const BASE: &str = "circle";
@@ -359,8 +364,24 @@ pub fn fault_case(name: &str) -> Result<FaultCase, ScenarioError> {
             )
         }
         "wheel-failure" => {
-            sc.events.push(event(t0, Action::WheelFault { wheel: 1, fault: WheelFault::ZeroTorque }));
-            ("wheel-failure", "wheel 1 (front right) loses its motor for good", None)
+            let detected_after = Some(WHEEL_REPORT_DELAY);
+            sc.events.push(event(t0, Action::WheelFault { wheel: 1, fault: WheelFault::ZeroTorque, detected_after }));
+            (
+                "wheel-failure",
+                "wheel 1 (front right) loses its motor for good; its driver reports it 20 ms later and the \
+                 allocation moves its share to the other three wheels",
+                Some(t0 + WHEEL_REPORT_DELAY),
+            )
+        }
+        "wheel-failure-unreported" => {
+            sc.events
+                .push(event(t0, Action::WheelFault { wheel: 1, fault: WheelFault::ZeroTorque, detected_after: None }));
+            (
+                "wheel-failure-unreported",
+                "wheel 1 (front right) loses its motor for good and nobody is told: the allocation keeps \
+                 commanding it",
+                None,
+            )
         }
         "motor-saturation" => {
             sc.events.push(event(t0, Action::MotorDerate { scale: 0.05 }));

@@ -280,6 +280,13 @@ pub enum Action {
         wheel: usize,
         /// What happens to it.
         fault: WheelFault,
+        /// Seconds after the fault at which the motor driver reports it (a dead motor draws no
+        /// current): from the next step on the plant's allocation leaves the wheel out (omr-core's
+        /// `WheelLayout::with_available`) and the sensor frames flag it
+        /// (`Measurement::wheel_ok`). Absent (the default): never reported, the allocation
+        /// keeps commanding the wheel and the controller has to cope unaware.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        detected_after: Option<f64>,
     },
     /// A payload is put on the robot (replacing any).
     AddPayload {
@@ -326,6 +333,9 @@ impl Event {
         match &self.action {
             Action::WheelFault { wheel, .. } if *wheel >= wheels => {
                 Err(SimError::param(format!("{at}.action.wheel"), "no such wheel"))
+            }
+            Action::WheelFault { detected_after: Some(d), .. } if !(d.is_finite() && *d >= 0.0) => {
+                Err(SimError::param(format!("{at}.action.detected_after"), "must be finite and >= 0 s"))
             }
             Action::AddPayload { payload } => payload.validate(&format!("{at}.action.payload")),
             Action::FloorPatch { region } => region.validate(&format!("{at}.action.region")),

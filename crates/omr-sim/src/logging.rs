@@ -609,7 +609,10 @@ impl Observer for McapLogger {
 
 fn describe(a: &Action) -> String {
     match a {
-        Action::WheelFault { wheel, fault } => format!("wheel {wheel} fault {}", fault_name(*fault)),
+        Action::WheelFault { wheel, fault, detected_after } => match detected_after {
+            Some(d) => format!("wheel {wheel} fault {}, reported after {d} s", fault_name(*fault)),
+            None => format!("wheel {wheel} fault {}", fault_name(*fault)),
+        },
         Action::AddPayload { payload } => format!("payload of {} kg put on", payload.mass),
         Action::DropPayload => "payload dropped".to_string(),
         Action::FloorPatch { region } => format!("floor patch (mu x {}) appears", region.mu_scale),

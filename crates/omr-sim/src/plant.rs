@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::disturbance::{Action, Disturbance, DisturbanceState, Event, WheelFault, derate_scale, total_wrench};
 use crate::error::{SimError, finite, positive};
-use crate::robot::{GRAVITY, Ground, Layout, MAX_WHEELS, Mount, Payload, Robot};
+use crate::robot::{AnyLayout, GRAVITY, Ground, Layout, MAX_WHEELS, Mount, Payload, Robot};
 use crate::sensors::{Measurement, SensorOptions, Sensors, Truth};
 use crate::wheel_model::{inverse3, invert_free, motor_envelope, normal_loads, pgs, rolling_resistance};
 
@@ -165,6 +165,8 @@ pub struct WheelState {
     pub force: f64,
     /// Fault.
     pub fault: WheelFault,
+    /// The fault has been reported: the allocation leaves the wheel out.
+    pub reported: bool,
 }
 
 /// The payload's state.
@@ -238,6 +240,11 @@ pub struct Plant {
     torque: [f64; MAX_WHEELS],
     force: [f64; MAX_WHEELS],
     faults: [WheelFault; MAX_WHEELS],
+    /// Faults the motor drivers have reported, and reports still to come (time, wheel).
+    reported: [bool; MAX_WHEELS],
+    pending_reports: Vec<(f64, usize)>,
+    /// The allocation with every wheel, for when reports are withdrawn.
+    nominal: AnyLayout,
     /// Fraction of the rated motor torque the motors can deliver ([`Action::MotorDerate`]).
     torque_scale: f64,
     /// The floor under the wheels ([`Action::Ground`]; the robot's own after a reset).
@@ -296,6 +303,9 @@ impl Plant {
         let lag_alpha = if robot.motor.lag > 0.0 { 1.0 - (-options.dt / robot.motor.lag).exp() } else { 1.0 };
         let sensors = Sensors::new(&options.sensors, options.seed, layout.n);
         let mut plant = Self {
+            nominal: layout.core,
+            reported: [false; MAX_WHEELS],
+            pending_reports: Vec::new(),
             layout,
             world: PhysicsWorld::default(),
             chassis: RigidBodyHandle::invalid(),
@@ -439,6 +449,9 @@ impl Plant {
         self.last_angle = self.world.bodies[chassis].rotation().angle();
         self.phi = q[2];
         self.faults = [WheelFault::None; MAX_WHEELS];
+        self.reported = [false; MAX_WHEELS];
+        self.pending_reports.clear();
+        self.layout.core = self.nominal;
         self.torque_scale = 1.0;
         self.ground = self.robot.ground;
         self.refresh_solver();
@@ -465,6 +478,7 @@ impl Plant {
             v: self.state.v,
             wheel_angles: &self.angle,
             wheel_speeds: &speeds,
+            wheel_ok: &[true; MAX_WHEELS],
         };
         self.sensors.prime(&truth, &self.layout, self.opts.dt);
     }
@@ -560,6 +574,10 @@ impl Plant {
             return Err(SimError::NoSuchWheel { index: wheel, wheels: self.layout.n });
         }
         self.faults[wheel] = fault;
+        if fault == WheelFault::None && self.reported[wheel] {
+            // Repaired: the driver withdraws its report and the wheel is allocated again.
+            self.report_wheel_fault(wheel, false)?;
+        }
         if fault == WheelFault::Stuck {
             self.w[wheel] = 0.0;
         }
@@ -568,6 +586,22 @@ impl Plant {
         }
         self.state.wheels[wheel].fault = fault;
         self.refresh_solver();
+        Ok(())
+    }
+
+    /// The motor driver of `wheel` reports its fault (`reported = true`) or withdraws the
+    /// report: the wrench allocation ([`Plant::step_wrench`]) leaves the reported wheels out
+    /// (omr-core's `WheelLayout::with_available`), and the sensor frames carry the flags
+    /// (`Measurement::wheel_ok`). If the remaining wheels cannot produce every body wrench
+    /// (three omni wheels, two mecanum wheels on one diagonal), the allocation keeps every
+    /// wheel: nothing better exists. Refused for a wheel that does not exist.
+    pub fn report_wheel_fault(&mut self, wheel: usize, reported: bool) -> Result<(), SimError> {
+        if wheel >= self.layout.n {
+            return Err(SimError::NoSuchWheel { index: wheel, wheels: self.layout.n });
+        }
+        self.reported[wheel] = reported;
+        self.state.wheels[wheel].reported = reported;
+        self.layout.core = self.nominal.with_available(&self.reported.map(|r| !r)).unwrap_or(self.nominal);
         Ok(())
     }
 
@@ -668,7 +702,12 @@ impl Plant {
             self.next_event += 1;
             // Validated at construction: these cannot fail.
             let _ = match action {
-                Action::WheelFault { wheel, fault } => self.set_wheel_fault(wheel, fault),
+                Action::WheelFault { wheel, fault, detected_after } => {
+                    if let Some(d) = detected_after {
+                        self.pending_reports.push((self.events[self.next_event - 1].at + d, wheel));
+                    }
+                    self.set_wheel_fault(wheel, fault)
+                }
                 Action::AddPayload { payload } => self.set_payload(Some(payload)),
                 Action::DropPayload => self.set_payload(None),
                 Action::FloorPatch { region } => self.add_floor_region(region),
@@ -683,6 +722,14 @@ impl Plant {
                 Action::MotorDerate { scale } => self.set_motor_derate(scale),
                 Action::Ground { ground } => self.set_ground(ground),
             };
+        }
+        // Reports fall due like events; a fault repaired in the meantime is not reported.
+        let due = t + 0.5 * self.opts.dt;
+        while let Some(k) = self.pending_reports.iter().position(|&(at, _)| at <= due) {
+            let (_, wheel) = self.pending_reports.swap_remove(k);
+            if self.faults[wheel] != WheelFault::None {
+                let _ = self.report_wheel_fault(wheel, true);
+            }
         }
     }
 
@@ -936,6 +983,7 @@ impl Plant {
             v: self.state.v,
             wheel_angles: &self.angle,
             wheel_speeds: &self.w,
+            wheel_ok: &self.reported.map(|r| !r),
         };
         self.sensors.push(&truth, &self.layout, dt);
         Ok(())
@@ -971,6 +1019,7 @@ impl Plant {
                 mu: mu[i],
                 force: self.force[i],
                 fault: self.faults[i],
+                reported: self.reported[i],
             };
         }
         self.state.payload = self.payload.map(|p| {

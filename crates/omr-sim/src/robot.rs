@@ -284,6 +284,24 @@ pub(crate) enum AnyLayout {
     W6(WheelLayout<f64, 6>),
 }
 
+impl AnyLayout {
+    /// [`WheelLayout::with_available`] with the first `N` entries of `available`.
+    pub fn with_available(&self, available: &[bool; MAX_WHEELS]) -> Result<AnyLayout, WheelError> {
+        fn go<const N: usize>(
+            l: &WheelLayout<f64, N>,
+            a: &[bool; MAX_WHEELS],
+        ) -> Result<WheelLayout<f64, N>, WheelError> {
+            l.with_available(core::array::from_fn(|i| a[i]))
+        }
+        Ok(match self {
+            AnyLayout::W3(l) => AnyLayout::W3(go(l, available)?),
+            AnyLayout::W4(l) => AnyLayout::W4(go(l, available)?),
+            AnyLayout::W5(l) => AnyLayout::W5(go(l, available)?),
+            AnyLayout::W6(l) => AnyLayout::W6(go(l, available)?),
+        })
+    }
+}
+
 /// The wheel geometry the plant works with: positions and drive vectors from
 /// [`omr_core::WheelLayout`], padded to [`MAX_WHEELS`].
 #[derive(Clone, Copy, Debug)]

@@ -79,6 +79,9 @@ pub struct Measurement {
     pub wheel_speeds: [f64; MAX_WHEELS],
     /// Number of wheels.
     pub wheels: usize,
+    /// The motor drivers' health flags (first `wheels` entries): `false` once a wheel's
+    /// fault has been reported (`Action::WheelFault::detected_after`).
+    pub wheel_ok: [bool; MAX_WHEELS],
     /// Fresh, repeated (dropped frame) or NaN (injected).
     pub status: FrameStatus,
     /// Plant step the measured state belongs to.
@@ -94,6 +97,7 @@ impl Measurement {
             v: Vector3::repeat(n),
             wheel_speeds: [n; MAX_WHEELS],
             wheels,
+            wheel_ok: [true; MAX_WHEELS],
             status: FrameStatus::Nan,
             step: 0,
         }
@@ -122,6 +126,7 @@ pub(crate) struct Truth<'a> {
     pub v: Vector3<f64>,
     pub wheel_angles: &'a [f64; MAX_WHEELS],
     pub wheel_speeds: &'a [f64; MAX_WHEELS],
+    pub wheel_ok: &'a [bool; MAX_WHEELS],
 }
 
 impl Sensors {
@@ -198,6 +203,7 @@ impl Sensors {
             v,
             wheel_speeds: w,
             wheels: layout.n,
+            wheel_ok: *truth.wheel_ok,
             status: FrameStatus::Fresh,
             step: truth.step,
         }

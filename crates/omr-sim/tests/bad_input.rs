@@ -203,7 +203,12 @@ fn bad_options() {
         "disturbances[0].end",
     );
     options_refused(
-        |o| o.events = vec![Event { at: 1.0, action: Action::WheelFault { wheel: 9, fault: WheelFault::Stuck } }],
+        |o| {
+            o.events = vec![Event {
+                at: 1.0,
+                action: Action::WheelFault { wheel: 9, fault: WheelFault::Stuck, detected_after: None },
+            }]
+        },
         "events[0].action.wheel",
     );
     options_refused(|o| o.events = vec![Event { at: f64::NAN, action: Action::DropPayload }], "events[0].at");

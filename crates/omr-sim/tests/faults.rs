@@ -6,7 +6,10 @@ use omr_sim::{Action, Event, FloorRegion, GRAVITY, Mount, Payload, Plant, PlantO
 
 #[test]
 fn zero_torque_wheel_delivers_nothing_and_rolls() {
-    let events = vec![Event { at: 0.1, action: Action::WheelFault { wheel: 2, fault: WheelFault::ZeroTorque } }];
+    let events = vec![Event {
+        at: 0.1,
+        action: Action::WheelFault { wheel: 2, fault: WheelFault::ZeroTorque, detected_after: None },
+    }];
     let mut p = Plant::new(Robot::walker(), PlantOptions { events, ..PlantOptions::default() }).unwrap();
     for k in 0..300 {
         p.step_torques(&[2.0; 4]).unwrap();

@@ -15,6 +15,11 @@
 //! fully active neuron could add) would sit far above anything the anti-windup lets the
 //! weights reach and change nothing.
 //!
+//! **A reported wheel failure.** When a sensor frame flags a wheel as failed
+//! (`Measurement::wheel_ok`, a motor driver's report), the anti-windup's layout drops that
+//! wheel too (omr-core's `WheelLayout::with_available`), the same allocation the plant
+//! switches to, so that saturation is judged on the wheels that still drive.
+//!
 //! **The prior (NN-A), the paper's offline stage.** Before the run, a 25-neuron network is
 //! fitted with omr-core's [`omr_core::fit::fit`] to inverse-dynamics samples of the
 //! robot's *nominal* model: mass and inertia (payload and reflected wheel inertia included,
@@ -49,9 +54,9 @@ use super::{Command, Context, Controller, configure, core_input, nominal};
 use crate::disturbance::{stream_rng, uniform};
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
-use crate::robot::{AnyLayout, Layout};
+use crate::robot::{AnyLayout, Layout, MAX_WHEELS};
 use crate::scenario::{ControllerSettings, ScenarioError};
-use crate::sensors::Measurement;
+use crate::sensors::{FrameStatus, Measurement};
 
 /// Neurons of the RBF controllers (the paper's 25).
 pub const NEURONS: usize = 25;
@@ -85,8 +90,12 @@ pub struct Rbf {
     ctrl: Net,
     initial: Net,
     report: FitReport<f64>,
-    /// The robot's wheels and torque limit, for the anti-windup of `step_with_wheels`.
+    /// The robot's wheels and torque limit, for the anti-windup of `step_with_wheels`,
+    /// without the wheels reported failed ...
     wheels: AnyLayout,
+    /// ... which are the `false` entries here; and the layout with every wheel.
+    wheel_ok: [bool; MAX_WHEELS],
+    all_wheels: AnyLayout,
 }
 
 impl Rbf {
@@ -100,7 +109,7 @@ impl Rbf {
         let ctrl = Net::from_prior(config, prior)
             .map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
         let wheels = Layout::new(ctx.robot).map_err(ScenarioError::Sim)?.core;
-        Ok(Self { initial: ctrl.clone(), ctrl, report, wheels })
+        Ok(Self { initial: ctrl.clone(), ctrl, report, wheels, wheel_ok: [true; MAX_WHEELS], all_wheels: wheels })
     }
 
     /// How well the prior fits the nominal model.
@@ -121,9 +130,16 @@ impl Controller for Rbf {
 
     fn reset(&mut self) {
         self.ctrl = self.initial.clone();
+        self.wheels = self.all_wheels;
+        self.wheel_ok = [true; MAX_WHEELS];
     }
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command {
+        if meas.status == FrameStatus::Fresh && meas.wheel_ok != self.wheel_ok {
+            // The plant keeps every wheel when the rest cannot do the job; so does this.
+            self.wheels = self.all_wheels.with_available(&meas.wheel_ok).unwrap_or(self.all_wheels);
+            self.wheel_ok = meas.wheel_ok;
+        }
         step_core(&mut self.ctrl, meas, reference, dt, Some(&self.wheels))
     }
 
