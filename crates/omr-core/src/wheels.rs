@@ -413,9 +413,11 @@ mod tests {
 
     #[test]
     fn losing_a_wheel_that_control_needs_is_refused() {
-        let three = WheelLayout::<f64, 3>::omni([0.0, 2.0944, 4.18879], 0.2, 0.05, 1.0).unwrap();
+        let third = 2.0 * core::f64::consts::FRAC_PI_3;
+        let three = WheelLayout::<f64, 3>::omni([0.0, third, 2.0 * third], 0.2, 0.05, 1.0).unwrap();
         assert_eq!(three.with_available([true, false, true]), Err(WheelError::Singular));
-        let four = WheelLayout::<f64, 4>::omni([0.0, 1.5708, 3.14159, 4.71239], 0.2, 0.05, 1.0).unwrap();
+        let q = core::f64::consts::FRAC_PI_2;
+        let four = WheelLayout::<f64, 4>::omni([0.0, q, 2.0 * q, 3.0 * q], 0.2, 0.05, 1.0).unwrap();
         assert!(four.with_available([false, true, true, true]).is_ok());
         assert_eq!(four.with_available([false, true, false, true]), Err(WheelError::Singular));
         assert_eq!(youbot().with_available([false; 4]), Err(WheelError::Singular));

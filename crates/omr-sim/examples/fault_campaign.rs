@@ -16,9 +16,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     println!("controller `{controller}`, seeds {seeds:?}; level = RMS position error over a trailing 1 s window");
     println!(
-        "| fault | seed | pre-fault level | peak level | peak at | recovery | max ||W|| before | max ||W|| after | refused steps | saturated | slipping |"
+        "| fault | seed | pre-fault level | peak level | peak at | recovery | RMS from fault + 10 s | max ||W|| before | max ||W|| after | refused steps | saturated | slipping |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for name in FAULTS {
         let case = fault_case(name)?;
         for &seed in &seeds {
@@ -29,13 +29,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t <= case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
             let w_after =
                 s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t > case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
+            let late: Vec<f64> = (s.t.iter().zip(&s.q).zip(&s.q_d))
+                .filter(|((t, _), _)| **t >= case.fault_at + 10.0)
+                .map(|((_, q), q_d)| (q_d[0] - q[0]).powi(2) + (q_d[1] - q[1]).powi(2))
+                .collect();
+            let late = (late.iter().sum::<f64>() / late.len() as f64).sqrt();
             let m = &r.metrics;
             println!(
-                "| {name} | {seed} | {:.3} mm | {:.3} mm | +{:.2} s | {} | {:.2} | {:.2} | {} | {:.4} | {:.4} |",
+                "| {name} | {seed} | {:.3} mm | {:.3} mm | +{:.2} s | {} | {:.3} mm | {:.2} | {:.2} | {} | {:.4} | {:.4} |",
                 rec.before * 1e3,
                 rec.peak * 1e3,
                 rec.peak_at - case.fault_at,
                 rec.time.map_or("not within the run".to_string(), |t| format!("{t:.2} s")),
+                late * 1e3,
                 w_before,
                 w_after,
                 m.rejected_steps,

@@ -127,9 +127,10 @@ fn wheel_failure() {
 /// learn it. The error peaks at 12.2-13.0 mm 1.5 s after the failure and then stays above the
 /// pre-fault level for most of the run (recovery 28.6 s, 29.6 s and not within the run on
 /// seeds 1-3), so this case asserts what does hold: the run completes, stays finite, `||W||`
-/// stays bounded, and from 10 s after the failure the RMS error is at most 3 x the pre-fault
-/// level (measured 1.1-1.3 mm against 0.95-1.0 mm). What closes the gap is the report
-/// (`wheel_failure` above), not more learning.
+/// stays bounded, and from 10 s after the failure the RMS error is at most 2.4 x the
+/// pre-fault level (measured 1.19-1.51 mm against 0.95-1.0 mm, 1.24-1.59 x; the bound is 1.5 x
+/// the largest). What closes the gap is the report (`wheel_failure` above, 0.40-0.42 mm over
+/// the same span), not more learning.
 #[test]
 fn wheel_failure_unreported() {
     let case = fault_case("wheel-failure-unreported").unwrap();
@@ -150,7 +151,7 @@ fn wheel_failure_unreported() {
     }
     let late = (sum / n as f64).sqrt();
     assert!(rec.peak > 5.0 * rec.before, "the unreported failure does show: {rec:?}");
-    assert!(late <= 3.0 * rec.before, "late RMS {late} against the pre-fault level {}", rec.before);
+    assert!(late <= 2.4 * rec.before, "late RMS {late} against the pre-fault level {}", rec.before);
 }
 
 /// 5 s of the motors at 5 % torque: saturated, the error grows to ~145 mm; after the
