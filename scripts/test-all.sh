@@ -41,7 +41,7 @@ section "Python package omr (crates/omr-py): wheel into a venv, pytest, stubtest
 # tests against the installed package, as a user would have it.
 venv=target/py-venv
 run python3 -m venv "$venv"
-run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check ./crates/omr-py numpy pytest mypy matplotlib
+run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check ./crates/omr-py numpy pytest mypy matplotlib mcap
 (
     cd crates/omr-py
     run ../../"$venv"/bin/python -m pytest -q -p no:cacheprovider tests

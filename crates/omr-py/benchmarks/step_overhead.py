@@ -5,7 +5,8 @@ then the wall time of omr.simulate("paper-fig4") (100 s at 1 kHz, rbf).
 
     python crates/omr-py/benchmarks/step_overhead.py [--neurons 25] [--repeats 7]
 
-Each figure is the best of `--repeats` batches (the machine is shared)."""
+Each figure is the best of `--repeats` batches, the variants' batches taken in turn so that
+all see the same load (the machine is shared)."""
 
 import argparse
 import os
@@ -24,20 +25,23 @@ GAINS = dict(kd=(200.0, 200.0, 100.0), lam=(0.5, 0.5, 0.5), gamma=(200.0, 200.0,
              zeta=0.01, eps_n=0.5, d_b=5.0, boundary_layer=0.05)
 
 
-def best(fn, n, repeats):
-    """Best per-call time in ns over `repeats` batches of `n` calls."""
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter_ns()
-        fn(n)
-        out.append((time.perf_counter_ns() - t0) / n)
-    return min(out)
+def interleaved(fns, n, rounds):
+    """Best per-call time in ns of each of `fns` ({name: fn(n)}), batches of `n` calls taken
+    in turn, `rounds` times: every variant sees the same moments of a shared machine."""
+    best = {name: float("inf") for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t0 = time.perf_counter_ns()
+            fn(n[name] if isinstance(n, dict) else n)
+            best[name] = min(best[name], (time.perf_counter_ns() - t0) / (n[name] if isinstance(n, dict) else n))
+    return best
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--neurons", type=int, default=25)
-    p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--repeats", type=int, default=15, help="rounds of interleaved batches")
+    p.add_argument("--sim-repeats", type=int, default=5)
     a = p.parse_args(argv)
     k = a.neurons
 
@@ -45,55 +49,78 @@ def main(argv=None):
     q_d, dq_d, ddq_d = np.array([0.15, -0.1, 0.25]), np.array([0.1, 0.2, 0.0]), np.array([0.0, 0.1, 0.0])
     dt = 0.001
     tq, tv, tqd, tdq, tddq = (tuple(x.tolist()) for x in (q, v, q_d, dq_d, ddq_d))
+    out = np.empty(3)
 
-    py_ctrl = omr.Controller(neurons=k, pd=None, dormancy=None, **GAINS)
-    rs_ctrl = omr.Controller(neurons=k, pd=None, dormancy=None, **GAINS)
-    tp_ctrl = omr.Controller(neurons=k, pd=None, dormancy=None, **GAINS)
-    ref = NumpyLaw(py_ctrl.centers, py_ctrl.widths, np.zeros((k, 3)), w_max=np.inf, **GAINS)
-    step = py_ctrl.step
-    tstep = tp_ctrl.step
+    ctrls = {name: omr.Controller(neurons=k, pd=None, dormancy=None, **GAINS)
+             for name in ("py", "out", "tup", "rust", "floor")}
+    ref = NumpyLaw(ctrls["py"].centers, ctrls["py"].widths, np.zeros((k, 3)), w_max=np.inf, **GAINS)
+    step, ostep, tstep = ctrls["py"].step, ctrls["out"].step, ctrls["tup"].step
+    floor = ctrls["floor"]._noop
 
     def python_arrays(n):
         for _ in range(n):
             step(q, v, q_d, dq_d, ddq_d, dt)
 
+    def python_out(n):
+        for _ in range(n):
+            ostep(q, v, q_d, dq_d, ddq_d, dt, out)
+
     def python_tuples(n):
         for _ in range(n):
             tstep(tq, tv, tqd, tdq, tddq, dt)
+
+    def floor_new(n):
+        for _ in range(n):
+            floor(q, v, q_d, dq_d, ddq_d, dt)
+
+    def floor_out(n):
+        for _ in range(n):
+            floor(q, v, q_d, dq_d, ddq_d, dt, out)
 
     def empty_loop(n):
         for _ in range(n):
             pass
 
     def rust(n):
-        omr._omr._bench_step(rs_ctrl, q, v, q_d, dq_d, ddq_d, dt, n)
+        omr._omr._bench_step(ctrls["rust"], q, v, q_d, dq_d, ddq_d, dt, n)
 
     def numpy_law(n):
         for _ in range(n):
             ref.step(q, v, q_d, dq_d, ddq_d, dt)
 
-    t_rust = best(rust, 200_000, a.repeats)
-    t_py = best(python_arrays, 50_000, a.repeats)
-    t_tup = best(python_tuples, 50_000, a.repeats)
-    t_loop = best(empty_loop, 50_000, a.repeats)
-    t_np = best(numpy_law, 2_000, a.repeats)
+    fns = {"rust": rust, "py": python_arrays, "out": python_out, "tup": python_tuples,
+           "floor": floor_new, "floor_out": floor_out, "loop": empty_loop, "numpy": numpy_law}
+    n = {name: 20_000 for name in fns}
+    n["rust"], n["numpy"] = 100_000, 500
+    t = interleaved(fns, n, a.repeats)
 
-    sims = []
-    for _ in range(3):
+    # simulate("paper-fig4") against the same run in Rust alone (omr._omr._bench_run: scenario
+    # parse, controller build and omr-sim's run, no Python objects), interleaved.
+    sim, rs = [], []
+    for _ in range(a.sim_repeats):
         t0 = time.perf_counter()
         run = omr.simulate("paper-fig4", controller="rbf", seed=1)
-        sims.append(time.perf_counter() - t0)
+        sim.append(time.perf_counter() - t0)
+        rs.append(omr._omr._bench_run("paper-fig4", "rbf", 1))
     assert run.metrics["steps"] == 100_000
 
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-          f"numpy {np.__version__}, omr {omr.__version__}; K = {k}, f64, pd/dormancy off")
-    print(f"Rust step alone (Rust loop):            {t_rust:8.1f} ns")
-    print(f"ctrl.step from Python, numpy arrays:    {t_py:8.1f} ns   (+{t_py - t_rust:.1f} ns over Rust; "
-          f"the bare Python for-loop costs {t_loop:.1f} ns)")
-    print(f"ctrl.step from Python, tuples:          {t_tup:8.1f} ns   (+{t_tup - t_rust:.1f} ns over Rust)")
-    print(f"NumPy implementation of the law:        {t_np:8.1f} ns   ({t_np / t_py:.0f}x the Python call)")
-    print(f"simulate('paper-fig4'), 100 s at 1 kHz: {min(sims):8.3f} s    (best of 3: "
-          + ", ".join(f"{s:.3f}" for s in sims) + ")")
+          f"numpy {np.__version__}, omr {omr.__version__}; K = {k}, f64, pd/dormancy off; "
+          f"load average {os.getloadavg()[0]:.1f}")
+    r = t["rust"]
+    print(f"Rust step alone (Rust loop):              {r:8.1f} ns")
+    print(f"ctrl.step, numpy arrays, new array out:   {t['py']:8.1f} ns   (+{t['py'] - r:.1f} ns over Rust)")
+    print(f"ctrl.step, numpy arrays, out (7th arg):   {t['out']:8.1f} ns   (+{t['out'] - r:.1f} ns over Rust)")
+    print(f"ctrl.step, tuples:                        {t['tup']:8.1f} ns   (+{t['tup'] - r:.1f} ns over Rust)")
+    print(f"floor: a no-op method, the same 6 args:   {t['floor']:8.1f} ns")
+    print(f"floor: the same with out (7 args):        {t['floor_out']:8.1f} ns")
+    print(f"bare Python for-loop iteration:           {t['loop']:8.1f} ns")
+    print(f"NumPy implementation of the law:          {t['numpy']:8.1f} ns   ({t['numpy'] / t['py']:.0f}x the "
+          f"Python call, {t['numpy'] / t['out']:.0f}x with out=)")
+    print(f"simulate('paper-fig4'), 100 s at 1 kHz:   {min(sim):8.3f} s    (best of {len(sim)}: "
+          + ", ".join(f"{x:.3f}" for x in sim) + ")")
+    print(f"the same run in Rust alone:               {min(rs):8.3f} s    (best of {len(rs)}: "
+          + ", ".join(f"{x:.3f}" for x in rs) + ")")
 
 
 if __name__ == "__main__":

@@ -38,9 +38,7 @@ pub(crate) fn encode(dtype: Dtype, neurons: usize, config: &Config<f64>, state: 
     write_config(&mut b, config);
     b.extend_from_slice(&(state.len() as u32).to_le_bytes());
     b.extend_from_slice(state);
-    let crc = CRC.checksum(&b);
-    b.extend_from_slice(&crc.to_le_bytes());
-    b
+    seal(&[], &b)
 }
 
 pub(crate) fn decode(b: &[u8]) -> Result<Parts<'_>, BlobError> {
@@ -50,11 +48,8 @@ pub(crate) fn decode(b: &[u8]) -> Result<Parts<'_>, BlobError> {
     if b.len() < MAGIC.len() + 4 + 4 {
         return Err(format!("truncated: {} bytes", b.len()));
     }
-    let (body, crc) = b.split_at(b.len() - 4);
-    let stored = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
-    if CRC.checksum(body) != stored {
-        return Err("CRC mismatch: the data is corrupted".into());
-    }
+    unseal(MAGIC, b, "omr controller")?;
+    let body = &b[..b.len() - 4];
     let mut r = Reader { b: body, at: MAGIC.len() };
     let version = r.u16()?;
     if version != VERSION {
@@ -211,4 +206,27 @@ fn read_config(r: &mut Reader<'_>) -> Result<Config<f64>, BlobError> {
         divergence: has_div.then_some(div),
         dormancy: has_dorm.then_some(dorm),
     })
+}
+
+/// `magic`, `body`, and a CRC-32 of both: the envelope of `Simulator.to_bytes` (whose body is
+/// omr-sim's plant snapshot, which has its own version but no checksum).
+pub(crate) fn seal(magic: &[u8], body: &[u8]) -> Vec<u8> {
+    let mut b = Vec::with_capacity(magic.len() + body.len() + 4);
+    b.extend_from_slice(magic);
+    b.extend_from_slice(body);
+    let crc = CRC.checksum(&b);
+    b.extend_from_slice(&crc.to_le_bytes());
+    b
+}
+
+/// The body of a [`seal`]ed blob, or why it was refused (foreign, truncated, corrupted).
+pub(crate) fn unseal<'a>(magic: &[u8], b: &'a [u8], what: &str) -> Result<&'a [u8], BlobError> {
+    if b.len() < magic.len() + 4 || &b[..magic.len()] != magic {
+        return Err(format!("not a saved {what} (bad magic or truncated)"));
+    }
+    let (body, crc) = b.split_at(b.len() - 4);
+    if CRC.checksum(body) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
+        return Err("CRC mismatch: the data is corrupted".into());
+    }
+    Ok(&body[magic.len()..])
 }

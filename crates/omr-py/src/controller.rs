@@ -73,7 +73,7 @@ impl PdAssist {
     fn new(
         kp: Option<&Bound<'_, PyAny>>,
         kv: Option<&Bound<'_, PyAny>>,
-        #[pyo3(from_py_with = crate::convert::arg_fade)] fade: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg::fade)] fade: Option<f64>,
     ) -> PyResult<Self> {
         let d = CorePd::<f64>::default();
         let kp = kp.map(|o| vec3(o, "kp")).transpose()?.map_or(d.kp, Vector3::from);
@@ -160,14 +160,14 @@ impl Dormancy {
     #[new]
     #[pyo3(signature = (*, activation_threshold=None, sleep_after=None, wake_checks=None, novelty_threshold=None, s_floor=None, width_factor=None, min_width=None, max_width=None))]
     fn new(
-        #[pyo3(from_py_with = crate::convert::arg_activation_threshold)] activation_threshold: Option<f64>,
-        #[pyo3(from_py_with = crate::convert::arg_sleep_after)] sleep_after: Option<f64>,
-        #[pyo3(from_py_with = crate::convert::arg_wake_checks)] wake_checks: Option<usize>,
-        #[pyo3(from_py_with = crate::convert::arg_novelty_threshold)] novelty_threshold: Option<f64>,
-        #[pyo3(from_py_with = crate::convert::arg_s_floor)] s_floor: Option<f64>,
-        #[pyo3(from_py_with = crate::convert::arg_width_factor)] width_factor: Option<f64>,
-        #[pyo3(from_py_with = crate::convert::arg_min_width)] min_width: Option<f64>,
-        #[pyo3(from_py_with = crate::convert::arg_max_width)] max_width: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg::activation_threshold)] activation_threshold: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg::sleep_after)] sleep_after: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg::wake_checks)] wake_checks: Option<usize>,
+        #[pyo3(from_py_with = crate::convert::arg::novelty_threshold)] novelty_threshold: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg::s_floor)] s_floor: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg::width_factor)] width_factor: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg::min_width)] min_width: Option<f64>,
+        #[pyo3(from_py_with = crate::convert::arg::max_width)] max_width: Option<f64>,
     ) -> PyResult<Self> {
         let d = CoreDormancy::<f64>::default();
         let s = Self {
@@ -274,6 +274,12 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Part {
 pub(crate) struct Controller {
     pub(crate) core: Box<dyn AnyController>,
     last: Out,
+    /// Number of neurons K (fixed for the object's life, like `dtype`).
+    #[pyo3(get)]
+    neurons: usize,
+    /// "float64" or "float32".
+    #[pyo3(get)]
+    dtype: &'static str,
 }
 
 fn vec_or(o: Option<&Bound<'_, PyAny>>, arg: &str, d: Vector3<f64>) -> PyResult<Vector3<f64>> {
@@ -286,7 +292,8 @@ fn vec_or(o: Option<&Bound<'_, PyAny>>, arg: &str, d: Vector3<f64>) -> PyResult<
 impl Controller {
     pub(crate) fn from_core(core: Box<dyn AnyController>) -> Self {
         let last = Out { w_norm: frobenius(&core.weights()), awake: core.awake(), ..Out::default() };
-        Self { core, last }
+        let (neurons, dtype) = (core.neurons(), core.dtype().name());
+        Self { core, last, neurons, dtype }
     }
 }
 
@@ -301,6 +308,26 @@ fn step_input(a: [&Bound<'_, PyAny>; 5]) -> PyResult<Input<f64>> {
     })
 }
 
+/// `step`'s arguments checked, in order: the five vectors, `dt`, then `out` (all before the
+/// controller is touched, so a refusal changes nothing).
+fn step_args<'py>(
+    a: [&Bound<'py, PyAny>; 5],
+    dt: f64,
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Input<f64>, Option<crate::convert::Out3<'py>>)> {
+    let input = step_input(a)?;
+    positive(dt, "dt")?;
+    Ok((input, out.filter(|o| !o.is_none()).map(crate::convert::out3).transpose()?))
+}
+
+/// The wrench as `out` (filled) or a new (3,) array.
+fn give<'py>(py: Python<'py>, out: Option<crate::convert::Out3<'py>>, tau: &[f64; 3]) -> Bound<'py, PyAny> {
+    match out {
+        Some(out) => out.write(tau),
+        None => PyArray1::from_slice(py, tau).into_any(),
+    }
+}
+
 fn frobenius(w: &[f64]) -> f64 {
     w.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
@@ -312,20 +339,20 @@ impl Controller {
     #[pyo3(signature = (*, neurons=25, kd=None, lam=None, gamma=None, zeta=0.01, eps_n=0.5, d_b=5.0, boundary_layer=0.05, w_max=f64::INFINITY, input_scale=None, pd=Part::Default, dormancy=Part::Default, seed=0, dtype="float64".to_string()), text_signature = "(*, neurons=25, kd=None, lam=None, gamma=None, zeta=0.01, eps_n=0.5, d_b=5.0, boundary_layer=0.05, w_max=..., input_scale=None, pd=..., dormancy=..., seed=0, dtype='float64')")]
     fn new(
         py: Python<'_>,
-        #[pyo3(from_py_with = crate::convert::arg_neurons)] neurons: usize,
+        #[pyo3(from_py_with = crate::convert::arg::neurons)] neurons: usize,
         kd: Option<&Bound<'_, PyAny>>,
         lam: Option<&Bound<'_, PyAny>>,
         gamma: Option<&Bound<'_, PyAny>>,
-        #[pyo3(from_py_with = crate::convert::arg_zeta)] zeta: f64,
-        #[pyo3(from_py_with = crate::convert::arg_eps_n)] eps_n: f64,
-        #[pyo3(from_py_with = crate::convert::arg_d_b)] d_b: f64,
-        #[pyo3(from_py_with = crate::convert::arg_boundary_layer)] boundary_layer: f64,
-        #[pyo3(from_py_with = crate::convert::arg_w_max)] w_max: f64,
+        #[pyo3(from_py_with = crate::convert::arg::zeta)] zeta: f64,
+        #[pyo3(from_py_with = crate::convert::arg::eps_n)] eps_n: f64,
+        #[pyo3(from_py_with = crate::convert::arg::d_b)] d_b: f64,
+        #[pyo3(from_py_with = crate::convert::arg::boundary_layer)] boundary_layer: f64,
+        #[pyo3(from_py_with = crate::convert::arg::w_max)] w_max: f64,
         input_scale: Option<&Bound<'_, PyAny>>,
         pd: Part,
         dormancy: Part,
-        #[pyo3(from_py_with = crate::convert::arg_seed)] seed: u64,
-        #[pyo3(from_py_with = crate::convert::arg_dtype)] dtype: String,
+        #[pyo3(from_py_with = crate::convert::arg::seed)] seed: u64,
+        #[pyo3(from_py_with = crate::convert::arg::dtype)] dtype: String,
     ) -> PyResult<Self> {
         let (k, dtype, config) = parse_config(
             py,
@@ -385,8 +412,12 @@ impl Controller {
 
     /// One control step over `dt` seconds (control-law.md): measured pose `q` (world) and
     /// body velocity `v`, reference `q_d`, `dq_d`, `ddq_d` (world). Returns the body wrench
-    /// `[Fx, Fy, Mz]` as a (3,) float64 array. A wrong shape, a non-finite value or
-    /// `dt <= 0` raises `ValueError` naming the argument and changes nothing.
+    /// `[Fx, Fy, Mz]` as a (3,) float64 array: a new one, or `out` (a writable (3,)
+    /// float64 array, positional or keyword) filled and returned, which saves allocating an
+    /// array per call (positional is the faster: with this build's stable ABI a keyword
+    /// argument costs a dict per call). A wrong shape, a non-finite value or `dt <= 0`
+    /// raises `ValueError` naming the argument and changes nothing (`out` included).
+    #[pyo3(signature = (q, v, q_d, dq_d, ddq_d, dt, out=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -395,10 +426,10 @@ impl Controller {
         q_d: &Bound<'py, PyAny>,
         dq_d: &Bound<'py, PyAny>,
         ddq_d: &Bound<'py, PyAny>,
-        #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let input = step_input([q, v, q_d, dq_d, ddq_d])?;
-        positive(dt, "dt")?;
+        #[pyo3(from_py_with = crate::convert::arg::dt)] dt: f64,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (input, out) = step_args([q, v, q_d, dq_d, ddq_d], dt, out)?;
         let o = self.core.step(&input, dt);
         if o.faults.is_rejected() {
             // Inputs were checked above: only finite values so large that an intermediate
@@ -414,8 +445,14 @@ impl Controller {
             ));
         }
         self.last = o;
-        Ok(PyArray1::from_slice(py, &o.tau))
+        Ok(give(py, out, &o.tau))
     }
+
+    /// Benchmark helper, not API: a method that takes whatever it is given and does nothing,
+    /// called like `step` (six arguments, `out=`): the floor of a call from Python with this
+    /// build (abi3-py39: the arguments arrive as a tuple and a dict) and the `&mut self` borrow.
+    #[pyo3(signature = (*_args, **_kwargs))]
+    fn _noop(&mut self, _args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) {}
 
     /// Each term of the last step: `tau`, `e`, `de`, `s`, `s_b`, `phi` (K,), `f_hat`
     /// (network term), `feedback`, `robust`, `pd` (arrays), `awake` (int), `w_norm`,
@@ -488,18 +525,6 @@ impl Controller {
         self.core.set_weights(&d).map_err(|e| value_error("weights", e))
     }
 
-    /// Number of neurons K.
-    #[getter]
-    fn neurons(&self) -> usize {
-        self.core.neurons()
-    }
-
-    /// "float64" or "float32".
-    #[getter]
-    fn dtype(&self) -> &'static str {
-        self.core.dtype().name()
-    }
-
     /// Awake neurons (K without dormancy).
     #[getter]
     fn awake(&self) -> usize {
@@ -529,7 +554,7 @@ impl Controller {
     /// Rebuilds a controller from `to_bytes()`; corrupted or foreign data raises
     /// `ValueError` naming `data`.
     #[staticmethod]
-    fn from_bytes(#[pyo3(from_py_with = crate::convert::arg_data)] data: Vec<u8>) -> PyResult<Self> {
+    fn from_bytes(#[pyo3(from_py_with = crate::convert::arg::data)] data: Vec<u8>) -> PyResult<Self> {
         let p = blob::decode(&data).map_err(|e| value_error("data", e))?;
         let core = new_controller(p.dtype, p.neurons, &p.config)
             .ok_or_else(|| value_error("data", format!("unsupported neuron count {}", p.neurons)))?
@@ -548,7 +573,7 @@ impl Controller {
     }
 
     fn __copy__(&self) -> Self {
-        Self { core: self.core.clone_box(), last: self.last }
+        Self { core: self.core.clone_box(), last: self.last, neurons: self.neurons, dtype: self.dtype }
     }
 
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
@@ -627,6 +652,12 @@ fn parse_config(
 pub(crate) struct Network {
     net: Box<dyn AnyNetwork>,
     input_scale: Vec<f64>,
+    /// Number of neurons K.
+    #[pyo3(get)]
+    neurons: usize,
+    /// "float64" or "float32".
+    #[pyo3(get)]
+    dtype: &'static str,
     /// Normalized error of the least-squares weights (epoch 0).
     #[pyo3(get)]
     least_squares_error: f64,
@@ -670,18 +701,6 @@ impl Network {
         array1(py, &self.input_scale)
     }
 
-    /// Number of neurons K.
-    #[getter]
-    fn neurons(&self) -> usize {
-        self.net.neurons()
-    }
-
-    /// "float64" or "float32".
-    #[getter]
-    fn dtype(&self) -> &'static str {
-        self.net.dtype().name()
-    }
-
     fn __repr__(&self) -> String {
         format!("Network(neurons={}, final_error={:?}, epochs={})", self.net.neurons(), self.final_error, self.epochs)
     }
@@ -701,19 +720,19 @@ pub(crate) fn fit(
     py: Python<'_>,
     X: &Bound<'_, PyAny>,
     tau: &Bound<'_, PyAny>,
-    #[pyo3(from_py_with = crate::convert::arg_neurons)] neurons: usize,
-    #[pyo3(from_py_with = crate::convert::arg_dtype)] dtype: String,
-    #[pyo3(from_py_with = crate::convert::arg_centres)] centres: String,
-    #[pyo3(from_py_with = crate::convert::arg_seed)] seed: u64,
-    #[pyo3(from_py_with = crate::convert::arg_centre_range)] centre_range: f64,
-    #[pyo3(from_py_with = crate::convert::arg_kmeans_iterations)] kmeans_iterations: usize,
-    #[pyo3(from_py_with = crate::convert::arg_width)] width: f64,
-    #[pyo3(from_py_with = crate::convert::arg_width_factor)] width_factor: Option<f64>,
+    #[pyo3(from_py_with = crate::convert::arg::neurons)] neurons: usize,
+    #[pyo3(from_py_with = crate::convert::arg::dtype)] dtype: String,
+    #[pyo3(from_py_with = crate::convert::arg::centres)] centres: String,
+    #[pyo3(from_py_with = crate::convert::arg::seed)] seed: u64,
+    #[pyo3(from_py_with = crate::convert::arg::centre_range)] centre_range: f64,
+    #[pyo3(from_py_with = crate::convert::arg::kmeans_iterations)] kmeans_iterations: usize,
+    #[pyo3(from_py_with = crate::convert::arg::width)] width: f64,
+    #[pyo3(from_py_with = crate::convert::arg::width_factor)] width_factor: Option<f64>,
     input_scale: Option<&Bound<'_, PyAny>>,
-    #[pyo3(from_py_with = crate::convert::arg_ridge)] ridge: f64,
-    #[pyo3(from_py_with = crate::convert::arg_learning_rate)] learning_rate: f64,
-    #[pyo3(from_py_with = crate::convert::arg_max_epochs)] max_epochs: usize,
-    #[pyo3(from_py_with = crate::convert::arg_target_error)] target_error: f64,
+    #[pyo3(from_py_with = crate::convert::arg::ridge)] ridge: f64,
+    #[pyo3(from_py_with = crate::convert::arg::learning_rate)] learning_rate: f64,
+    #[pyo3(from_py_with = crate::convert::arg::max_epochs)] max_epochs: usize,
+    #[pyo3(from_py_with = crate::convert::arg::target_error)] target_error: f64,
 ) -> PyResult<Network> {
     let k = check_neurons(neurons)?;
     let dtype = parse_dtype(&dtype)?;
@@ -776,6 +795,8 @@ pub(crate) fn fit(
         Some(Ok(x)) => x,
     };
     Ok(Network {
+        neurons: net.neurons(),
+        dtype: net.dtype().name(),
         net,
         input_scale: scale,
         least_squares_error: report.least_squares_error,
@@ -796,8 +817,8 @@ pub(crate) fn _bench_step(
     q_d: &Bound<'_, PyAny>,
     dq_d: &Bound<'_, PyAny>,
     ddq_d: &Bound<'_, PyAny>,
-    #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64,
-    #[pyo3(from_py_with = crate::convert::arg_max_epochs)] n: usize,
+    #[pyo3(from_py_with = crate::convert::arg::dt)] dt: f64,
+    #[pyo3(from_py_with = crate::convert::arg::max_epochs)] n: usize,
 ) -> PyResult<f64> {
     let input = step_input([q, v, q_d, dq_d, ddq_d])?;
     positive(dt, "dt")?;

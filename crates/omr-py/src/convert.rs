@@ -2,9 +2,10 @@
 //! the argument named, and Python data <-> TOML values (scenarios, robots and metrics go
 //! through omr-sim's serde types, so its field checks and messages apply unchanged).
 
-use numpy::{AllowTypeChange, PyArray1, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, PyArray1, PyArrayDescr, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods, npyffi};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 /// A `ValueError` whose message starts with the argument's name.
@@ -54,10 +55,86 @@ pub(crate) fn check_finite(data: &[f64], arg: &str, shape: &[usize]) -> PyResult
     Ok(())
 }
 
+/// numpy's own float64 descriptor (native byte order), fetched once: an array whose
+/// descriptor is this very object holds native f64, which [`f64x3`] then reads without
+/// asking numpy anything else.
+fn f64_descr(py: Python<'_>) -> *mut npyffi::PyArray_Descr {
+    static DESCR: PyOnceLock<Py<PyArrayDescr>> = PyOnceLock::new();
+    DESCR.get_or_init(py, || PyArrayDescr::of::<f64>(py).unbind()).as_ptr().cast()
+}
+
+/// The fields of `obj` if it is a numpy array of shape (3,) holding native float64, else
+/// `None` (the general path then handles it, with the same results).
+fn f64x3<'a>(obj: &'a Bound<'_, PyAny>) -> Option<&'a npyffi::PyArrayObject_fields> {
+    let py = obj.py();
+    // SAFETY: `PyArray_Check` makes `obj` a numpy array, whose object layout starts with
+    // `PyArrayObject`; the GIL is held and `obj` is borrowed for the returned lifetime, so
+    // the fields stay valid; `dimensions` has `nd` entries.
+    unsafe {
+        if npyffi::PyArray_Check(py, obj.as_ptr()) == 0 {
+            return None;
+        }
+        let a = &(*obj.as_ptr().cast::<npyffi::PyArrayObject>()).fields;
+        if a.nd != 1 || *a.dimensions != 3 {
+            return None;
+        }
+        // numpy's own descriptor (the common case) or one numpy calls equivalent to it
+        // (native float64 all the same; a big-endian one is not).
+        let d = f64_descr(py);
+        (a.descr == d || npyffi::PY_ARRAY_API.PyArray_EquivTypes(py, a.descr, d) != 0).then_some(a)
+    }
+}
+
+/// The three entries of a (3,) float64 array (any stride).
+///
+/// SAFETY (caller): `a` comes from [`f64x3`] and the GIL is held.
+unsafe fn read3(a: &npyffi::PyArrayObject_fields) -> [f64; 3] {
+    // SAFETY: a (3,) array's entries are at `data + i * strides[0]`, i < 3, inside its
+    // buffer; unaligned reads because numpy allows unaligned views.
+    unsafe {
+        let (p, s) = (a.data.cast::<u8>().cast_const(), *a.strides);
+        core::array::from_fn(|i| p.offset(i as isize * s).cast::<f64>().read_unaligned())
+    }
+}
+
+/// `out=`: a writable (3,) float64 array that receives the result (`TypeError` /
+/// `ValueError` naming `out` otherwise; nothing is written then).
+pub(crate) fn out3<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Out3<'py>> {
+    let Some(a) = f64x3(obj) else {
+        return Err(type_error("out", "expected a numpy array of shape (3,) and dtype float64 (native byte order)"));
+    };
+    if a.flags & npyffi::NPY_ARRAY_WRITEABLE == 0 {
+        return Err(value_error("out", "the array is read-only"));
+    }
+    Ok(Out3 { obj: obj.clone(), data: a.data.cast(), stride: unsafe { *a.strides } })
+}
+
+/// A checked `out=` array (see [`out3`]).
+pub(crate) struct Out3<'py> {
+    obj: Bound<'py, PyAny>,
+    data: *mut u8,
+    stride: isize,
+}
+
+impl<'py> Out3<'py> {
+    /// Writes `v` into the array and returns it.
+    pub(crate) fn write(self, v: &[f64; 3]) -> Bound<'py, PyAny> {
+        for (i, x) in v.iter().enumerate() {
+            // SAFETY: checked by `out3` (a writable (3,) f64 array, kept alive by `obj`);
+            // the GIL is held, so no one else touches it meanwhile.
+            unsafe { self.data.offset(i as isize * self.stride).cast::<f64>().write_unaligned(*x) };
+        }
+        self.obj
+    }
+}
+
 /// A 3-vector: a float64 numpy array read directly (the hot path of `Controller.step`),
 /// else anything [`array`] takes. Every entry must be finite.
 pub(crate) fn vec3(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<[f64; 3]> {
-    let v = if let Ok(a) = obj.cast::<PyArray1<f64>>() {
+    let v = if let Some(a) = f64x3(obj) {
+        // SAFETY: from `f64x3`, GIL held.
+        unsafe { read3(a) }
+    } else if let Ok(a) = obj.cast::<PyArray1<f64>>() {
         if a.len() != 3 {
             return Err(value_error(arg, format!("expected shape (3,), got {}", fmt_shape(a.shape()))));
         }
@@ -168,14 +245,19 @@ pub(crate) fn from_toml<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound
     })
 }
 
-/// Per-argument extractors for scalars (`#[pyo3(from_py_with = ...)]`): pyo3 0.30 puts the
-/// argument's name only in an exception note, so a wrong type would not name it.
+/// Per-argument extractors for scalars (`#[pyo3(from_py_with = crate::convert::arg::dt)]`):
+/// pyo3 0.30 puts the argument's name only in an exception note, so a wrong type would not
+/// name it. `named_args! { T => a, b = "name"; ... }` makes `arg::a` extracting a `T` and
+/// naming `a` (or `"name"`) in the error.
 macro_rules! named_args {
-    ($($f:ident: $t:ty = $name:literal),* $(,)?) => { $(
+    ($($t:ty => $($f:ident $(= $name:literal)?),+;)*) => { $( named_args!(@group $t; $($f $(= $name)?),+); )* };
+    (@group $t:ty; $($f:ident $(= $name:literal)?),+) => { $(
         pub(crate) fn $f(o: &Bound<'_, PyAny>) -> PyResult<$t> {
-            extract_named::<$t>(o, $name)
+            super::extract_named::<$t>(o, named_args!(@name $f $($name)?))
         }
-    )* };
+    )+ };
+    (@name $f:ident $name:literal) => { $name };
+    (@name $f:ident) => { stringify!($f) };
 }
 
 fn extract_named<T: for<'a, 'py> FromPyObject<'a, 'py>>(o: &Bound<'_, PyAny>, name: &str) -> PyResult<T> {
@@ -205,39 +287,21 @@ fn python_type<T>() -> &'static str {
     }
 }
 
-named_args! {
-    arg_dt: f64 = "dt",
-    arg_t: f64 = "t",
-    arg_zeta: f64 = "zeta",
-    arg_eps_n: f64 = "eps_n",
-    arg_d_b: f64 = "d_b",
-    arg_boundary_layer: f64 = "boundary_layer",
-    arg_w_max: f64 = "w_max",
-    arg_neurons: usize = "neurons",
-    arg_seed: u64 = "seed",
-    arg_dtype: String = "dtype",
-    arg_friction: bool = "friction",
-    arg_fade: Option<f64> = "fade",
-    arg_activation_threshold: Option<f64> = "activation_threshold",
-    arg_sleep_after: Option<f64> = "sleep_after",
-    arg_wake_checks: Option<usize> = "wake_checks",
-    arg_novelty_threshold: Option<f64> = "novelty_threshold",
-    arg_s_floor: Option<f64> = "s_floor",
-    arg_width_factor: Option<f64> = "width_factor",
-    arg_min_width: Option<f64> = "min_width",
-    arg_max_width: Option<f64> = "max_width",
-    arg_centres: String = "centres",
-    arg_centre_range: f64 = "centre_range",
-    arg_kmeans_iterations: usize = "kmeans_iterations",
-    arg_width: f64 = "width",
-    arg_ridge: f64 = "ridge",
-    arg_learning_rate: f64 = "learning_rate",
-    arg_max_epochs: usize = "max_epochs",
-    arg_target_error: f64 = "target_error",
-    arg_opt_seed: Option<u64> = "seed",
-    arg_duration: Option<f64> = "duration",
-    arg_sample_rate: f64 = "sample_rate",
-    arg_name: String = "name",
-    arg_text: String = "text",
-    arg_data: Vec<u8> = "data",
+/// The scalar arguments of the whole API, by Python name.
+pub(crate) mod arg {
+    use pyo3::prelude::*;
+
+    named_args! {
+        f64 => dt, t, zeta, eps_n, d_b, boundary_layer, w_max, centre_range, width, ridge, learning_rate,
+            target_error, sample_rate;
+        Option<f64> => fade, activation_threshold, sleep_after, novelty_threshold, s_floor, width_factor,
+            min_width, max_width, duration;
+        usize => neurons, kmeans_iterations, max_epochs;
+        Option<usize> => wake_checks;
+        u64 => seed;
+        Option<u64> => opt_seed = "seed";
+        bool => friction;
+        String => dtype, centres, name, text;
+        Vec<u8> => data;
+    }
 }

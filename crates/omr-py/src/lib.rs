@@ -21,12 +21,6 @@ pyo3::create_exception!(
     pyo3::exceptions::PyException,
     "Base class of omr's errors other than ValueError and TypeError (a simulation that diverged, a fit that failed)."
 );
-pyo3::create_exception!(
-    omr,
-    LogNotAvailable,
-    OmrError,
-    "simulate(log=...) was asked for an MCAP log, which this build cannot write."
-);
 
 /// The native module `omr._omr`; `omr` re-exports everything public.
 #[pymodule]
@@ -34,7 +28,6 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("OmrError", py.get_type::<OmrError>())?;
-    m.add("LogNotAvailable", py.get_type::<LogNotAvailable>())?;
     m.add("NEURONS", core::NEURONS.to_vec())?;
     m.add_class::<controller::Controller>()?;
     m.add_class::<controller::PdAssist>()?;
@@ -48,6 +41,7 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(controller::_rebuild, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_bench_step, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::_bench_run, m)?)?;
     m.add_function(wrap_pyfunction!(sim::scenarios, m)?)?;
     Ok(())
 }

@@ -5,15 +5,22 @@ use numpy::PyArray1;
 use omr_core::nalgebra::Vector3;
 use omr_sim::controllers::{Command, Controller as SimController};
 use omr_sim::{
-    Measurement, Plant, PlantOptions, ReferenceSample, RunOptions, Scenario as SimScenario, ScenarioError, SimError,
+    LogOptions, McapLogger, Measurement, Plant, PlantOptions, ReferenceSample, RunError, RunOptions,
+    Scenario as SimScenario, ScenarioError, SimError,
 };
+use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyString, PyTuple};
+use pyo3::types::{PyBytes, PyDict, PyString, PyTuple};
+use std::path::{Path, PathBuf};
 
 use crate::OmrError;
+use crate::blob;
 use crate::controller::Controller;
 use crate::convert::{from_toml, positive, to_toml, value_error, vec3};
 use crate::core::AnyController;
+
+/// Magic of `Simulator.to_bytes` (version 1 of the envelope; the snapshot has its own).
+const SIM_MAGIC: &[u8] = b"OMRSIM1";
 
 fn toml_of<T: serde::Serialize>(x: &T) -> PyResult<toml::Value> {
     toml::Value::try_from(x).map_err(|e| OmrError::new_err(format!("serialization failed: {e}")))
@@ -89,7 +96,7 @@ impl Robot {
 
     /// A preset by name (`omr.Robot.presets()`; "paper" is "walker").
     #[staticmethod]
-    fn preset(#[pyo3(from_py_with = crate::convert::arg_name)] name: String) -> PyResult<Self> {
+    fn preset(#[pyo3(from_py_with = crate::convert::arg::name)] name: String) -> PyResult<Self> {
         omr_sim::Robot::preset(&name).map(|inner| Self { inner }).ok_or_else(|| {
             value_error("name", format!("unknown preset {name:?}; choose one of {}", omr_sim::PRESETS.join(", ")))
         })
@@ -103,7 +110,7 @@ impl Robot {
 
     /// A robot from a TOML table (the scenario file's `[robot]` shape, as `to_toml` writes).
     #[staticmethod]
-    fn from_toml(#[pyo3(from_py_with = crate::convert::arg_text)] text: String) -> PyResult<Self> {
+    fn from_toml(#[pyo3(from_py_with = crate::convert::arg::text)] text: String) -> PyResult<Self> {
         let table: toml::Table = toml::from_str(&text).map_err(|e| value_error("text", e.message()))?;
         Self::from_table(table)
     }
@@ -204,9 +211,9 @@ impl Simulator {
     #[pyo3(signature = (robot, dt=0.001, friction=true, seed=0))]
     fn new(
         robot: PyRef<'_, Robot>,
-        #[pyo3(from_py_with = crate::convert::arg_dt)] dt: f64,
-        #[pyo3(from_py_with = crate::convert::arg_friction)] friction: bool,
-        #[pyo3(from_py_with = crate::convert::arg_seed)] seed: u64,
+        #[pyo3(from_py_with = crate::convert::arg::dt)] dt: f64,
+        #[pyo3(from_py_with = crate::convert::arg::friction)] friction: bool,
+        #[pyo3(from_py_with = crate::convert::arg::seed)] seed: u64,
     ) -> PyResult<Self> {
         positive(dt, "dt")?;
         let opts = PlantOptions { dt, friction, seed, ..PlantOptions::default() };
@@ -264,6 +271,27 @@ impl Simulator {
     #[getter]
     fn kinetic_energy(&self) -> f64 {
         self.plant.kinetic_energy()
+    }
+
+    /// The whole simulator (robot, options, rapier's world, wheel, sensor and disturbance
+    /// state, random streams) as bytes: omr-sim's plant snapshot in a CRC-checked envelope.
+    /// `Simulator.from_bytes` gives a simulator that continues bit for bit; pickling and
+    /// `copy` use it.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &blob::seal(SIM_MAGIC, &self.plant.snapshot()))
+    }
+
+    /// Rebuilds a simulator from `to_bytes()`; corrupted or foreign data raises
+    /// `ValueError` naming `data`.
+    #[staticmethod]
+    fn from_bytes(#[pyo3(from_py_with = crate::convert::arg::data)] data: Vec<u8>) -> PyResult<Self> {
+        let body = blob::unseal(SIM_MAGIC, &data, "omr simulator").map_err(|e| value_error("data", e))?;
+        Ok(Self { plant: Plant::from_snapshot(body).map_err(|e| value_error("data", e))? })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let f = slf.get_type().getattr("from_bytes")?;
+        Ok((f, (slf.borrow().to_bytes(slf.py()),)))
     }
 
     fn __repr__(&self) -> String {
@@ -371,7 +399,7 @@ impl Scenario {
     fn reference<'py>(
         &self,
         py: Python<'py>,
-        #[pyo3(from_py_with = crate::convert::arg_t)] t: f64,
+        #[pyo3(from_py_with = crate::convert::arg::t)] t: f64,
     ) -> PyResult<Bound<'py, PyTuple>> {
         if !t.is_finite() {
             return Err(value_error("t", "must be finite"));
@@ -384,7 +412,10 @@ impl Scenario {
     /// (disturbances, sensors, events, walls) with `seed` (default: the scenario's), at the
     /// start state.
     #[pyo3(signature = (seed=None))]
-    fn simulator(&self, #[pyo3(from_py_with = crate::convert::arg_opt_seed)] seed: Option<u64>) -> PyResult<Simulator> {
+    fn simulator(
+        &self,
+        #[pyo3(from_py_with = crate::convert::arg::opt_seed)] seed: Option<u64>,
+    ) -> PyResult<Simulator> {
         let sc = &self.inner;
         let mut plant = Plant::new(sc.robot(), sc.plant_options(seed.unwrap_or(sc.seed))).map_err(sim_error)?;
         let (q0, v0) = sc.initial_state();
@@ -489,8 +520,95 @@ impl Run {
     }
 }
 
+/// The series of a `Run`: name and number of columns (0: a (N,) array).
+const SERIES: [(&str, usize); 7] =
+    [("t", 0), ("q", 3), ("q_d", 3), ("tau", 3), ("w_norm", 0), ("s_norm", 0), ("disturbance", 3)];
+
 #[pymethods]
 impl Run {
+    /// Rebuilds a `Run` from its pickled state (what `__reduce__` gives): the arrays are
+    /// checked (float64, (N,) or (N, 3), one N) and copied, so the `Run` owns its data.
+    #[staticmethod]
+    fn _from_state(state: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let py = state.py();
+        let item = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+            state.get_item(k)?.ok_or_else(|| value_error("state", format!("missing {k:?}")))
+        };
+        let mut arrays = Vec::with_capacity(SERIES.len());
+        let mut n = None;
+        for (k, cols) in SERIES {
+            let (data, shape) = crate::convert::array(&item(k)?, k)?;
+            let rows = shape.first().copied().unwrap_or(0);
+            let want: &[usize] = if cols == 0 { &[rows] } else { &[rows, cols] };
+            if shape != want || n.is_some_and(|n| n != rows) {
+                let expected = if cols == 0 { "(N,)".to_string() } else { format!("(N, {cols})") };
+                return Err(value_error(
+                    k,
+                    format!("expected shape {expected} with the N of `t`, got {}", crate::convert::fmt_shape(&shape)),
+                ));
+            }
+            n = Some(rows);
+            let a = PyArray1::from_vec(py, data);
+            arrays.push(if cols == 0 {
+                a.into_any().unbind()
+            } else {
+                numpy::PyArrayMethods::reshape(&a, [rows, cols])?.into_any().unbind()
+            });
+        }
+        let metrics = item("metrics")?;
+        if metrics.cast::<PyDict>().is_err() {
+            return Err(crate::convert::type_error("metrics", "expected a dict"));
+        }
+        let text = |k: &str| item(k)?.extract::<String>().map_err(|_| crate::convert::type_error(k, "expected a str"));
+        let num = |k: &str| item(k)?.extract::<f64>().map_err(|_| crate::convert::type_error(k, "expected a float"));
+        let mut a = arrays.into_iter();
+        let mut next = || a.next().ok_or_else(|| OmrError::new_err("series missing"));
+        Ok(Self {
+            t: next()?,
+            q: next()?,
+            q_d: next()?,
+            tau: next()?,
+            w_norm: next()?,
+            s_norm: next()?,
+            disturbance: next()?,
+            metrics: metrics.call_method0("copy")?.unbind(),
+            scenario: text("scenario")?,
+            controller: text("controller")?,
+            seed: item("seed")?
+                .extract::<u64>()
+                .map_err(|_| crate::convert::type_error("seed", "expected a non-negative int"))?,
+            dt: num("dt")?,
+            control_dt: num("control_dt")?,
+            duration: num("duration")?,
+        })
+    }
+
+    /// Pickles as `Run._from_state({field: value})` (numpy pickles the arrays exactly).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let py = slf.py();
+        let r = slf.get();
+        let d = PyDict::new(py);
+        for (k, v) in [
+            ("t", &r.t),
+            ("q", &r.q),
+            ("q_d", &r.q_d),
+            ("tau", &r.tau),
+            ("w_norm", &r.w_norm),
+            ("s_norm", &r.s_norm),
+            ("disturbance", &r.disturbance),
+            ("metrics", &r.metrics),
+        ] {
+            d.set_item(k, v.bind(py))?;
+        }
+        d.set_item("scenario", &r.scenario)?;
+        d.set_item("controller", &r.controller)?;
+        d.set_item("seed", r.seed)?;
+        d.set_item("dt", r.dt)?;
+        d.set_item("control_dt", r.control_dt)?;
+        d.set_item("duration", r.duration)?;
+        Ok((slf.get_type().getattr("_from_state")?, (d,)))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Run(scenario={:?}, controller={:?}, seed={}, duration={})",
@@ -533,10 +651,10 @@ pub(crate) fn simulate(
     py: Python<'_>,
     scenario: &Bound<'_, PyAny>,
     controller: Option<&Bound<'_, PyAny>>,
-    #[pyo3(from_py_with = crate::convert::arg_opt_seed)] seed: Option<u64>,
+    #[pyo3(from_py_with = crate::convert::arg::opt_seed)] seed: Option<u64>,
     log: Option<&Bound<'_, PyAny>>,
-    #[pyo3(from_py_with = crate::convert::arg_duration)] duration: Option<f64>,
-    #[pyo3(from_py_with = crate::convert::arg_sample_rate)] sample_rate: f64,
+    #[pyo3(from_py_with = crate::convert::arg::duration)] duration: Option<f64>,
+    #[pyo3(from_py_with = crate::convert::arg::sample_rate)] sample_rate: f64,
 ) -> PyResult<Run> {
     let sc = parse_scenario(scenario, "scenario")?;
     if let Some(d) = duration {
@@ -545,24 +663,21 @@ pub(crate) fn simulate(
     if !(sample_rate.is_finite() && sample_rate >= 0.0) {
         return Err(value_error("sample_rate", format!("must be finite and >= 0, got {sample_rate}")));
     }
-    if let Some(l) = log
-        && !l.is_none()
-    {
-        return Err(crate::LogNotAvailable::new_err(
-            "log: MCAP logging of a run is not available in this build: omr-sim has no library entry point for the MCAP writer yet",
-        ));
-    }
+    let log = match log {
+        Some(l) if !l.is_none() => Some(log_path(l)?),
+        _ => None,
+    };
     let opts = RunOptions { seed, sample_rate, duration };
     let run = match controller {
-        None => py.detach(|| omr_sim::run(&sc, "rbf", &opts)),
+        None => run_named(py, &sc, "rbf", &opts, log.as_deref()),
         Some(c) => {
             if let Ok(name) = c.cast::<PyString>() {
                 let name = name.to_cow()?.into_owned();
-                py.detach(|| omr_sim::run(&sc, &name, &opts))
+                run_named(py, &sc, &name, &opts, log.as_deref())
             } else if let Ok(ctrl) = c.cast::<Controller>() {
                 let mut guard = ctrl.try_borrow_mut().map_err(|e| value_error("controller", e))?;
                 let core: &mut dyn AnyController = guard.core.as_mut();
-                py.detach(|| omr_sim::run_with(&sc, &mut Adapter { core }, &opts))
+                py.detach(|| run_logged(&sc, &mut Adapter { core }, &opts, log.as_deref()))
             } else {
                 return Err(crate::convert::type_error(
                     "controller",
@@ -571,6 +686,95 @@ pub(crate) fn simulate(
             }
         }
     };
-    let run = run.map_err(|e| scenario_error("scenario", e))?;
-    Run::from_run(py, run)
+    Run::from_run(py, run?)
+}
+
+/// `log=`: a `str` or `os.PathLike` (`TypeError` naming `log` otherwise).
+fn log_path(l: &Bound<'_, PyAny>) -> PyResult<PathBuf> {
+    l.extract::<PathBuf>().map_err(|_| {
+        crate::convert::type_error(
+            "log",
+            format!(
+                "expected a path (str or os.PathLike), got {}",
+                l.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+            ),
+        )
+    })
+}
+
+/// A built-in controller by name, without the GIL (an unknown name: `ValueError` naming
+/// `controller`).
+fn run_named(
+    py: Python<'_>,
+    sc: &SimScenario,
+    name: &str,
+    opts: &RunOptions,
+    log: Option<&Path>,
+) -> PyResult<omr_sim::Run> {
+    py.detach(|| {
+        let mut ctrl = omr_sim::build_controller(sc, name).map_err(|e| scenario_error("scenario", e))?;
+        run_logged(sc, ctrl.as_mut(), opts, log)
+    })
+}
+
+/// The run, with the MCAP log at `log` when given. The log is written to a temporary file
+/// beside `log` and renamed onto it only when the run has finished, so a run that fails
+/// (a bad scenario, a divergence, a full disk) leaves `log` as it was and no partial file
+/// behind; a directory that is missing or not writable raises `OSError` naming the path
+/// before anything runs.
+fn run_logged(
+    sc: &SimScenario,
+    ctrl: &mut dyn SimController,
+    opts: &RunOptions,
+    log: Option<&Path>,
+) -> PyResult<omr_sim::Run> {
+    let Some(path) = log else {
+        return omr_sim::run_with(sc, ctrl, opts).map_err(|e| scenario_error("scenario", e));
+    };
+    if path.is_dir() {
+        return Err(PyOSError::new_err(format!("log: cannot write `{}`: it is a directory", path.display())));
+    }
+    let tmp = partial_path(path);
+    let result = McapLogger::create(&tmp, &LogOptions::default())
+        .and_then(|mut logger| omr_sim::run_observed_with(sc, ctrl, opts, &mut logger))
+        .and_then(|run| std::fs::rename(&tmp, path).map(|()| run).map_err(|e| RunError::output(path, e)));
+    if result.is_err() {
+        // Nothing half-written: the temporary file goes (it may not exist).
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(|e| match e {
+        RunError::Scenario(e) => scenario_error("scenario", e),
+        RunError::Output { path: p, reason } => PyOSError::new_err(format!(
+            "log: cannot write `{}`: {reason}",
+            if p == tmp { path.display() } else { p.display() }
+        )),
+        other => OmrError::new_err(other.to_string()),
+    })
+}
+
+/// `dir/.name.partial-<pid>`: beside the log (so the rename is atomic), hidden, and unique
+/// per process (parallel runs of a pool writing other logs do not collide).
+fn partial_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "log".into());
+    path.with_file_name(format!(".{name}.partial-{}", std::process::id()))
+}
+
+/// Benchmark helper, not API: seconds of `simulate(name, controller, seed)`'s Rust part
+/// alone (the built-in scenario parsed, the controller built, omr-sim's run), without the
+/// GIL and without making the `Run`'s Python objects.
+#[pyfunction]
+pub(crate) fn _bench_run(
+    py: Python<'_>,
+    #[pyo3(from_py_with = crate::convert::arg::name)] name: String,
+    #[pyo3(from_py_with = crate::convert::arg::name)] controller: String,
+    #[pyo3(from_py_with = crate::convert::arg::seed)] seed: u64,
+) -> PyResult<f64> {
+    py.detach(|| {
+        let start = std::time::Instant::now();
+        let sc = SimScenario::builtin(&name).map_err(|e| scenario_error("name", e))?;
+        let opts = RunOptions { seed: Some(seed), ..RunOptions::default() };
+        let run = omr_sim::run(&sc, &controller, &opts).map_err(|e| scenario_error("scenario", e))?;
+        std::hint::black_box(run);
+        Ok(start.elapsed().as_secs_f64())
+    })
 }

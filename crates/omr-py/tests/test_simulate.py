@@ -109,14 +109,6 @@ def test_numpy_values_in_a_dict_scenario():
     assert run.duration == pytest.approx(0.2)
 
 
-def test_log_is_refused_clearly_until_mcap_lands(tmp_path):
-    path = tmp_path / "run.mcap"
-    with pytest.raises(omr.LogNotAvailable, match="^log"):
-        omr.simulate("paper-fig4", controller="pd", duration=0.01, log=str(path))
-    assert issubclass(omr.LogNotAvailable, omr.OmrError)
-    assert not path.exists()
-
-
 def test_scenarios_lists_the_builtins():
     names = omr.scenarios()
     assert "paper-fig4" in names and len(names) == len(set(names)) >= 8

@@ -157,7 +157,7 @@ pub(crate) fn gaussian(rng: &mut Xoshiro256PlusPlus) -> f64 {
 }
 
 /// The running state of one disturbance.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub(crate) struct DisturbanceState {
     rng: Xoshiro256PlusPlus,
     next_sample: u64,

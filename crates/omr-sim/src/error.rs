@@ -62,6 +62,10 @@ pub enum SimError {
         /// Simulated time of the failed step.
         t: f64,
     },
+    /// [`crate::Plant::from_snapshot`] refused the bytes (not a snapshot of this version,
+    /// truncated, or inconsistent).
+    #[error("plant snapshot refused: {0}")]
+    Snapshot(String),
 }
 
 impl SimError {

@@ -23,12 +23,14 @@ pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Fra
 pub use error::SimError;
 pub use logging::{LogOptions, McapLogger, run_scenario};
 pub use model::RigidModel;
-pub use plant::{FloorRegion, INPUT_LIMIT, PayloadState, Plant, PlantOptions, STATE_LIMIT, State, Wall, WheelState};
+pub use plant::{
+    FloorRegion, INPUT_LIMIT, PayloadState, Plant, PlantOptions, SNAPSHOT_VERSION, STATE_LIMIT, State, Wall, WheelState,
+};
 pub use reference::{Facing, Reference, ReferenceSample};
 pub use robot::{GRAVITY, Ground, MAX_WHEELS, Motor, Mount, PRESETS, Payload, Robot, Wheel, WheelGeometry};
 pub use runner::{
     Metrics, Observer, Run, RunError, RunOptions, Series, Simulation, StepRecord, Theorem1, build_controller, run,
-    run_observed, run_with,
+    run_observed, run_observed_with, run_with,
 };
 pub use scenario::{BUILTIN, ControllerSettings, Initial, RobotSpec, Scenario, ScenarioError};
 pub use sensors::{FrameStatus, Measurement, SensorOptions, VelocitySource};

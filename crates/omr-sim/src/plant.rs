@@ -22,6 +22,9 @@ pub const INPUT_LIMIT: f64 = 1e9;
 /// Largest magnitude accepted for a pose or velocity component in [`Plant::reset`].
 pub const STATE_LIMIT: f64 = 1e6;
 
+/// Version of [`Plant::snapshot`]'s format (the plant's fields and rapier's world).
+pub const SNAPSHOT_VERSION: u32 = 1;
+
 /// A static wall: a rectangle in the world.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -143,7 +146,7 @@ impl PlantOptions {
 }
 
 /// One wheel's state after a step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct WheelState {
     /// Torque commanded, N m.
     pub command: f64,
@@ -170,7 +173,7 @@ pub struct WheelState {
 }
 
 /// The payload's state.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PayloadState {
     /// Pose of its centre of mass, world frame.
     pub q: Vector3<f64>,
@@ -181,7 +184,7 @@ pub struct PayloadState {
 }
 
 /// The plant's true state.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct State {
     /// Time, s.
     pub t: f64,
@@ -215,13 +218,18 @@ impl State {
     }
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 struct PayloadBody {
     body: RigidBodyHandle,
     params: Payload,
 }
 
 /// The simulated robot. See the crate docs for the model.
+///
+/// Serde gives the whole state, rapier's world included (its `serde-serialize` feature), so
+/// a plant restored from [`Plant::snapshot`] continues bit for bit; only the wheel layout's
+/// matrices are recomputed, from the stored geometry by the same code.
+#[derive(Serialize, Deserialize)]
 pub struct Plant {
     robot: Robot,
     opts: PlantOptions,
@@ -352,6 +360,49 @@ impl Plant {
         };
         plant.rebuild(&Vector3::zeros(), &Vector3::zeros());
         Ok(plant)
+    }
+
+    /// The whole plant as bytes (CBOR of every field, rapier's world included):
+    /// [`Plant::from_snapshot`] gives back a plant that continues bit for bit as this one
+    /// would. Version [`SNAPSHOT_VERSION`]; not meant as an archive format across versions.
+    pub fn snapshot(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(16 * 1024);
+        out.extend_from_slice(&SNAPSHOT_VERSION.to_le_bytes());
+        // Writing into a Vec cannot fail, and every field serializes (no maps with non-string
+        // keys, no untagged data): an error here would be a bug, reported as an empty snapshot
+        // that `from_snapshot` refuses rather than a panic.
+        if ciborium::into_writer(self, &mut out).is_err() {
+            out.clear();
+        }
+        out
+    }
+
+    /// A plant from [`Plant::snapshot`]'s bytes. Refused ([`SimError::Snapshot`]) if the
+    /// bytes are not a snapshot of this version, are truncated, or describe a plant that
+    /// [`Plant::new`] could not have built (the robot and options are validated again, and
+    /// every index the plant uses is checked).
+    pub fn from_snapshot(bytes: &[u8]) -> Result<Self, SimError> {
+        let bad = |m: String| SimError::Snapshot(m);
+        let (version, body) = bytes.split_at_checked(4).ok_or_else(|| bad("truncated".into()))?;
+        let version = u32::from_le_bytes([version[0], version[1], version[2], version[3]]);
+        if version != SNAPSHOT_VERSION {
+            return Err(bad(format!("version {version}, this build reads {SNAPSHOT_VERSION}")));
+        }
+        let p: Self = ciborium::from_reader(body).map_err(|e| bad(e.to_string()))?;
+        p.robot.validate()?;
+        let n = Layout::new(&p.robot)?.n;
+        p.opts.validate(n)?;
+        let ok = p.layout.n == n
+            && p.state.wheel_count == n
+            && p.world.bodies.get(p.chassis).is_some()
+            && p.payload.is_none_or(|b| p.world.bodies.get(b.body).is_some())
+            && p.dist.len() == p.opts.disturbances.len()
+            && p.next_event <= p.events.len()
+            && p.sensors.consistent(n);
+        if !ok {
+            return Err(bad("inconsistent plant state".into()));
+        }
+        Ok(p)
     }
 
     /// The robot.

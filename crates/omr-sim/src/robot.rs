@@ -304,7 +304,8 @@ impl AnyLayout {
 
 /// The wheel geometry the plant works with: positions and drive vectors from
 /// [`omr_core::WheelLayout`], padded to [`MAX_WHEELS`].
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(try_from = "LayoutData", into = "LayoutData")]
 pub(crate) struct Layout {
     pub n: usize,
     pub radius: f64,
@@ -313,6 +314,49 @@ pub(crate) struct Layout {
     /// Columns of B: `[dx, dy, px dy - py dx]`.
     pub b: [[f64; 3]; MAX_WHEELS],
     pub core: AnyLayout,
+}
+
+/// What a [`Layout`] is made from, for plant snapshots: the matrices are rebuilt from it by
+/// omr-core's `WheelLayout::new` (the constructor `Layout::new` ends in too), so they are
+/// the same bits.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub(crate) struct LayoutData {
+    n: usize,
+    radius: f64,
+    torque_max: f64,
+    pos: [[f64; 2]; MAX_WHEELS],
+    drive: [[f64; 2]; MAX_WHEELS],
+}
+
+impl From<Layout> for LayoutData {
+    fn from(l: Layout) -> Self {
+        let torque_max = match &l.core {
+            AnyLayout::W3(c) => c.torque_max(),
+            AnyLayout::W4(c) => c.torque_max(),
+            AnyLayout::W5(c) => c.torque_max(),
+            AnyLayout::W6(c) => c.torque_max(),
+        };
+        Self { n: l.n, radius: l.radius, torque_max, pos: l.pos, drive: l.drive }
+    }
+}
+
+impl TryFrom<LayoutData> for Layout {
+    type Error = String;
+    fn try_from(d: LayoutData) -> Result<Self, String> {
+        fn take<const N: usize>(a: &[[f64; 2]; MAX_WHEELS]) -> [[f64; 2]; N] {
+            core::array::from_fn(|i| a[i])
+        }
+        let (p, dr, r, t) = (&d.pos, &d.drive, d.radius, d.torque_max);
+        let e = |e: WheelError| format!("wheel layout: {e:?}");
+        let core = match d.n {
+            3 => AnyLayout::W3(WheelLayout::new(take(p), take(dr), r, t).map_err(e)?),
+            4 => AnyLayout::W4(WheelLayout::new(take(p), take(dr), r, t).map_err(e)?),
+            5 => AnyLayout::W5(WheelLayout::new(take(p), take(dr), r, t).map_err(e)?),
+            6 => AnyLayout::W6(WheelLayout::new(take(p), take(dr), r, t).map_err(e)?),
+            n => return Err(format!("wheel layout: {n} wheels (3 to 6)")),
+        };
+        Ok(Self::from_core(core, r))
+    }
 }
 
 impl Layout {
@@ -331,6 +375,11 @@ impl Layout {
                 }
             }
         };
+        Ok(Self::from_core(core, r))
+    }
+
+    /// The padded copy of omr-core's layout `core` (wheel radius `r`).
+    fn from_core(core: AnyLayout, r: f64) -> Self {
         let (p, d): (&[[f64; 2]], &[[f64; 2]]) = match &core {
             AnyLayout::W3(l) => (l.positions(), l.drive()),
             AnyLayout::W4(l) => (l.positions(), l.drive()),
@@ -352,7 +401,7 @@ impl Layout {
             let ([px, py], [dx, dy]) = (p[i], d[i]);
             out.b[i] = [dx, dy, px * dy - py * dx];
         }
-        Ok(out)
+        out
     }
 
     /// Direction-keeping allocation of a body wrench (omr-core's `allocate`): torques and scale.

@@ -261,7 +261,20 @@ pub fn run_observed(
     obs: &mut dyn Observer,
 ) -> Result<Run, RunError> {
     let mut c = build_controller(scenario, controller)?;
-    let mut sim = Simulation::new(scenario, c.as_mut(), opts)?;
+    run_observed_with(scenario, c.as_mut(), opts, obs)
+}
+
+/// Runs `scenario` with any controller (it is [`Controller::reset`] first), showing every
+/// step to `obs`: [`run_with`] with an observer, so a controller built outside omr-sim
+/// (the Python binding's `omr.Controller` of any size and scalar) is logged like a
+/// built-in one. The run is the one [`run_with`] gives, bit for bit.
+pub fn run_observed_with(
+    scenario: &Scenario,
+    ctrl: &mut dyn Controller,
+    opts: &RunOptions,
+    obs: &mut dyn Observer,
+) -> Result<Run, RunError> {
+    let mut sim = Simulation::new(scenario, ctrl, opts)?;
     obs.start(&sim)?;
     while !sim.done() {
         sim.step()?;

@@ -55,7 +55,7 @@ impl SensorOptions {
 }
 
 /// What a measurement frame is.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum FrameStatus {
     /// A new measurement.
     #[default]
@@ -67,7 +67,7 @@ pub enum FrameStatus {
 }
 
 /// One sensor frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Measurement {
     /// Time at which the measured state was true, s (`t` of the plant minus the delay).
     pub t: f64,
@@ -105,7 +105,7 @@ impl Measurement {
 }
 
 /// The sensor chain's state.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub(crate) struct Sensors {
     opts: SensorOptions,
     rng: Xoshiro256PlusPlus,
@@ -230,5 +230,13 @@ impl Sensors {
 
     pub fn output(&self) -> &Measurement {
         &self.out
+    }
+
+    /// The invariants [`Sensors::push`] indexes by (for a restored snapshot): a delay line
+    /// of `delay_steps + 1` frames, the head inside it, frames of `wheels` wheels.
+    pub fn consistent(&self, wheels: usize) -> bool {
+        self.line.len() == self.opts.delay_steps as usize + 1
+            && self.head < self.line.len()
+            && self.line.iter().chain([&self.out]).all(|m| m.wheels == wheels)
     }
 }

@@ -1,5 +1,6 @@
 """Type stubs of the native module omr._omr (checked with `python -m mypy.stubtest omr._omr`)."""
 
+import os
 from typing import final, Any, Dict, List, Optional, Sequence, Tuple, Type, TypeVar, Union
 
 import numpy as np
@@ -8,7 +9,6 @@ import numpy.typing as npt
 __all__ = [
     "__version__",
     "OmrError",
-    "LogNotAvailable",
     "NEURONS",
     "Controller",
     "PdAssist",
@@ -21,6 +21,7 @@ __all__ = [
     "fit",
     "_rebuild",
     "_bench_step",
+    "_bench_run",
     "simulate",
     "scenarios",
 ]
@@ -35,8 +36,6 @@ _T = TypeVar("_T")
 class OmrError(Exception):
     """Base class of omr's errors other than ValueError and TypeError."""
 
-class LogNotAvailable(OmrError):
-    """simulate(log=...) was asked for an MCAP log, which this build cannot write."""
 
 @final
 class PdAssist:
@@ -152,7 +151,9 @@ class Controller:
         dq_d: _ArrayLike,
         ddq_d: _ArrayLike,
         dt: float,
+        out: Optional[_F64Array] = None,
     ) -> _F64Array: ...
+    def _noop(self, *_args: Any, **_kwargs: Any) -> None: ...
     @property
     def diagnostics(self) -> Dict[str, Any]: ...
     @property
@@ -263,6 +264,10 @@ class Simulator:
     def measurement(self) -> Tuple[_F64Array, _F64Array]: ...
     @property
     def kinetic_energy(self) -> float: ...
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> "Simulator": ...
+    def __reduce__(self) -> Any: ...
 
 @final
 class Scenario:
@@ -324,12 +329,15 @@ class Run:
     def control_dt(self) -> float: ...
     @property
     def duration(self) -> float: ...
+    @staticmethod
+    def _from_state(state: Dict[str, Any]) -> "Run": ...
+    def __reduce__(self) -> Any: ...
 
 def simulate(
     scenario: Union[str, Dict[str, Any], Scenario],
     controller: Optional[Union[str, Controller]] = None,
     seed: Optional[int] = None,
-    log: Optional[str] = None,
+    log: Optional[Union[str, "os.PathLike[str]"]] = None,
     *,
     duration: Optional[float] = None,
     sample_rate: float = 100.0,
@@ -339,3 +347,4 @@ def _rebuild(cls: Type[_T], kwargs: Dict[str, Any]) -> _T: ...
 def _bench_step(
     ctrl: Controller, q: _ArrayLike, v: _ArrayLike, q_d: _ArrayLike, dq_d: _ArrayLike, ddq_d: _ArrayLike, dt: float, n: int
 ) -> float: ...
+def _bench_run(name: str, controller: str, seed: int) -> float: ...
