@@ -388,7 +388,14 @@ impl Plant {
         if version != SNAPSHOT_VERSION {
             return Err(bad(format!("version {version}, this build reads {SNAPSHOT_VERSION}")));
         }
-        let p: Self = ciborium::from_reader(body).map_err(|e| bad(e.to_string()))?;
+        let mut p: Self = ciborium::from_reader(body).map_err(|e| bad(e.to_string()))?;
+        // The allocation in use is the nominal one less the reported wheels (what
+        // `reset` and `report_wheel_fault` make it), not the stored geometry's full layout.
+        if p.reported.iter().any(|&r| r) {
+            p.layout.core = p.nominal.with_available(&p.reported.map(|r| !r)).unwrap_or(p.nominal);
+        } else {
+            p.layout.core = p.nominal;
+        }
         p.robot.validate()?;
         let n = Layout::new(&p.robot)?.n;
         p.opts.validate(n)?;

@@ -276,7 +276,8 @@ impl Payload {
 }
 
 /// omr-core's layout for the robot's wheel count.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+#[serde(try_from = "LayoutData", into = "LayoutData")]
 pub(crate) enum AnyLayout {
     W3(WheelLayout<f64, 3>),
     W4(WheelLayout<f64, 4>),
@@ -330,17 +331,32 @@ pub(crate) struct LayoutData {
 
 impl From<Layout> for LayoutData {
     fn from(l: Layout) -> Self {
-        let torque_max = match &l.core {
-            AnyLayout::W3(c) => c.torque_max(),
-            AnyLayout::W4(c) => c.torque_max(),
-            AnyLayout::W5(c) => c.torque_max(),
-            AnyLayout::W6(c) => c.torque_max(),
+        l.core.into()
+    }
+}
+
+impl From<AnyLayout> for LayoutData {
+    fn from(core: AnyLayout) -> Self {
+        let l = Layout::from_core(core, 0.0);
+        let (radius, torque_max) = match &core {
+            AnyLayout::W3(c) => (c.radius(), c.torque_max()),
+            AnyLayout::W4(c) => (c.radius(), c.torque_max()),
+            AnyLayout::W5(c) => (c.radius(), c.torque_max()),
+            AnyLayout::W6(c) => (c.radius(), c.torque_max()),
         };
-        Self { n: l.n, radius: l.radius, torque_max, pos: l.pos, drive: l.drive }
+        Self { n: l.n, radius, torque_max, pos: l.pos, drive: l.drive }
     }
 }
 
 impl TryFrom<LayoutData> for Layout {
+    type Error = String;
+    fn try_from(d: LayoutData) -> Result<Self, String> {
+        let r = d.radius;
+        Ok(Self::from_core(AnyLayout::try_from(d)?, r))
+    }
+}
+
+impl TryFrom<LayoutData> for AnyLayout {
     type Error = String;
     fn try_from(d: LayoutData) -> Result<Self, String> {
         fn take<const N: usize>(a: &[[f64; 2]; MAX_WHEELS]) -> [[f64; 2]; N] {
@@ -355,7 +371,7 @@ impl TryFrom<LayoutData> for Layout {
             6 => AnyLayout::W6(WheelLayout::new(take(p), take(dr), r, t).map_err(e)?),
             n => return Err(format!("wheel layout: {n} wheels (3 to 6)")),
         };
-        Ok(Self::from_core(core, r))
+        Ok(core)
     }
 }
 

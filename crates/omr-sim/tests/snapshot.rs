@@ -30,7 +30,10 @@ fn busy_plant() -> Plant {
         // The chassis reaches the wall (face at 0.55 m, chassis half length 0.35 m) in the run.
         walls: vec![Wall { center: [0.6, 0.0], half_extents: [0.05, 2.0], angle: 0.0 }],
         events: vec![
-            Event { at: 0.3, action: Action::WheelFault { wheel: 1, fault: WheelFault::ZeroTorque } },
+            Event {
+                at: 0.3,
+                action: Action::WheelFault { wheel: 1, fault: WheelFault::ZeroTorque, detected_after: Some(0.02) },
+            },
             Event {
                 at: 0.6,
                 action: Action::FloorPatch {
