@@ -31,6 +31,9 @@ section "omr-core builds without std and with std"
 run cargo build -p omr-core --no-default-features
 run cargo build -p omr-core --features std
 
+section "omr-sim builds without its cli feature (plots, clap, indicatif, rayon), as omr-py takes it"
+run cargo build -p omr-sim --no-default-features
+
 section "docs (rustdoc, warnings denied)"
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-core --no-deps
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-sim --no-deps

@@ -8,31 +8,17 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use omr_benches::{bare_step, bare_world};
 use omr_core::nalgebra::Vector3;
-use omr_sim::rapier2d_f64::prelude::*;
 use omr_sim::{Plant, PlantOptions, Robot};
 
 fn bare_rapier(c: &mut Criterion) {
-    let mut w = PhysicsWorld { gravity: Vector::ZERO, ..Default::default() };
-    w.integration_parameters.dt = 1e-3;
-    w.integration_parameters.num_solver_iterations = 1;
-    let rb = RigidBodyBuilder::dynamic().can_sleep(false).additional_mass_properties(MassProperties::new(
-        Vector::ZERO,
-        90.0,
-        7.0,
-    ));
-    let (h, _) = w.insert(rb, ColliderBuilder::cuboid(0.35, 0.3).density(0.0));
+    let (mut w, h) = bare_world();
     let mut k = 0u32;
     c.bench_function("sim/rapier_bare_step", |b| {
         b.iter(|| {
             k = k.wrapping_add(1);
-            let s = (k % 1000) as f64 * 1e-3;
-            let body = &mut w.bodies[h];
-            body.reset_forces(false);
-            body.reset_torques(false);
-            body.add_force_at_point(Vector::new(black_box(1.0 - s), 0.5), Vector::new(0.2, 0.1), true);
-            w.step();
-            black_box(w.bodies[h].linvel())
+            black_box(bare_step(&mut w, h, k))
         })
     });
 }

@@ -4,6 +4,7 @@ use std::f64::consts::PI;
 
 use omr_core::nalgebra::Vector3;
 use omr_core::{Config, Controller, Input, Real};
+use omr_sim::rapier2d_f64::prelude::*;
 
 /// Inputs in the ring of [`ring`].
 pub const RING: usize = 64;
@@ -52,4 +53,33 @@ pub fn warmed<T: Real, const K: usize>() -> Controller<T, K> {
 /// arguments of the "exp floor" (25 scalar `exp` calls of std).
 pub fn exp_arguments<T: Real>() -> [T; 25] {
     core::array::from_fn(|i| T::of(-0.1 - 0.37 * i as f64))
+}
+
+/// rapier2d-f64 alone, as any planar rigid-body simulation would use it: one dynamic body
+/// (90 kg, 7 kg m^2, never sleeping) with a massless cuboid collider, no gravity, dt = 1 ms,
+/// one solver iteration. The floor of what a plant step can cost (benches `sim_step` and
+/// `closed_loop`).
+pub fn bare_world() -> (PhysicsWorld, RigidBodyHandle) {
+    let mut w = PhysicsWorld { gravity: Vector::ZERO, ..Default::default() };
+    w.integration_parameters.dt = 1e-3;
+    w.integration_parameters.num_solver_iterations = 1;
+    let rb = RigidBodyBuilder::dynamic().can_sleep(false).additional_mass_properties(MassProperties::new(
+        Vector::ZERO,
+        90.0,
+        7.0,
+    ));
+    let (h, _) = w.insert(rb, ColliderBuilder::cuboid(0.35, 0.3).density(0.0));
+    (w, h)
+}
+
+/// Step `k` of the world of [`bare_world`]: a force varying with `k` (so nothing is
+/// constant-folded) applied off the centre, then one rapier step; returns the body's velocity.
+pub fn bare_step(w: &mut PhysicsWorld, h: RigidBodyHandle, k: u32) -> Vector {
+    let s = (k % 1000) as f64 * 1e-3;
+    let body = &mut w.bodies[h];
+    body.reset_forces(false);
+    body.reset_torques(false);
+    body.add_force_at_point(Vector::new(std::hint::black_box(1.0 - s), 0.5), Vector::new(0.2, 0.1), true);
+    w.step();
+    w.bodies[h].linvel()
 }

@@ -60,6 +60,7 @@ fn readme_starts_with_the_main_job_and_the_test_command_that_ci_runs() {
         "cargo test --workspace",
         "cargo build -p omr-core --no-default-features",
         "cargo build -p omr-core --features std",
+        "cargo build -p omr-sim --no-default-features",
         "cargo doc -p omr-core --no-deps",
         "RUSTDOCFLAGS=\"-D warnings\"",
     ] {

@@ -8,6 +8,7 @@ mod error;
 pub mod logging;
 pub mod model;
 mod plant;
+#[cfg(feature = "cli")]
 pub mod plots;
 pub mod reference;
 pub mod robot;

@@ -43,8 +43,10 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{SyncSender, sync_channel};
+use std::thread::JoinHandle;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -68,11 +70,17 @@ pub struct LogOptions {
     /// log of paper-fig4 cost 53 % of the run's wall time against 46 % with level 1, for a
     /// file 8 % smaller (BENCHMARKS.md "MCAP log").
     pub compression_level: u32,
+    /// Encode (JSON) and write (zstd chunks) on a thread of the logger's own, fed at every
+    /// flush through a bounded channel (default true). With a core to spare this takes most
+    /// of the logging off the simulation's thread; false does it all in the caller's thread
+    /// (for runs already filling every core, and to measure the logging's CPU cost). The
+    /// file is the same byte for byte either way.
+    pub writer_thread: bool,
 }
 
 impl Default for LogOptions {
     fn default() -> Self {
-        Self { rate: 100.0, flush_every: 1.0, compression_level: 1 }
+        Self { rate: 100.0, flush_every: 1.0, compression_level: 1, writer_thread: true }
     }
 }
 
@@ -177,12 +185,21 @@ const WARNING: u8 = 3;
 
 /// Writes the MCAP log of a run (see the module docs). Create it, hand it to
 /// [`run_observed`]; it finishes the file when the run ends.
+///
+/// The simulation's thread only gathers the messages (numbers rounded, see [`DIGITS`]);
+/// at every flush the batch since the last goes to the encoder, which serializes the JSON,
+/// compresses the chunk and writes it. With [`LogOptions::writer_thread`] the encoder runs
+/// on a thread of its own behind a channel of one batch: the file lags the simulation by
+/// at most two flushes (one batch queued, one being written), the memory held is bounded by
+/// two batches, and an error or a panic of the writer ends the run with a
+/// [`RunError::Output`] at the next flush or at the end. Dropped unfinished (a run that
+/// failed), the logger hands over what it holds, waits for the writer and finishes the file.
 pub struct McapLogger {
     path: PathBuf,
-    writer: Option<Writer<BufWriter<File>>>,
     opts: LogOptions,
-    channels: [u16; 10],
-    sequence: [u32; 10],
+    sink: Option<Sink>,
+    /// The messages since the last flush, in order.
+    pending: Vec<Job>,
     every: u64,
     flush_steps: u64,
     path_steps: u64,
@@ -196,7 +213,6 @@ pub struct McapLogger {
     rejected: bool,
     warned_nonfinite: bool,
     nonfinite: bool,
-    buf: Vec<u8>,
 }
 
 impl core::fmt::Debug for McapLogger {
@@ -205,29 +221,178 @@ impl core::fmt::Debug for McapLogger {
     }
 }
 
+/// Where the encoder writes: a file, or any seekable byte sink handed to
+/// [`McapLogger::with_writer`].
+trait Output: Write + Seek + Send {}
+impl<W: Write + Seek + Send> Output for W {}
+
+/// One record for the encoder, in file order.
+enum Job {
+    /// A message on channel slot `ch` at simulated time `t`.
+    Message {
+        ch: usize,
+        t: f64,
+        body: Body,
+    },
+    Metadata(Metadata),
+    /// Close the chunk and write it out.
+    Flush,
+}
+
+/// A message before serialization (serialized as the inner value).
+#[derive(Serialize)]
+#[serde(untagged)]
+enum Body {
+    Transform(FrameTransform),
+    Pose(PoseInFrame),
+    Poses(PosesInFrame),
+    State(Box<ControllerState>),
+    Wheels(WheelsMsg),
+    Disturbance(DisturbanceMsg),
+    Log(LogMsg),
+    Json(serde_json::Value),
+}
+
+/// The mcap writer with the channel ids and sequence numbers: serializes and writes jobs.
+struct Encoder {
+    path: PathBuf,
+    writer: Writer<Box<dyn Output>>,
+    channels: [u16; 10],
+    sequence: [u32; 10],
+    buf: Vec<u8>,
+}
+
+impl Encoder {
+    /// The error with its causes (mcap's I/O error says only "I/O error from writing"; the
+    /// cause says which).
+    fn err(&self, e: impl std::error::Error) -> RunError {
+        let mut reason = e.to_string();
+        let mut cause = e.source();
+        while let Some(c) = cause {
+            reason.push_str(": ");
+            reason.push_str(&c.to_string());
+            cause = c.source();
+        }
+        RunError::output(&self.path, reason)
+    }
+
+    fn run(&mut self, jobs: Vec<Job>) -> Result<(), RunError> {
+        for job in jobs {
+            match job {
+                Job::Message { ch, t, body } => {
+                    self.buf.clear();
+                    serde_json::to_writer(&mut self.buf, &body).map_err(|e| self.err(e))?;
+                    let header = MessageHeader {
+                        channel_id: self.channels[ch],
+                        sequence: self.sequence[ch],
+                        log_time: nanos(t),
+                        publish_time: nanos(t),
+                    };
+                    self.sequence[ch] = self.sequence[ch].wrapping_add(1);
+                    let res = self.writer.write_to_known_channel(&header, &self.buf);
+                    res.map_err(|e| self.err(e))?;
+                }
+                Job::Metadata(m) => {
+                    let res = self.writer.write_metadata(&m);
+                    res.map_err(|e| self.err(e))?;
+                }
+                Job::Flush => {
+                    let res = self.writer.flush();
+                    res.map_err(|e| self.err(e))?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Summary, footer, end magic, and the bytes out of every buffer.
+    fn finish(mut self) -> Result<(), RunError> {
+        let res = self.writer.finish();
+        res.map_err(|e| self.err(e))?;
+        let path = core::mem::take(&mut self.path);
+        let mut inner = self.writer.into_inner();
+        inner.flush().map_err(|e| RunError::output(&path, e))
+    }
+}
+
+/// The encoder, in the caller's thread or on its own.
+enum Sink {
+    Inline(Box<Encoder>),
+    Thread { tx: SyncSender<Vec<Job>>, handle: JoinHandle<Result<(), RunError>> },
+}
+
 impl McapLogger {
     /// Creates (truncates) the file. Errors name the path; a bad option names the field.
     pub fn create(path: &Path, opts: &LogOptions) -> Result<Self, RunError> {
         opts.validate()?;
         let file = File::create(path).map_err(|e| RunError::output(path, e))?;
-        let writer = WriteOptions::new()
+        Self::with_writer(BufWriter::new(file), path, opts)
+    }
+
+    /// Writes the log to `out` (any seekable byte sink, e.g. a `Cursor<Vec<u8>>` or a
+    /// buffered file) instead of a file of its own; `name` stands for it in error messages.
+    pub fn with_writer(
+        out: impl Write + Seek + Send + 'static,
+        name: impl Into<PathBuf>,
+        opts: &LogOptions,
+    ) -> Result<Self, RunError> {
+        let path = name.into();
+        opts.validate()?;
+        let out: Box<dyn Output> = Box::new(out);
+        let mut writer = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_level(opts.compression_level)
-            // In the simulation's thread: mcap's default (a worker per physical core) competes
+            // In the encoder's thread: mcap's default (a worker per physical core) competes
             // with the simulation for the cores and costs more than it saves on chunks this
             // small, and `compare` already runs one simulation per core.
             .compression_threads(0)
             .library(concat!("omr-sim ", env!("CARGO_PKG_VERSION")))
             // Chunks are closed by the flushes (at least every simulated second).
             .chunk_size(None)
-            .create(BufWriter::new(file))
-            .map_err(|e| RunError::output(path, e))?;
-        Ok(Self {
-            path: path.to_path_buf(),
-            writer: Some(writer),
-            opts: opts.clone(),
-            channels: [0; 10],
+            .create(out)
+            .map_err(|e| RunError::output(&path, e))?;
+        let mut schema_ids = BTreeMap::new();
+        for (name, data) in SCHEMAS {
+            let id = writer.add_schema(name, "jsonschema", data).map_err(|e| RunError::output(&path, e))?;
+            schema_ids.insert(name, id);
+        }
+        let mut channels = [0; 10];
+        let no_meta = BTreeMap::new();
+        for (slot, (topic, schema)) in TOPICS.iter().enumerate() {
+            let id = writer.add_channel(schema_ids[schema], topic, "json", &no_meta);
+            channels[slot] = id.map_err(|e| RunError::output(&path, e))?;
+        }
+        let encoder = Box::new(Encoder {
+            path: path.clone(),
+            writer,
+            channels,
             sequence: [0; 10],
+            buf: Vec::with_capacity(4096),
+        });
+        let sink = if opts.writer_thread {
+            // One batch queued while one is written: the simulation waits only when the
+            // writer falls two flushes behind.
+            let (tx, rx) = sync_channel::<Vec<Job>>(1);
+            let handle = std::thread::Builder::new()
+                .name("omr-sim mcap".into())
+                .spawn(move || {
+                    let mut enc = encoder;
+                    for jobs in rx {
+                        enc.run(jobs)?;
+                    }
+                    // The sender is gone: the run ended (or the logger was dropped).
+                    enc.finish()
+                })
+                .map_err(|e| RunError::output(&path, format!("cannot start the log writer thread: {e}")))?;
+            Sink::Thread { tx, handle }
+        } else {
+            Sink::Inline(encoder)
+        };
+        Ok(Self {
+            path,
+            opts: opts.clone(),
+            sink: Some(sink),
+            pending: Vec::with_capacity(1024),
             every: 1,
             flush_steps: 1,
             path_steps: 1,
@@ -241,7 +406,6 @@ impl McapLogger {
             rejected: false,
             warned_nonfinite: false,
             nonfinite: false,
-            buf: Vec::with_capacity(4096),
         })
     }
 
@@ -249,31 +413,56 @@ impl McapLogger {
         RunError::output(&self.path, e)
     }
 
-    fn writer(&mut self) -> Result<&mut Writer<BufWriter<File>>, RunError> {
-        let path = &self.path;
-        self.writer.as_mut().ok_or_else(|| RunError::output(path, "the log is already finished"))
+    /// Queues `body` on channel slot `ch` at `t`.
+    fn publish(&mut self, ch: usize, t: f64, body: Body) -> Result<(), RunError> {
+        if self.sink.is_none() {
+            return Err(self.err("the log is already finished"));
+        }
+        self.pending.push(Job::Message { ch, t, body });
+        Ok(())
     }
 
-    /// Serializes `msg` and writes it on channel slot `ch` at `t`.
-    fn publish<M: Serialize>(&mut self, ch: usize, t: f64, msg: &M) -> Result<(), RunError> {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg).map_err(|e| RunError::output(&self.path, e))?;
-        let header = MessageHeader {
-            channel_id: self.channels[ch],
-            sequence: self.sequence[ch],
-            log_time: nanos(t),
-            publish_time: nanos(t),
+    /// Hands the pending jobs to the encoder (and runs them, inline).
+    fn deliver(&mut self) -> Result<(), RunError> {
+        let jobs = core::mem::replace(&mut self.pending, Vec::with_capacity(1024));
+        let sent = match &mut self.sink {
+            None => return Err(self.err("the log is already finished")),
+            Some(Sink::Inline(enc)) => return enc.run(jobs),
+            Some(Sink::Thread { tx, .. }) => tx.send(jobs).is_ok(),
         };
-        self.sequence[ch] = self.sequence[ch].wrapping_add(1);
-        let buf = core::mem::take(&mut self.buf);
-        let res = self.writer()?.write_to_known_channel(&header, &buf);
-        self.buf = buf;
-        res.map_err(|e| self.err(e))
+        if sent {
+            Ok(())
+        } else {
+            // The writer stopped: its error is the run's.
+            Err(self.close().err().unwrap_or_else(|| self.err("the log writer thread stopped early")))
+        }
+    }
+
+    /// Finishes the file: inline, or by closing the channel and waiting for the writer.
+    fn close(&mut self) -> Result<(), RunError> {
+        match self.sink.take() {
+            None => Err(self.err("the log is already finished")),
+            Some(Sink::Inline(enc)) => enc.finish(),
+            Some(Sink::Thread { tx, handle }) => {
+                drop(tx);
+                match handle.join() {
+                    Ok(res) => res,
+                    Err(panic) => {
+                        let why = panic
+                            .downcast_ref::<&str>()
+                            .map(|s| s.to_string())
+                            .or_else(|| panic.downcast_ref::<String>().cloned())
+                            .unwrap_or_else(|| "no message".to_string());
+                        Err(self.err(format!("the log writer thread panicked: {why}")))
+                    }
+                }
+            }
+        }
     }
 
     fn log(&mut self, t: f64, level: u8, message: String) -> Result<(), RunError> {
         let msg = LogMsg { timestamp: Time::at(t), level, message, name: "omr-sim", file: "runner", line: 0 };
-        self.publish(LOG, t, &msg)
+        self.publish(LOG, t, Body::Log(msg))
     }
 
     /// A finite value to [`DIGITS`] significant digits, or the documented substitute for a
@@ -305,10 +494,11 @@ impl McapLogger {
                 translation: V3 { x: p[0], y: p[1], z: 0.0 },
                 rotation: Quat::yaw(p[2]),
             };
-            self.publish(TF, t, &tf)?;
+            self.publish(TF, t, Body::Transform(tf))?;
         }
-        self.publish(ROBOT_POSE, t, &PoseInFrame { timestamp: ts, frame_id: "world", pose: Pose::planar(q) })?;
-        self.publish(REFERENCE_POSE, t, &PoseInFrame { timestamp: ts, frame_id: "world", pose: Pose::planar(q_d) })?;
+        let pose = |q| Body::Pose(PoseInFrame { timestamp: ts, frame_id: "world", pose: Pose::planar(q) });
+        self.publish(ROBOT_POSE, t, pose(q))?;
+        self.publish(REFERENCE_POSE, t, pose(q_d))?;
 
         let cmd = rec.command;
         let terms = &cmd.terms;
@@ -336,7 +526,7 @@ impl McapLogger {
             faults: terms.faults,
             rejected: terms.rejected,
         };
-        self.publish(STATE, t, &state)?;
+        self.publish(STATE, t, Body::State(Box::new(state)))?;
 
         let mut wheels = Vec::with_capacity(st.wheel_count);
         for w in st.wheels() {
@@ -352,10 +542,11 @@ impl McapLogger {
                 fault: w.fault,
             });
         }
-        self.publish(WHEELS, t, &WheelsMsg { timestamp: ts, wheels })?;
+        self.publish(WHEELS, t, Body::Wheels(WheelsMsg { timestamp: ts, wheels }))?;
         let d = self.fin3(st.disturbance.into());
         let norm = self.fin((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
-        self.publish(DISTURBANCE, t, &DisturbanceMsg { timestamp: ts, frame_id: "base_link", wrench: d, norm })?;
+        let msg = DisturbanceMsg { timestamp: ts, frame_id: "base_link", wrench: d, norm };
+        self.publish(DISTURBANCE, t, Body::Disturbance(msg))?;
 
         // Events worth a line in /log: transitions seen at the log ticks.
         let saturated = st.allocation_scale < 1.0;
@@ -451,14 +642,14 @@ impl McapLogger {
         if !world.is_empty() {
             entities.push(entity(ts, "world", "world", false, world));
         }
-        self.publish(SCENE, t, &json!({"deletions": [], "entities": entities}))
+        self.publish(SCENE, t, Body::Json(json!({"deletions": [], "entities": entities})))
     }
 
     fn robot_path(&mut self, t: f64) -> Result<(), RunError> {
         let from = t - ROBOT_PATH_SPAN;
         let poses: Vec<Pose> =
             self.robot_path.iter().filter(|(tp, _)| *tp >= from - 1e-9).map(|(_, q)| Pose::planar(*q)).collect();
-        self.publish(ROBOT_PATH, t, &PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses })?;
+        self.publish(ROBOT_PATH, t, Body::Poses(PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses }))?;
         // Keep only what the next publication can use.
         let keep_from = t + self.opts.flush_every - ROBOT_PATH_SPAN;
         self.robot_path.retain(|(tp, _)| *tp >= keep_from - 1e-9);
@@ -473,12 +664,13 @@ impl McapLogger {
             let q = self.fin3(q);
             poses.push(Pose::planar(q));
         }
-        self.publish(REFERENCE_PATH, t, &PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses })
+        self.publish(REFERENCE_PATH, t, Body::Poses(PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses }))
     }
 
+    /// Closes the chunk: the batch goes to the encoder, which writes it out.
     fn flush(&mut self) -> Result<(), RunError> {
-        let res = self.writer()?.flush();
-        res.map_err(|e| self.err(e))
+        self.pending.push(Job::Flush);
+        self.deliver()
     }
 }
 
@@ -501,16 +693,6 @@ impl Observer for McapLogger {
         events.sort_by(|a, b| a.0.total_cmp(&b.0));
         self.events = events;
 
-        let mut schema_ids = BTreeMap::new();
-        let no_meta = BTreeMap::new();
-        for (name, data) in SCHEMAS {
-            let id = self.writer()?.add_schema(name, "jsonschema", data);
-            schema_ids.insert(name, id.map_err(|e| self.err(e))?);
-        }
-        for (slot, (topic, schema)) in TOPICS.iter().enumerate() {
-            let id = self.writer()?.add_channel(schema_ids[schema], topic, "json", &no_meta);
-            self.channels[slot] = id.map_err(|e| self.err(e))?;
-        }
         let scenario_toml = toml::to_string(sc).map_err(|e| self.err(format!("scenario as TOML: {e}")))?;
         let settings = serde_json::to_string(&sc.controller).map_err(|e| self.err(e))?;
         let robot = sc.robot();
@@ -531,8 +713,10 @@ impl Observer for McapLogger {
         ] {
             metadata.insert(k.to_string(), v);
         }
-        let res = self.writer()?.write_metadata(&Metadata { name: "omr-sim".into(), metadata });
-        res.map_err(|e| self.err(e))?;
+        if self.sink.is_none() {
+            return Err(self.err("the log is already finished"));
+        }
+        self.pending.push(Job::Metadata(Metadata { name: "omr-sim".into(), metadata }));
 
         let rec = sim.record();
         self.log(
@@ -599,11 +783,19 @@ impl Observer for McapLogger {
                 m.ultimate_s
             ),
         )?;
-        let mut w = self.writer.take().ok_or_else(|| self.err("the log is already finished"))?;
-        w.finish().map_err(|e| self.err(e))?;
-        let mut inner = w.into_inner();
-        std::io::Write::flush(&mut inner).map_err(|e| self.err(e))?;
-        Ok(())
+        self.deliver()?;
+        self.close()
+    }
+}
+
+impl Drop for McapLogger {
+    /// A run that failed: what was gathered still goes into the file, which is finished
+    /// (errors here have nobody to go to; the run's own error is what the caller sees).
+    fn drop(&mut self) {
+        if self.sink.is_some() {
+            let _ = self.deliver();
+            let _ = self.close();
+        }
     }
 }
 
@@ -730,35 +922,35 @@ impl Pose {
 }
 
 #[derive(Serialize)]
-struct FrameTransform<'a> {
+struct FrameTransform {
     timestamp: Time,
-    parent_frame_id: &'a str,
-    child_frame_id: &'a str,
+    parent_frame_id: &'static str,
+    child_frame_id: &'static str,
     translation: V3,
     rotation: Quat,
 }
 
 #[derive(Serialize)]
-struct PoseInFrame<'a> {
+struct PoseInFrame {
     timestamp: Time,
-    frame_id: &'a str,
+    frame_id: &'static str,
     pose: Pose,
 }
 
 #[derive(Serialize)]
-struct PosesInFrame<'a> {
+struct PosesInFrame {
     timestamp: Time,
-    frame_id: &'a str,
+    frame_id: &'static str,
     poses: Vec<Pose>,
 }
 
 #[derive(Serialize)]
-struct LogMsg<'a> {
+struct LogMsg {
     timestamp: Time,
     level: u8,
     message: String,
-    name: &'a str,
-    file: &'a str,
+    name: &'static str,
+    file: &'static str,
     line: u32,
 }
 
@@ -805,9 +997,9 @@ struct WheelsMsg {
 }
 
 #[derive(Serialize)]
-struct DisturbanceMsg<'a> {
+struct DisturbanceMsg {
     timestamp: Time,
-    frame_id: &'a str,
+    frame_id: &'static str,
     wrench: [f64; 3],
     norm: f64,
 }
