@@ -1,8 +1,10 @@
 //! What MCAP logging costs: wall time of the same run without a log, with the 100 Hz log
 //! (encoded and written on the logger's thread, and all in the simulation's thread) and
 //! with the full-rate log, the modes alternated in one process, the fastest of the repeats
-//! per mode; the CPU time of the whole process per run (all threads, mean of the repeats);
-//! and the log's size per simulated minute. The figures of BENCHMARKS.md "MCAP log".
+//! per mode; the CPU time of the simulation's thread (the fastest repeat: what bounds the
+//! wall time when the writer thread has a core of its own) and of the whole process (all
+//! threads, mean of the repeats: the logging's total cost); and the log's size per
+//! simulated minute. The figures of BENCHMARKS.md "MCAP log".
 //!
 //! `cargo run --release -p omr-sim --example log_overhead -- [scenario] [controller] [seconds] [repeats] [100hz-only]`
 //! (default `paper-fig4 rbf 30 7`; a fifth argument runs the 100 Hz log alone, for a profiler).
@@ -22,6 +24,12 @@ fn cpu_time() -> Option<f64> {
     let f: Vec<&str> = rest.split_whitespace().collect();
     let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
     Some(ticks / 100.0)
+}
+
+/// CPU time of the calling thread so far, s, from /proc/thread-self/schedstat (ns).
+fn thread_cpu_time() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(s.split_whitespace().next()?.parse::<f64>().ok()? * 1e-9)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -54,11 +62,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ];
     let mut walls = vec![f64::INFINITY; modes.len()];
     let mut cpus = vec![0.0; modes.len()];
+    let mut sim_cpus = vec![f64::INFINITY; modes.len()];
     let mut sizes = vec![0u64; modes.len()];
     let reference = run(&sc, controller, &opts)?;
     for _ in 0..repeats {
         for (i, (_, log_opts)) in modes.iter().enumerate() {
             let c0 = cpu_time();
+            let s0 = thread_cpu_time();
             let t0 = Instant::now();
             let r = match log_opts {
                 None => run(&sc, controller, &opts)?,
@@ -71,6 +81,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             };
             walls[i] = walls[i].min(t0.elapsed().as_secs_f64());
+            if let (Some(a), Some(b)) = (s0, thread_cpu_time()) {
+                sim_cpus[i] = sim_cpus[i].min(b - a);
+            }
             if let (Some(a), Some(b)) = (c0, cpu_time()) {
                 cpus[i] += (b - a) / repeats as f64;
             }
@@ -78,9 +91,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!("{name} with {controller}, {seconds} s simulated, {repeats} alternated repeats");
-    println!("(wall: the fastest repeat; CPU: the process, all threads, mean per run, 10 ms ticks)\n");
-    println!("| mode | wall | overhead | CPU | CPU overhead | log size | per simulated minute |");
-    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "(wall and the simulation's thread's CPU: the fastest repeat; process CPU: all threads, mean per run, 10 ms ticks)\n"
+    );
+    println!(
+        "| mode | wall | overhead | simulation thread CPU | overhead | process CPU | overhead | log size | per simulated minute |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (i, (label, log_opts)) in modes.iter().enumerate() {
         let (size, per_min) = match log_opts {
             None => ("-".to_string(), "-".to_string()),
@@ -90,9 +107,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ),
         };
         println!(
-            "| {label} | {:.3} s | {:+.1} % | {:.3} s | {:+.1} % | {size} | {per_min} |",
+            "| {label} | {:.3} s | {:+.1} % | {:.3} s | {:+.1} % | {:.3} s | {:+.1} % | {size} | {per_min} |",
             walls[i],
             100.0 * (walls[i] / walls[0] - 1.0),
+            sim_cpus[i],
+            100.0 * (sim_cpus[i] / sim_cpus[0] - 1.0),
             cpus[i],
             100.0 * (cpus[i] / cpus[0] - 1.0),
         );

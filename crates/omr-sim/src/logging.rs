@@ -33,8 +33,11 @@
 //!
 //! Durability: messages go into zstd-compressed chunks; at least once per simulated second
 //! ([`LogOptions::flush_every`]) the chunk is closed and written to the file, so a run that
-//! is killed keeps everything but its last second (read it with a linear reader that does
-//! not need the summary, e.g. `mcap::MessageStream` with `IgnoreEndMagic`).
+//! is killed keeps everything up to its last completed flush (read it with a linear reader
+//! that does not need the summary, e.g. `mcap::MessageStream` with `IgnoreEndMagic`). The
+//! encoding and the writing run on a thread of the logger's own ([`LogOptions::writer_thread`],
+//! see [`McapLogger`]), at most two flushes behind the simulation: a killed run loses at
+//! most its last two simulated seconds, one without the writer thread.
 //!
 //! Numbers are written to [`DIGITS`] significant digits (relative error below 5e-9; the
 //! time stamps and `t` exactly). JSON never holds NaN (serde_json would write `null`): a
@@ -465,18 +468,19 @@ impl McapLogger {
         self.publish(LOG, t, Body::Log(msg))
     }
 
-    /// A finite value to [`DIGITS`] significant digits, or the documented substitute for a
-    /// non-finite one (and a flag for the warning).
-    fn fin(&mut self, x: f64) -> f64 {
+    /// A finite value as it is (rounded to [`DIGITS`] significant digits when serialized,
+    /// on the writer thread), or the documented substitute for a non-finite one (and a
+    /// flag for the warning).
+    fn fin(&mut self, x: f64) -> Num {
         if x.is_finite() {
-            round_sig(x)
+            Num(x)
         } else {
             self.nonfinite = true;
-            if x.is_nan() { 0.0 } else { x.signum() * f64::MAX }
+            Num(if x.is_nan() { 0.0 } else { x.signum() * f64::MAX })
         }
     }
 
-    fn fin3(&mut self, x: [f64; 3]) -> [f64; 3] {
+    fn fin3(&mut self, x: [f64; 3]) -> [Num; 3] {
         [self.fin(x[0]), self.fin(x[1]), self.fin(x[2])]
     }
 
@@ -484,27 +488,30 @@ impl McapLogger {
         let t = rec.t;
         let st = rec.state;
         let ts = Time::at(t);
-        let q = self.fin3(st.q.into());
-        let q_d = self.fin3(rec.reference.q.into());
+        let (q_raw, q_d_raw): ([f64; 3], [f64; 3]) = (st.q.into(), rec.reference.q.into());
+        let q = self.fin3(q_raw);
+        let q_d = self.fin3(q_d_raw);
         for (child, p) in [("base_link", q), ("reference", q_d)] {
             let tf = FrameTransform {
                 timestamp: ts,
                 parent_frame_id: "world",
                 child_frame_id: child,
-                translation: V3 { x: p[0], y: p[1], z: 0.0 },
-                rotation: Quat::yaw(p[2]),
+                translation: V3 { x: p[0], y: p[1], z: Num(0.0) },
+                rotation: Quat::yaw(p[2].0),
             };
             self.publish(TF, t, Body::Transform(tf))?;
         }
-        let pose = |q| Body::Pose(PoseInFrame { timestamp: ts, frame_id: "world", pose: Pose::planar(q) });
+        let pose = |q: [Num; 3]| {
+            Body::Pose(PoseInFrame { timestamp: ts, frame_id: "world", pose: Pose::planar(q.map(|n| n.0)) })
+        };
         self.publish(ROBOT_POSE, t, pose(q))?;
         self.publish(REFERENCE_POSE, t, pose(q_d))?;
 
         let cmd = rec.command;
         let terms = &cmd.terms;
-        let mut e = [q_d[0] - q[0], q_d[1] - q[1], omr_core::wrap_angle(q_d[2] - q[2])];
-        e = self.fin3(e);
+        let e = [q_d_raw[0] - q_raw[0], q_d_raw[1] - q_raw[1], omr_core::wrap_angle(q_d_raw[2] - q_raw[2])];
         let position_error = self.fin(e[0].hypot(e[1]));
+        let e = self.fin3(e);
         let state = ControllerState {
             timestamp: ts,
             t,
@@ -543,8 +550,9 @@ impl McapLogger {
             });
         }
         self.publish(WHEELS, t, Body::Wheels(WheelsMsg { timestamp: ts, wheels }))?;
-        let d = self.fin3(st.disturbance.into());
+        let d: [f64; 3] = st.disturbance.into();
         let norm = self.fin((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+        let d = self.fin3(d);
         let msg = DisturbanceMsg { timestamp: ts, frame_id: "base_link", wrench: d, norm };
         self.publish(DISTURBANCE, t, Body::Disturbance(msg))?;
 
@@ -594,7 +602,7 @@ impl McapLogger {
     fn scene(&mut self, t: f64, robot: &Robot, scenario: &Scenario) -> Result<(), RunError> {
         let ts = Time::at(t);
         let color = |r: f64, g: f64, b: f64, a: f64| json!({"r": r, "g": g, "b": b, "a": a});
-        let cube = |x: f64, y: f64, yaw: f64, sx: f64, sy: f64, sz: f64, c: serde_json::Value| json!({"pose": Pose::planar([x, y, yaw]), "size": V3 { x: sx, y: sy, z: sz }, "color": c});
+        let cube = |x: f64, y: f64, yaw: f64, sx: f64, sy: f64, sz: f64, c: serde_json::Value| json!({"pose": Pose::planar([x, y, yaw]), "size": V3 { x: Num(sx), y: Num(sy), z: Num(sz) }, "color": c});
         let [hl, hw] = robot.footprint;
         let mut cubes = vec![cube(0.0, 0.0, 0.0, 2.0 * hl, 2.0 * hw, 0.05, color(0.2, 0.45, 0.85, 0.8))];
         let r = robot.wheel.radius;
@@ -662,7 +670,7 @@ impl McapLogger {
         for i in 0..=n {
             let q: [f64; 3] = scenario.reference.at((i as f64 * PATH_STEP).min(duration)).q.into();
             let q = self.fin3(q);
-            poses.push(Pose::planar(q));
+            poses.push(Pose::planar(q.map(|n| n.0)));
         }
         self.publish(REFERENCE_PATH, t, Body::Poses(PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses }))
     }
@@ -868,6 +876,17 @@ fn round_sig(x: f64) -> f64 {
     if r.is_finite() { r } else { x }
 }
 
+/// A logged number: serialized rounded to [`DIGITS`] significant digits ([`round_sig`]),
+/// so the rounding costs the writer thread, not the simulation's.
+#[derive(Clone, Copy, Debug)]
+struct Num(f64);
+
+impl Serialize for Num {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(round_sig(self.0))
+    }
+}
+
 /// Simulated time in nanoseconds (negative and non-finite times are 0).
 fn nanos(t: f64) -> u64 {
     if t.is_finite() && t > 0.0 { (t * 1e9).round() as u64 } else { 0 }
@@ -888,24 +907,24 @@ impl Time {
 
 #[derive(Clone, Copy, Debug, Serialize)]
 struct V3 {
-    x: f64,
-    y: f64,
-    z: f64,
+    x: Num,
+    y: Num,
+    z: Num,
 }
 
 #[derive(Clone, Copy, Debug, Serialize)]
 struct Quat {
-    x: f64,
-    y: f64,
-    z: f64,
-    w: f64,
+    x: Num,
+    y: Num,
+    z: Num,
+    w: Num,
 }
 
 impl Quat {
     /// Rotation by `yaw` about z.
     fn yaw(yaw: f64) -> Self {
         let (s, c) = (0.5 * yaw).sin_cos();
-        Self { x: 0.0, y: 0.0, z: round_sig(s), w: round_sig(c) }
+        Self { x: Num(0.0), y: Num(0.0), z: Num(s), w: Num(c) }
     }
 }
 
@@ -917,7 +936,7 @@ struct Pose {
 
 impl Pose {
     fn planar(q: [f64; 3]) -> Self {
-        Self { position: V3 { x: q[0], y: q[1], z: 0.0 }, orientation: Quat::yaw(q[2]) }
+        Self { position: V3 { x: Num(q[0]), y: Num(q[1]), z: Num(0.0) }, orientation: Quat::yaw(q[2]) }
     }
 }
 
@@ -958,20 +977,20 @@ struct LogMsg {
 struct ControllerState {
     timestamp: Time,
     t: f64,
-    q: [f64; 3],
-    q_d: [f64; 3],
-    e: [f64; 3],
-    position_error: f64,
-    s: [f64; 3],
-    s_norm: f64,
-    tau: [f64; 3],
-    network: [f64; 3],
-    feedback: [f64; 3],
-    robust: [f64; 3],
-    pd: [f64; 3],
-    model: [f64; 3],
-    allocation_scale: f64,
-    w_norm: f64,
+    q: [Num; 3],
+    q_d: [Num; 3],
+    e: [Num; 3],
+    position_error: Num,
+    s: [Num; 3],
+    s_norm: Num,
+    tau: [Num; 3],
+    network: [Num; 3],
+    feedback: [Num; 3],
+    robust: [Num; 3],
+    pd: [Num; 3],
+    model: [Num; 3],
+    allocation_scale: Num,
+    w_norm: Num,
     awake: usize,
     faults: u16,
     rejected: bool,
@@ -979,14 +998,14 @@ struct ControllerState {
 
 #[derive(Serialize)]
 struct WheelMsg {
-    command: f64,
-    torque: f64,
-    speed: f64,
-    slip: f64,
+    command: Num,
+    torque: Num,
+    speed: Num,
+    slip: Num,
     slipping: bool,
-    normal: f64,
-    mu: f64,
-    force: f64,
+    normal: Num,
+    mu: Num,
+    force: Num,
     fault: WheelFault,
 }
 
@@ -1000,6 +1019,6 @@ struct WheelsMsg {
 struct DisturbanceMsg {
     timestamp: Time,
     frame_id: &'static str,
-    wrench: [f64; 3],
-    norm: f64,
+    wrench: [Num; 3],
+    norm: Num,
 }

@@ -109,8 +109,10 @@ fn every_channel_reads_back_with_its_count_and_schema_and_the_run_is_unchanged()
         close3(vec3(&m.json["tau"]), plain.series.tau[k], "tau");
         close(m.json["w_norm"].as_f64().unwrap(), plain.series.w_norm[k], "w_norm");
         assert_eq!(m.json["t"].as_f64().unwrap(), t, "the time is exact");
-        // e = q_d - q with the heading wrapped, recomputed here.
+        // e = q_d - q with the heading wrapped, recomputed here from the unlogged run's
+        // exact poses (the log rounds e itself, not the difference of rounded poses).
         let e = vec3(&m.json["e"]);
+        let (q, q_d) = (plain.series.q[k], plain.series.q_d[k]);
         let mut h = q_d[2] - q[2];
         while h > std::f64::consts::PI {
             h -= 2.0 * std::f64::consts::PI;
