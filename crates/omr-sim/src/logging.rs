@@ -37,7 +37,8 @@
 //! that does not need the summary, e.g. `mcap::MessageStream` with `IgnoreEndMagic`). The
 //! encoding and the writing run on a thread of the logger's own ([`LogOptions::writer_thread`],
 //! see [`McapLogger`]), at most two flushes behind the simulation: a killed run loses at
-//! most its last two simulated seconds, one without the writer thread.
+//! most its last two flush intervals (two simulated seconds by default), one without the
+//! writer thread.
 //!
 //! Numbers are written to [`DIGITS`] significant digits (relative error below 5e-9; the
 //! time stamps and `t` exactly). JSON never holds NaN (serde_json would write `null`): a
@@ -189,9 +190,9 @@ const WARNING: u8 = 3;
 /// Writes the MCAP log of a run (see the module docs). Create it, hand it to
 /// [`run_observed`]; it finishes the file when the run ends.
 ///
-/// The simulation's thread only gathers the messages (numbers rounded, see [`DIGITS`]);
-/// at every flush the batch since the last goes to the encoder, which serializes the JSON,
-/// compresses the chunk and writes it. With [`LogOptions::writer_thread`] the encoder runs
+/// The simulation's thread only gathers the messages (copies of the numbers, non-finite
+/// ones replaced); at every flush the batch since the last goes to the encoder, which
+/// serializes the JSON (rounding to [`DIGITS`]), compresses the chunk and writes it. With [`LogOptions::writer_thread`] the encoder runs
 /// on a thread of its own behind a channel of one batch: the file lags the simulation by
 /// at most two flushes (one batch queued, one being written), the memory held is bounded by
 /// two batches, and an error or a panic of the writer ends the run with a
