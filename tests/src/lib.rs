@@ -7,6 +7,8 @@
 //! here from the plant's own state, so that the closed loop checks the controller
 //! against something it did not compute itself.
 
+pub mod prior;
+
 use omr_core::nalgebra::Vector3;
 use omr_core::{Controller, Input};
 use std::f64::consts::PI;

@@ -41,92 +41,11 @@
 //!   98), pre-trained with leak_to_prior 0.36 mm (||W|| stays 264.3); improved() from zero
 //!   2.28 mm, from the prior 0.36 mm.
 
-use std::sync::OnceLock;
+use omr_core::{Config, Controller};
+use omr_tests::prior::{K, fitted};
+use omr_tests::{Run, Scenario, run_closed_loop};
 
-use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
-use omr_core::{Config, Controller, INPUTS, Network};
-use omr_tests::{PlantParams, Reference, Run, Scenario, SplitMix64, run_closed_loop, to_body};
-
-const K: usize = 25;
 const D_B: f64 = 5.0;
-
-/// Inverse dynamics of the test plant, written from its parameters:
-/// `M dv + C(v) v + D v`, `C(v) v = [-m w vy, m w vx, 0]` (see `omr_tests::Plant`).
-fn inverse_dynamics(p: &PlantParams, dv: [f64; 3], v: [f64; 3]) -> [f64; 3] {
-    let (m, iz, d) = (p.m, p.iz, p.d);
-    [m * dv[0] - m * v[2] * v[1] + d[0] * v[0], m * dv[1] + m * v[2] * v[0] + d[1] * v[1], iz * dv[2] + d[2] * v[2]]
-}
-
-/// Samples along the regime of eq. 35 (see the module docs).
-fn samples(p: &PlantParams, seed: u64, n: usize) -> (Vec<[f64; INPUTS]>, Vec<[f64; 3]>) {
-    let mut rng = SplitMix64::new(seed);
-    let (mut xs, mut ts) = (Vec::with_capacity(n), Vec::with_capacity(n));
-    for _ in 0..n {
-        let t = 50.0 * (rng.sym() + 1.0);
-        let (q_d, dq_d, ddq_d) = Reference::PaperLine.at(t);
-        let q = [q_d[0] + 0.15 * rng.sym(), q_d[1] + 0.15 * rng.sym(), q_d[2] + 0.06 * rng.sym()];
-        let (vb, ab) = (to_body(q[2], dq_d), to_body(q[2], ddq_d));
-        let v = [vb[0] + 0.1 * rng.sym(), vb[1] + 0.1 * rng.sym(), vb[2] + 0.05 * rng.sym()];
-        let dv = [ab[0] + 0.08 * rng.sym(), ab[1] + 0.08 * rng.sym(), ab[2] + 0.05 * rng.sym()];
-        let mut x = [0.0; INPUTS];
-        x[..3].copy_from_slice(&dv);
-        x[3..6].copy_from_slice(&v);
-        x[6..9].copy_from_slice(&v);
-        x[9..].copy_from_slice(&q);
-        xs.push(x);
-        ts.push(inverse_dynamics(p, dv, v));
-    }
-    (xs, ts)
-}
-
-/// `sum ||f_hat - tau||^2 / sum ||tau||^2` on samples, with our own `W^T phi` (std `exp`).
-fn relative_error(net: &Network<f64, K>, scale: &[f64; INPUTS], xs: &[[f64; INPUTS]], ts: &[[f64; 3]]) -> f64 {
-    let (mut e, mut var) = (0.0, 0.0);
-    for (x, t) in xs.iter().zip(ts) {
-        let phi: Vec<f64> = (0..K)
-            .map(|i| {
-                let d2: f64 = (0..INPUTS).map(|j| (x[j] * scale[j] - net.centres()[(i, j)]).powi(2)).sum();
-                (-d2 / (2.0 * net.widths()[i].powi(2))).exp()
-            })
-            .collect();
-        for k in 0..3 {
-            let y: f64 = (0..K).map(|i| net.weights()[(i, k)] * phi[i]).sum();
-            e += (y - t[k]).powi(2);
-            var += t[k] * t[k];
-        }
-    }
-    e / var
-}
-
-struct Fitted {
-    net: Network<f64, K>,
-    scale: [f64; INPUTS],
-    report: FitReport<f64>,
-    heldout: f64,
-}
-
-/// NN-A, fitted once and shared by the tests of this file.
-fn fitted() -> &'static Fitted {
-    static FITTED: OnceLock<Fitted> = OnceLock::new();
-    FITTED.get_or_init(|| {
-        let p = PlantParams::walker();
-        let (xs, ts) = samples(&p, 1, 2000);
-        let (hx, ht) = samples(&p, 2, 500);
-        let mut scale = [1.0; INPUTS];
-        scale[9..].fill(0.0);
-        let opts = FitOptions {
-            input_scale: scale.into(),
-            centres: CentreInit::KMeansPlusPlus { seed: 7, iterations: 10 },
-            widths: WidthInit::NearestCentre { factor: 3.0 },
-            ..FitOptions::default()
-        };
-        let mut scratch = vec![0.0; scratch_len(K)];
-        let (net, report) = fit::<f64, K>(&xs, &ts, &opts, &mut scratch, |_, _| {}).expect("fit");
-        let heldout = relative_error(&net, &scale, &hx, &ht);
-        eprintln!("fit: {report:?}, held-out relative error {heldout:.4}");
-        Fitted { net, scale, report, heldout }
-    })
-}
 
 fn scenario(seed: u64, duration: f64) -> Scenario {
     let mut sc = Scenario::paper(D_B, seed);

@@ -95,6 +95,23 @@ impl<T: Real> Default for Divergence<T> {
 /// With `activation_threshold = 0` and `novelty_threshold = 0` nothing is ever far,
 /// asleep or placed, and the step is bit-identical to the plain law.
 ///
+/// **The prior's neurons are pinned.** With [`Controller::from_prior`](crate::Controller::from_prior),
+/// every neuron with a non-zero prior weight (all of them for a network from
+/// [`fit`](crate::fit::fit)) is never far, never asleep and never re-placed by novelty;
+/// the rules above apply to the other slots (zero prior weights), and while any neuron is
+/// pinned the far mask of rule 1 is off for every awake row (the pinned ones need every
+/// activation; unpinned rows still fall asleep by rule 2). Why: an offline fit is a joint
+/// least-squares solution with large weights of both signs on overlapping neurons
+/// (`||W_A||_F = 264` for the 25-neuron fit of `tests/pretrained.rs`), so a neuron at
+/// activation 0.2 can carry tens of newtons of it; masking it changes the function that was
+/// fitted, and re-placing it throws its weights away. Measured before the pinning
+/// (`Config::improved()` from that fit, eq. 35, 100 s, RMS / max after 20 s): 2.35 / 14.4 mm
+/// with these defaults against 0.36 / 0.97 mm with dormancy off; with novelty off still
+/// 2.02 mm (the far mask alone), with `activation_threshold` 0.1 0.36 mm; novelty re-placed
+/// two fitted neurons in the first 0.6 s. Pinned, the run is bit-identical to dormancy off
+/// (`tests/tests/regression_prior_dormancy.rs`). A controller from
+/// [`Controller::new`](crate::Controller::new) (zero weights) pins nothing.
+///
 /// The weight bound `w_max` (step 13) is on the whole `W`, sleeping rows included: when
 /// an update takes `||W||_F` above it, every weight is scaled, the sleeping ones too (the
 /// only change a sleeping neuron's weights ever see).

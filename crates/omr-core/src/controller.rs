@@ -118,6 +118,9 @@ pub struct Controller<T: Real, const K: usize> {
     leak: SMatrix<T, K, 3>,
     /// Dormancy: the awake neurons are the slots `0..awake` (all `K` without dormancy).
     awake: usize,
+    /// Dormancy: the slots `0..pinned` hold the prior's neurons (non-zero weights in the
+    /// prior), which are never masked, put to sleep or re-placed (see [`Dormancy`]).
+    pinned: usize,
     /// Per slot: the operation time at which it last reached the activation threshold
     /// (awake), or went to sleep (asleep).
     stamp: SVector<T, K>,
@@ -170,24 +173,28 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// Builds the controller around a prior network, typically NN-A fitted offline with
     /// [`fit`](crate::fit::fit): the online network B starts as a copy of it. Refused if
     /// the config is invalid or the prior's weights exceed `w_max`.
+    ///
+    /// With dormancy on, the prior's neurons (the rows with a non-zero weight; every row
+    /// of a network from `fit`) are pinned and moved to the first rows, in their order,
+    /// ahead of the rows with zero weights ([`neuron_ids`](Self::neuron_ids) gives each
+    /// row's index in `prior`; without zero rows nothing moves).
     pub fn from_prior(config: Config<T>, prior: Network<T, K>) -> Result<Self, ConfigError> {
         config.validate()?;
         let n2 = network::frobenius2(&prior.weights);
         if !(n2.is_finite() && T::sqrt_fast(n2) <= config.w_max) {
             return Err(ConfigError::OutOfRange { field: "w_max" });
         }
-        let mut c = Self::with_networks(config, prior);
-        c.w_norm2 = n2;
-        Ok(c)
+        Ok(Self::with_networks(config, prior))
     }
 
     fn with_networks(config: Config<T>, net: Network<T, K>) -> Self {
         let max = T::MAX;
-        Self {
+        let mut c = Self {
             config,
             prior: net.clone(),
             leak: net.weights,
             awake: K,
+            pinned: 0,
             stamp: SVector::zeros(),
             used: [false; K],
             never_used: K,
@@ -208,7 +215,59 @@ impl<T: Real, const K: usize> Controller<T, K> {
             phi: SVector::zeros(),
             range: T::sqrt_fast(max) * T::of(1e-3),
             w_safe: T::sqrt_fast(max / T::of((3 * K.max(1)) as f64)) * T::of(0.25),
+        };
+        c.restart();
+        c
+    }
+
+    /// The as-constructed adaptive state, from `prior` in the order it was given (row `i`
+    /// holding neuron `i`): with dormancy, the pinned rows first (stable); B a copy of the
+    /// prior, every neuron awake, no stamps, no placements, clocks, the divergence
+    /// monitor and the anti-windup memory at zero.
+    fn restart(&mut self) {
+        let pin = self.config.dormancy.is_some();
+        let has_weights = |net: &Network<T, K>, r: usize| (0..3).any(|j| net.weights[(r, j)] != T::zero());
+        // Row order: the pinned rows first, then the others, each in their given order.
+        let mut order = [0u32; K];
+        let mut n = 0;
+        for keep in [true, false] {
+            for r in 0..K {
+                if (pin && has_weights(&self.prior, r)) == keep {
+                    order[n] = r as u32;
+                    n += 1;
+                }
+            }
         }
+        self.pinned = if pin { (0..K).filter(|&r| has_weights(&self.prior, r)).count() } else { 0 };
+        // Apply it: `at[r]` is the neuron now in row `r`.
+        let mut at: [u32; K] = core::array::from_fn(|i| i as u32);
+        for (i, &want) in order.iter().enumerate() {
+            if let Some(s) = (i..K).find(|&s| at[s] == want) {
+                self.prior.swap_rows(i, s);
+                at.swap(i, s);
+            }
+        }
+        self.ids = order;
+        for (r, &id) in order.iter().enumerate() {
+            if let Some(slot) = self.rows.get_mut(id as usize) {
+                *slot = r as u32;
+            }
+        }
+        self.net = self.prior.clone();
+        self.leak = self.prior.weights;
+        self.awake = K;
+        self.stamp = SVector::zeros();
+        // Pinned neurons count as used: novelty never takes them for a new placement.
+        self.used = core::array::from_fn(|r| r < self.pinned);
+        self.never_used = K - self.pinned;
+        self.wake_cursor = 0;
+        self.asleep_n2 = T::zero();
+        self.saturated = None;
+        self.elapsed = T::zero();
+        self.elapsed_c = T::zero();
+        self.diverging = T::zero();
+        self.w_norm2 = network::frobenius2(&self.net.weights);
+        self.phi = SVector::zeros();
     }
 
     /// The prior network (NN-A).
@@ -286,14 +345,26 @@ impl<T: Real, const K: usize> Controller<T, K> {
         Ok(())
     }
 
-    /// Back to the start: the online network becomes a copy of the prior (for a
-    /// controller from [`Controller::new`], zero weights on the initial centres), the
-    /// operation clock and the divergence monitor restart.
+    /// Back to the start: the whole adaptive state as constructed. The online network
+    /// becomes a copy of the prior (for a controller from [`Controller::new`], zero
+    /// weights on the initial centres); the dormancy bookkeeping (rows in their
+    /// constructed order, every neuron awake, stamps, used flags, placements undone, the
+    /// wake cursor), the operation clock, the divergence monitor and the anti-windup
+    /// memory restart. The next steps are bit-identical to a fresh controller's.
     pub fn reset(&mut self) {
-        self.reset_to_prior();
-        self.elapsed = T::zero();
-        self.elapsed_c = T::zero();
-        self.saturated = None;
+        // Rows back in the prior's own order (`ids` is always a permutation of `0..K`:
+        // swaps keep it one and a load refuses anything else); at most `K - 1` swaps.
+        for r in 0..K {
+            for _ in 0..K {
+                let j = self.ids[r] as usize;
+                if j == r || j >= K {
+                    break;
+                }
+                self.prior.swap_rows(r, j);
+                self.ids.swap(r, j);
+            }
+        }
+        self.restart();
     }
 
     /// The online network becomes a copy of the prior; the clock keeps running.
@@ -405,8 +476,11 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // Steps 7, 8 and 12-13 (the hidden layer and one fused pass over W). The update's
         // growth is bounded by |w_new| <= |w| (1 + dt g zeta ||s||) + dt g |s_b|, checked
         // against `w_safe` before anything runs.
+        // Pinned neurons are never masked; while there are any, the far mask is off for
+        // every awake row (the rows that can sleep still do, by the stamps of rule 2).
         let act = match &cfg.dormancy {
-            Some(d) => Active { active: self.awake, threshold: d.activation_threshold },
+            Some(d) if self.pinned == 0 => Active { active: self.awake, threshold: d.activation_threshold },
+            Some(_) => Active { active: self.awake, threshold: T::zero() },
             None => Active::all(K),
         };
         let dtg = cfg.gamma * dt;
@@ -542,12 +616,8 @@ impl<T: Real, const K: usize> Controller<T, K> {
         if i == j {
             return;
         }
-        for net in [&mut self.net, &mut self.prior] {
-            net.centres.swap_rows(i, j);
-            net.widths.swap_rows(i, j);
-            net.inv_two_sigma2.swap_rows(i, j);
-            net.weights.swap_rows(i, j);
-        }
+        self.net.swap_rows(i, j);
+        self.prior.swap_rows(i, j);
         self.leak.swap_rows(i, j);
         self.phi.swap_rows(i, j);
         self.stamp.swap_rows(i, j);
@@ -646,12 +716,12 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let mut moved = false;
         // Rule 2, from the end so that a swap never skips a row; only when some far row
         // is due. A zero threshold means nothing is ever far, so nothing sleeps.
-        if thr > T::zero() && scan.due {
+        if thr > T::zero() && scan.due && self.awake > self.pinned {
             if self.awake == K {
                 self.rebuild_pool_maps();
             }
             let mut i = self.awake;
-            while i > 0 {
+            while i > self.pinned {
                 i -= 1;
                 if !near(self.phi[i]) && now - self.stamp[i] >= d.sleep_after {
                     self.sleep(i);
@@ -709,7 +779,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let mut slot = None;
         if self.never_used > 0 {
             let never = |c: &Self, lo: usize, hi: usize| (lo..hi).find(|&i| !c.used[i]);
-            slot = never(self, self.awake, K).or_else(|| never(self, 0, self.awake));
+            slot = never(self, self.awake, K).or_else(|| never(self, self.pinned, self.awake));
             if slot.is_none() {
                 self.never_used = 0;
             }

@@ -127,6 +127,14 @@ impl<T: Real, const K: usize> Network<T, K> {
         hidden(x, self, phi);
     }
 
+    /// Exchanges neurons `i` and `j` (centres, widths, weights).
+    pub(crate) fn swap_rows(&mut self, i: usize, j: usize) {
+        self.centres.swap_rows(i, j);
+        self.widths.swap_rows(i, j);
+        self.inv_two_sigma2.swap_rows(i, j);
+        self.weights.swap_rows(i, j);
+    }
+
     pub(crate) fn set_centres(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
         if let Some(index) = c.iter().position(|x| !x.is_finite()) {
             return Err(NetworkError::NotFinite { what: "centres", index });

@@ -2,7 +2,7 @@
 //! point of a closed loop and loaded into a fresh one resumes bit-identically.
 //!
 //! The loop: `Config::improved()` (dormancy with novelty, PD assist fading, leak toward
-//! a non-zero prior, divergence monitor) driving, through `step_with_wheels` and a mecanum
+//! a prior that is non-zero on a third of the rows, divergence monitor) driving, through `step_with_wheels` and a mecanum
 //! layout whose torque limit is reached in the first second (so the anti-windup memory is
 //! live), a rigid body written here (`m (dv + w x v) = F`, `I dw = Mz`, viscous friction,
 //! explicit Euler at 1 kHz, a bounded disturbance) along a figure-eight. The
@@ -81,9 +81,9 @@ fn t3<T: Real>(x: [f64; 3]) -> Vector3<T> {
     Vector3::new(T::of(x[0]), T::of(x[1]), T::of(x[2]))
 }
 
-/// A prior with non-zero weights (the plain law adapted for 2 s on the reference with a
-/// made-up tracking error), so that the leak target (the prior with the rows novelty
-/// re-placed zeroed) differs from the prior.
+/// A prior with non-zero weights on every third row (the plain law adapted for 2 s on the
+/// reference with a made-up tracking error, then the other rows zeroed): those rows are
+/// pinned (never masked, asleep or re-placed), the others are the pool dormancy works on.
 fn prior<T: Real, const K: usize>() -> Network<T, K> {
     let mut a = Controller::<T, K>::new(Config { seed: 3, ..Config::paper() }).expect("valid config");
     for k in 0..2000 {
@@ -93,6 +93,11 @@ fn prior<T: Real, const K: usize>() -> Network<T, K> {
         let q = core::array::from_fn(|j| qd[j] + off[j]);
         a.step(&Input { q: t3(q), v: t3([0.0; 3]), q_d: t3(qd), dq_d: t3(dqd), ddq_d: t3(ddqd) }, T::of(DT));
     }
+    let mut w = *a.weights();
+    for r in (0..K).filter(|r| r % 3 != 0) {
+        w.set_row(r, &omr_core::nalgebra::RowVector3::zeros());
+    }
+    a.set_weights(&w).expect("a smaller norm");
     assert!(a.weight_norm() > T::of(1.0));
     a.network().clone()
 }

@@ -757,6 +757,14 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// squares; `phi` reads zero (the next step recomputes every awake row's before
     /// anything reads it; sleeping rows' are zero anyway).
     fn after_load(&mut self) {
+        // Pinned: the leading awake rows with non-zero prior weights (what `restart`
+        // put first; a state saved before pinning existed pins only that prefix).
+        let pin = self.config.dormancy.is_some();
+        self.pinned = if pin {
+            (0..self.awake).take_while(|&r| (0..3).any(|j| self.prior.weights[(r, j)] != T::zero())).count()
+        } else {
+            0
+        };
         self.rebuild_pool_maps();
         self.asleep_n2 = self.sleeping_norm2();
         self.phi.fill(T::zero());
