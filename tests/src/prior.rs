@@ -70,6 +70,7 @@ pub fn relative_error(net: &Network<f64, K>, scale: &[f64; INPUTS], xs: &[[f64; 
 }
 
 /// The fitted NN-A and what the fit reported.
+#[derive(Debug)]
 pub struct Fitted {
     /// NN-A.
     pub net: Network<f64, K>,
