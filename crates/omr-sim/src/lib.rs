@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod campaign;
+pub mod compare;
 pub mod controllers;
 pub mod disturbance;
 mod error;
@@ -11,6 +12,7 @@ mod plant;
 #[cfg(feature = "cli")]
 pub mod plots;
 pub mod reference;
+pub mod report;
 pub mod robot;
 pub mod runner;
 pub mod scenario;

@@ -9,10 +9,11 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use serde::Serialize;
 
+use omr_sim::compare;
 use omr_sim::plots::{PlotOptions, write_plots};
+use omr_sim::report::{self, ReportError, ReportOptions};
 use omr_sim::scenario::builtin_source;
 use omr_sim::{
     BUILTIN, CONTROLLERS, LogOptions, McapLogger, Metrics, Observer, Run, RunError, RunOptions, Scenario,
@@ -66,6 +67,28 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
     },
+    /// Regenerate docs/results.md, its figures (docs/img/) and run data: the paper reproduced,
+    /// the comparison, the ablation, the theorems measured, scaling (a few minutes on 2 cores).
+    Report {
+        /// Seeds per scenario x controller of the comparison.
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        seeds: u64,
+        /// Seeds per scenario x variant of the ablation.
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        ablation_seeds: u64,
+        /// Run only this long, s (default: each scenario's duration).
+        #[arg(long, allow_negative_numbers = true)]
+        duration: Option<f64>,
+        /// Rounds of the interleaved step-cost timer of the ablation.
+        #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+        timing_rounds: u64,
+        /// Output directory: results.md, img/, results-data/.
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// Directory of the included sections (scaling.md, fault-campaign.md, monte-carlo.md, drift-soak.md).
+        #[arg(long, default_value = "docs/results")]
+        sections: PathBuf,
+    },
     /// List the built-in scenarios.
     List,
     /// Print a built-in scenario's TOML.
@@ -118,6 +141,17 @@ fn main() -> ExitCode {
         }
         Command::Compare { scenarios, controllers, seeds, duration, out } => {
             cmd_compare(&scenarios, &controllers, seeds, duration, &out)
+        }
+        Command::Report { seeds, ablation_seeds, duration, timing_rounds, out, sections } => {
+            cmd_report(ReportOptions {
+                out,
+                sections,
+                seeds,
+                ablation_seeds,
+                duration,
+                timing_rounds: timing_rounds as usize,
+                progress: std::io::stdout().is_terminal() && std::io::stderr().is_terminal(),
+            })
         }
         Command::List => {
             cmd_list();
@@ -295,6 +329,21 @@ fn print_run(run: &Run, wall: f64) {
     }
 }
 
+fn cmd_report(opts: ReportOptions) -> Result<(), Failure> {
+    check_duration(opts.duration)?;
+    let t0 = Instant::now();
+    let written = report::generate(&opts).map_err(|e| match e {
+        ReportError::Run(e) => Failure::from(e),
+        e @ ReportError::Option { .. } => usage(e.to_string()),
+        e => Failure { code: 2, message: e.to_string() },
+    })?;
+    println!("report generated in {:.1} s; wrote:", t0.elapsed().as_secs_f64());
+    for p in written {
+        println!("  {}", p.display());
+    }
+    Ok(())
+}
+
 fn cmd_list() {
     println!("| scenario | duration | description |\n|---|---|---|");
     for name in BUILTIN {
@@ -350,14 +399,6 @@ struct CompareRow {
     stats: Vec<(String, f64, f64)>,
 }
 
-/// Mean and sample standard deviation (0 for one value).
-fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
-    (mean, sd)
-}
-
 fn cmd_compare(
     scenarios: &[String],
     controllers: &[String],
@@ -377,36 +418,25 @@ fn cmd_compare(
         check_controller(c)?;
     }
     check_duration(duration)?;
-    let mut grid = Vec::new();
-    for sc in &loaded {
-        for c in &ctrls {
-            for i in 0..seeds {
-                grid.push((sc, c.as_str(), sc.seed.wrapping_add(i)));
-            }
-        }
-    }
+    let grid = compare::grid(&loaded, &ctrls, seeds);
     let pb = bar(grid.len() as u64, "compare");
     let t0 = Instant::now();
     // Series are not recorded (sample rate 0): compare needs the metrics only.
-    let results: Vec<Result<CompareRun, RunError>> = grid
-        .par_iter()
-        .map(|(sc, c, seed)| {
-            let t = Instant::now();
-            let opts = RunOptions { seed: Some(*seed), duration, sample_rate: 0.0 };
-            let r = omr_sim::run(sc, c, &opts)?;
-            pb.inc(1);
-            Ok(CompareRun {
-                scenario: sc.name.clone(),
-                controller: c.to_string(),
-                seed: *seed,
-                wall_time_s: t.elapsed().as_secs_f64(),
-                metrics: r.metrics,
-            })
+    let runs: Vec<CompareRun> = compare::run_grid(&grid, |cell| {
+        let t = Instant::now();
+        let opts = RunOptions { seed: Some(cell.seed), duration, sample_rate: 0.0 };
+        let r = omr_sim::run(cell.scenario, cell.controller, &opts)?;
+        pb.inc(1);
+        Ok::<_, RunError>(CompareRun {
+            scenario: cell.scenario.name.clone(),
+            controller: cell.controller.to_string(),
+            seed: cell.seed,
+            wall_time_s: t.elapsed().as_secs_f64(),
+            metrics: r.metrics,
         })
-        .collect();
+    })?;
     pb.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
-    let runs: Vec<CompareRun> = results.into_iter().collect::<Result<_, _>>()?;
 
     let mut rows = Vec::new();
     for sc in &loaded {
@@ -417,7 +447,7 @@ fn cmd_compare(
                 .enumerate()
                 .map(|(k, (name, _, _))| {
                     let v: Vec<f64> = of.iter().map(|r| column(&r.metrics, r.wall_time_s, k)).collect();
-                    let (m, s) = mean_sd(&v);
+                    let (m, s) = compare::mean_sd(&v);
                     (name.to_string(), m, s)
                 })
                 .collect();

@@ -55,32 +55,40 @@ fn register_font() {
 /// Writes the [`PLOTS`] of `run` into `dir` (which must exist) and returns their paths.
 /// A run without a recorded series (sample rate 0) is refused.
 pub fn write_plots(run: &Run, dir: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>, RunError> {
-    for (field, v) in [("width", opts.width), ("height", opts.height)] {
-        if !(200..=8000).contains(&v) {
-            return Err(RunError::output(dir, format!("plot {field} {v} px is outside 200 to 8000")));
-        }
-    }
-    if run.series.t.len() < 2 {
-        return Err(RunError::output(dir, "the run recorded fewer than 2 samples (sample rate 0?): nothing to plot"));
-    }
-    register_font();
     let mut out = Vec::new();
-    for (name, draw) in [
-        (PLOTS[0], path as Painter),
-        (PLOTS[1], errors as Painter),
-        (PLOTS[2], wrench as Painter),
-        (PLOTS[3], network as Painter),
-    ] {
+    for name in PLOTS {
         let file = dir.join(name);
-        {
-            let root = BitMapBackend::new(&file, (opts.width, opts.height)).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| RunError::output(&file, e))?;
-            draw(run, &root).map_err(|e| RunError::output(&file, e))?;
-            root.present().map_err(|e| RunError::output(&file, e))?;
-        }
+        write_plot(run, name, &file, opts)?;
         out.push(file);
     }
     Ok(out)
+}
+
+/// Writes one of the [`PLOTS`] (`name`, e.g. `"errors.png"`) of `run` to `file`, for pages
+/// that want a figure under a name of their own (`omr-sim report`). Refused like
+/// [`write_plots`], and for a name that is not one of the [`PLOTS`].
+pub fn write_plot(run: &Run, name: &str, file: &Path, opts: &PlotOptions) -> Result<(), RunError> {
+    for (field, v) in [("width", opts.width), ("height", opts.height)] {
+        if !(200..=8000).contains(&v) {
+            return Err(RunError::output(file, format!("plot {field} {v} px is outside 200 to 8000")));
+        }
+    }
+    if run.series.t.len() < 2 {
+        return Err(RunError::output(file, "the run recorded fewer than 2 samples (sample rate 0?): nothing to plot"));
+    }
+    let draw = match name {
+        "path.png" => path as Painter,
+        "errors.png" => errors as Painter,
+        "wrench.png" => wrench as Painter,
+        "network.png" => network as Painter,
+        _ => return Err(RunError::output(file, format!("`{name}` is not one of the plots {PLOTS:?}"))),
+    };
+    register_font();
+    let root = BitMapBackend::new(file, (opts.width, opts.height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| RunError::output(file, e))?;
+    draw(run, &root).map_err(|e| RunError::output(file, e))?;
+    root.present().map_err(|e| RunError::output(file, e))?;
+    Ok(())
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;

@@ -101,12 +101,26 @@ pub struct Rbf {
 impl Rbf {
     /// Fits (or takes from the cache) the prior and builds the controller.
     pub fn new(ctx: &Context<'_>) -> Result<Self, ScenarioError> {
+        Self::variant(ctx, |_| {}, true)
+    }
+
+    /// The controller with its config edited after the scenario's overrides (`edit`) and,
+    /// with `pretrained = false`, without the offline prior: the network then starts from
+    /// omr-core's random centres and zero weights, as `rbf-paper` does, and the leak (if
+    /// kept) pulls toward zero. This is what the ablation of `omr-sim report` switches the
+    /// improvements off with, one at a time; [`Rbf::new`] is `variant(ctx, |_| {}, true)`.
+    pub fn variant(
+        ctx: &Context<'_>,
+        edit: impl FnOnce(&mut Config<f64>),
+        pretrained: bool,
+    ) -> Result<Self, ScenarioError> {
         let mut config = configure(Config::improved(), ctx.settings)?;
         config.input_scale = input_scale(ctx.settings, true);
+        edit(&mut config);
         config.validate().map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
         let model = nominal(ctx)?;
         let (prior, report) = prior(&model, &config.input_scale, config.width, config.seed)?;
-        let ctrl = Net::from_prior(config, prior)
+        let ctrl = if pretrained { Net::from_prior(config, prior) } else { Net::new(config) }
             .map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
         let wheels = Layout::new(ctx.robot).map_err(ScenarioError::Sim)?.core;
         Ok(Self { initial: ctrl.clone(), ctrl, report, wheels, wheel_ok: [true; MAX_WHEELS], all_wheels: wheels })
