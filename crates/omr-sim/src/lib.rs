@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod campaign;
+#[cfg(feature = "cli")]
 pub mod compare;
 pub mod controllers;
 pub mod disturbance;
@@ -12,6 +13,7 @@ mod plant;
 #[cfg(feature = "cli")]
 pub mod plots;
 pub mod reference;
+#[cfg(feature = "cli")]
 pub mod report;
 pub mod robot;
 pub mod runner;
