@@ -16,7 +16,7 @@
 //! - **scaling**: simulated seconds per wall second of the comparison's runs, and the
 //!   benchmark figures quoted from BENCHMARKS.md (a hand-kept section file).
 //!
-//! Sections measured by long commands (fault campaign, Monte Carlo, drift soak) and the
+//! Sections measured by long commands (fault campaign, Monte Carlo, drift soak, fuzzing) and the
 //! quoted benchmark figures are read from `sections` ([`SECTIONS`]) and included verbatim:
 //! the page never loses their numbers, and the long commands stay out of this one.
 //!
@@ -56,7 +56,7 @@ pub const PAPER_CONTROLLERS: [&str; 2] = ["rbf-paper", "rbf"];
 pub const ABLATED: [&str; 2] = ["paper-fig4", "figure-eight"];
 
 /// Section files included verbatim, in this order, after the generated sections.
-pub const SECTIONS: [&str; 4] = ["scaling.md", "fault-campaign.md", "monte-carlo.md", "drift-soak.md"];
+pub const SECTIONS: [&str; 5] = ["scaling.md", "fault-campaign.md", "monte-carlo.md", "drift-soak.md", "fuzzing.md"];
 
 /// The "first seconds" window of the ablation, s.
 pub const FIRST_WINDOW: f64 = 10.0;

@@ -147,7 +147,7 @@ fn report_on_a_tiny_grid() {
     for title in ["The paper, reproduced", "Comparison", "Ablation", "The theorems, measured", "Scaling"] {
         section(&page, title);
     }
-    for name in ["scaling.md", "fault-campaign.md", "monte-carlo.md", "drift-soak.md"] {
+    for name in ["scaling.md", "fault-campaign.md", "monte-carlo.md", "drift-soak.md", "fuzzing.md"] {
         let text = std::fs::read_to_string(sections().join(name)).unwrap();
         assert!(page.contains(text.trim_end()), "{name} is included verbatim");
     }
