@@ -632,6 +632,8 @@ impl Plant {
             return Err(SimError::NoSuchWheel { index: wheel, wheels: self.layout.n });
         }
         self.faults[wheel] = fault;
+        // A report still due was about the fault this one replaces.
+        self.pending_reports.retain(|&(_, w)| w != wheel);
         if fault == WheelFault::None && self.reported[wheel] {
             // Repaired: the driver withdraws its report and the wheel is allocated again.
             self.report_wheel_fault(wheel, false)?;
@@ -756,15 +758,16 @@ impl Plant {
     fn apply_due_events(&mut self, t: f64) {
         // Half a step of tolerance so that `at = k dt` fires at step k despite round-off.
         while self.next_event < self.events.len() && self.events[self.next_event].at <= t + 0.5 * self.opts.dt {
-            let action = self.events[self.next_event].action.clone();
+            let (at, action) = (self.events[self.next_event].at, self.events[self.next_event].action.clone());
             self.next_event += 1;
             // Validated at construction: these cannot fail.
             let _ = match action {
                 Action::WheelFault { wheel, fault, detected_after } => {
+                    let r = self.set_wheel_fault(wheel, fault);
                     if let Some(d) = detected_after {
-                        self.pending_reports.push((self.events[self.next_event - 1].at + d, wheel));
+                        self.pending_reports.push((at + d, wheel));
                     }
-                    self.set_wheel_fault(wheel, fault)
+                    r
                 }
                 Action::AddPayload { payload } => self.set_payload(Some(payload)),
                 Action::DropPayload => self.set_payload(None),
@@ -781,13 +784,11 @@ impl Plant {
                 Action::Ground { ground } => self.set_ground(ground),
             };
         }
-        // Reports fall due like events; a fault repaired in the meantime is not reported.
+        // Reports fall due like events (a later fault change of the wheel has dropped its report).
         let due = t + 0.5 * self.opts.dt;
         while let Some(k) = self.pending_reports.iter().position(|&(at, _)| at <= due) {
             let (_, wheel) = self.pending_reports.swap_remove(k);
-            if self.faults[wheel] != WheelFault::None {
-                let _ = self.report_wheel_fault(wheel, true);
-            }
+            let _ = self.report_wheel_fault(wheel, true);
         }
     }
 

@@ -97,6 +97,25 @@ fn a_fault_repaired_before_its_report_is_not_reported() {
     }
 }
 
+/// The report of the first failure is still due when the wheel is repaired and fails again,
+/// this time unreported: the stale report must not flag the second failure.
+#[test]
+fn a_report_belongs_to_the_fault_it_was_made_for() {
+    let fault =
+        |at, fault, detected_after| Event { at, action: Action::WheelFault { wheel: 0, fault, detected_after } };
+    let events = vec![
+        fault(0.1, WheelFault::ZeroTorque, Some(0.05)),
+        fault(0.12, WheelFault::None, None),
+        fault(0.13, WheelFault::ZeroTorque, None),
+    ];
+    let mut p = Plant::new(Robot::walker(), PlantOptions { events, ..PlantOptions::default() }).unwrap();
+    for k in 0..300 {
+        p.step_wrench(&Vector3::from(TAU)).unwrap();
+        assert!(!p.state().wheels[0].reported && p.measure().wheel_ok[0], "step {k}");
+    }
+    assert_eq!(p.state().wheels[0].fault, WheelFault::ZeroTorque);
+}
+
 #[test]
 fn three_omni_wheels_keep_every_wheel_when_one_is_reported() {
     // Two omni wheels cannot make every wrench: the allocation stays as it was.
