@@ -40,16 +40,16 @@
 //! most its last two flush intervals (two simulated seconds by default), one without the
 //! writer thread.
 //!
-//! Numbers are written to [`DIGITS`] significant digits (relative error below 5e-9; the
-//! time stamps and `t` exactly). JSON never holds NaN (serde_json would write `null`): a
-//! non-finite value is written as 0 (NaN) or `±f64::MAX` (infinities), and a warning goes
-//! to `/log` once per run.
+//! Numbers are written to [`DIGITS`] significant digits (relative error at most 5e-9, for
+//! magnitudes from about 1e-14 to 1e31, the rest as they are; the time stamps and `t`
+//! exactly). JSON never holds NaN (serde_json would write `null`): a non-finite value is
+//! written as 0 (NaN) or `±f64::MAX` (infinities), and a warning goes to `/log` once per run.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 use mcap::records::{MessageHeader, Metadata};
@@ -58,9 +58,11 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::disturbance::{Action, WheelFault};
-use crate::robot::{Robot, WheelGeometry};
+use crate::robot::{MAX_WHEELS, Robot, WheelGeometry};
 use crate::runner::{Observer, Run, RunError, RunOptions, Simulation, StepRecord, run_observed};
 use crate::scenario::Scenario;
+
+mod json;
 
 /// How to log.
 #[derive(Clone, Debug, PartialEq)]
@@ -190,9 +192,11 @@ const WARNING: u8 = 3;
 /// Writes the MCAP log of a run (see the module docs). Create it, hand it to
 /// [`run_observed`]; it finishes the file when the run ends.
 ///
-/// The simulation's thread only gathers the messages (copies of the numbers, non-finite
-/// ones replaced); at every flush the batch since the last goes to the encoder, which
-/// serializes the JSON (rounding to [`DIGITS`]), compresses the chunk and writes it. With [`LogOptions::writer_thread`] the encoder runs
+/// The simulation's thread only gathers the messages: a log tick copies its numbers
+/// (non-finite ones replaced) into a reused buffer, allocating nothing. At every flush the
+/// batch since the last goes to the encoder, which writes the JSON (rounded to [`DIGITS`];
+/// the per-tick messages by hand, see `json.rs`), compresses the chunk and writes it; the
+/// emptied batch comes back to be filled again. With [`LogOptions::writer_thread`] the encoder runs
 /// on a thread of its own behind a channel of one batch: the file lags the simulation by
 /// at most two flushes (one batch queued, one being written), the memory held is bounded by
 /// two batches, and an error or a panic of the writer ends the run with a
@@ -203,11 +207,12 @@ pub struct McapLogger {
     opts: LogOptions,
     sink: Option<Sink>,
     /// The messages since the last flush, in order.
-    pending: Vec<Job>,
-    every: u64,
-    flush_steps: u64,
-    path_steps: u64,
-    reference_path_steps: u64,
+    batch: Batch,
+    /// Physics steps between two log ticks, flushes, robot path points, reference paths.
+    every: Every,
+    flush: Every,
+    path_points: Every,
+    reference_path: Every,
     robot_path: Vec<(f64, [f64; 3])>,
     events: Vec<(f64, String)>,
     next_event: usize,
@@ -238,23 +243,72 @@ enum Job {
         t: f64,
         body: Body,
     },
+    /// The per-tick messages of the batch's next [`Tick`].
+    Tick,
+    /// The scene that [`Body::Scene`] publishes.
+    Scene(Box<serde_json::Value>),
     Metadata(Metadata),
     /// Close the chunk and write it out.
     Flush,
 }
 
-/// A message before serialization (serialized as the inner value).
-#[derive(Serialize)]
-#[serde(untagged)]
+/// What goes to the encoder at a flush: the jobs, and the ticks they refer to in order.
+/// The encoder empties it and hands it back, so its buffers are reused.
+#[derive(Default)]
+struct Batch {
+    jobs: Vec<Job>,
+    ticks: Vec<Tick>,
+}
+
+/// A message other than the per-tick ones, before serialization.
 enum Body {
-    Transform(FrameTransform),
-    Pose(PoseInFrame),
-    Poses(PosesInFrame),
-    State(Box<ControllerState>),
-    Wheels(WheelsMsg),
-    Disturbance(DisturbanceMsg),
+    /// foxglove.PosesInFrame of planar poses `[x, y, yaw]` in `world`.
+    Path(Vec<[f64; 3]>),
     Log(LogMsg),
-    Json(serde_json::Value),
+    /// foxglove.SceneUpdate: the scene of the last [`Job::Scene`], stamped with the message's time.
+    Scene,
+}
+
+/// The numbers of one log tick's messages (`/tf`, the poses, `/controller/state`,
+/// `/wheels`, `/disturbance`), every one finite.
+#[derive(Clone, Copy, Debug, Default)]
+struct Tick {
+    t: f64,
+    q: [f64; 3],
+    q_d: [f64; 3],
+    e: [f64; 3],
+    position_error: f64,
+    s: [f64; 3],
+    s_norm: f64,
+    tau: [f64; 3],
+    network: [f64; 3],
+    feedback: [f64; 3],
+    robust: [f64; 3],
+    pd: [f64; 3],
+    model: [f64; 3],
+    allocation_scale: f64,
+    w_norm: f64,
+    awake: usize,
+    faults: u16,
+    rejected: bool,
+    wheels: [WheelRow; MAX_WHEELS],
+    wheel_count: usize,
+    disturbance: [f64; 3],
+    disturbance_norm: f64,
+}
+
+/// One wheel of `/wheels`.
+#[derive(Clone, Copy, Debug, Default)]
+struct WheelRow {
+    command: f64,
+    torque: f64,
+    speed: f64,
+    slip: f64,
+    slipping: bool,
+    normal: f64,
+    mu: f64,
+    force: f64,
+    fault: WheelFault,
 }
 
 /// The mcap writer with the channel ids and sequence numbers: serializes and writes jobs.
@@ -264,6 +318,7 @@ struct Encoder {
     channels: [u16; 10],
     sequence: [u32; 10],
     buf: Vec<u8>,
+    scene: Option<serde_json::Value>,
 }
 
 impl Encoder {
@@ -280,22 +335,52 @@ impl Encoder {
         RunError::output(&self.path, reason)
     }
 
-    fn run(&mut self, jobs: Vec<Job>) -> Result<(), RunError> {
-        for job in jobs {
+    /// Writes the batch's records and empties it.
+    fn run(&mut self, batch: &mut Batch) -> Result<(), RunError> {
+        let mut ticks = batch.ticks.iter();
+        for job in batch.jobs.drain(..) {
             match job {
                 Job::Message { ch, t, body } => {
                     self.buf.clear();
-                    serde_json::to_writer(&mut self.buf, &body).map_err(|e| self.err(e))?;
-                    let header = MessageHeader {
-                        channel_id: self.channels[ch],
-                        sequence: self.sequence[ch],
-                        log_time: nanos(t),
-                        publish_time: nanos(t),
-                    };
-                    self.sequence[ch] = self.sequence[ch].wrapping_add(1);
-                    let res = self.writer.write_to_known_channel(&header, &self.buf);
-                    res.map_err(|e| self.err(e))?;
+                    match &body {
+                        Body::Path(poses) => json::poses_in_frame(&mut self.buf, t, poses),
+                        Body::Log(m) => serde_json::to_writer(&mut self.buf, m).map_err(|e| self.err(e))?,
+                        Body::Scene => {
+                            let ts = serde_json::to_value(Time::at(t)).map_err(|e| self.err(e))?;
+                            let scene = self.scene.get_or_insert_with(|| json!({"deletions": [], "entities": []}));
+                            for e in scene["entities"].as_array_mut().into_iter().flatten() {
+                                e["timestamp"] = ts.clone();
+                            }
+                            serde_json::to_writer(&mut self.buf, scene).map_err(|e| self.err(e))?;
+                        }
+                    }
+                    self.write(ch, t)?;
                 }
+                Job::Tick => {
+                    let Some(k) = ticks.next() else {
+                        return Err(RunError::output(&self.path, "internal: a tick job without its numbers"));
+                    };
+                    let t = k.t;
+                    for (child, q) in [("base_link", &k.q), ("reference", &k.q_d)] {
+                        self.buf.clear();
+                        json::frame_transform(&mut self.buf, t, child, q);
+                        self.write(TF, t)?;
+                    }
+                    for (ch, q) in [(ROBOT_POSE, &k.q), (REFERENCE_POSE, &k.q_d)] {
+                        self.buf.clear();
+                        json::pose_in_frame(&mut self.buf, t, q);
+                        self.write(ch, t)?;
+                    }
+                    type Encode = fn(&mut Vec<u8>, &Tick);
+                    let encoders: [(usize, Encode); 3] =
+                        [(STATE, json::controller_state), (WHEELS, json::wheels), (DISTURBANCE, json::disturbance)];
+                    for (ch, encode) in encoders {
+                        self.buf.clear();
+                        encode(&mut self.buf, k);
+                        self.write(ch, t)?;
+                    }
+                }
+                Job::Scene(scene) => self.scene = Some(*scene),
                 Job::Metadata(m) => {
                     let res = self.writer.write_metadata(&m);
                     res.map_err(|e| self.err(e))?;
@@ -306,7 +391,21 @@ impl Encoder {
                 }
             }
         }
+        batch.ticks.clear();
         Ok(())
+    }
+
+    /// The message in `buf` on channel slot `ch` at `t`.
+    fn write(&mut self, ch: usize, t: f64) -> Result<(), RunError> {
+        let header = MessageHeader {
+            channel_id: self.channels[ch],
+            sequence: self.sequence[ch],
+            log_time: nanos(t),
+            publish_time: nanos(t),
+        };
+        self.sequence[ch] = self.sequence[ch].wrapping_add(1);
+        let res = self.writer.write_to_known_channel(&header, &self.buf);
+        res.map_err(|e| self.err(e))
     }
 
     /// Summary, footer, end magic, and the bytes out of every buffer.
@@ -322,7 +421,12 @@ impl Encoder {
 /// The encoder, in the caller's thread or on its own.
 enum Sink {
     Inline(Box<Encoder>),
-    Thread { tx: SyncSender<Vec<Job>>, handle: JoinHandle<Result<(), RunError>> },
+    /// `back` returns the emptied batches.
+    Thread {
+        tx: SyncSender<Batch>,
+        back: Receiver<Batch>,
+        handle: JoinHandle<Result<(), RunError>>,
+    },
 }
 
 impl McapLogger {
@@ -372,23 +476,27 @@ impl McapLogger {
             channels,
             sequence: [0; 10],
             buf: Vec::with_capacity(4096),
+            scene: None,
         });
         let sink = if opts.writer_thread {
             // One batch queued while one is written: the simulation waits only when the
             // writer falls two flushes behind.
-            let (tx, rx) = sync_channel::<Vec<Job>>(1);
+            let (tx, rx) = sync_channel::<Batch>(1);
+            // Two emptied batches can wait to be reused; more are dropped (never blocks).
+            let (back_tx, back) = sync_channel::<Batch>(2);
             let handle = std::thread::Builder::new()
                 .name("omr-sim mcap".into())
                 .spawn(move || {
                     let mut enc = encoder;
-                    for jobs in rx {
-                        enc.run(jobs)?;
+                    for mut batch in rx {
+                        enc.run(&mut batch)?;
+                        let _ = back_tx.try_send(batch);
                     }
                     // The sender is gone: the run ended (or the logger was dropped).
                     enc.finish()
                 })
                 .map_err(|e| RunError::output(&path, format!("cannot start the log writer thread: {e}")))?;
-            Sink::Thread { tx, handle }
+            Sink::Thread { tx, back, handle }
         } else {
             Sink::Inline(encoder)
         };
@@ -396,11 +504,11 @@ impl McapLogger {
             path,
             opts: opts.clone(),
             sink: Some(sink),
-            pending: Vec::with_capacity(1024),
-            every: 1,
-            flush_steps: 1,
-            path_steps: 1,
-            reference_path_steps: 1,
+            batch: Batch::default(),
+            every: Every::new(1),
+            flush: Every::new(1),
+            path_points: Every::new(1),
+            reference_path: Every::new(1),
             robot_path: Vec::new(),
             events: Vec::new(),
             next_event: 0,
@@ -422,17 +530,19 @@ impl McapLogger {
         if self.sink.is_none() {
             return Err(self.err("the log is already finished"));
         }
-        self.pending.push(Job::Message { ch, t, body });
+        self.batch.jobs.push(Job::Message { ch, t, body });
         Ok(())
     }
 
     /// Hands the pending jobs to the encoder (and runs them, inline).
     fn deliver(&mut self) -> Result<(), RunError> {
-        let jobs = core::mem::replace(&mut self.pending, Vec::with_capacity(1024));
         let sent = match &mut self.sink {
             None => return Err(self.err("the log is already finished")),
-            Some(Sink::Inline(enc)) => return enc.run(jobs),
-            Some(Sink::Thread { tx, .. }) => tx.send(jobs).is_ok(),
+            Some(Sink::Inline(enc)) => return enc.run(&mut self.batch),
+            Some(Sink::Thread { tx, back, .. }) => {
+                let empty = back.try_recv().unwrap_or_default();
+                tx.send(core::mem::replace(&mut self.batch, empty)).is_ok()
+            }
         };
         if sent {
             Ok(())
@@ -447,7 +557,7 @@ impl McapLogger {
         match self.sink.take() {
             None => Err(self.err("the log is already finished")),
             Some(Sink::Inline(enc)) => enc.finish(),
-            Some(Sink::Thread { tx, handle }) => {
+            Some(Sink::Thread { tx, handle, .. }) => {
                 drop(tx);
                 match handle.join() {
                     Ok(res) => res,
@@ -469,57 +579,53 @@ impl McapLogger {
         self.publish(LOG, t, Body::Log(msg))
     }
 
-    /// A finite value as it is (rounded to [`DIGITS`] significant digits when serialized,
-    /// on the writer thread), or the documented substitute for a non-finite one (and a
-    /// flag for the warning).
-    fn fin(&mut self, x: f64) -> Num {
+    /// A finite value as it is (rounded to [`DIGITS`] significant digits when written, on
+    /// the writer thread), or the documented substitute for a non-finite one (and a flag for
+    /// the warning).
+    fn fin(&mut self, x: f64) -> f64 {
         if x.is_finite() {
-            Num(x)
+            x
         } else {
             self.nonfinite = true;
-            Num(if x.is_nan() { 0.0 } else { x.signum() * f64::MAX })
+            if x.is_nan() { 0.0 } else { x.signum() * f64::MAX }
         }
     }
 
-    fn fin3(&mut self, x: [f64; 3]) -> [Num; 3] {
+    fn fin3(&mut self, x: [f64; 3]) -> [f64; 3] {
         [self.fin(x[0]), self.fin(x[1]), self.fin(x[2])]
     }
 
     fn tick(&mut self, rec: &StepRecord<'_>) -> Result<(), RunError> {
+        if self.sink.is_none() {
+            return Err(self.err("the log is already finished"));
+        }
         let t = rec.t;
         let st = rec.state;
-        let ts = Time::at(t);
         let (q_raw, q_d_raw): ([f64; 3], [f64; 3]) = (st.q.into(), rec.reference.q.into());
-        let q = self.fin3(q_raw);
-        let q_d = self.fin3(q_d_raw);
-        for (child, p) in [("base_link", q), ("reference", q_d)] {
-            let tf = FrameTransform {
-                timestamp: ts,
-                parent_frame_id: "world",
-                child_frame_id: child,
-                translation: V3 { x: p[0], y: p[1], z: Num(0.0) },
-                rotation: Quat::yaw(p[2].0),
-            };
-            self.publish(TF, t, Body::Transform(tf))?;
-        }
-        let pose = |q: [Num; 3]| {
-            Body::Pose(PoseInFrame { timestamp: ts, frame_id: "world", pose: Pose::planar(q.map(|n| n.0)) })
-        };
-        self.publish(ROBOT_POSE, t, pose(q))?;
-        self.publish(REFERENCE_POSE, t, pose(q_d))?;
-
         let cmd = rec.command;
         let terms = &cmd.terms;
         let e = [q_d_raw[0] - q_raw[0], q_d_raw[1] - q_raw[1], omr_core::wrap_angle(q_d_raw[2] - q_raw[2])];
-        let position_error = self.fin(e[0].hypot(e[1]));
-        let e = self.fin3(e);
-        let state = ControllerState {
-            timestamp: ts,
+        let d: [f64; 3] = st.disturbance.into();
+        let mut wheels = [WheelRow::default(); MAX_WHEELS];
+        for (row, w) in wheels.iter_mut().zip(st.wheels()) {
+            *row = WheelRow {
+                command: self.fin(w.command),
+                torque: self.fin(w.torque),
+                speed: self.fin(w.speed),
+                slip: self.fin(w.slip),
+                slipping: w.slipping,
+                normal: self.fin(w.normal),
+                mu: self.fin(w.mu),
+                force: self.fin(w.force),
+                fault: w.fault,
+            };
+        }
+        let tick = Tick {
             t,
-            q,
-            q_d,
-            e,
-            position_error,
+            q: self.fin3(q_raw),
+            q_d: self.fin3(q_d_raw),
+            e: self.fin3(e),
+            position_error: self.fin(e[0].hypot(e[1])),
             s: self.fin3(terms.s),
             s_norm: self.fin(rec.s_norm),
             tau: self.fin3(cmd.tau.into()),
@@ -533,29 +639,13 @@ impl McapLogger {
             awake: terms.awake,
             faults: terms.faults,
             rejected: terms.rejected,
+            wheels,
+            wheel_count: st.wheel_count.min(MAX_WHEELS),
+            disturbance: self.fin3(d),
+            disturbance_norm: self.fin((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()),
         };
-        self.publish(STATE, t, Body::State(Box::new(state)))?;
-
-        let mut wheels = Vec::with_capacity(st.wheel_count);
-        for w in st.wheels() {
-            wheels.push(WheelMsg {
-                command: self.fin(w.command),
-                torque: self.fin(w.torque),
-                speed: self.fin(w.speed),
-                slip: self.fin(w.slip),
-                slipping: w.slipping,
-                normal: self.fin(w.normal),
-                mu: self.fin(w.mu),
-                force: self.fin(w.force),
-                fault: w.fault,
-            });
-        }
-        self.publish(WHEELS, t, Body::Wheels(WheelsMsg { timestamp: ts, wheels }))?;
-        let d: [f64; 3] = st.disturbance.into();
-        let norm = self.fin((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
-        let d = self.fin3(d);
-        let msg = DisturbanceMsg { timestamp: ts, frame_id: "base_link", wrench: d, norm };
-        self.publish(DISTURBANCE, t, Body::Disturbance(msg))?;
+        self.batch.ticks.push(tick);
+        self.batch.jobs.push(Job::Tick);
 
         // Events worth a line in /log: transitions seen at the log ticks.
         let saturated = st.allocation_scale < 1.0;
@@ -600,8 +690,10 @@ impl McapLogger {
         Ok(())
     }
 
-    fn scene(&mut self, t: f64, robot: &Robot, scenario: &Scenario) -> Result<(), RunError> {
-        let ts = Time::at(t);
+    /// The `/scene` message at `t = 0`, built once: the encoder republishes it at every
+    /// flush with the flush's time stamps.
+    fn scene(robot: &Robot, scenario: &Scenario) -> serde_json::Value {
+        let ts = Time::at(0.0);
         let color = |r: f64, g: f64, b: f64, a: f64| json!({"r": r, "g": g, "b": b, "a": a});
         let cube = |x: f64, y: f64, yaw: f64, sx: f64, sy: f64, sz: f64, c: serde_json::Value| json!({"pose": Pose::planar([x, y, yaw]), "size": V3 { x: Num(sx), y: Num(sy), z: Num(sz) }, "color": c});
         let [hl, hw] = robot.footprint;
@@ -651,18 +743,24 @@ impl McapLogger {
         if !world.is_empty() {
             entities.push(entity(ts, "world", "world", false, world));
         }
-        self.publish(SCENE, t, Body::Json(json!({"deletions": [], "entities": entities})))
+        json!({"deletions": [], "entities": entities})
     }
 
     fn robot_path(&mut self, t: f64) -> Result<(), RunError> {
         let from = t - ROBOT_PATH_SPAN;
-        let poses: Vec<Pose> =
-            self.robot_path.iter().filter(|(tp, _)| *tp >= from - 1e-9).map(|(_, q)| Pose::planar(*q)).collect();
-        self.publish(ROBOT_PATH, t, Body::Poses(PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses }))?;
+        let poses: Vec<[f64; 3]> =
+            self.robot_path.iter().filter(|(tp, _)| *tp >= from - 1e-9).map(|(_, q)| *q).collect();
+        self.publish(ROBOT_PATH, t, Body::Path(poses))?;
         // Keep only what the next publication can use.
         let keep_from = t + self.opts.flush_every - ROBOT_PATH_SPAN;
         self.robot_path.retain(|(tp, _)| *tp >= keep_from - 1e-9);
         Ok(())
+    }
+
+    /// A point of the robot path (non-finite coordinates replaced).
+    fn path_point(&mut self, t: f64, q: [f64; 3]) {
+        let q = self.fin3(q);
+        self.robot_path.push((t, q));
     }
 
     fn reference_path(&mut self, t: f64, scenario: &Scenario, duration: f64) -> Result<(), RunError> {
@@ -670,15 +768,14 @@ impl McapLogger {
         let mut poses = Vec::with_capacity(n + 1);
         for i in 0..=n {
             let q: [f64; 3] = scenario.reference.at((i as f64 * PATH_STEP).min(duration)).q.into();
-            let q = self.fin3(q);
-            poses.push(Pose::planar(q.map(|n| n.0)));
+            poses.push(self.fin3(q));
         }
-        self.publish(REFERENCE_PATH, t, Body::Poses(PosesInFrame { timestamp: Time::at(t), frame_id: "world", poses }))
+        self.publish(REFERENCE_PATH, t, Body::Path(poses))
     }
 
     /// Closes the chunk: the batch goes to the encoder, which writes it out.
     fn flush(&mut self) -> Result<(), RunError> {
-        self.pending.push(Job::Flush);
+        self.batch.jobs.push(Job::Flush);
         self.deliver()
     }
 }
@@ -687,11 +784,11 @@ impl Observer for McapLogger {
     fn start(&mut self, sim: &Simulation<'_>) -> Result<(), RunError> {
         let sc = sim.scenario();
         let dt = sim.dt();
-        self.every = self.opts.every(dt);
+        self.every = Every::new(self.opts.every(dt));
         // A flush every whole number of steps not longer than `flush_every` (1e-9: 1 / 1e-3 is 999.99...).
-        self.flush_steps = ((self.opts.flush_every / dt * (1.0 + 1e-9)).floor() as u64).max(1);
-        self.path_steps = ((PATH_STEP / dt).round() as u64).max(1);
-        self.reference_path_steps = ((REFERENCE_PATH_EVERY / dt).round() as u64).max(1);
+        self.flush = Every::new((self.opts.flush_every / dt * (1.0 + 1e-9)).floor() as u64);
+        self.path_points = Every::new((PATH_STEP / dt).round() as u64);
+        self.reference_path = Every::new((REFERENCE_PATH_EVERY / dt).round() as u64);
         let duration = sim.total_steps() as f64 * dt;
         let mut events: Vec<(f64, String)> = sc
             .events
@@ -717,7 +814,7 @@ impl Observer for McapLogger {
             ("dt", dt.to_string()),
             ("control_dt", sim.control_dt().to_string()),
             ("duration", duration.to_string()),
-            ("log_rate", (1.0 / (self.every as f64 * dt)).to_string()),
+            ("log_rate", (1.0 / (self.every.period as f64 * dt)).to_string()),
             ("omr_sim_version", env!("CARGO_PKG_VERSION").to_string()),
         ] {
             metadata.insert(k.to_string(), v);
@@ -725,7 +822,7 @@ impl Observer for McapLogger {
         if self.sink.is_none() {
             return Err(self.err("the log is already finished"));
         }
-        self.pending.push(Job::Metadata(Metadata { name: "omr-sim".into(), metadata }));
+        self.batch.jobs.push(Job::Metadata(Metadata { name: "omr-sim".into(), metadata }));
 
         let rec = sim.record();
         self.log(
@@ -741,8 +838,9 @@ impl Observer for McapLogger {
             ),
         )?;
         self.reference_path(0.0, sc, duration)?;
-        self.scene(0.0, &robot, sc)?;
-        self.robot_path.push((0.0, rec.state.q.into()));
+        self.batch.jobs.push(Job::Scene(Box::new(Self::scene(&robot, sc))));
+        self.publish(SCENE, 0.0, Body::Scene)?;
+        self.path_point(0.0, rec.state.q.into());
         self.robot_path(0.0)?;
         self.tick(&rec)?;
         self.flush()
@@ -751,27 +849,28 @@ impl Observer for McapLogger {
     fn step(&mut self, sim: &Simulation<'_>) -> Result<(), RunError> {
         let rec = sim.record();
         let k = rec.step;
-        while let Some((at, m)) = self.events.get(self.next_event).cloned() {
+        while let Some(&(at, _)) = self.events.get(self.next_event) {
             // The plant applies it at the start of the first step starting at or after `at`
             // (within half a step): seen after that step.
             if (k - 1) as f64 * sim.dt() + 0.5 * sim.dt() < at {
                 break;
             }
+            let m = core::mem::take(&mut self.events[self.next_event].1);
             self.next_event += 1;
             self.log(rec.t, WARNING, m)?;
         }
-        if k % self.path_steps == 0 {
-            self.robot_path.push((rec.t, rec.state.q.into()));
+        if self.path_points.due(k) {
+            self.path_point(rec.t, rec.state.q.into());
         }
-        if k % self.every == 0 {
+        if self.every.due(k) {
             self.tick(&rec)?;
         }
-        if k % self.reference_path_steps == 0 {
+        if self.reference_path.due(k) {
             self.reference_path(rec.t, sim.scenario(), sim.total_steps() as f64 * sim.dt())?;
         }
-        if k % self.flush_steps == 0 {
+        if self.flush.due(k) {
             self.robot_path(rec.t)?;
-            self.scene(rec.t, &sim.scenario().robot(), sim.scenario())?;
+            self.publish(SCENE, rec.t, Body::Scene)?;
             self.flush()?;
         }
         Ok(())
@@ -861,20 +960,20 @@ fn entity(ts: Time, frame: &str, id: &str, frame_locked: bool, cubes: Vec<serde_
 pub const DIGITS: i32 = 9;
 
 /// `x` rounded to [`DIGITS`] significant digits (the nearest double to that decimal, so
-/// serde_json prints at most [`DIGITS`] digits).
+/// serde_json prints at most [`DIGITS`] digits); left alone where that needs a power of ten
+/// beyond 10^22 (|x| from about 1e31 up or below about 1e-14: rare here).
 fn round_sig(x: f64) -> f64 {
-    if x == 0.0 {
-        return 0.0;
-    }
-    let e = x.abs().log10().floor() as i32;
-    let k = DIGITS - 1 - e;
-    // 10^k as an exact power for |k| <= 22; beyond, the value is left alone (rare: |x| > 1e13 or < 1e-14).
-    if !(-22..=22).contains(&k) {
+    if x == 0.0 || !x.is_finite() {
         return x;
     }
+    let Some((m, e)) = json::decimal(x.abs()) else {
+        return x;
+    };
+    // m and the power are exact: one rounding, to the double nearest the decimal.
+    let k = DIGITS - 1 - e;
     let p = 10f64.powi(k.abs());
-    let r = if k >= 0 { (x * p).round() / p } else { (x / p).round() * p };
-    if r.is_finite() { r } else { x }
+    let r = if k >= 0 { f64::from(m) / p } else { f64::from(m) * p };
+    r.copysign(x)
 }
 
 /// A logged number: serialized rounded to [`DIGITS`] significant digits ([`round_sig`]),
@@ -942,29 +1041,6 @@ impl Pose {
 }
 
 #[derive(Serialize)]
-struct FrameTransform {
-    timestamp: Time,
-    parent_frame_id: &'static str,
-    child_frame_id: &'static str,
-    translation: V3,
-    rotation: Quat,
-}
-
-#[derive(Serialize)]
-struct PoseInFrame {
-    timestamp: Time,
-    frame_id: &'static str,
-    pose: Pose,
-}
-
-#[derive(Serialize)]
-struct PosesInFrame {
-    timestamp: Time,
-    frame_id: &'static str,
-    poses: Vec<Pose>,
-}
-
-#[derive(Serialize)]
 struct LogMsg {
     timestamp: Time,
     level: u8,
@@ -974,52 +1050,57 @@ struct LogMsg {
     line: u32,
 }
 
-#[derive(Serialize)]
-struct ControllerState {
-    timestamp: Time,
-    t: f64,
-    q: [Num; 3],
-    q_d: [Num; 3],
-    e: [Num; 3],
-    position_error: Num,
-    s: [Num; 3],
-    s_norm: Num,
-    tau: [Num; 3],
-    network: [Num; 3],
-    feedback: [Num; 3],
-    robust: [Num; 3],
-    pd: [Num; 3],
-    model: [Num; 3],
-    allocation_scale: Num,
-    w_norm: Num,
-    awake: usize,
-    faults: u16,
-    rejected: bool,
+/// Something due every `period` physics steps, at steps `period`, `2 period`, ... (a
+/// comparison per step where `k % period` would divide).
+#[derive(Clone, Copy, Debug)]
+struct Every {
+    period: u64,
+    next: u64,
 }
 
-#[derive(Serialize)]
-struct WheelMsg {
-    command: Num,
-    torque: Num,
-    speed: Num,
-    slip: Num,
-    slipping: bool,
-    normal: Num,
-    mu: Num,
-    force: Num,
-    fault: WheelFault,
+impl Every {
+    fn new(period: u64) -> Self {
+        let period = period.max(1);
+        Self { period, next: period }
+    }
+
+    /// Whether it is due at step `k` (called with every step in turn).
+    fn due(&mut self, k: u64) -> bool {
+        if k < self.next {
+            return false;
+        }
+        self.next += self.period;
+        true
+    }
 }
 
-#[derive(Serialize)]
-struct WheelsMsg {
-    timestamp: Time,
-    wheels: Vec<WheelMsg>,
+/// A wheel fault as `/wheels` names it (the schema's enum; serde's names).
+fn fault_str(f: WheelFault) -> &'static str {
+    match f {
+        WheelFault::None => "none",
+        WheelFault::ZeroTorque => "zero-torque",
+        WheelFault::Stuck => "stuck",
+    }
 }
 
-#[derive(Serialize)]
-struct DisturbanceMsg {
-    timestamp: Time,
-    frame_id: &'static str,
-    wrench: [Num; 3],
-    norm: Num,
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_is_due_at_the_multiples_of_its_period() {
+        for period in [1, 2, 7, 10, 1000] {
+            let mut e = Every::new(period);
+            for k in 1..5000 {
+                assert_eq!(e.due(k), k % period == 0, "period {period}, step {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn fault_names_are_serdes() {
+        for f in [WheelFault::None, WheelFault::ZeroTorque, WheelFault::Stuck] {
+            assert_eq!(serde_json::to_string(&f).unwrap(), format!("\"{}\"", fault_str(f)));
+        }
+    }
 }
