@@ -1,12 +1,16 @@
 //! The MCAP log read back with the `mcap` crate: every channel with its count, every message
 //! valid against its schema, times monotonic, no null, the metadata, the values equal to an
-//! unlogged run's, events in `/log`, full rate, and refused options.
+//! unlogged run's, events in `/log`, full rate, non-finite values, walls, floor patches and
+//! stuck wheels in the messages, and refused options.
 
 mod common;
 
 use common::{Log, assert_no_null, read, scratch, stamp, vec3};
 use omr_sim::logging::{LogOptions, McapLogger, TOPICS, run_scenario};
-use omr_sim::{RunError, RunOptions, Scenario, run, run_observed};
+use omr_sim::{
+    Command, Controller, Measurement, ReferenceSample, RunError, RunOptions, Scenario, run, run_observed,
+    run_observed_with,
+};
 use serde_json::Value;
 
 /// Logged numbers carry 9 significant digits: equal to the run's within 5e-9 relative.
@@ -225,6 +229,89 @@ fn events_are_logged_when_they_happen_and_full_rate_logs_every_step() {
     }
     let (_, md) = &log.metadata[0];
     assert_eq!(md["log_rate"], "1000");
+}
+
+/// A controller whose logged terms are not finite (its wrench is): what a buggy or
+/// diverging controller would hand the logger.
+#[derive(Debug)]
+struct NonFiniteTerms;
+
+impl Controller for NonFiniteTerms {
+    fn name(&self) -> &'static str {
+        "non-finite-terms"
+    }
+    fn reset(&mut self) {}
+    fn step(&mut self, _: &Measurement, _: &ReferenceSample, _: f64) -> Command {
+        let mut c = Command::default();
+        c.terms.network = [f64::INFINITY, f64::NEG_INFINITY, 1.5];
+        c.terms.robust = [f64::NAN, 0.25, 0.0];
+        c.terms.w_norm = f64::NAN;
+        c
+    }
+}
+
+#[test]
+fn non_finite_terms_walls_floor_patches_and_stuck_wheels_are_valid_json() {
+    let dir = scratch("nonfinite");
+    let text = format!(
+        "{}\n[[walls]]\ncenter = [3.0, 0.5]\nhalf_extents = [0.1, 1.0]\nangle = 0.3\n\
+         [[events]]\nat = 0.1\naction = {{ type = \"floor-patch\", region = {{ min = [0.0, -1.0], max = [1.0, 1.0], mu_scale = 0.5 }} }}\n\
+         [[events]]\nat = 0.2\naction = {{ type = \"wheel-fault\", wheel = 2, fault = \"stuck\" }}\n",
+        omr_sim::scenario::builtin_source("paper-fig4").unwrap()
+    );
+    let sc = Scenario::from_toml(&text).unwrap();
+    let path = dir.join("run.mcap");
+    let mut logger = McapLogger::create(&path, &LogOptions::default()).unwrap();
+    let opts = RunOptions { duration: Some(1.5), ..RunOptions::default() };
+    run_observed_with(&sc, &mut NonFiniteTerms, &opts, &mut logger).unwrap();
+    let log = read(&path);
+    // Every message valid, no null anywhere.
+    check_schemas(&log);
+    assert_eq!(log.count("/controller/state"), 151);
+    for m in log.get("/controller/state") {
+        if m.log_time == 0 {
+            continue; // before the first control step: zero terms
+        }
+        // The documented substitutes: +-f64::MAX for infinities, 0 for NaN; finite ones as they are.
+        assert_eq!(vec3(&m.json["network"]), [f64::MAX, -f64::MAX, 1.5], "at {} ns", m.log_time);
+        assert_eq!(vec3(&m.json["robust"]), [0.0, 0.25, 0.0]);
+        assert_eq!(m.json["w_norm"].as_f64(), Some(0.0));
+    }
+    let warnings = log
+        .get("/log")
+        .iter()
+        .filter(|m| m.json["message"].as_str().unwrap().starts_with("non-finite value written"))
+        .collect::<Vec<_>>();
+    assert_eq!(warnings.len(), 1, "one warning per run");
+    assert_eq!(warnings[0].log_time, 10_000_000, "at the first log tick after the first control step");
+    // The stuck wheel from the step after 0.2 s on, by the name the schema lists.
+    for m in log.get("/wheels") {
+        let f = m.json["wheels"][2]["fault"].as_str().unwrap();
+        assert_eq!(f == "stuck", m.log_time >= 210_000_000, "at {} ns: {f}", m.log_time);
+    }
+    // The scene at every flush, stamped with its own time: the robot frame-locked to
+    // base_link (footprint, four wheels, nose) and the world with the wall and the patch.
+    let scenes = log.get("/scene");
+    assert_eq!(scenes.len(), 2, "t = 0 and the flush at 1 s");
+    for m in scenes {
+        let entities = m.json["entities"].as_array().unwrap();
+        assert_eq!(entities.len(), 2);
+        for e in entities {
+            assert_eq!(stamp(&e["timestamp"]), m.log_time, "entity time = message time");
+        }
+        let (robot, world) = (&entities[0], &entities[1]);
+        assert_eq!((robot["frame_id"].as_str(), robot["frame_locked"].as_bool()), (Some("base_link"), Some(true)));
+        assert_eq!(robot["cubes"].as_array().unwrap().len(), 6);
+        let world_cubes = world["cubes"].as_array().unwrap();
+        let size = |c: &Value| [c["size"]["x"].as_f64().unwrap(), c["size"]["y"].as_f64().unwrap()];
+        assert!(world_cubes.iter().any(|c| size(c) == [0.2, 2.0]), "the wall");
+        assert!(world_cubes.iter().any(|c| size(c) == [1.0, 2.0]), "the floor patch");
+        let wall = world_cubes.iter().find(|c| size(c) == [0.2, 2.0]).unwrap();
+        let (z, w) =
+            (wall["pose"]["orientation"]["z"].as_f64().unwrap(), wall["pose"]["orientation"]["w"].as_f64().unwrap());
+        close(z, 0.15f64.sin(), "wall quaternion z");
+        close(w, 0.15f64.cos(), "wall quaternion w");
+    }
 }
 
 #[test]
