@@ -147,6 +147,22 @@ fn vec3(out: &mut Vec<u8>, v: &[f64; 3]) {
     out.push(b']');
 }
 
+/// Keys (with their leading comma or brace) and numbers, in order.
+fn nums(out: &mut Vec<u8>, fields: &[(&[u8], f64)]) {
+    for &(key, x) in fields {
+        out.extend_from_slice(key);
+        sig(out, x);
+    }
+}
+
+/// Keys and 3-vectors, in order.
+fn vecs(out: &mut Vec<u8>, fields: &[(&[u8], &[f64; 3])]) {
+    for &(key, v) in fields {
+        out.extend_from_slice(key);
+        vec3(out, v);
+    }
+}
+
 /// `"x":..,"y":..,"z":0.0` of a point in the plane.
 fn xy0(out: &mut Vec<u8>, x: f64, y: f64) {
     out.extend_from_slice(b"{\"x\":");
@@ -218,31 +234,22 @@ pub(super) fn controller_state(out: &mut Vec<u8>, k: &Tick) {
     time(out, k.t);
     out.extend_from_slice(b",\"t\":");
     exact(out, k.t);
-    for (key, v) in [(&b",\"q\":"[..], &k.q), (b",\"q_d\":", &k.q_d), (b",\"e\":", &k.e)] {
-        out.extend_from_slice(key);
-        vec3(out, v);
-    }
-    out.extend_from_slice(b",\"position_error\":");
-    sig(out, k.position_error);
-    out.extend_from_slice(b",\"s\":");
-    vec3(out, &k.s);
-    out.extend_from_slice(b",\"s_norm\":");
-    sig(out, k.s_norm);
-    for (key, v) in [
-        (&b",\"tau\":"[..], &k.tau),
-        (b",\"network\":", &k.network),
-        (b",\"feedback\":", &k.feedback),
-        (b",\"robust\":", &k.robust),
-        (b",\"pd\":", &k.pd),
-        (b",\"model\":", &k.model),
-    ] {
-        out.extend_from_slice(key);
-        vec3(out, v);
-    }
-    out.extend_from_slice(b",\"allocation_scale\":");
-    sig(out, k.allocation_scale);
-    out.extend_from_slice(b",\"w_norm\":");
-    sig(out, k.w_norm);
+    vecs(out, &[(b",\"q\":", &k.q), (b",\"q_d\":", &k.q_d), (b",\"e\":", &k.e)]);
+    nums(out, &[(b",\"position_error\":", k.position_error)]);
+    vecs(out, &[(b",\"s\":", &k.s)]);
+    nums(out, &[(b",\"s_norm\":", k.s_norm)]);
+    vecs(
+        out,
+        &[
+            (b",\"tau\":", &k.tau),
+            (b",\"network\":", &k.network),
+            (b",\"feedback\":", &k.feedback),
+            (b",\"robust\":", &k.robust),
+            (b",\"pd\":", &k.pd),
+            (b",\"model\":", &k.model),
+        ],
+    );
+    nums(out, &[(b",\"allocation_scale\":", k.allocation_scale), (b",\"w_norm\":", k.w_norm)]);
     out.extend_from_slice(b",\"awake\":");
     uint(out, k.awake as u64);
     out.extend_from_slice(b",\"faults\":");
@@ -261,21 +268,18 @@ pub(super) fn wheels(out: &mut Vec<u8>, k: &Tick) {
         if i > 0 {
             out.push(b',');
         }
-        for (key, x) in [
-            (&b"{\"command\":"[..], w.command),
-            (b",\"torque\":", w.torque),
-            (b",\"speed\":", w.speed),
-            (b",\"slip\":", w.slip),
-        ] {
-            out.extend_from_slice(key);
-            sig(out, x);
-        }
+        nums(
+            out,
+            &[
+                (b"{\"command\":", w.command),
+                (b",\"torque\":", w.torque),
+                (b",\"speed\":", w.speed),
+                (b",\"slip\":", w.slip),
+            ],
+        );
         out.extend_from_slice(b",\"slipping\":");
         boolean(out, w.slipping);
-        for (key, x) in [(&b",\"normal\":"[..], w.normal), (b",\"mu\":", w.mu), (b",\"force\":", w.force)] {
-            out.extend_from_slice(key);
-            sig(out, x);
-        }
+        nums(out, &[(b",\"normal\":", w.normal), (b",\"mu\":", w.mu), (b",\"force\":", w.force)]);
         out.extend_from_slice(b",\"fault\":\"");
         out.extend_from_slice(fault_str(w.fault).as_bytes());
         out.extend_from_slice(b"\"}");
