@@ -77,9 +77,7 @@ pub fn run_perturbed(
 ) -> Result<Run, ScenarioError> {
     scenario.validate()?;
     let nominal = scenario.robot();
-    let control_dt = scenario.control_ratio() as f64 * scenario.dt;
-    let ctx = Context { robot: &nominal, friction: scenario.friction, settings: &scenario.controller, dt: control_dt };
-    let mut c = controllers::build(controller, &ctx)?;
+    let mut c = controllers::build(controller, &Context::of(scenario, &nominal))?;
     let mut perturbed = scenario.clone();
     perturbed.robot = RobotSpec::Inline(Box::new(p.apply(&nominal)));
     perturbed.payload = None;

@@ -521,13 +521,7 @@ pub fn generate(opts: &ReportOptions) -> Result<Vec<PathBuf>, ReportError> {
 /// The ablation variant `v` for `sc`.
 fn variant(sc: &Scenario, v: usize) -> Result<Rbf, ScenarioError> {
     let robot = sc.robot();
-    let ctx = Context {
-        robot: &robot,
-        friction: sc.friction,
-        settings: &sc.controller,
-        dt: sc.control_ratio() as f64 * sc.dt,
-    };
-    Rbf::variant(&ctx, VARIANTS[v].1, VARIANTS[v].2)
+    Rbf::variant(&Context::of(sc, &robot), VARIANTS[v].1, VARIANTS[v].2)
 }
 
 fn mm(x: f64) -> String {

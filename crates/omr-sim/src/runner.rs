@@ -171,9 +171,7 @@ pub fn run(scenario: &Scenario, controller: &str, opts: &RunOptions) -> Result<R
 /// control period).
 pub fn build_controller(scenario: &Scenario, controller: &str) -> Result<Box<dyn Controller>, ScenarioError> {
     let robot = scenario.robot();
-    let control_dt = scenario.control_ratio() as f64 * scenario.dt;
-    let ctx = Context { robot: &robot, friction: scenario.friction, settings: &scenario.controller, dt: control_dt };
-    controllers::build(controller, &ctx)
+    controllers::build(controller, &Context::of(scenario, &robot))
 }
 
 /// Why a run with an [`Observer`] (a log, a progress bar) failed.

@@ -380,6 +380,12 @@ impl Scenario {
         }
     }
 
+    /// The control period, s: [`Self::control_ratio`] physics steps (what a controller
+    /// built for this scenario is told its `dt` is).
+    pub fn control_dt(&self) -> f64 {
+        self.control_ratio() as f64 * self.dt
+    }
+
     /// Number of physics steps of the whole run.
     pub fn steps(&self) -> u64 {
         (self.duration / self.dt).round() as u64

@@ -231,13 +231,7 @@ fn report_on_a_tiny_grid() {
     for name in ["paper-fig4", "figure-eight"] {
         let sc = Scenario::builtin(name).unwrap();
         let robot = sc.robot();
-        let ctx = Context {
-            robot: &robot,
-            friction: sc.friction,
-            settings: &sc.controller,
-            dt: sc.control_ratio() as f64 * sc.dt,
-        };
-        let mut c = Rbf::variant(&ctx, |c| c.pd = None, true).unwrap();
+        let mut c = Rbf::variant(&Context::of(&sc, &robot), |c| c.pd = None, true).unwrap();
         let opts = RunOptions { seed: Some(sc.seed), duration: Some(DURATION), sample_rate: 1.0 / sc.dt };
         let run = omr_sim::run_with(&sc, &mut c, &opts).unwrap();
         let r = recompute(&sc, &run);

@@ -22,7 +22,7 @@ use serde::Serialize;
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
 use crate::robot::Robot;
-use crate::scenario::{ControllerSettings, ScenarioError};
+use crate::scenario::{ControllerSettings, Scenario, ScenarioError};
 use crate::sensors::Measurement;
 
 pub mod ct;
@@ -121,6 +121,14 @@ pub struct Context<'a> {
     pub settings: &'a ControllerSettings,
     /// Control period, s.
     pub dt: f64,
+}
+
+impl<'a> Context<'a> {
+    /// A controller's context for `scenario` (its friction, overrides and control period)
+    /// with `robot` as the nominal robot (the scenario's own, or a perturbed copy).
+    pub fn of(scenario: &'a Scenario, robot: &'a Robot) -> Self {
+        Self { robot, friction: scenario.friction, settings: &scenario.controller, dt: scenario.control_dt() }
+    }
 }
 
 /// Builds the controller called `name` (see [`CONTROLLERS`]).
