@@ -308,16 +308,13 @@ mod tests {
         String::from_utf8(v).unwrap()
     }
 
-    /// SplitMix64: numbers spread over many decades, without a dependency.
+    /// Numbers of both signs spread over 64 decades (the crate's own generator).
     fn numbers(n: usize) -> impl Iterator<Item = f64> {
-        let mut s = 0x9E37_79B9_7F4A_7C15_u64;
+        use rand_core::Rng;
+        let mut rng = crate::disturbance::stream_rng(7, 0);
         (0..n).map(move |_| {
-            s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = s;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            let mantissa = (z >> 11) as f64 / (1u64 << 53) as f64;
+            let z = rng.next_u64();
+            let mantissa = crate::disturbance::uniform(&mut rng);
             let decade = ((z & 0x3f) as i32) - 32;
             let sign = if z & 0x40 != 0 { -1.0 } else { 1.0 };
             sign * (1.0 + 9.0 * mantissa) * 10f64.powi(decade)
