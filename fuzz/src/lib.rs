@@ -11,65 +11,9 @@
 //!   computed here), a refused step changes nothing, every state the controller reaches
 //!   saves and loads back, and the loaded copy steps bit-identically (dormancy included).
 
-use omr_core::nalgebra::SMatrix;
-use omr_core::{Controller, Output, Real};
-
-/// CRC-32/ISO-HDLC, the one the format uses: to craft buffers that pass the CRC check.
-static CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
-
-/// Rewrites the last four bytes as the CRC-32 of the rest (buffers of 4 bytes or more).
-pub fn fix_crc(buf: &mut [u8]) {
-    if let Some(n) = buf.len().checked_sub(4) {
-        let crc = CRC32.checksum(&buf[..n]);
-        buf[n..].copy_from_slice(&crc.to_le_bytes());
-    }
-}
-
-/// `||W||_F` in f64, entries scaled by a power of two so that nothing overflows or
-/// underflows, squares exact through `mul_add`, summed with Neumaier's compensation.
-pub fn frobenius<T: Real, const K: usize>(w: &SMatrix<T, K, 3>) -> f64 {
-    let m = w.iter().map(|x| x.to_f64().abs()).fold(0.0, f64::max);
-    if m == 0.0 || !m.is_finite() {
-        return m;
-    }
-    let e = m.log2().floor() as i32;
-    let (d1, d2) = (2f64.powi(-e / 2), 2f64.powi(-e + e / 2));
-    let (u1, u2) = (2f64.powi(e / 2), 2f64.powi(e - e / 2));
-    let (mut sum, mut comp) = (0.0f64, 0.0f64);
-    let mut add = |x: f64| {
-        let t = sum + x;
-        comp += if sum.abs() >= x.abs() { (sum - t) + x } else { (x - t) + sum };
-        sum = t;
-    };
-    for &x in w.iter() {
-        let x = x.to_f64() * d1 * d2;
-        let sq = x * x;
-        add(sq);
-        add(x.mul_add(x, -sq));
-    }
-    (sum + comp).sqrt() * u1 * u2
-}
-
-/// The saved state, plus what `save` does not hold but a refusal must not touch either.
-pub fn snapshot<T: Real, const K: usize>(c: &Controller<T, K>) -> (Vec<u8>, Vec<u64>) {
-    let mut buf = vec![0u8; Controller::<T, K>::STATE_BYTES];
-    c.save(&mut buf).expect("save into a buffer of STATE_BYTES");
-    let mut bits: Vec<u64> = c.phi().iter().map(|x| x.to_f64().to_bits()).collect();
-    bits.push(c.weight_norm().to_f64().to_bits());
-    bits.push(c.awake() as u64);
-    bits.extend(c.neuron_ids().iter().map(|&i| u64::from(i)));
-    (buf, bits)
-}
-
-/// Every field of an output as bits.
-pub fn output_bits<T: Real>(o: &Output<T>) -> Vec<u64> {
-    let mut v = Vec::with_capacity(32);
-    for x in [&o.tau, &o.network, &o.feedback, &o.robust, &o.pd, &o.e, &o.de, &o.s, &o.s_b] {
-        v.extend(x.iter().map(|x| x.to_f64().to_bits()));
-    }
-    v.extend([o.w_norm.to_f64().to_bits(), o.dt_used.to_f64().to_bits(), o.awake as u64, u64::from(o.faults.bits())]);
-    v
-}
+use omr_core::{Output, Real};
+/// Shared with omr-core's tests: the re-sealing CRC, the exact norm, bit snapshots.
+pub use omr_testkit::{fix_crc, frobenius, output_bits, snapshot};
 
 /// Every vector of an output is finite, and so is `w_norm`.
 pub fn check_output<T: Real>(o: &Output<T>, what: &dyn Fn() -> String) {

@@ -13,30 +13,8 @@ use omr_core::nalgebra::Vector3;
 use omr_core::{Controller, Input};
 use std::f64::consts::PI;
 
-/// SplitMix64: a tiny seeded generator for the disturbance.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// A generator seeded with `seed`.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [-1, 1).
-    pub fn sym(&mut self) -> f64 {
-        2.0 * ((self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0
-    }
-}
+/// The seeded generator of the disturbance and the frame rotations, shared with omr-core's tests.
+pub use omr_testkit::{Rng, to_body, to_world};
 
 /// The rigid-body parameters of the plant (paper eq. 1 with diagonal viscous friction).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -78,18 +56,6 @@ pub struct Plant {
     pub v: [f64; 3],
 }
 
-/// `J(phi) x`.
-pub fn to_world(phi: f64, x: [f64; 3]) -> [f64; 3] {
-    let (s, c) = phi.sin_cos();
-    [c * x[0] - s * x[1], s * x[0] + c * x[1], x[2]]
-}
-
-/// `J(phi)^T x`.
-pub fn to_body(phi: f64, x: [f64; 3]) -> [f64; 3] {
-    let (s, c) = phi.sin_cos();
-    [c * x[0] + s * x[1], -s * x[0] + c * x[1], x[2]]
-}
-
 impl Plant {
     /// A plant at pose `q`, at rest.
     pub fn new(p: PlantParams, q: [f64; 3]) -> Self {
@@ -128,7 +94,7 @@ pub struct Disturbance {
     pub bound: [f64; 3],
     /// How long each draw is held, s.
     pub hold: f64,
-    rng: SplitMix64,
+    rng: Rng,
     current: [f64; 3],
     /// Index of the hold interval `current` was drawn for.
     interval: Option<u64>,
@@ -137,7 +103,7 @@ pub struct Disturbance {
 impl Disturbance {
     /// Per-axis bound `b`, redrawn every `hold` seconds, seeded.
     pub fn new(bound: [f64; 3], hold: f64, seed: u64) -> Self {
-        Self { bound, hold, rng: SplitMix64::new(seed), current: [0.0; 3], interval: None }
+        Self { bound, hold, rng: Rng::new(seed), current: [0.0; 3], interval: None }
     }
 
     /// Equal per-axis bounds whose vector norm is `d_b`: `||tau_d|| <= d_b` always.
@@ -162,7 +128,7 @@ impl Disturbance {
         let n = (t / self.hold + 1e-9).floor().max(0.0) as u64;
         if self.interval != Some(n) {
             for i in 0..3 {
-                self.current[i] = self.bound[i] * self.rng.sym();
+                self.current[i] = self.bound[i] * self.rng.sym(1.0);
             }
             self.interval = Some(n);
         }

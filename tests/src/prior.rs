@@ -16,7 +16,7 @@ use std::sync::OnceLock;
 use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
 use omr_core::{INPUTS, Network};
 
-use crate::{PlantParams, Reference, SplitMix64, to_body};
+use crate::{PlantParams, Reference, Rng, to_body};
 
 /// Neurons of the fitted prior.
 pub const K: usize = 25;
@@ -30,15 +30,15 @@ pub fn inverse_dynamics(p: &PlantParams, dv: [f64; 3], v: [f64; 3]) -> [f64; 3] 
 
 /// `n` samples along the regime of eq. 35 (see the module docs).
 pub fn samples(p: &PlantParams, seed: u64, n: usize) -> (Vec<[f64; INPUTS]>, Vec<[f64; 3]>) {
-    let mut rng = SplitMix64::new(seed);
+    let mut rng = Rng::new(seed);
     let (mut xs, mut ts) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for _ in 0..n {
-        let t = 50.0 * (rng.sym() + 1.0);
+        let t = 50.0 * (rng.sym(1.0) + 1.0);
         let (q_d, dq_d, ddq_d) = Reference::PaperLine.at(t);
-        let q = [q_d[0] + 0.15 * rng.sym(), q_d[1] + 0.15 * rng.sym(), q_d[2] + 0.06 * rng.sym()];
+        let q = [q_d[0] + 0.15 * rng.sym(1.0), q_d[1] + 0.15 * rng.sym(1.0), q_d[2] + 0.06 * rng.sym(1.0)];
         let (vb, ab) = (to_body(q[2], dq_d), to_body(q[2], ddq_d));
-        let v = [vb[0] + 0.1 * rng.sym(), vb[1] + 0.1 * rng.sym(), vb[2] + 0.05 * rng.sym()];
-        let dv = [ab[0] + 0.08 * rng.sym(), ab[1] + 0.08 * rng.sym(), ab[2] + 0.05 * rng.sym()];
+        let v = [vb[0] + 0.1 * rng.sym(1.0), vb[1] + 0.1 * rng.sym(1.0), vb[2] + 0.05 * rng.sym(1.0)];
+        let dv = [ab[0] + 0.08 * rng.sym(1.0), ab[1] + 0.08 * rng.sym(1.0), ab[2] + 0.05 * rng.sym(1.0)];
         let mut x = [0.0; INPUTS];
         x[..3].copy_from_slice(&dv);
         x[3..6].copy_from_slice(&v);

@@ -23,9 +23,10 @@
 
 mod common;
 
-use common::frobenius;
+use common::{frobenius, output_bits};
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::{Config, Controller, Divergence, Dormancy, DtPolicy, Input, Output, PdAssist, Real};
+use omr_testkit::{fix_crc, snapshot};
 use proptest::prelude::*;
 
 const K: usize = 25;
@@ -39,50 +40,12 @@ fn cases(default: u32) -> u32 {
     std::env::var("FUZZ_PROPS_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(default)
 }
 
-fn output_bits<T: Real>(o: &Output<T>) -> Vec<u64> {
-    let mut v = Vec::with_capacity(32);
-    for x in [&o.tau, &o.network, &o.feedback, &o.robust, &o.pd, &o.e, &o.de, &o.s, &o.s_b] {
-        v.extend(x.iter().map(|x| x.to_f64().to_bits()));
-    }
-    v.extend([o.w_norm.to_f64().to_bits(), o.dt_used.to_f64().to_bits(), o.awake as u64, u64::from(o.faults.bits())]);
-    v
-}
-
 fn all_finite<T: Real>(o: &Output<T>) -> bool {
     [&o.tau, &o.network, &o.feedback, &o.robust, &o.pd, &o.e, &o.de, &o.s, &o.s_b]
         .iter()
         .all(|v| v.iter().all(|x| x.is_finite()))
         && o.w_norm.is_finite()
         && o.dt_used.is_finite()
-}
-
-/// The saved bytes and what `save` does not hold: `phi`, `||W||`, awake count, ids.
-fn snapshot<T: Real, const N: usize>(c: &Controller<T, N>) -> (Vec<u8>, Vec<u64>) {
-    let mut buf = vec![0u8; Controller::<T, N>::STATE_BYTES];
-    c.save(&mut buf).unwrap();
-    let mut bits: Vec<u64> = c.phi().iter().map(|x| x.to_f64().to_bits()).collect();
-    bits.push(c.weight_norm().to_f64().to_bits());
-    bits.push(c.awake() as u64);
-    bits.extend(c.neuron_ids().iter().map(|&i| u64::from(i)));
-    (buf, bits)
-}
-
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in bytes {
-        crc ^= u32::from(b);
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xedb8_8320 } else { crc >> 1 };
-        }
-    }
-    !crc
-}
-
-fn fix_crc(buf: &mut [u8]) {
-    if let Some(n) = buf.len().checked_sub(4) {
-        let crc = crc32(&buf[..n]);
-        buf[n..].copy_from_slice(&crc.to_le_bytes());
-    }
 }
 
 /// Scalars as the fuzz target draws them: ordinary decimals, numbers across the decades,

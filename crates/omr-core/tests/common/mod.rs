@@ -6,47 +6,10 @@
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::{Controller, INPUTS, Input, Output, Real};
 
-/// SplitMix64 (Steele, Lea, Flood 2014): tiny, seeded, and unrelated to the
-/// xoshiro generator the crate uses for its own centres.
-#[derive(Clone, Debug)]
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Uniform in [lo, hi).
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-
-    /// Uniform in [-a, a).
-    pub fn sym(&mut self, a: f64) -> f64 {
-        self.range(-a, a)
-    }
-
-    pub fn vec3(&mut self, a: f64) -> [f64; 3] {
-        [self.sym(a), self.sym(a), self.sym(a)]
-    }
-
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
+/// The generator, bit snapshots, the exact norm and the rotations live in omr-testkit
+/// (shared with tests/ and the fuzz targets).
+#[allow(unused_imports)] // each test file uses its own part
+pub use omr_testkit::{Rng, frobenius, output_bits, to_body, to_world};
 
 /// The 15 input entries as plain arrays: q, v, q_d, dq_d, ddq_d.
 pub type Raw = [[f64; 3]; 5];
@@ -104,39 +67,6 @@ impl RawNet {
     }
 }
 
-/// Frobenius norm of a K x 3 matrix computed in f64: entries scaled by a power of two
-/// (exact) so that the largest is in [1, 2), squares exact through `mul_add`, summed
-/// with Neumaier's compensation. Accurate to about one ulp of f64 whatever the scalar
-/// and the magnitude of the entries: nothing overflows or underflows on the way.
-pub fn frobenius<T: Real, const K: usize>(w: &SMatrix<T, K, 3>) -> f64 {
-    let m = w.iter().map(|x| x.to_f64().abs()).fold(0.0, f64::max);
-    if m == 0.0 || !m.is_finite() {
-        return m;
-    }
-    let e = m.log2().floor() as i32;
-    // 2^-e and 2^e, each applied as two factors so that no factor overflows.
-    let (d1, d2) = (2f64.powi(-e / 2), 2f64.powi(-e + e / 2));
-    let (u1, u2) = (2f64.powi(e / 2), 2f64.powi(e - e / 2));
-    let mut sum = 0.0f64;
-    let mut comp = 0.0f64;
-    let mut add = |x: f64| {
-        let t = sum + x;
-        if sum.abs() >= x.abs() {
-            comp += (sum - t) + x;
-        } else {
-            comp += (x - t) + sum;
-        }
-        sum = t;
-    };
-    for &x in w.iter() {
-        let x = x.to_f64() * d1 * d2;
-        let sq = x * x;
-        add(sq);
-        add(x.mul_add(x, -sq));
-    }
-    (sum + comp).sqrt() * u1 * u2
-}
-
 fn bits<T: Real>(x: T) -> u64 {
     x.to_f64().to_bits()
 }
@@ -152,33 +82,9 @@ pub fn state_bits<T: Real, const K: usize>(c: &Controller<T, K>) -> Vec<u64> {
     v
 }
 
-/// Every field of an output, as bits (faults as their integer).
-pub fn output_bits<T: Real>(o: &Output<T>) -> Vec<u64> {
-    let mut v = Vec::new();
-    for x in [&o.tau, &o.network, &o.feedback, &o.robust, &o.e, &o.de, &o.s, &o.s_b] {
-        v.extend(x.iter().map(|&x| bits(x)));
-    }
-    v.push(bits(o.w_norm));
-    v.push(bits(o.dt_used));
-    v.push(o.faults.bits() as u64);
-    v
-}
-
 /// All eight vectors of an output.
 pub fn vectors<T: Real>(o: &Output<T>) -> [Vector3<T>; 8] {
     [o.tau, o.network, o.feedback, o.robust, o.e, o.de, o.s, o.s_b]
-}
-
-/// `J(phi)^T x`, written out (the tests' own rotation, not the crate's).
-pub fn to_body(phi: f64, x: [f64; 3]) -> [f64; 3] {
-    let (s, c) = (phi.sin(), phi.cos());
-    [c * x[0] + s * x[1], -s * x[0] + c * x[1], x[2]]
-}
-
-/// `J(phi) x`.
-pub fn to_world(phi: f64, x: [f64; 3]) -> [f64; 3] {
-    let (s, c) = (phi.sin(), phi.cos());
-    [c * x[0] - s * x[1], s * x[0] + c * x[1], x[2]]
 }
 
 /// A vector of the crate's scalar as f64s.
