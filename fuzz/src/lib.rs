@@ -17,20 +17,7 @@ pub use omr_testkit::{fix_crc, frobenius, output_bits, snapshot};
 
 /// Every vector of an output is finite, and so is `w_norm`.
 pub fn check_output<T: Real>(o: &Output<T>, what: &dyn Fn() -> String) {
-    for (name, v) in [
-        ("tau", &o.tau),
-        ("network", &o.network),
-        ("feedback", &o.feedback),
-        ("robust", &o.robust),
-        ("pd", &o.pd),
-        ("e", &o.e),
-        ("de", &o.de),
-        ("s", &o.s),
-        ("s_b", &o.s_b),
-    ] {
-        assert!(v.iter().all(|x| x.is_finite()), "{}: {name} = {v:?}, faults {:?}", what(), o.faults);
-    }
-    assert!(o.w_norm.is_finite() && o.dt_used.is_finite(), "{}: w_norm {:?} dt_used {:?}", what(), o.w_norm, o.dt_used);
+    assert!(omr_testkit::all_finite(o), "{}: output not finite: {o:?}", what());
 }
 
 /// Deterministic inputs for building the templates.

@@ -11,9 +11,9 @@
 
 use arbitrary::Arbitrary;
 use omr_core::nalgebra::{SVector, Vector3};
-use omr_core::{Config, Controller, Divergence, Dormancy, DtPolicy, Input, PdAssist, Real};
+use omr_core::{Config, Divergence, Dormancy, DtPolicy, PdAssist, Real};
 
-use crate::{check_output, frobenius, output_bits, snapshot};
+use omr_testkit::{SeqAction, SeqStep, run_step_sequence};
 
 /// A scalar as the fuzzer sees it.
 #[derive(Arbitrary, Debug, Clone, Copy)]
@@ -202,65 +202,22 @@ pub fn run(case: &Case) {
 }
 
 fn run_on<T: Real, const K: usize>(case: &Case) {
-    let cfg = case.tweak.config::<T>();
-    let Ok(mut c) = Controller::<T, K>::new(cfg) else { return };
-    let w_max = cfg.w_max.to_f64();
-    // The loaded copy after a save/load, stepped alongside when it must agree exactly.
-    let mut twin: Option<Controller<T, K>> = None;
-    let mut buf = vec![0u8; Controller::<T, K>::STATE_BYTES];
-    let mut done = 0;
-    for (i, st) in case.steps.iter().enumerate() {
-        let x: [T; 15] = core::array::from_fn(|k| st.input[k].t());
-        let v = |k: usize| Vector3::new(x[k], x[k + 1], x[k + 2]);
-        let input = Input { q: v(0), v: v(3), q_d: v(6), dq_d: v(9), ddq_d: v(12) };
-        let dt: T = st.dt.t();
-        let mut reps = 1;
-        match st.action {
-            Action::Step => {}
-            Action::Repeat(n) => reps = 1 + usize::from(n % 32),
-            Action::Reset => {
-                c.reset();
-                if let Some(t) = &mut twin {
-                    t.reset();
-                }
-            }
-            Action::ResetToPrior => {
-                c.reset_to_prior();
-                if let Some(t) = &mut twin {
-                    t.reset_to_prior();
-                }
-            }
-            Action::SaveLoad => {
-                let n = c.save(&mut buf).expect("save into STATE_BYTES");
-                let mut fresh = Controller::<T, K>::new(cfg).expect("the same config");
-                if let Err(e) = fresh.load(&buf[..n]) {
-                    panic!("step {i}: a state the controller reached itself does not load back: {e:?}");
-                }
-                assert!(snapshot(&fresh).0 == buf, "step {i}: the loaded state saves different bytes");
-                twin = Some(fresh);
-            }
-        }
-        for r in 0..reps {
-            if done >= MAX_STEPS {
-                return;
-            }
-            done += 1;
-            let before = snapshot(&c);
-            let o = c.step(&input, dt);
-            let what = || format!("step {i}.{r}: input {x:?}, dt {dt:?}, config {cfg:?}");
-            check_output(&o, &what);
-            assert!(c.weights().iter().all(|w| w.is_finite()), "{}: weights not finite", what());
-            let n = frobenius(c.weights());
-            assert!(n <= w_max, "{}: ||W||_F = {n:e} > w_max = {w_max:e}", what());
-            assert!(c.weight_norm().to_f64() <= w_max, "{}: weight_norm() above w_max", what());
-            if o.faults.is_rejected() {
-                assert!(o.tau.iter().all(|&t| t == T::zero()), "{}: a refused step's tau", what());
-                assert!(snapshot(&c) == before, "{}: a refused step changed the state", what());
-            }
-            if let Some(t) = &mut twin {
-                let ot = t.step(&input, dt);
-                assert_eq!(output_bits(&o), output_bits(&ot), "{}: the loaded copy steps differently", what());
-            }
-        }
+    let steps: Vec<SeqStep<T>> = case
+        .steps
+        .iter()
+        .map(|st| SeqStep {
+            input: core::array::from_fn(|k| st.input[k].t()),
+            dt: st.dt.t(),
+            action: match st.action {
+                Action::Step => SeqAction::Step,
+                Action::Repeat(n) => SeqAction::Repeat(1 + usize::from(n % 32)),
+                Action::Reset => SeqAction::Reset,
+                Action::ResetToPrior => SeqAction::ResetToPrior,
+                Action::SaveLoad => SeqAction::SaveLoad,
+            },
+        })
+        .collect();
+    if let Err(e) = run_step_sequence::<T, K>(case.tweak.config::<T>(), &steps, MAX_STEPS) {
+        panic!("{e}");
     }
 }

@@ -25,8 +25,8 @@ mod common;
 
 use common::{frobenius, output_bits};
 use omr_core::nalgebra::{SVector, Vector3};
-use omr_core::{Config, Controller, Divergence, Dormancy, DtPolicy, Input, Output, PdAssist, Real};
-use omr_testkit::{fix_crc, snapshot};
+use omr_core::{Config, Controller, Divergence, Dormancy, DtPolicy, Input, PdAssist, Real};
+use omr_testkit::{SeqAction, SeqStep, all_finite, fix_crc, run_step_sequence, snapshot};
 use proptest::prelude::*;
 
 const K: usize = 25;
@@ -38,14 +38,6 @@ const W_MAX: f64 = 50.0;
 /// Cases per property: `default`, or `FUZZ_PROPS_CASES` for a longer hunt.
 fn cases(default: u32) -> u32 {
     std::env::var("FUZZ_PROPS_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(default)
-}
-
-fn all_finite<T: Real>(o: &Output<T>) -> bool {
-    [&o.tau, &o.network, &o.feedback, &o.robust, &o.pd, &o.e, &o.de, &o.s, &o.s_b]
-        .iter()
-        .all(|v| v.iter().all(|x| x.is_finite()))
-        && o.w_norm.is_finite()
-        && o.dt_used.is_finite()
 }
 
 /// Scalars as the fuzz target draws them: ordinary decimals, numbers across the decades,
@@ -342,59 +334,21 @@ fn step_case() -> impl Strategy<Value = StepCase> {
 }
 
 fn run_sequence<T: Real>(tw: &Tweak, steps: &[StepCase]) -> Result<(), TestCaseError> {
-    let cfg = tw.config::<T>();
-    let Ok(mut c) = Controller::<T, K>::new(cfg) else { return Ok(()) };
-    let w_max = cfg.w_max.to_f64();
-    let bound = w_max;
-    let mut twin: Option<Controller<T, K>> = None;
-    let mut buf = vec![0u8; Controller::<T, K>::STATE_BYTES];
-    for (i, (x, dt, action)) in steps.iter().enumerate() {
-        let v = |k: usize| Vector3::new(T::of(x[k]), T::of(x[k + 1]), T::of(x[k + 2]));
-        let input = Input { q: v(0), v: v(3), q_d: v(6), dq_d: v(9), ddq_d: v(12) };
-        let dt = T::of(*dt);
-        let mut reps = 1;
-        match *action {
-            Action::Step => {}
-            Action::Repeat(n) => reps = n,
-            Action::Reset => {
-                c.reset();
-                if let Some(t) = &mut twin {
-                    t.reset();
-                }
-            }
-            Action::ResetToPrior => {
-                c.reset_to_prior();
-                if let Some(t) = &mut twin {
-                    t.reset_to_prior();
-                }
-            }
-            Action::SaveLoad => {
-                let n = c.save(&mut buf).unwrap();
-                let mut fresh = Controller::<T, K>::new(cfg).unwrap();
-                let r = fresh.load(&buf[..n]);
-                prop_assert!(r.is_ok(), "step {}: a state the controller reached does not load back: {:?}", i, r);
-                prop_assert!(snapshot(&fresh).0 == buf, "step {}: the loaded state saves different bytes", i);
-                twin = Some(fresh);
-            }
-        }
-        for r in 0..reps {
-            let before = snapshot(&c);
-            let o = c.step(&input, dt);
-            prop_assert!(all_finite(&o), "step {}.{}: {:?}", i, r, o);
-            prop_assert!(c.weights().iter().all(|w| w.is_finite()), "step {}.{}: weights", i, r);
-            let n = frobenius(c.weights());
-            prop_assert!(n <= bound, "step {}.{}: ||W||_F = {:e} > w_max = {:e}", i, r, n, w_max);
-            if o.faults.is_rejected() {
-                prop_assert!(o.tau.iter().all(|&t| t == T::zero()));
-                prop_assert!(snapshot(&c) == before, "step {}.{}: a refused step changed the state", i, r);
-            }
-            if let Some(t) = &mut twin {
-                let ot = t.step(&input, dt);
-                prop_assert_eq!(output_bits(&o), output_bits(&ot), "step {}.{}: the loaded copy differs", i, r);
-            }
-        }
-    }
-    Ok(())
+    let steps: Vec<SeqStep<T>> = steps
+        .iter()
+        .map(|(x, dt, action)| SeqStep {
+            input: core::array::from_fn(|k| T::of(x[k])),
+            dt: T::of(*dt),
+            action: match *action {
+                Action::Step => SeqAction::Step,
+                Action::Repeat(n) => SeqAction::Repeat(n),
+                Action::Reset => SeqAction::Reset,
+                Action::ResetToPrior => SeqAction::ResetToPrior,
+                Action::SaveLoad => SeqAction::SaveLoad,
+            },
+        })
+        .collect();
+    run_step_sequence::<T, K>(tw.config::<T>(), &steps, usize::MAX).map_err(TestCaseError::fail)
 }
 
 proptest! {

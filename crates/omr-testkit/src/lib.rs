@@ -1,8 +1,8 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
-use omr_core::nalgebra::SMatrix;
-use omr_core::{Controller, Output, Real};
+use omr_core::nalgebra::{SMatrix, Vector3};
+use omr_core::{Config, Controller, Input, Output, Real};
 
 /// SplitMix64 (Steele, Lea, Flood 2014): tiny, seeded, and unrelated to the xoshiro
 /// generator the crate uses for its own centres.
@@ -59,6 +59,133 @@ pub fn output_bits<T: Real>(o: &Output<T>) -> Vec<u64> {
     }
     v.extend([o.w_norm.to_f64().to_bits(), o.dt_used.to_f64().to_bits(), o.awake as u64, u64::from(o.faults.bits())]);
     v
+}
+
+/// Every vector of an output and its scalars are finite.
+pub fn all_finite<T: Real>(o: &Output<T>) -> bool {
+    [&o.tau, &o.network, &o.feedback, &o.robust, &o.pd, &o.e, &o.de, &o.s, &o.s_b]
+        .iter()
+        .all(|v| v.iter().all(|x| x.is_finite()))
+        && o.w_norm.is_finite()
+        && o.dt_used.is_finite()
+}
+
+/// What a step sequence does before a step (see [`run_step_sequence`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SeqAction {
+    /// Just the step.
+    Step,
+    /// The step this many times.
+    Repeat(usize),
+    /// `reset()` (the loaded twin too, if there is one), then the step.
+    Reset,
+    /// `reset_to_prior()` (the twin too), then the step.
+    ResetToPrior,
+    /// Save, load into a fresh controller of the same config (which must accept it and
+    /// save the same bytes), then step both: from then on they must agree bit for bit.
+    SaveLoad,
+}
+
+/// One entry of a step sequence.
+#[derive(Clone, Copy, Debug)]
+pub struct SeqStep<T> {
+    /// The input entries in the order q, v, q_d, dq_d, ddq_d.
+    pub input: [T; 15],
+    /// The step's `dt`.
+    pub dt: T,
+    /// What happens before the step.
+    pub action: SeqAction,
+}
+
+/// Runs `steps` on a controller built from `cfg` (a config `new` refuses ends the run
+/// with `Ok`) and checks after every step, at most `max_steps` of them in all: the output
+/// and the weights are finite, `||W||_F` (exact, [`frobenius`]) and `weight_norm()` are at
+/// most `w_max`, a refused step outputs zero and changes nothing ([`snapshot`]), and the
+/// loaded twin of the last [`SeqAction::SaveLoad`] steps bit-identically. The first
+/// violation comes back as its description, for a fuzz target to panic with or a
+/// property test to fail with.
+pub fn run_step_sequence<T: Real, const K: usize>(
+    cfg: Config<T>,
+    steps: &[SeqStep<T>],
+    max_steps: usize,
+) -> Result<(), String> {
+    let Ok(mut c) = Controller::<T, K>::new(cfg) else { return Ok(()) };
+    let w_max = cfg.w_max.to_f64();
+    let mut twin: Option<Controller<T, K>> = None;
+    let mut buf = vec![0u8; Controller::<T, K>::STATE_BYTES];
+    let mut done = 0;
+    for (i, st) in steps.iter().enumerate() {
+        let x = &st.input;
+        let v = |k: usize| Vector3::new(x[k], x[k + 1], x[k + 2]);
+        let input = Input { q: v(0), v: v(3), q_d: v(6), dq_d: v(9), ddq_d: v(12) };
+        let dt = st.dt;
+        let mut reps = 1;
+        match st.action {
+            SeqAction::Step => {}
+            SeqAction::Repeat(n) => reps = n,
+            SeqAction::Reset => {
+                c.reset();
+                if let Some(t) = &mut twin {
+                    t.reset();
+                }
+            }
+            SeqAction::ResetToPrior => {
+                c.reset_to_prior();
+                if let Some(t) = &mut twin {
+                    t.reset_to_prior();
+                }
+            }
+            SeqAction::SaveLoad => {
+                let n = c.save(&mut buf).map_err(|e| format!("step {i}: save into STATE_BYTES: {e:?}"))?;
+                let mut fresh = Controller::<T, K>::new(cfg).map_err(|e| format!("the same config refused: {e:?}"))?;
+                if let Err(e) = fresh.load(&buf[..n]) {
+                    return Err(format!("step {i}: a state the controller reached itself does not load back: {e:?}"));
+                }
+                if snapshot(&fresh).0 != buf {
+                    return Err(format!("step {i}: the loaded state saves different bytes"));
+                }
+                twin = Some(fresh);
+            }
+        }
+        for r in 0..reps {
+            if done >= max_steps {
+                return Ok(());
+            }
+            done += 1;
+            let before = snapshot(&c);
+            let o = c.step(&input, dt);
+            let what = || format!("step {i}.{r}: input {x:?}, dt {dt:?}, config {cfg:?}");
+            if !all_finite(&o) {
+                return Err(format!("{}: output not finite: {o:?}", what()));
+            }
+            if !c.weights().iter().all(|w| w.is_finite()) {
+                return Err(format!("{}: weights not finite", what()));
+            }
+            let n = frobenius(c.weights());
+            if n > w_max || c.weight_norm().to_f64() > w_max {
+                return Err(format!(
+                    "{}: ||W||_F = {n:e} (weight_norm {:?}) > w_max = {w_max:e}",
+                    what(),
+                    c.weight_norm()
+                ));
+            }
+            if o.faults.is_rejected() {
+                if !o.tau.iter().all(|&t| t == T::zero()) {
+                    return Err(format!("{}: a refused step's tau {:?}", what(), o.tau));
+                }
+                if snapshot(&c) != before {
+                    return Err(format!("{}: a refused step changed the state", what()));
+                }
+            }
+            if let Some(t) = &mut twin {
+                let ot = t.step(&input, dt);
+                if output_bits(&o) != output_bits(&ot) {
+                    return Err(format!("{}: the loaded copy steps differently: {o:?} vs {ot:?}", what()));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The controller's saved bytes, and as bits what `save` does not hold: `phi`, `||W||`,
