@@ -51,47 +51,72 @@ def main(argv=None):
     tq, tv, tqd, tdq, tddq = (tuple(x.tolist()) for x in (q, v, q_d, dq_d, ddq_d))
     out = np.empty(3)
 
-    ctrls = {name: omr.Controller(neurons=k, pd=None, dormancy=None, **GAINS)
-             for name in ("py", "out", "tup", "rust", "floor")}
+    names = ("py", "out", "kwout", "kwall", "tup", "rust", "each", "timed", "floor",
+             "pyo3", "pyo3_out", "sig", "read", "read_dt", "no_output", "fast_floor")
+    ctrls = {name: omr.Controller(neurons=k, pd=None, dormancy=None, **GAINS) for name in names}
     ref = NumpyLaw(ctrls["py"].centers, ctrls["py"].widths, np.zeros((k, 3)), w_max=np.inf, **GAINS)
-    step, ostep, tstep = ctrls["py"].step, ctrls["out"].step, ctrls["tup"].step
-    floor = ctrls["floor"]._noop
 
-    def python_arrays(n):
-        for _ in range(n):
-            step(q, v, q_d, dq_d, ddq_d, dt)
+    def loop6(method):
+        """A batch of n calls of `method` (a bound method) with the six step arguments."""
+        def batch(n):
+            for _ in range(n):
+                method(q, v, q_d, dq_d, ddq_d, dt)
+        return batch
 
-    def python_out(n):
+    def loop7(method):
+        def batch(n):
+            for _ in range(n):
+                method(q, v, q_d, dq_d, ddq_d, dt, out)
+        return batch
+
+    c = ctrls
+    kwout_step, kwall_step, tstep = c["kwout"].step, c["kwall"].step, c["tup"].step
+
+    def python_kwout(n):
         for _ in range(n):
-            ostep(q, v, q_d, dq_d, ddq_d, dt, out)
+            kwout_step(q, v, q_d, dq_d, ddq_d, dt, out=out)
+
+    def python_kwall(n):
+        for _ in range(n):
+            kwall_step(q=q, v=v, q_d=q_d, dq_d=dq_d, ddq_d=ddq_d, dt=dt, out=out)
 
     def python_tuples(n):
         for _ in range(n):
             tstep(tq, tv, tqd, tdq, tddq, dt)
-
-    def floor_new(n):
-        for _ in range(n):
-            floor(q, v, q_d, dq_d, ddq_d, dt)
-
-    def floor_out(n):
-        for _ in range(n):
-            floor(q, v, q_d, dq_d, ddq_d, dt, out)
 
     def empty_loop(n):
         for _ in range(n):
             pass
 
     def rust(n):
-        omr._omr._bench_step(ctrls["rust"], q, v, q_d, dq_d, ddq_d, dt, n)
+        omr._omr._bench_step(c["rust"], q, v, q_d, dq_d, ddq_d, dt, n)
+
+    rust_each_ns = []
+
+    def rust_each(n):
+        rust_each_ns.append(omr._omr._bench_step_each(c["each"], q, v, q_d, dq_d, ddq_d, dt, n) / n)
+
+    timed_ns = []
+    timed = loop7(c["timed"]._timed_step)
+
+    def python_timed(n):
+        omr._omr._bench_timer()
+        timed(n)
+        timed_ns.append(omr._omr._bench_timer() / n)
 
     def numpy_law(n):
         for _ in range(n):
             ref.step(q, v, q_d, dq_d, ddq_d, dt)
 
-    fns = {"rust": rust, "py": python_arrays, "out": python_out, "tup": python_tuples,
-           "floor": floor_new, "floor_out": floor_out, "loop": empty_loop, "numpy": numpy_law}
+    fns = {"rust": rust, "py": loop6(c["py"].step), "out": loop7(c["out"].step), "kwout": python_kwout,
+           "kwall": python_kwall, "tup": python_tuples,
+           "pyo3": loop6(c["pyo3"]._step_pyo3), "pyo3_out": loop7(c["pyo3_out"]._step_pyo3),
+           "floor": loop7(c["floor"]._noop), "sig": loop7(c["sig"]._noop_sig), "read": loop7(c["read"]._read),
+           "read_dt": loop7(c["read_dt"]._read_dt), "no_output": loop7(c["no_output"]._no_output),
+           "fast_floor": loop7(c["fast_floor"]._noop_fast),
+           "each": rust_each, "timed": python_timed, "loop": empty_loop, "numpy": numpy_law}
     n = {name: 20_000 for name in fns}
-    n["rust"], n["numpy"] = 100_000, 500
+    n["rust"], n["each"], n["numpy"] = 100_000, 100_000, 500
     t = interleaved(fns, n, a.repeats)
 
     # simulate("paper-fig4") against the same run in Rust alone (omr._omr._bench_run: scenario
@@ -108,15 +133,35 @@ def main(argv=None):
           f"numpy {np.__version__}, omr {omr.__version__}; K = {k}, f64, pd/dormancy off; "
           f"load average {os.getloadavg()[0]:.1f}")
     r = t["rust"]
-    print(f"Rust step alone (Rust loop):              {r:8.1f} ns")
-    print(f"ctrl.step, numpy arrays, new array out:   {t['py']:8.1f} ns   (+{t['py'] - r:.1f} ns over Rust)")
-    print(f"ctrl.step, numpy arrays, out (7th arg):   {t['out']:8.1f} ns   (+{t['out'] - r:.1f} ns over Rust)")
-    print(f"ctrl.step, tuples:                        {t['tup']:8.1f} ns   (+{t['tup'] - r:.1f} ns over Rust)")
-    print(f"floor: a no-op method, the same 6 args:   {t['floor']:8.1f} ns")
-    print(f"floor: the same with out (7 args):        {t['floor_out']:8.1f} ns")
-    print(f"bare Python for-loop iteration:           {t['loop']:8.1f} ns")
-    print(f"NumPy implementation of the law:          {t['numpy']:8.1f} ns   ({t['numpy'] / t['py']:.0f}x the "
-          f"Python call, {t['numpy'] / t['out']:.0f}x with out=)")
+
+    def row(label, x, over=True):
+        extra = f"   (+{x - r:.1f} ns over Rust)" if over else ""
+        print(f"{label:<58}{x:9.1f} ns{extra}")
+
+    print("-- Controller.step (fastcall method)")
+    row("Rust step alone (Rust loop, _bench_step)", r, over=False)
+    row("ctrl.step, numpy arrays, new array out", t["py"])
+    row("ctrl.step, numpy arrays, out (7th positional)", t["out"])
+    row("ctrl.step, numpy arrays, out= keyword", t["kwout"])
+    row("ctrl.step, every argument by keyword", t["kwall"])
+    row("ctrl.step, tuples in, new array out", t["tup"])
+    print("-- the same body through a pyo3-generated method (tuple + dict per call)")
+    row("_step_pyo3, numpy arrays, new array out", t["pyo3"])
+    row("_step_pyo3, numpy arrays, out (7th positional)", t["pyo3_out"])
+    print("-- decomposition (7 arguments, out given; cumulative)")
+    row("pyo3 _noop(*args, **kwargs)", t["floor"], over=False)
+    row("pyo3 _noop_sig: step's signature, nothing done", t["sig"], over=False)
+    row("pyo3 _read: + the five vectors read and checked", t["read"], over=False)
+    row("pyo3 _read_dt: + dt and out checked", t["read_dt"], over=False)
+    row("pyo3 _no_output: + the step (returns None)", t["no_output"], over=False)
+    row("fastcall _noop_fast: bind + borrow, nothing done", t["fast_floor"], over=False)
+    row("bare Python for-loop iteration", t["loop"], over=False)
+    print("-- the step inside the call (Instant around the core's step)")
+    row("core step timed, Rust loop (_bench_step_each)", min(rust_each_ns), over=False)
+    row("core step timed, inside ctrl._timed_step from Python", min(timed_ns), over=False)
+    row("ctrl._timed_step call, out (7th positional)", t["timed"])
+    print(f"NumPy implementation of the law:                          {t['numpy']:9.1f} ns   "
+          f"({t['numpy'] / t['py']:.0f}x the Python call, {t['numpy'] / t['out']:.0f}x with out)")
     print(f"simulate('paper-fig4'), 100 s at 1 kHz:   {min(sim):8.3f} s    (best of {len(sim)}: "
           + ", ".join(f"{x:.3f}" for x in sim) + ")")
     print(f"the same run in Rust alone:               {min(rs):8.3f} s    (best of {len(rs)}: "

@@ -6,12 +6,14 @@ use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::INPUTS;
 use omr_core::{Config, ConfigError, Dormancy as CoreDormancy, Input, PdAssist as CorePd};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBytes, PyDict, PyList, PyTuple, PyType};
 
 use crate::OmrError;
 use crate::blob;
 use crate::convert::{finite_array, positive, type_error, value_error, vec3};
 use crate::core::{AnyController, AnyNetwork, Dtype, NEURONS, Out, fit_network, new_controller};
+use crate::fastcall::{self, FastMethod, Signature};
 
 fn choices() -> String {
     NEURONS.map(|n| n.to_string()).join(", ")
@@ -299,6 +301,9 @@ impl Controller {
 
 /// The five vectors of a step, each checked (shape, finite) with its argument named.
 fn step_input(a: [&Bound<'_, PyAny>; 5]) -> PyResult<Input<f64>> {
+    if let Some([q, v, q_d, dq_d, ddq_d]) = crate::convert::vectors_fast(a) {
+        return Ok(Input { q: q.into(), v: v.into(), q_d: q_d.into(), dq_d: dq_d.into(), ddq_d: ddq_d.into() });
+    }
     Ok(Input {
         q: vec3(a[0], "q")?.into(),
         v: vec3(a[1], "v")?.into(),
@@ -312,12 +317,12 @@ fn step_input(a: [&Bound<'_, PyAny>; 5]) -> PyResult<Input<f64>> {
 /// controller is touched, so a refusal changes nothing).
 fn step_args<'py>(
     a: [&Bound<'py, PyAny>; 5],
-    dt: f64,
+    dt: &Bound<'py, PyAny>,
     out: Option<&Bound<'py, PyAny>>,
-) -> PyResult<(Input<f64>, Option<crate::convert::Out3<'py>>)> {
+) -> PyResult<(Input<f64>, f64, Option<crate::convert::Out3<'py>>)> {
     let input = step_input(a)?;
-    positive(dt, "dt")?;
-    Ok((input, out.filter(|o| !o.is_none()).map(crate::convert::out3).transpose()?))
+    let dt = positive(crate::convert::arg::dt(dt)?, "dt")?;
+    Ok((input, dt, out.filter(|o| !o.is_none()).map(crate::convert::out3).transpose()?))
 }
 
 /// The wrench as `out` (filled) or a new (3,) array.
@@ -326,6 +331,158 @@ fn give<'py>(py: Python<'py>, out: Option<crate::convert::Out3<'py>>, tau: &[f64
         Some(out) => out.write(tau),
         None => PyArray1::from_slice(py, tau).into_any(),
     }
+}
+
+/// `Controller.step`'s docstring; its first line is the text signature `inspect.signature`
+/// and stubtest read (the method is made by [`fastcall::install`], not by pyo3).
+pub(crate) const STEP_DOC: &str = "step($self, q, v, q_d, dq_d, ddq_d, dt, out=None)\n--\n\n\
+One control step over `dt` seconds (control-law.md): measured pose `q` (world) and body
+velocity `v`, reference `q_d`, `dq_d`, `ddq_d` (world). Returns the body wrench
+`[Fx, Fy, Mz]` as a (3,) float64 array: a new one, or `out` (a writable (3,) float64
+array, positional or keyword) filled and returned, which saves allocating an array per
+call. Every parameter may be given by keyword. A wrong shape, a non-finite value or
+`dt <= 0` raises `ValueError` naming the argument and changes nothing (`out` included).";
+
+impl Controller {
+    /// `step`'s work once the arguments are bound (shared by the fastcall method and the
+    /// pyo3-generated benchmark twin `_step_pyo3`).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        vectors: [&Bound<'py, PyAny>; 5],
+        dt: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (input, dt, out) = step_args(vectors, dt, out)?;
+        let tau = self.checked_step(&input, dt)?;
+        Ok(give(py, out, &tau))
+    }
+
+    /// One step of the core on checked inputs; a step the core refuses (overflow) raises
+    /// `ValueError` and leaves the state as it was.
+    fn checked_step(&mut self, input: &Input<f64>, dt: f64) -> PyResult<[f64; 3]> {
+        let o = self.core.step(input, dt);
+        if o.faults.is_rejected() {
+            // Inputs were checked before: only finite values so large that an intermediate
+            // would overflow get here. Name the argument holding the largest of them.
+            let args =
+                [("q", &input.q), ("v", &input.v), ("q_d", &input.q_d), ("dq_d", &input.dq_d), ("ddq_d", &input.ddq_d)];
+            let big = |v: &Vector3<f64>| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let (name, _) =
+                args.iter().fold(("q", -1.0), |(n, m), (a, v)| if big(v) > m { (a, big(v)) } else { (n, m) });
+            return Err(value_error(
+                name,
+                format!("values so large that the step would overflow ({:?}); refused, state unchanged", o.faults),
+            ));
+        }
+        self.last = o;
+        Ok(o.tau)
+    }
+}
+
+/// `Controller.step`'s parameters.
+static STEP_SIGNATURE: Signature = Signature {
+    qualname: "Controller.step",
+    params: &["q", "v", "q_d", "dq_d", "ddq_d", "dt", "out"],
+    required: 6,
+    interned: PyOnceLock::new(),
+};
+
+/// `step`'s arguments: the five vectors, `dt`, `out`.
+type StepParams<'a, 'py> = ([&'a Bound<'py, PyAny>; 5], &'a Bound<'py, PyAny>, Option<&'a Bound<'py, PyAny>>);
+
+/// The arguments of a `step`-shaped call, bound by [`STEP_SIGNATURE`].
+fn step_params<'a, 'py>(a: &'a fastcall::Args<'_, 'py>) -> PyResult<StepParams<'a, 'py>> {
+    match a {
+        [Some(q), Some(v), Some(q_d), Some(dq_d), Some(ddq_d), Some(dt), out, ..] => {
+            Ok(([q, v, q_d, dq_d, ddq_d], dt, out.as_deref()))
+        }
+        // `Signature::bind` has refused a call missing any of them.
+        _ => Err(pyo3::exceptions::PyTypeError::new_err("Controller.step(): missing arguments")),
+    }
+}
+
+/// `Controller.step` with the fastcall convention (see [`fastcall`]).
+pub(crate) struct Step;
+
+impl FastMethod for Step {
+    fn signature() -> &'static Signature {
+        &STEP_SIGNATURE
+    }
+    fn call<'py>(slf: &Bound<'py, PyAny>, a: &fastcall::Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (vectors, dt, out) = step_params(a)?;
+        slf.cast::<Controller>()?.try_borrow_mut()?.step(slf.py(), vectors, dt, out)
+    }
+}
+
+/// Benchmark helper, not API (`Controller._noop_fast`): the fastcall method with `step`'s
+/// signature that binds the arguments, borrows the controller and does nothing: the floor
+/// of the fast `step`.
+pub(crate) struct NoopFast;
+
+impl FastMethod for NoopFast {
+    fn signature() -> &'static Signature {
+        &STEP_SIGNATURE
+    }
+    fn call<'py>(slf: &Bound<'py, PyAny>, a: &fastcall::Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>> {
+        step_params(a)?;
+        drop(slf.cast::<Controller>()?.try_borrow_mut()?);
+        Ok(slf.py().None().into_bound(slf.py()))
+    }
+}
+
+/// Benchmark helper, not API (`Controller._timed_step`): `step` through the fastcall path
+/// with the core's step alone timed (`Instant` around it), the nanoseconds added to a
+/// counter `_bench_timer()` returns; compared with `_bench_step_each` (the same timing in
+/// a Rust loop) it shows whether the step itself runs slower between Python bytecodes.
+pub(crate) struct TimedStep;
+
+static TIMED_NS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+impl FastMethod for TimedStep {
+    fn signature() -> &'static Signature {
+        &STEP_SIGNATURE
+    }
+    fn call<'py>(slf: &Bound<'py, PyAny>, a: &fastcall::Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (vectors, dt, out) = step_params(a)?;
+        let mut c = slf.cast::<Controller>()?.try_borrow_mut()?;
+        let (input, dt, out) = step_args(vectors, dt, out)?;
+        let start = std::time::Instant::now();
+        let tau = c.checked_step(&input, dt)?;
+        TIMED_NS.fetch_add(start.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+        Ok(give(slf.py(), out, &tau))
+    }
+}
+
+/// Benchmark helper, not API: the nanoseconds `Controller._timed_step` has counted since the
+/// last call (and resets the counter).
+#[pyfunction]
+pub(crate) fn _bench_timer() -> u64 {
+    TIMED_NS.swap(0, std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Benchmark helper, not API: like `_bench_step`, but each step timed alone as
+/// `Controller._timed_step` times it; returns the sum in nanoseconds.
+#[pyfunction]
+pub(crate) fn _bench_step_each(
+    ctrl: &Bound<'_, Controller>,
+    q: &Bound<'_, PyAny>,
+    v: &Bound<'_, PyAny>,
+    q_d: &Bound<'_, PyAny>,
+    dq_d: &Bound<'_, PyAny>,
+    ddq_d: &Bound<'_, PyAny>,
+    dt: &Bound<'_, PyAny>,
+    #[pyo3(from_py_with = crate::convert::arg::max_epochs)] n: usize,
+) -> PyResult<u64> {
+    let (input, dt, _) = step_args([q, v, q_d, dq_d, ddq_d], dt, None)?;
+    let mut c = ctrl.try_borrow_mut().map_err(|e| value_error("ctrl", e))?;
+    let mut total = 0u64;
+    for _ in 0..n {
+        let start = std::time::Instant::now();
+        std::hint::black_box(c.checked_step(std::hint::black_box(&input), dt)?);
+        total += start.elapsed().as_nanos() as u64;
+    }
+    Ok(total)
 }
 
 fn frobenius(w: &[f64]) -> f64 {
@@ -410,15 +567,82 @@ impl Controller {
         Ok(Self::from_core(core))
     }
 
-    /// One control step over `dt` seconds (control-law.md): measured pose `q` (world) and
-    /// body velocity `v`, reference `q_d`, `dq_d`, `ddq_d` (world). Returns the body wrench
-    /// `[Fx, Fy, Mz]` as a (3,) float64 array: a new one, or `out` (a writable (3,)
-    /// float64 array, positional or keyword) filled and returned, which saves allocating an
-    /// array per call (positional is the faster: with this build's stable ABI a keyword
-    /// argument costs a dict per call). A wrong shape, a non-finite value or `dt <= 0`
-    /// raises `ValueError` naming the argument and changes nothing (`out` included).
+    /// Benchmark helper, not API: a method that takes whatever it is given and does nothing,
+    /// called like `step` (six arguments, `out=`): the floor of a pyo3-generated call with
+    /// this build (abi3-py39: the arguments arrive as a tuple and a dict) and the `&mut self`
+    /// borrow.
+    #[pyo3(signature = (*_args, **_kwargs))]
+    fn _noop(&mut self, _args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) {}
+
+    /// Benchmark helper, not API: `step`'s signature generated by pyo3 (a tuple per call),
+    /// doing nothing. With [`Controller::_read`], [`Controller::_read_dt`],
+    /// [`Controller::_no_output`] and [`Controller::_step_pyo3`] it decomposes the cost of
+    /// the old pyo3-generated `step` (benchmarks/step_overhead.py).
     #[pyo3(signature = (q, v, q_d, dq_d, ddq_d, dt, out=None))]
-    fn step<'py>(
+    fn _noop_sig(
+        &mut self,
+        q: &Bound<'_, PyAny>,
+        v: &Bound<'_, PyAny>,
+        q_d: &Bound<'_, PyAny>,
+        dq_d: &Bound<'_, PyAny>,
+        ddq_d: &Bound<'_, PyAny>,
+        dt: &Bound<'_, PyAny>,
+        out: Option<&Bound<'_, PyAny>>,
+    ) {
+        let _ = (q, v, q_d, dq_d, ddq_d, dt, out);
+    }
+
+    /// Benchmark helper, not API: [`Controller::_noop_sig`] + the five vectors read and checked.
+    #[pyo3(signature = (q, v, q_d, dq_d, ddq_d, dt, out=None))]
+    fn _read(
+        &mut self,
+        q: &Bound<'_, PyAny>,
+        v: &Bound<'_, PyAny>,
+        q_d: &Bound<'_, PyAny>,
+        dq_d: &Bound<'_, PyAny>,
+        ddq_d: &Bound<'_, PyAny>,
+        dt: &Bound<'_, PyAny>,
+        out: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let _ = (dt, out);
+        step_input([q, v, q_d, dq_d, ddq_d]).map(|_| ())
+    }
+
+    /// Benchmark helper, not API: [`Controller::_read`] + `dt` and `out` converted and checked.
+    #[pyo3(signature = (q, v, q_d, dq_d, ddq_d, dt, out=None))]
+    fn _read_dt(
+        &mut self,
+        q: &Bound<'_, PyAny>,
+        v: &Bound<'_, PyAny>,
+        q_d: &Bound<'_, PyAny>,
+        dq_d: &Bound<'_, PyAny>,
+        ddq_d: &Bound<'_, PyAny>,
+        dt: &Bound<'_, PyAny>,
+        out: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        step_args([q, v, q_d, dq_d, ddq_d], dt, out).map(|_| ())
+    }
+
+    /// Benchmark helper, not API: [`Controller::_read_dt`] + the step, returning `None`.
+    #[pyo3(signature = (q, v, q_d, dq_d, ddq_d, dt, out=None))]
+    fn _no_output(
+        &mut self,
+        q: &Bound<'_, PyAny>,
+        v: &Bound<'_, PyAny>,
+        q_d: &Bound<'_, PyAny>,
+        dq_d: &Bound<'_, PyAny>,
+        ddq_d: &Bound<'_, PyAny>,
+        dt: &Bound<'_, PyAny>,
+        out: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let (input, dt, _) = step_args([q, v, q_d, dq_d, ddq_d], dt, out)?;
+        self.checked_step(&input, dt).map(|_| ())
+    }
+
+    /// Benchmark helper, not API: the whole `step` through a pyo3-generated method (what
+    /// `step` was before the fastcall path), for an interleaved before/after comparison.
+    #[pyo3(signature = (q, v, q_d, dq_d, ddq_d, dt, out=None))]
+    fn _step_pyo3<'py>(
         &mut self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
@@ -426,33 +650,11 @@ impl Controller {
         q_d: &Bound<'py, PyAny>,
         dq_d: &Bound<'py, PyAny>,
         ddq_d: &Bound<'py, PyAny>,
-        #[pyo3(from_py_with = crate::convert::arg::dt)] dt: f64,
+        dt: &Bound<'py, PyAny>,
         out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (input, out) = step_args([q, v, q_d, dq_d, ddq_d], dt, out)?;
-        let o = self.core.step(&input, dt);
-        if o.faults.is_rejected() {
-            // Inputs were checked above: only finite values so large that an intermediate
-            // would overflow get here. Name the argument holding the largest of them.
-            let args =
-                [("q", &input.q), ("v", &input.v), ("q_d", &input.q_d), ("dq_d", &input.dq_d), ("ddq_d", &input.ddq_d)];
-            let big = |v: &Vector3<f64>| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            let (name, _) =
-                args.iter().fold(("q", -1.0), |(n, m), (a, v)| if big(v) > m { (a, big(v)) } else { (n, m) });
-            return Err(value_error(
-                name,
-                format!("values so large that the step would overflow ({:?}); refused, state unchanged", o.faults),
-            ));
-        }
-        self.last = o;
-        Ok(give(py, out, &o.tau))
+        self.step(py, [q, v, q_d, dq_d, ddq_d], dt, out)
     }
-
-    /// Benchmark helper, not API: a method that takes whatever it is given and does nothing,
-    /// called like `step` (six arguments, `out=`): the floor of a call from Python with this
-    /// build (abi3-py39: the arguments arrive as a tuple and a dict) and the `&mut self` borrow.
-    #[pyo3(signature = (*_args, **_kwargs))]
-    fn _noop(&mut self, _args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) {}
 
     /// Each term of the last step: `tau`, `e`, `de`, `s`, `s_b`, `phi` (K,), `f_hat`
     /// (network term), `feedback`, `robust`, `pd` (arrays), `awake` (int), `w_norm`,

@@ -55,21 +55,52 @@ pub(crate) fn check_finite(data: &[f64], arg: &str, shape: &[usize]) -> PyResult
     Ok(())
 }
 
-/// numpy's own float64 descriptor (native byte order), fetched once: an array whose
-/// descriptor is this very object holds native f64, which [`f64x3`] then reads without
-/// asking numpy anything else.
-fn f64_descr(py: Python<'_>) -> *mut npyffi::PyArray_Descr {
-    static DESCR: PyOnceLock<Py<PyArrayDescr>> = PyOnceLock::new();
-    DESCR.get_or_init(py, || PyArrayDescr::of::<f64>(py).unbind()).as_ptr().cast()
+/// numpy's ndarray type and its own float64 descriptor (native byte order), fetched once
+/// per process: an array whose descriptor is this very object holds native f64, which
+/// [`f64x3`] then reads without asking numpy anything else.
+#[derive(Clone, Copy)]
+struct Numpy {
+    ndarray: *mut pyo3::ffi::PyTypeObject,
+    f64: *mut npyffi::PyArray_Descr,
+}
+
+impl Numpy {
+    fn get(py: Python<'_>) -> Self {
+        static CACHE: PyOnceLock<(Py<PyAny>, Py<PyArrayDescr>)> = PyOnceLock::new();
+        let (ndarray, f64) = CACHE.get_or_init(py, || {
+            // SAFETY: numpy's API table holds its (immortal) type objects; GIL held.
+            let t = unsafe { npyffi::get_type_object(py, npyffi::NpyTypes::PyArray_Type) };
+            let t = unsafe { Bound::from_borrowed_ptr(py, t.cast()) };
+            (t.unbind(), PyArrayDescr::of::<f64>(py).unbind())
+        });
+        Self { ndarray: ndarray.as_ptr().cast(), f64: f64.as_ptr().cast() }
+    }
+
+    /// The fields of `obj` if it is a numpy array (or subclass) of shape (3,) whose
+    /// descriptor is numpy's own float64 one, else `None`.
+    fn exact_f64x3<'a>(self, obj: &'a Bound<'_, PyAny>) -> Option<&'a npyffi::PyArrayObject_fields> {
+        // SAFETY: the type check makes `obj` a numpy array, whose object layout starts with
+        // `PyArrayObject`; the GIL is held and `obj` is borrowed for the returned lifetime,
+        // so the fields stay valid; `dimensions` has `nd` entries.
+        unsafe {
+            if pyo3::ffi::PyObject_TypeCheck(obj.as_ptr(), self.ndarray) == 0 {
+                return None;
+            }
+            let a = &(*obj.as_ptr().cast::<npyffi::PyArrayObject>()).fields;
+            (a.nd == 1 && *a.dimensions == 3 && a.descr == self.f64).then_some(a)
+        }
+    }
 }
 
 /// The fields of `obj` if it is a numpy array of shape (3,) holding native float64, else
 /// `None` (the general path then handles it, with the same results).
 fn f64x3<'a>(obj: &'a Bound<'_, PyAny>) -> Option<&'a npyffi::PyArrayObject_fields> {
     let py = obj.py();
-    // SAFETY: `PyArray_Check` makes `obj` a numpy array, whose object layout starts with
-    // `PyArrayObject`; the GIL is held and `obj` is borrowed for the returned lifetime, so
-    // the fields stay valid; `dimensions` has `nd` entries.
+    let np = Numpy::get(py);
+    if let Some(a) = np.exact_f64x3(obj) {
+        return Some(a);
+    }
+    // SAFETY: as in `exact_f64x3`.
     unsafe {
         if npyffi::PyArray_Check(py, obj.as_ptr()) == 0 {
             return None;
@@ -78,11 +109,27 @@ fn f64x3<'a>(obj: &'a Bound<'_, PyAny>) -> Option<&'a npyffi::PyArrayObject_fiel
         if a.nd != 1 || *a.dimensions != 3 {
             return None;
         }
-        // numpy's own descriptor (the common case) or one numpy calls equivalent to it
-        // (native float64 all the same; a big-endian one is not).
-        let d = f64_descr(py);
-        (a.descr == d || npyffi::PY_ARRAY_API.PyArray_EquivTypes(py, a.descr, d) != 0).then_some(a)
+        // A descriptor numpy calls equivalent to its own (native float64 all the same; a
+        // big-endian one is not).
+        (npyffi::PY_ARRAY_API.PyArray_EquivTypes(py, a.descr, np.f64) != 0).then_some(a)
     }
+}
+
+/// `N` 3-vectors at once if every one is a (3,) array with numpy's own float64 descriptor
+/// and every entry is finite (the common call of `Controller.step`: one lookup of numpy's
+/// pointers, one finiteness test for all); else `None`, and the caller takes [`vec3`] per
+/// argument, which gives the same values or the error naming the argument.
+pub(crate) fn vectors_fast<const N: usize>(objs: [&Bound<'_, PyAny>; N]) -> Option<[[f64; 3]; N]> {
+    let Some(first) = objs.first() else {
+        return Some([[0.0; 3]; N]);
+    };
+    let np = Numpy::get(first.py());
+    let mut v = [[0.0; 3]; N];
+    for (o, x) in objs.iter().zip(v.iter_mut()) {
+        // SAFETY: from `exact_f64x3`, GIL held.
+        *x = unsafe { read3(np.exact_f64x3(o)?) };
+    }
+    v.as_flattened().iter().all(|x| x.is_finite()).then_some(v)
 }
 
 /// The three entries of a (3,) float64 array (any stride).

@@ -13,6 +13,7 @@ mod blob;
 mod controller;
 mod convert;
 mod core;
+mod fastcall;
 mod sim;
 
 pyo3::create_exception!(
@@ -30,16 +31,32 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("OmrError", py.get_type::<OmrError>())?;
     m.add("NEURONS", core::NEURONS.to_vec())?;
     m.add_class::<controller::Controller>()?;
+    // The hot methods, with the fastcall convention pyo3 does not use for abi3-py39.
+    let ctrl = py.get_type::<controller::Controller>();
+    fastcall::install::<controller::Step>(&ctrl, "step", controller::STEP_DOC)?;
+    fastcall::install::<controller::NoopFast>(
+        &ctrl,
+        "_noop_fast",
+        "_noop_fast($self, q, v, q_d, dq_d, ddq_d, dt, out=None)\n--\n\nBenchmark helper, not API: the fast `step`'s floor.",
+    )?;
+    fastcall::install::<controller::TimedStep>(
+        &ctrl,
+        "_timed_step",
+        "_timed_step($self, q, v, q_d, dq_d, ddq_d, dt, out=None)\n--\n\nBenchmark helper, not API: `step` with the core's step timed.",
+    )?;
     m.add_class::<controller::PdAssist>()?;
     m.add_class::<controller::Dormancy>()?;
     m.add_class::<controller::Network>()?;
     m.add_class::<sim::Robot>()?;
     m.add_class::<sim::Simulator>()?;
+    fastcall::install::<sim::SimStep>(&py.get_type::<sim::Simulator>(), "step", sim::SIM_STEP_DOC)?;
     m.add_class::<sim::Scenario>()?;
     m.add_class::<sim::Run>()?;
     m.add_function(wrap_pyfunction!(controller::fit, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_rebuild, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_bench_step, m)?)?;
+    m.add_function(wrap_pyfunction!(controller::_bench_step_each, m)?)?;
+    m.add_function(wrap_pyfunction!(controller::_bench_timer, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::_bench_run, m)?)?;
     m.add_function(wrap_pyfunction!(sim::scenarios, m)?)?;

@@ -18,6 +18,8 @@ use crate::blob;
 use crate::controller::Controller;
 use crate::convert::{from_toml, positive, to_toml, value_error, vec3};
 use crate::core::AnyController;
+use crate::fastcall::{FastMethod, Signature};
+use pyo3::sync::PyOnceLock;
 
 /// Magic of `Simulator.to_bytes` (version 1 of the envelope; the snapshot has its own).
 const SIM_MAGIC: &[u8] = b"OMRSIM1";
@@ -227,12 +229,6 @@ impl Simulator {
         let q = q.map(|o| vec3(o, "q")).transpose()?.unwrap_or([0.0; 3]);
         let v = v.map(|o| vec3(o, "v")).transpose()?.unwrap_or([0.0; 3]);
         self.plant.reset(&Vector3::from(q), &Vector3::from(v)).map_err(sim_error)
-    }
-
-    /// One physics step with the body wrench `tau` = [Fx, Fy, Mz] (N, N, N m, body frame).
-    fn step(&mut self, tau: &Bound<'_, PyAny>) -> PyResult<()> {
-        let tau = vec3(tau, "tau")?;
-        self.plant.step_wrench(&Vector3::from(tau)).map_err(sim_error)
     }
 
     /// Pose [x, y, phi], world frame (m, m, rad).
@@ -777,4 +773,36 @@ pub(crate) fn _bench_run(
         std::hint::black_box(run);
         Ok(start.elapsed().as_secs_f64())
     })
+}
+
+/// `Simulator.step`'s docstring, text signature first (see [`crate::controller::STEP_DOC`]).
+pub(crate) const SIM_STEP_DOC: &str = "step($self, tau)\n--\n\n\
+One physics step with the body wrench `tau` = [Fx, Fy, Mz] (N, N, N m, body frame); a
+wrong shape or a non-finite value raises `ValueError` naming `tau` and changes nothing.";
+
+impl Simulator {
+    fn step(&mut self, tau: &Bound<'_, PyAny>) -> PyResult<()> {
+        let tau = vec3(tau, "tau")?;
+        self.plant.step_wrench(&Vector3::from(tau)).map_err(sim_error)
+    }
+}
+
+static SIM_STEP_SIGNATURE: Signature =
+    Signature { qualname: "Simulator.step", params: &["tau"], required: 1, interned: PyOnceLock::new() };
+
+/// `Simulator.step` with the fastcall convention (see [`crate::fastcall`]).
+pub(crate) struct SimStep;
+
+impl FastMethod for SimStep {
+    fn signature() -> &'static Signature {
+        &SIM_STEP_SIGNATURE
+    }
+    fn call<'py>(slf: &Bound<'py, PyAny>, a: &crate::fastcall::Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>> {
+        let Some(tau) = &a[0] else {
+            // `Signature::bind` has refused a call without it.
+            return Err(pyo3::exceptions::PyTypeError::new_err("Simulator.step(): missing tau"));
+        };
+        slf.cast::<Simulator>()?.try_borrow_mut()?.step(tau)?;
+        Ok(slf.py().None().into_bound(slf.py()))
+    }
 }
