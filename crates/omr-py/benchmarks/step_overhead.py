@@ -52,7 +52,7 @@ def main(argv=None):
     out = np.empty(3)
 
     names = ("py", "out", "kwout", "kwall", "tup", "rust", "each", "timed", "floor",
-             "pyo3", "pyo3_out", "sig", "read", "read_dt", "no_output", "fast_floor")
+             "pyo3", "pyo3_out", "sig", "read", "read_dt", "fast_floor")
     ctrls = {name: omr.Controller(neurons=k, pd=None, dormancy=None, **GAINS) for name in names}
     ref = NumpyLaw(ctrls["py"].centers, ctrls["py"].widths, np.zeros((k, 3)), w_max=np.inf, **GAINS)
 
@@ -111,9 +111,9 @@ def main(argv=None):
     fns = {"rust": rust, "py": loop6(c["py"].step), "out": loop7(c["out"].step), "kwout": python_kwout,
            "kwall": python_kwall, "tup": python_tuples,
            "pyo3": loop6(c["pyo3"]._step_pyo3), "pyo3_out": loop7(c["pyo3_out"]._step_pyo3),
-           "floor": loop7(c["floor"]._noop), "sig": loop7(c["sig"]._noop_sig), "read": loop7(c["read"]._read),
-           "read_dt": loop7(c["read_dt"]._read_dt), "no_output": loop7(c["no_output"]._no_output),
-           "fast_floor": loop7(c["fast_floor"]._noop_fast),
+           "floor": loop7(c["floor"]._noop), "sig": loop7(c["sig"]._noop_sig),
+           "fast_floor": loop7(c["fast_floor"]._noop_fast), "read": loop7(c["read"]._read_fast),
+           "read_dt": loop7(c["read_dt"]._read_dt_fast),
            "each": rust_each, "timed": python_timed, "loop": empty_loop, "numpy": numpy_law}
     n = {name: 20_000 for name in fns}
     n["rust"], n["each"], n["numpy"] = 100_000, 100_000, 500
@@ -148,14 +148,14 @@ def main(argv=None):
     print("-- the same body through a pyo3-generated method (tuple + dict per call)")
     row("_step_pyo3, numpy arrays, new array out", t["pyo3"])
     row("_step_pyo3, numpy arrays, out (7th positional)", t["pyo3_out"])
-    print("-- decomposition (7 arguments, out given; cumulative)")
+    print("-- decomposition (7 arguments, out given; the fastcall rows cumulative)")
+    row("bare Python for-loop iteration", t["loop"], over=False)
     row("pyo3 _noop(*args, **kwargs)", t["floor"], over=False)
     row("pyo3 _noop_sig: step's signature, nothing done", t["sig"], over=False)
-    row("pyo3 _read: + the five vectors read and checked", t["read"], over=False)
-    row("pyo3 _read_dt: + dt and out checked", t["read_dt"], over=False)
-    row("pyo3 _no_output: + the step (returns None)", t["no_output"], over=False)
-    row("fastcall _noop_fast: bind + borrow, nothing done", t["fast_floor"], over=False)
-    row("bare Python for-loop iteration", t["loop"], over=False)
+    row("fastcall _noop_fast: the same, bound here, controller borrowed", t["fast_floor"], over=False)
+    row("fastcall _read_fast: + the five vectors read and checked", t["read"], over=False)
+    row("fastcall _read_dt_fast: + dt and out checked, out returned", t["read_dt"], over=False)
+    row("ctrl.step (out): + the step", t["out"], over=False)
     print("-- the step inside the call (Instant around the core's step)")
     row("core step timed, Rust loop (_bench_step_each)", min(rust_each_ns), over=False)
     row("core step timed, inside ctrl._timed_step from Python", min(timed_ns), over=False)

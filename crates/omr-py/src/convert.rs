@@ -65,6 +65,7 @@ struct Numpy {
 }
 
 impl Numpy {
+    #[inline]
     fn get(py: Python<'_>) -> Self {
         static CACHE: PyOnceLock<(Py<PyAny>, Py<PyArrayDescr>)> = PyOnceLock::new();
         let (ndarray, f64) = CACHE.get_or_init(py, || {
@@ -78,6 +79,7 @@ impl Numpy {
 
     /// The fields of `obj` if it is a numpy array (or subclass) of shape (3,) whose
     /// descriptor is numpy's own float64 one, else `None`.
+    #[inline]
     fn exact_f64x3<'a>(self, obj: &'a Bound<'_, PyAny>) -> Option<&'a npyffi::PyArrayObject_fields> {
         // SAFETY: the type check makes `obj` a numpy array, whose object layout starts with
         // `PyArrayObject`; the GIL is held and `obj` is borrowed for the returned lifetime,
@@ -94,6 +96,7 @@ impl Numpy {
 
 /// The fields of `obj` if it is a numpy array of shape (3,) holding native float64, else
 /// `None` (the general path then handles it, with the same results).
+#[inline]
 fn f64x3<'a>(obj: &'a Bound<'_, PyAny>) -> Option<&'a npyffi::PyArrayObject_fields> {
     let py = obj.py();
     let np = Numpy::get(py);
@@ -119,6 +122,7 @@ fn f64x3<'a>(obj: &'a Bound<'_, PyAny>) -> Option<&'a npyffi::PyArrayObject_fiel
 /// and every entry is finite (the common call of `Controller.step`: one lookup of numpy's
 /// pointers, one finiteness test for all); else `None`, and the caller takes [`vec3`] per
 /// argument, which gives the same values or the error naming the argument.
+#[inline]
 pub(crate) fn vectors_fast<const N: usize>(objs: [&Bound<'_, PyAny>; N]) -> Option<[[f64; 3]; N]> {
     let Some(first) = objs.first() else {
         return Some([[0.0; 3]; N]);
@@ -146,6 +150,7 @@ unsafe fn read3(a: &npyffi::PyArrayObject_fields) -> [f64; 3] {
 
 /// `out=`: a writable (3,) float64 array that receives the result (`TypeError` /
 /// `ValueError` naming `out` otherwise; nothing is written then).
+#[inline]
 pub(crate) fn out3<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Out3<'py>> {
     let Some(a) = f64x3(obj) else {
         return Err(type_error("out", "expected a numpy array of shape (3,) and dtype float64 (native byte order)"));
@@ -299,6 +304,7 @@ pub(crate) fn from_toml<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound
 macro_rules! named_args {
     ($($t:ty => $($f:ident $(= $name:literal)?),+;)*) => { $( named_args!(@group $t; $($f $(= $name)?),+); )* };
     (@group $t:ty; $($f:ident $(= $name:literal)?),+) => { $(
+        #[inline]
         pub(crate) fn $f(o: &Bound<'_, PyAny>) -> PyResult<$t> {
             super::extract_named::<$t>(o, named_args!(@name $f $($name)?))
         }
@@ -307,15 +313,19 @@ macro_rules! named_args {
     (@name $f:ident) => { stringify!($f) };
 }
 
+#[inline]
 fn extract_named<T: for<'a, 'py> FromPyObject<'a, 'py>>(o: &Bound<'_, PyAny>, name: &str) -> PyResult<T> {
-    o.extract::<T>().map_err(|e| {
-        let e: PyErr = e.into();
-        if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(o.py()) {
-            value_error(name, format!("out of range ({e})"))
-        } else {
-            type_error(name, format!("expected {}, got {}", python_type::<T>(), type_name(o)))
-        }
-    })
+    o.extract::<T>().map_err(
+        #[cold]
+        |e| {
+            let e: PyErr = e.into();
+            if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(o.py()) {
+                value_error(name, format!("out of range ({e})"))
+            } else {
+                type_error(name, format!("expected {}, got {}", python_type::<T>(), type_name(o)))
+            }
+        },
+    )
 }
 
 /// How the extracted Rust type reads to a Python user.

@@ -5,7 +5,9 @@
 //!
 //! Errors: `ValueError` / `TypeError` whose message starts with the argument's name, and
 //! [`OmrError`] (`omr.OmrError`) for the rest. Nothing here panics on any input; pyo3
-//! turns a panic into `pyo3_runtime.PanicException` rather than unwinding into Python.
+//! turns a panic into `pyo3_runtime.PanicException` rather than unwinding into Python, and
+//! so does the trampoline of the two hand-made fastcall methods (`Controller.step`,
+//! `Simulator.step`, see [`fastcall`]).
 
 use pyo3::prelude::*;
 
@@ -34,16 +36,7 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // The hot methods, with the fastcall convention pyo3 does not use for abi3-py39.
     let ctrl = py.get_type::<controller::Controller>();
     fastcall::install::<controller::Step>(&ctrl, "step", controller::STEP_DOC)?;
-    fastcall::install::<controller::NoopFast>(
-        &ctrl,
-        "_noop_fast",
-        "_noop_fast($self, q, v, q_d, dq_d, ddq_d, dt, out=None)\n--\n\nBenchmark helper, not API: the fast `step`'s floor.",
-    )?;
-    fastcall::install::<controller::TimedStep>(
-        &ctrl,
-        "_timed_step",
-        "_timed_step($self, q, v, q_d, dq_d, ddq_d, dt, out=None)\n--\n\nBenchmark helper, not API: `step` with the core's step timed.",
-    )?;
+    controller::install_bench_methods(&ctrl)?;
     m.add_class::<controller::PdAssist>()?;
     m.add_class::<controller::Dormancy>()?;
     m.add_class::<controller::Network>()?;

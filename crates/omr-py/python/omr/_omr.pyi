@@ -21,6 +21,8 @@ __all__ = [
     "fit",
     "_rebuild",
     "_bench_step",
+    "_bench_step_each",
+    "_bench_timer",
     "_bench_run",
     "simulate",
     "scenarios",
@@ -154,6 +156,9 @@ class Controller:
         out: Optional[_F64Array] = None,
     ) -> _F64Array: ...
     def _noop(self, *_args: Any, **_kwargs: Any) -> None: ...
+    # Further benchmark-only methods with `step`'s signature (_noop_sig, _step_pyo3,
+    # _noop_fast, _read_fast, _read_dt_fast, _timed_step; see benchmarks/step_overhead.py)
+    # are private and left out; stubtest skips private names absent from the stub.
     @property
     def diagnostics(self) -> Dict[str, Any]: ...
     @property
@@ -347,4 +352,8 @@ def _rebuild(cls: Type[_T], kwargs: Dict[str, Any]) -> _T: ...
 def _bench_step(
     ctrl: Controller, q: _ArrayLike, v: _ArrayLike, q_d: _ArrayLike, dq_d: _ArrayLike, ddq_d: _ArrayLike, dt: float, n: int
 ) -> float: ...
+def _bench_step_each(
+    ctrl: Controller, q: _ArrayLike, v: _ArrayLike, q_d: _ArrayLike, dq_d: _ArrayLike, ddq_d: _ArrayLike, dt: float, n: int
+) -> int: ...
+def _bench_timer() -> int: ...
 def _bench_run(name: str, controller: str, seed: int) -> float: ...
