@@ -3,10 +3,18 @@ step alone (omr._omr._bench_step: the same trait call in a Rust loop) and the Nu
 implementation of control-law.md (tests/law_numpy.py), all in one run on the same inputs;
 then the wall time of omr.simulate("paper-fig4") (100 s at 1 kHz, rbf).
 
-    python crates/omr-py/benchmarks/step_overhead.py [--neurons 25] [--repeats 7]
+    python crates/omr-py/benchmarks/step_overhead.py [--neurons 25] [--repeats 15]
 
-Each figure is the best of `--repeats` batches, the variants' batches taken in turn so that
-all see the same load (the machine is shared)."""
+Rows: `step` called every way (positional, `out`, keywords, tuples); the same body behind a
+pyo3-generated method (`_step_pyo3`: how `step` was called before src/fastcall.rs); the
+floors of both calling conventions (`_noop`, `_noop_sig`, `_noop_fast`) and the fastcall
+`step` cut short after reading the vectors (`_read_fast`) and `dt`/`out` (`_read_dt_fast`),
+which decompose the call; the core's step timed alone inside a call from Python
+(`_timed_step`) and in a Rust loop (`_bench_step_each`). All these helpers are
+benchmark-only, not API.
+
+Each figure is the best of `--repeats` batches of 20 000 calls (NumPy: 500), the variants'
+batches taken in turn so that all see the same load (the machine is shared)."""
 
 import argparse
 import os
@@ -116,7 +124,7 @@ def main(argv=None):
            "read_dt": loop7(c["read_dt"]._read_dt_fast),
            "each": rust_each, "timed": python_timed, "loop": empty_loop, "numpy": numpy_law}
     n = {name: 20_000 for name in fns}
-    n["rust"], n["each"], n["numpy"] = 100_000, 100_000, 500
+    n["numpy"] = 500  # every other batch 20 000 calls (the Rust loops too: equal exposure to interruptions)
     t = interleaved(fns, n, a.repeats)
 
     # simulate("paper-fig4") against the same run in Rust alone (omr._omr._bench_run: scenario

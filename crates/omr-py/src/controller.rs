@@ -300,7 +300,7 @@ impl Controller {
 }
 
 /// The five vectors of a step, each checked (shape, finite) with its argument named.
-#[inline]
+#[inline(always)]
 fn step_input(a: [&Bound<'_, PyAny>; 5]) -> PyResult<Input<f64>> {
     if let Some([q, v, q_d, dq_d, ddq_d]) = crate::convert::vectors_fast(a) {
         return Ok(Input { q: q.into(), v: v.into(), q_d: q_d.into(), dq_d: dq_d.into(), ddq_d: ddq_d.into() });
@@ -316,7 +316,7 @@ fn step_input(a: [&Bound<'_, PyAny>; 5]) -> PyResult<Input<f64>> {
 
 /// `step`'s arguments checked, in order: the five vectors, `dt`, then `out` (all before the
 /// controller is touched, so a refusal changes nothing).
-#[inline]
+#[inline(always)]
 fn step_args<'py>(
     a: [&Bound<'py, PyAny>; 5],
     dt: &Bound<'py, PyAny>,
@@ -349,7 +349,7 @@ call. Every parameter may be given by keyword. A wrong shape, a non-finite value
 impl Controller {
     /// `step`'s work once the arguments are bound (shared by the fastcall method and the
     /// pyo3-generated benchmark twin `_step_pyo3`).
-    #[inline]
+    #[inline(always)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -364,7 +364,7 @@ impl Controller {
 
     /// One step of the core on checked inputs; a step the core refuses (overflow) raises
     /// `ValueError` and leaves the state as it was.
-    #[inline]
+    #[inline(always)]
     fn checked_step(&mut self, input: &Input<f64>, dt: f64) -> PyResult<[f64; 3]> {
         let o = self.core.step(input, dt);
         if o.faults.is_rejected() {

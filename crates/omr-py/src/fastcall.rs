@@ -72,6 +72,7 @@ impl Signature {
     /// `args` points to `nargs` + `len(kwnames)` valid objects (or is null when there are
     /// none), `kwnames` is a tuple of str or null, all borrowed for `'a` (CPython's
     /// guarantee to a `METH_FASTCALL | METH_KEYWORDS` function during the call).
+    #[inline(always)]
     pub(crate) unsafe fn bind<'a, 'py>(
         &self,
         py: Python<'py>,
