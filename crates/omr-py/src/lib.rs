@@ -7,7 +7,7 @@
 //! [`OmrError`] (`omr.OmrError`) for the rest. Nothing here panics on any input; pyo3
 //! turns a panic into `pyo3_runtime.PanicException` rather than unwinding into Python, and
 //! so does the trampoline of the two hand-made fastcall methods (`Controller.step`,
-//! `Simulator.step`, see [`fastcall`]).
+//! `Simulator.step`, see `src/fastcall.rs`).
 
 use pyo3::prelude::*;
 
