@@ -7,6 +7,7 @@ use rapier2d_f64::prelude::{
     MotorModel, PhysicsWorld, Pose, RigidBodyBuilder, RigidBodyHandle, Vector,
 };
 use serde::{Deserialize, Serialize};
+use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use crate::disturbance::{Action, Disturbance, DisturbanceState, Event, WheelFault, derate_scale, total_wrench};
 use crate::error::{SimError, finite, positive};
@@ -380,7 +381,9 @@ impl Plant {
     /// A plant from [`Plant::snapshot`]'s bytes. Refused ([`SimError::Snapshot`]) if the
     /// bytes are not a snapshot of this version, are truncated, or describe a plant that
     /// [`Plant::new`] could not have built (the robot and options are validated again, and
-    /// every index the plant uses is checked).
+    /// every index the plant uses is checked), or hold a physics world that cannot take a
+    /// step (a trial step of a second copy, rapier's panics caught). A panic inside rapier
+    /// in a later step becomes [`SimError::Diverged`] rather than unwinding.
     pub fn from_snapshot(bytes: &[u8]) -> Result<Self, SimError> {
         let bad = |m: String| SimError::Snapshot(m);
         let (version, body) = bytes.split_at_checked(4).ok_or_else(|| bad("truncated".into()))?;
@@ -408,6 +411,20 @@ impl Plant {
             && p.sensors.consistent(n);
         if !ok {
             return Err(bad("inconsistent plant state".into()));
+        }
+        // rapier does not validate the world it deserializes (its arenas, islands, shapes),
+        // and a structurally valid but inconsistent one panics inside rapier or parry on the
+        // first step (tests/regression_snapshot_panic.rs found dozens among single-byte
+        // corruptions). Checking all of rapier's invariants here is not possible from
+        // outside, so a second copy takes one trial step, panics caught: a world that
+        // cannot step is refused. A diverged plant is not stepped (it refuses to step).
+        if !p.diverged {
+            let mut probe: Self = ciborium::from_reader(body).map_err(|e| bad(e.to_string()))?;
+            probe.layout.core = p.layout.core;
+            let trial = catch_unwind(AssertUnwindSafe(|| probe.advance_unguarded(&[0.0; MAX_WHEELS], 1.0)));
+            if trial.is_err() {
+                return Err(bad("inconsistent physics world (a trial step panicked in rapier)".into()));
+            }
         }
         Ok(p)
     }
@@ -827,6 +844,21 @@ impl Plant {
         if self.diverged {
             return Err(SimError::Diverged { t: self.state.t });
         }
+        // The one place rapier's code runs on a world that may come from a snapshot:
+        // `from_snapshot`'s trial step catches what shows at once, and a panic that shows
+        // later becomes this error instead of unwinding into the caller (a Python
+        // extension, a long campaign). The world may be half-stepped, so the plant counts as
+        // diverged until `reset` rebuilds it.
+        match catch_unwind(AssertUnwindSafe(|| self.advance_unguarded(cmd, scale))) {
+            Ok(r) => r,
+            Err(_) => {
+                self.diverged = true;
+                Err(SimError::Diverged { t: self.state.t })
+            }
+        }
+    }
+
+    fn advance_unguarded(&mut self, cmd: &[f64; MAX_WHEELS], scale: f64) -> Result<(), SimError> {
         let dt = self.opts.dt;
         let k = self.step;
         self.apply_due_events(k as f64 * dt);

@@ -106,9 +106,8 @@ fn bad_bytes_are_refused() {
     v[0] ^= 0xff;
     assert!(refused(&v), "other version");
     assert!(refused(&[1, 0, 0, 0, 0xa0]), "an empty CBOR map");
-    // Single-byte corruptions are refused or decode without a panic. (Stepping such a
-    // plant can still panic inside rapier, whose world is not validated: the binding's
-    // CRC envelope refuses corrupted bytes before they get here.)
+    // Single-byte corruptions are refused or decode without a panic (and stepping what
+    // decodes does not panic either: tests/regression_snapshot_panic.rs).
     for i in (4..good.len()).step_by(97) {
         let mut v = good.clone();
         v[i] = v[i].wrapping_add(0x5b);
