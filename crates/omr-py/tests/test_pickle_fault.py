@@ -7,6 +7,7 @@ import pickle
 import numpy as np
 
 import omr
+from test_pickle_sim import trace  # the same wrench schedule and observables
 
 FAULT = """
 name = "reported-fault"
@@ -30,20 +31,6 @@ action = { type = "wheel-fault", wheel = 1, fault = "zero-torque"DETECTED }
 def simulator(detected_after):
     extra = "" if detected_after is None else f", detected_after = {detected_after}"
     return omr.Scenario(FAULT.replace("DETECTED", extra)).simulator(seed=3)
-
-
-def wrench(k, dt=0.001):
-    t = k * dt
-    return np.array([60.0 + 20.0 * np.sin(2 * t), 30.0 * np.cos(3 * t), 5.0 * np.sin(t)])
-
-
-def trace(sim, start, steps):
-    rows = []
-    for k in range(start, start + steps):
-        sim.step(wrench(k))
-        mq, mv = sim.measurement
-        rows.append(np.concatenate([sim.q, sim.v, mq, mv, [sim.t, sim.kinetic_energy]]))
-    return np.array(rows)
 
 
 def test_a_pending_report_survives_pickling():
