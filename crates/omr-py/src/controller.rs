@@ -276,6 +276,8 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Part {
 pub(crate) struct Controller {
     pub(crate) core: Box<dyn AnyController>,
     last: Out,
+    /// The arrays `step` returns its wrench in, reused when free.
+    results: Results,
     /// Number of neurons K (fixed for the object's life, like `dtype`).
     #[pyo3(get)]
     neurons: usize,
@@ -295,7 +297,7 @@ impl Controller {
     pub(crate) fn from_core(core: Box<dyn AnyController>) -> Self {
         let last = Out { w_norm: frobenius(&core.weights()), awake: core.awake(), ..Out::default() };
         let (neurons, dtype) = (core.neurons(), core.dtype().name());
-        Self { core, last, neurons, dtype }
+        Self { core, last, results: Results::default(), neurons, dtype }
     }
 }
 
@@ -336,14 +338,55 @@ fn give<'py>(py: Python<'py>, out: Option<crate::convert::Out3<'py>>, tau: &[f64
     }
 }
 
+/// The (3,) arrays `Controller.step` returns its wrench in when no `out` is given.
+///
+/// A new numpy array and its deallocation cost about 70 ns, most of a call's budget
+/// (BENCHMARKS.md, "Fastcall `Controller.step`"). An array that only this object references
+/// (reference count 1: the caller has dropped what an earlier call returned) can be seen by
+/// no one, so filling it again is indistinguishable from allocating a new one -- the trick
+/// CPython's `zip` and `enumerate` play with their result tuples -- provided it is still a
+/// writable (3,) float64 array (a caller may have changed its flags, shape or dtype in
+/// place before dropping it; such an array is simply replaced). Two slots cover
+/// `tau = ctrl.step(...)` in a loop, where the previous result is still bound while the
+/// next call runs.
+#[derive(Debug, Default)]
+struct Results {
+    slots: [Option<Py<PyArray1<f64>>>; 2],
+    /// The slot a new array goes into when neither is free.
+    next: usize,
+}
+
+impl Results {
+    #[inline(always)]
+    fn give<'py>(&mut self, py: Python<'py>, tau: &[f64; 3]) -> Bound<'py, PyAny> {
+        for a in self.slots.iter().flatten() {
+            // SAFETY: a live object (the slot holds a reference), GIL held.
+            if unsafe { pyo3::ffi::Py_REFCNT(a.as_ptr()) } == 1
+                && let Ok(out) = crate::convert::out3(a.bind(py).as_any())
+            {
+                return out.write(tau);
+            }
+        }
+        let a = PyArray1::from_slice(py, tau);
+        // The array this replaces is released through `Bound` (a direct decref): `step`
+        // runs in the fastcall trampoline, where pyo3 does not count the thread as attached
+        // and would queue a dropped `Py` for later instead.
+        if let Some(old) = self.slots[self.next].replace(a.clone().unbind()) {
+            drop(old.into_bound(py));
+        }
+        self.next = (self.next + 1) % self.slots.len();
+        a.into_any()
+    }
+}
+
 /// `Controller.step`'s docstring; its first line is the text signature `inspect.signature`
 /// and stubtest read (the method is made by [`fastcall::install`], not by pyo3).
 pub(crate) const STEP_DOC: &str = "step($self, q, v, q_d, dq_d, ddq_d, dt, out=None)\n--\n\n\
 One control step over `dt` seconds (control-law.md): measured pose `q` (world) and body
 velocity `v`, reference `q_d`, `dq_d`, `ddq_d` (world). Returns the body wrench
-`[Fx, Fy, Mz]` as a (3,) float64 array: a new one, or `out` (a writable (3,) float64
-array, positional or keyword) filled and returned, which saves allocating an array per
-call. Every parameter may be given by keyword. A wrong shape, a non-finite value or
+`[Fx, Fy, Mz]` as a (3,) float64 array: one no one else holds (an array an earlier
+call returned and every holder has since dropped may be filled again), or `out` (a
+writable (3,) float64 array, positional or keyword) filled and returned. Every parameter may be given by keyword. A wrong shape, a non-finite value or
 `dt <= 0` raises `ValueError` naming the argument and changes nothing (`out` included).";
 
 impl Controller {
@@ -359,7 +402,10 @@ impl Controller {
     ) -> PyResult<Bound<'py, PyAny>> {
         let (input, dt, out) = step_args(vectors, dt, out)?;
         let tau = self.checked_step(&input, dt)?;
-        Ok(give(py, out, &tau))
+        Ok(match out {
+            Some(out) => out.write(&tau),
+            None => self.results.give(py, &tau),
+        })
     }
 
     /// One step of the core on checked inputs; a step the core refuses (overflow) raises
@@ -767,7 +813,13 @@ impl Controller {
     }
 
     fn __copy__(&self) -> Self {
-        Self { core: self.core.clone_box(), last: self.last, neurons: self.neurons, dtype: self.dtype }
+        Self {
+            core: self.core.clone_box(),
+            last: self.last,
+            results: Results::default(),
+            neurons: self.neurons,
+            dtype: self.dtype,
+        }
     }
 
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {

@@ -164,6 +164,9 @@ pub(crate) trait FastMethod {
     fn signature() -> &'static Signature;
     /// The method's body: `slf` is the object it was called on (any type: the method
     /// descriptor has checked it is an instance of the class), `args` the bound arguments.
+    /// The trampoline's token comes from `Python::assume_attached`, which does not count
+    /// the thread as attached: a `Py<T>` dropped here is queued by pyo3 for a later decref,
+    /// so a body releases references through `Bound` (`py_obj.into_bound(py)`) instead.
     fn call<'py>(slf: &Bound<'py, PyAny>, args: &Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>>;
 }
 
