@@ -1,7 +1,8 @@
 //! What MCAP logging costs: wall time of the same run without a log, with the 100 Hz log
 //! (encoded and written on the logger's thread, and all in the simulation's thread) and
 //! with the full-rate log, the modes alternated in one process, the fastest of the repeats
-//! per mode; the CPU time of the simulation's thread (the fastest repeat: what bounds the
+//! per mode, and the median over the repeats of each repeat's wall over the unlogged run's
+//! wall in the same repeat (robust to the machine's slow spells); the CPU time of the simulation's thread (the fastest repeat: what bounds the
 //! wall time when the writer thread has a core of its own) and of the whole process (all
 //! threads, mean of the repeats: the logging's total cost); and the log's size per
 //! simulated minute. The figures of BENCHMARKS.md "MCAP log".
@@ -61,6 +62,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("log full rate, writer thread", Some(&full)),
     ];
     let mut walls = vec![f64::INFINITY; modes.len()];
+    // Each repeat's wall per mode: the ratio to the unlogged run of the same repeat (seconds
+    // apart) cancels the machine's slower and faster spells that the fastest-of figures
+    // do not.
+    let mut round_walls = vec![Vec::with_capacity(repeats); modes.len()];
     let mut cpus = vec![0.0; modes.len()];
     let mut sim_cpus = vec![f64::INFINITY; modes.len()];
     let mut sizes = vec![0u64; modes.len()];
@@ -80,7 +85,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     r
                 }
             };
-            walls[i] = walls[i].min(t0.elapsed().as_secs_f64());
+            let wall = t0.elapsed().as_secs_f64();
+            walls[i] = walls[i].min(wall);
+            round_walls[i].push(wall);
             if let (Some(a), Some(b)) = (s0, thread_cpu_time()) {
                 sim_cpus[i] = sim_cpus[i].min(b - a);
             }
@@ -92,12 +99,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!("{name} with {controller}, {seconds} s simulated, {repeats} alternated repeats");
     println!(
-        "(wall and the simulation's thread's CPU: the fastest repeat; process CPU: all threads, mean per run, 10 ms ticks)\n"
+        "(wall and the simulation's thread's CPU: the fastest repeat; median paired: of each repeat's wall over the unlogged run's of the same repeat; process CPU: all threads, mean per run, 10 ms ticks)\n"
     );
     println!(
-        "| mode | wall | overhead | simulation thread CPU | overhead | process CPU | overhead | log size | per simulated minute |"
+        "| mode | wall | overhead | median paired overhead | simulation thread CPU | overhead | process CPU | overhead | log size | per simulated minute |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for (i, (label, log_opts)) in modes.iter().enumerate() {
         let (size, per_min) = match log_opts {
             None => ("-".to_string(), "-".to_string()),
@@ -106,10 +113,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 format!("{:.2} MB", sizes[i] as f64 / 1e6 * 60.0 / seconds),
             ),
         };
+        let mut paired: Vec<f64> = round_walls[i].iter().zip(&round_walls[0]).map(|(w, w0)| w / w0).collect();
+        paired.sort_by(f64::total_cmp);
+        let median = paired[paired.len() / 2];
         println!(
-            "| {label} | {:.3} s | {:+.1} % | {:.3} s | {:+.1} % | {:.3} s | {:+.1} % | {size} | {per_min} |",
+            "| {label} | {:.3} s | {:+.1} % | {:+.1} % | {:.3} s | {:+.1} % | {:.3} s | {:+.1} % | {size} | {per_min} |",
             walls[i],
             100.0 * (walls[i] / walls[0] - 1.0),
+            100.0 * (median - 1.0),
             sim_cpus[i],
             100.0 * (sim_cpus[i] / sim_cpus[0] - 1.0),
             cpus[i],
