@@ -72,9 +72,9 @@ pub struct LogOptions {
     pub rate: f64,
     /// Longest simulated time between two writes to the file, s (default 1; in (0, 1]).
     pub flush_every: f64,
-    /// zstd level of the chunks (default 1, the fastest; 1 to 19). With level 3 the 100 Hz
-    /// log of paper-fig4 cost 53 % of the run's wall time against 46 % with level 1, for a
-    /// file 8 % smaller (BENCHMARKS.md "MCAP log").
+    /// zstd level of the chunks (default 1, the fastest; 1 to 19). zstd is about half of
+    /// the logging's CPU at level 1; level 3 made the file 8 % smaller for about 15 % more
+    /// logging cost (measured with the earlier serde encoder; BENCHMARKS.md "MCAP log").
     pub compression_level: u32,
     /// Encode (JSON) and write (zstd chunks) on a thread of the logger's own, fed at every
     /// flush through a bounded channel (default true). With a core to spare this takes most
