@@ -920,11 +920,11 @@ fn describe(a: &Action) -> String {
     }
 }
 
+/// A fault as `/log`'s event lines name it: `/wheels`' name, "none" said as a repair.
 fn fault_name(f: WheelFault) -> &'static str {
     match f {
         WheelFault::None => "none (repaired)",
-        WheelFault::ZeroTorque => "zero-torque",
-        WheelFault::Stuck => "stuck",
+        other => fault_str(other),
     }
 }
 
@@ -969,11 +969,9 @@ fn round_sig(x: f64) -> f64 {
     let Some((m, e)) = json::decimal(x.abs()) else {
         return x;
     };
-    // m and the power are exact: one rounding, to the double nearest the decimal.
-    let k = DIGITS - 1 - e;
-    let p = 10f64.powi(k.abs());
-    let r = if k >= 0 { f64::from(m) / p } else { f64::from(m) * p };
-    r.copysign(x)
+    // m and the power are exact: one rounding, to the double nearest the decimal. `decimal`
+    // found the scaling by 10^(DIGITS - 1 - e) in the table, so its inverse is there too.
+    json::scale(f64::from(m), e - (DIGITS - 1)).map_or(x, |r| r.copysign(x))
 }
 
 /// A logged number: serialized rounded to [`DIGITS`] significant digits ([`round_sig`]),

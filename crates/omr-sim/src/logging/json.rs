@@ -22,7 +22,7 @@ const HIGH: f64 = 1e9;
 const _: () = assert!(DIGITS == 9, "LOW and HIGH are 10^(DIGITS - 1) and 10^DIGITS");
 
 /// `a * 10^k` with one rounding (an exact power, multiplied or divided), `None` for |k| > 22.
-fn scale(a: f64, k: i32) -> Option<f64> {
+pub(super) fn scale(a: f64, k: i32) -> Option<f64> {
     let p = *POW10.get(k.unsigned_abs() as usize)?;
     Some(if k >= 0 { a * p } else { a / p })
 }
@@ -70,8 +70,8 @@ pub(super) fn sig(out: &mut Vec<u8>, x: f64) {
         return;
     }
     let Some((m, e)) = decimal(x.abs()) else {
-        // Out of the table's range (rare): the rounded double, shortest digits.
-        return exact(out, super::round_sig(x));
+        // Out of the table's range (rare): left as it is, as `round_sig` leaves it.
+        return exact(out, x);
     };
     if x < 0.0 {
         out.push(b'-');
