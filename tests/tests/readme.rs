@@ -154,3 +154,146 @@ fn readme_main_command_outputs_picture_and_foxglove_paths_are_real() {
     }
     assert!(paths >= 3, "the README gives at least a few plot paths, found {paths}");
 }
+
+/// The files of the workspace a citation of the contract can sit in (sources, stubs, docs),
+/// outside build output and the vendored fuzz corpus.
+fn cited_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if path.is_dir() {
+            if !matches!(name.as_str(), "target" | ".git" | "corpus" | "artifacts") && !name.starts_with('.') {
+                cited_files(&path, out);
+            }
+        } else if [".rs", ".py", ".pyi", ".md", ".toml"].iter().any(|ext| name.ends_with(ext)) {
+            out.push(path);
+        }
+    }
+}
+
+/// The step numbers a citation such as "control-law.md, steps 1-13" or "control-law.md
+/// step 12" names, read from the text right after the file name (none if it names no step).
+fn cited_steps(after: &str) -> Vec<u32> {
+    let rest = after.trim_start_matches([',', ' ', '(']);
+    let Some(rest) = rest.strip_prefix("steps").or_else(|| rest.strip_prefix("step")) else {
+        return Vec::new();
+    };
+    let spec: String =
+        rest.trim_start().chars().take_while(|c| c.is_ascii_digit() || *c == '-' || *c == ',' || *c == ' ').collect();
+    let mut steps = Vec::new();
+    for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let mut ends = part.split('-').map(|n| n.trim().parse::<u32>());
+        match (ends.next(), ends.next()) {
+            (Some(Ok(a)), Some(Ok(b))) => steps.extend(a..=b),
+            (Some(Ok(a)), None) => steps.push(a),
+            _ => {}
+        }
+    }
+    steps
+}
+
+#[test]
+fn control_law_contract_is_in_the_repository_and_every_citation_names_a_step_it_has() {
+    let law = read("docs/control-law.md");
+    // The numbered list of "The step, in order": 1., 2., ... with no gap.
+    let section = law.split("## The step, in order").nth(1).expect("control-law.md has its step list");
+    let section = section.split("\n## ").next().unwrap_or(section);
+    let numbers: Vec<u32> =
+        section.lines().filter_map(|l| l.split_once(". **").and_then(|(n, _)| n.trim().parse().ok())).collect();
+    assert_eq!(numbers, (1..=13).collect::<Vec<_>>(), "control-law.md numbers its steps 1..13 in order");
+
+    let mut files = Vec::new();
+    for dir in ["crates", "tests", "benches", "docs", "scripts"] {
+        cited_files(&root().join(dir), &mut files);
+    }
+    files.extend(["README.md", "BENCHMARKS.md"].map(|f| root().join(f)));
+    let mut citations = 0;
+    for file in &files {
+        let Ok(text) = std::fs::read_to_string(file) else { continue };
+        for (at, _) in text.match_indices("control-law.md") {
+            let after: String = text[at + "control-law.md".len()..].chars().take(40).collect();
+            for step in cited_steps(&after) {
+                citations += 1;
+                assert!(
+                    numbers.contains(&step),
+                    "{} cites control-law.md step {step}, which docs/control-law.md does not have",
+                    file.display()
+                );
+            }
+        }
+    }
+    assert!(citations >= 5, "the code cites the contract's steps (found {citations} step citations)");
+
+    // The flags the page names are omr-core's.
+    let faults = read("crates/omr-core/src/faults.rs");
+    for flag in ["REJECTED", "DT_ABOVE_MAX", "ADAPTATION_HELD", "PRIOR_RESET", "SATURATED", "ANTI_WINDUP"] {
+        assert!(law.contains(&format!("`{flag}`")), "control-law.md names {flag}");
+        assert!(
+            faults.contains(&format!("const {flag}")),
+            "omr-core's Faults has the {flag} that control-law.md names"
+        );
+    }
+}
+
+/// BENCHMARKS.md's "Current figures" table: key -> (value, command, measured).
+fn current_figures() -> Vec<(String, String, String, String)> {
+    let bench = read("BENCHMARKS.md");
+    let section = bench.split("## Current figures").nth(1).expect("BENCHMARKS.md opens with its current figures");
+    let section = section.split("\n## ").next().unwrap_or(section);
+    section
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .map(|l| {
+            let cells: Vec<&str> = l.trim().trim_matches('|').split(" | ").map(str::trim).collect();
+            assert_eq!(cells.len(), 6, "a current-figures row has six cells: {l}");
+            (cells[0].trim_matches('`').to_owned(), cells[2].to_owned(), cells[3].to_owned(), cells[4].to_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn every_quoted_benchmark_figure_is_its_current_figures_cell() {
+    let figures = current_figures();
+    assert!(figures.len() >= 10, "BENCHMARKS.md's current-figures table has its rows ({})", figures.len());
+    for (i, (key, value, command, measured)) in figures.iter().enumerate() {
+        assert!(figures[..i].iter().all(|f| &f.0 != key), "current-figures key {key} appears twice");
+        assert!(!value.is_empty(), "{key} has a value");
+        assert!(command.starts_with('`') && command.ends_with('`'), "{key} names the command that measures it");
+        let date = measured.split(',').next().unwrap_or("");
+        let is_date = date.len() == 10
+            && date.char_indices().all(|(i, c)| if i == 4 || i == 7 { c == '-' } else { c.is_ascii_digit() });
+        assert!(is_date, "{key} gives the date it was measured (YYYY-MM-DD), not {measured:?}");
+    }
+
+    let mut pages: Vec<PathBuf> = ["README.md", "docs/results.md"].iter().map(|p| root().join(p)).collect();
+    for dir in ["docs/results", "crates"] {
+        let mut found = Vec::new();
+        cited_files(&root().join(dir), &mut found);
+        pages.extend(found.into_iter().filter(|p| p.extension().is_some_and(|e| e == "md")));
+    }
+    let mut quotes = 0;
+    for page in &pages {
+        let text = std::fs::read_to_string(page).unwrap_or_else(|e| panic!("read {}: {e}", page.display()));
+        for (at, _) in text.match_indices("<!-- bench:") {
+            let rest = &text[at + "<!-- bench:".len()..];
+            let (key, rest) = rest.split_once(" -->").expect("a bench marker closes with ` -->`");
+            let (quoted, _) = rest.split_once("<!-- /bench -->").expect("a quoted figure ends with <!-- /bench -->");
+            let quoted = quoted.split_whitespace().collect::<Vec<_>>().join(" ");
+            let Some((_, value, _, _)) = figures.iter().find(|f| f.0 == key) else {
+                panic!(
+                    "{} quotes benchmark figure {key:?}, which BENCHMARKS.md's current figures do not have",
+                    page.display()
+                )
+            };
+            assert_eq!(
+                &quoted,
+                value,
+                "{} quotes {key} as {quoted:?}; BENCHMARKS.md's current figure is {value:?}",
+                page.display()
+            );
+            quotes += 1;
+        }
+    }
+    assert!(quotes >= 15, "the README and results quote the current figures through markers (found {quotes})");
+}
