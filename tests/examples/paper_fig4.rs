@@ -85,5 +85,5 @@ fn main() {
     }
     println!("\neq. 31 = zeta W_max^2 / 4 / (D_qmin + Kd_min) with W_max = max ||W||_F of the run;");
     println!("eq. 34 adds eps_N + d_B to the numerator. Eq. 31 assumes continuous time, the discontinuous");
-    println!("robust term (delta = 0) and an approximation error below eps_N: see tests/tests/closed_loop.rs.");
+    println!("robust term (delta = 0) and an approximation error below eps_N: see tests/tests/it/closed_loop.rs.");
 }

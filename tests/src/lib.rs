@@ -1,5 +1,5 @@
 //! Workspace-level test support: an independent plant, reference trajectories, a bounded
-//! random disturbance and a closed-loop runner, shared by `tests/closed_loop.rs` and the
+//! random disturbance and a closed-loop runner, shared by `tests/it/closed_loop.rs` and the
 //! `paper_fig4` example.
 //!
 //! Nothing here uses omr-core beyond `Controller::step` and the public getters: the

@@ -1,6 +1,6 @@
 //! NN-A for the test plant: inverse-dynamics samples of `PlantParams::walker()` along the
 //! regime of eq. 35, fitted once with `omr_core::fit::fit` and shared by the tests that
-//! start a controller from a prior (`tests/pretrained.rs`, `tests/regression_prior_dormancy.rs`).
+//! start a controller from a prior (`tests/it/pretrained.rs`, `tests/it/regression_prior_dormancy.rs`).
 //!
 //! The samples: `X = [dv, v, v, q]` with a time `t` uniform over the 100 s period, `q`
 //! within 0.15 m / 0.06 rad of `q_d(t)`, `v` within (0.1, 0.1, 0.05) of the reference

@@ -102,14 +102,14 @@ impl<T: Real> Default for Divergence<T> {
 /// pinned the far mask of rule 1 is off for every awake row (the pinned ones need every
 /// activation; unpinned rows still fall asleep by rule 2). Why: an offline fit is a joint
 /// least-squares solution with large weights of both signs on overlapping neurons
-/// (`||W_A||_F = 264` for the 25-neuron fit of `tests/pretrained.rs`), so a neuron at
+/// (`||W_A||_F = 264` for the 25-neuron fit of `tests/it/pretrained.rs`), so a neuron at
 /// activation 0.2 can carry tens of newtons of it; masking it changes the function that was
 /// fitted, and re-placing it throws its weights away. Measured before the pinning
 /// (`Config::improved()` from that fit, eq. 35, 100 s, RMS / max after 20 s): 2.35 / 14.4 mm
 /// with these defaults against 0.36 / 0.97 mm with dormancy off; with novelty off still
 /// 2.02 mm (the far mask alone), with `activation_threshold` 0.1 0.36 mm; novelty re-placed
 /// two fitted neurons in the first 0.6 s. Pinned, the run is bit-identical to dormancy off
-/// (`tests/tests/regression_prior_dormancy.rs`). A controller from
+/// (`tests/tests/it/regression_prior_dormancy.rs`). A controller from
 /// [`Controller::new`](crate::Controller::new) (zero weights) pins nothing.
 ///
 /// The weight bound `w_max` (step 13) is on the whole `W`, sleeping rows included: when

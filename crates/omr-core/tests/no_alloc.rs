@@ -14,7 +14,7 @@
 //! test so nothing else shares the process's allocator traffic in a way that matters.
 //!
 //! The other half of the proof, a `#![no_std]` binary that links with no allocator at
-//! all, is `tests/firmware` (run by `tests/tests/firmware.rs`).
+//! all, is `tests/firmware` (run by `tests/tests/it/firmware.rs`).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

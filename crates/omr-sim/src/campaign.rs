@@ -2,7 +2,7 @@
 //! built for (Monte Carlo over mass, inertia and friction), and the two measurements the
 //! fault campaign and the drift soak make on a run (recovery after a fault, the trend of a
 //! signal). `docs/results.md` reports them; the tests in `tests/fault_*.rs`,
-//! `tests/monte_carlo.rs` and `tests/drift_soak.rs` and the examples `monte_carlo`,
+//! `tests/it/monte_carlo.rs` and `tests/it/drift_soak.rs` and the examples `monte_carlo`,
 //! `fault_campaign` and `drift_soak` use them.
 
 use rand_core::Rng;

@@ -9,7 +9,7 @@
 //! scratch space on the stack, prints a short summary and exits through the Linux
 //! `exit_group` syscall with a code that is 0 only if every check held (see [`fail`]).
 //!
-//! Built by `tests/tests/firmware.rs` with
+//! Built by `tests/tests/it/firmware.rs` with
 //! `cargo rustc --release --manifest-path tests/firmware/Cargo.toml --bin omr-firmware-check
 //! -- -C link-arg=-nostartfiles -C link-arg=-static`. If anything in omr-core used `alloc`,
 //! the link would fail with "no global memory allocator found".

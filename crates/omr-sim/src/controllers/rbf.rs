@@ -9,7 +9,7 @@
 //! weights wound up: RMS wrench 492 N (the walker's four wheels deliver at most
 //! `4 x 7 N m / 0.0762 m = 367 N` together), 26 % of the steps saturated, `||W||_F` from 457
 //! to 578. Through `step_with_wheels`: 98 N, 21 %, at most 460 (BENCHMARKS.md, "Closed-loop
-//! simulation"); `tests/regression_wheel_fault_windup.rs`. `w_max` stays infinite: the
+//! simulation"); `tests/it/regression_wheel_fault_windup.rs`. `w_max` stays infinite: the
 //! prior alone has `||W_A||_F = 457` (large weights of opposite signs on overlapping
 //! neurons), so a bound derived from the force range (`||W|| <= ||W_A|| + 367`, what one
 //! fully active neuron could add) would sit far above anything the anti-windup lets the

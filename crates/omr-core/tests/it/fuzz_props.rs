@@ -21,7 +21,7 @@
 //! `regression_leak_overflow.rs`, `regression_clock_overflow.rs` and
 //! `regression_weight_bound_rounding.rs`.
 
-mod common;
+use crate::common;
 
 use common::{frobenius, output_bits};
 use omr_core::nalgebra::{SVector, Vector3};

@@ -8,7 +8,7 @@
 //! below `w_max` (the scaling already aims `8 eps` below it), or compare a
 //! recomputed `frobenius2` when the computed norm is within a few ulps of the bound.
 
-mod common;
+use crate::common;
 
 use omr_core::nalgebra::Vector3;
 use omr_core::{Config, Controller, Input};

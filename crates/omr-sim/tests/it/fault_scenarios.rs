@@ -3,7 +3,7 @@
 //! happen: the payload leaves, the wheels slip on the ice, the controllers refuse the NaN
 //! sensor frames, the failed wheel delivers nothing.
 
-mod common;
+use crate::common;
 
 use common::finite_run;
 use omr_sim::{CONTROLLERS, Run, RunOptions, Scenario, Simulation, run};

@@ -13,7 +13,7 @@
 //! |w_prior|))`, `S = || |de| + |lambda e| ||` the size of what `s` is summed from), i.e.
 //! relative to what was added up.
 
-mod common;
+use crate::common;
 
 use common::{RawNet, Rng, f3, frobenius, input_of, norm3 as norm, to_body, to_world};
 use omr_core::nalgebra::{SMatrix, Vector3};

@@ -2,7 +2,7 @@
 //! byte; a write error or a panic on the writer becomes the run's error (naming the
 //! destination), never a lost log; a logger dropped by a failed run still finishes its file.
 
-mod common;
+use crate::common;
 
 use std::io::{self, Cursor, Seek, SeekFrom, Write};
 use std::sync::{Arc, Mutex};

@@ -8,7 +8,7 @@
 //! All tests run in f32 and f64, on a controller that has already adapted (so that
 //! weights and `phi` are non-trivial).
 
-mod common;
+use crate::common;
 
 use common::{RawNet, Rng, frobenius, input_of, output_bits, set_entry, state_bits};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};

@@ -2,7 +2,7 @@
 //! messages up to its last flush all read back with a linear reader that needs neither the
 //! summary nor the end magic: every sample from t = 0 on, without a gap.
 
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

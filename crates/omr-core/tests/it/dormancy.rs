@@ -32,7 +32,7 @@
 //!   dormancy settings keeps every output finite, `||W||_F <= w_max` (when finite,
 //!   computed here) and the id permutation valid.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeSet;
 

@@ -19,7 +19,7 @@
 //! - The dormancy bookkeeping and the anti-windup memory round-trip (awake count, ids,
 //!   the next steps bit-identical); the closed-loop resume is `persistence_resume.rs`.
 
-mod common;
+use crate::common;
 
 use common::{Rng, output_bits, state_bits};
 use omr_core::nalgebra::{SMatrix, SVector};

@@ -10,7 +10,7 @@
 //! - the heading error across the +-pi seam is the short way round, and `wrap_angle`
 //!   returns a value in (-pi, pi] that differs from its argument by a multiple of 2 pi.
 
-mod common;
+use crate::common;
 
 use common::frobenius;
 use omr_core::nalgebra::{Matrix3, SMatrix, SVector, Vector3};

@@ -9,7 +9,7 @@
 //! and from a prior (one with zero rows, so pinning reorders it), with the PD assist, the
 //! divergence monitor and the wheel anti-windup memory in play.
 
-mod common;
+use crate::common;
 
 use common::{Rng, input_of, output_bits, state_bits};
 use omr_core::wheels::WheelLayout;

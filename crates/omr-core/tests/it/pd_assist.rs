@@ -12,7 +12,7 @@
 //! `pd` an absolute `8 eps (|kp e| + |kv de|)` is added, because `1 + cos(x)` near the
 //! end of the fade carries an absolute round-off of an ulp of 1 whatever the `cos`.
 
-mod common;
+use crate::common;
 
 use common::{RawNet, Rng, f3, input_of, norm3 as norm, to_body, to_world};
 use omr_core::nalgebra::Vector3;

@@ -3,7 +3,7 @@
 //! unlogged run's, events in `/log`, full rate, non-finite values, walls, floor patches and
 //! stuck wheels in the messages, and refused options.
 
-mod common;
+use crate::common;
 
 use common::{Log, assert_no_null, read, scratch, stamp, vec3};
 use omr_sim::logging::{LogOptions, McapLogger, TOPICS, run_scenario};

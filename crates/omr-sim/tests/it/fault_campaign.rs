@@ -25,7 +25,7 @@
 //! (measured: at most 1.084 x, under motor saturation, which winds the weights up while the
 //! motors cannot deliver).
 
-mod common;
+use crate::common;
 
 use common::finite_run;
 use omr_sim::campaign::{FAULTS, FaultCase, fault_case, recovery};

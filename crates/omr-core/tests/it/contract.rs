@@ -19,7 +19,7 @@
 //! terms, 3.0e-14 for `tau`, 2.2e-16 for `e`, `de`, `s`, `s_b` and `phi`, 3.8e-15 for
 //! the weights, against the bound 1e-12.
 
-mod common;
+use crate::common;
 
 use common::{Raw, RawNet, Rng, frobenius, input_of};
 use omr_core::nalgebra::{SVector, Vector3};

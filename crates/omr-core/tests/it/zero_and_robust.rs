@@ -13,7 +13,7 @@
 //! up to round-off. Expected values are computed here from the `s_b` that the step
 //! reports (itself checked against an independent computation in contract.rs).
 
-mod common;
+use crate::common;
 
 use common::{Raw, RawNet, Rng, input_of};
 use omr_core::nalgebra::Vector3;

@@ -3,7 +3,7 @@
 //! library's runs), `list`, `show`; exit code 2 with a message naming the scenario, the
 //! file, the field or the option for bad input, and 1 for a failure while running.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Command, Output};

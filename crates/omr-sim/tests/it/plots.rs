@@ -1,7 +1,7 @@
 //! The plots: four PNGs of the requested size that decode, with the drawn lines in them;
 //! refusals for a run without samples and for bad sizes.
 
-mod common;
+use crate::common;
 
 use omr_sim::plots::{PLOTS, PlotOptions, write_plots};
 use omr_sim::{RunOptions, Scenario, run};

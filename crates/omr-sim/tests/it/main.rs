@@ -1,0 +1,42 @@
+//! omr-sim's integration tests in one binary, a module per behaviour: one link of rapier
+//! instead of one per file. Kept apart: `allocations.rs` (its counting `#[global_allocator]`
+//! is process-wide) and `regression_snapshot_panic.rs` (it swaps the process's panic hook).
+
+mod common;
+
+mod bad_input;
+#[cfg(feature = "cli")]
+mod cli;
+mod closed_loop;
+mod coasting;
+mod controllers;
+mod derate_and_ground;
+mod determinism;
+mod disturbances;
+mod energy;
+mod fault_campaign;
+mod fault_scenarios;
+mod faults;
+mod ideal_wheels;
+#[cfg(feature = "cli")]
+mod mcap_killed;
+mod mcap_log;
+mod mcap_writer_thread;
+mod metrics;
+mod monte_carlo;
+mod motor;
+mod normal_loads;
+#[cfg(feature = "cli")]
+mod plots;
+mod presets;
+mod regression_wheel_fault_windup;
+#[cfg(feature = "cli")]
+mod report;
+mod run_determinism;
+mod scenario_errors;
+mod scenarios;
+mod sensors;
+mod slip;
+mod snapshot;
+mod timing_faults;
+mod wheel_fault_report;
