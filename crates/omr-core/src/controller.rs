@@ -228,13 +228,16 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let pin = self.config.dormancy.is_some();
         let has_weights = |net: &Network<T, K>, r: usize| (0..3).any(|j| net.weights[(r, j)] != T::zero());
         // Row order: the pinned rows first, then the others, each in their given order.
+        // Filled in order through an iterator: exactly `K` rows go in (each row once), so
+        // every slot is written and no index can run past the end.
         let mut order = [0u32; K];
-        let mut n = 0;
+        let mut slots = order.iter_mut();
         for keep in [true, false] {
             for r in 0..K {
                 if (pin && has_weights(&self.prior, r)) == keep {
-                    order[n] = r as u32;
-                    n += 1;
+                    if let Some(slot) = slots.next() {
+                        *slot = r as u32;
+                    }
                 }
             }
         }
@@ -602,25 +605,25 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// Sum of squares of the sleeping rows' weights.
     fn sleeping_norm2(&self) -> T {
         let mut n2 = T::zero();
-        for j in 0..3 {
-            for i in self.awake..K {
-                let w = self.net.weights[(i, j)];
+        for col in &self.net.weights.data.0 {
+            for &w in col.get(self.awake..).unwrap_or(&[]) {
                 n2 += w * w;
             }
         }
         n2
     }
 
-    /// Exchanges rows `i` and `j` of everything kept per neuron.
+    /// Exchanges rows `i` and `j` of everything kept per neuron. Rows outside `0..K`
+    /// (which no caller passes) change nothing.
     fn swap_slots(&mut self, i: usize, j: usize) {
-        if i == j {
+        if i == j || i >= K || j >= K {
             return;
         }
         self.net.swap_rows(i, j);
         self.prior.swap_rows(i, j);
-        self.leak.swap_rows(i, j);
-        self.phi.swap_rows(i, j);
-        self.stamp.swap_rows(i, j);
+        network::swap_rows(&mut self.leak, i, j);
+        network::swap_rows(&mut self.phi, i, j);
+        network::swap_rows(&mut self.stamp, i, j);
         self.used.swap(i, j);
         self.ids.swap(i, j);
         for r in [i, j] {
@@ -640,7 +643,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let awake = self.awake as u32;
         let (mut id, mut skipped) = (from, 0);
         while skipped < budget.min(FIRST) {
-            if self.rows[id] >= awake {
+            if self.rows.get(id).is_some_and(|&r| r >= awake) {
                 return Some((id, skipped));
             }
             id = if id + 1 == K { 0 } else { id + 1 };
@@ -651,8 +654,8 @@ impl<T: Real, const K: usize> Controller<T, K> {
             let start = id;
             while id < end {
                 let n = (end - id).min(CHUNK);
-                let mask =
-                    self.rows[id..id + n].iter().enumerate().fold(0u32, |m, (l, &r)| m | (((r >= awake) as u32) << l));
+                let rows = self.rows.get(id..id + n).unwrap_or(&[]);
+                let mask = rows.iter().enumerate().fold(0u32, |m, (l, &r)| m | (((r >= awake) as u32) << l));
                 if mask != 0 {
                     let l = mask.trailing_zeros() as usize;
                     return Some((id + l, skipped + (id - start) + l));
@@ -675,29 +678,43 @@ impl<T: Real, const K: usize> Controller<T, K> {
         self.never_used = self.used.iter().filter(|&&u| !u).count();
     }
 
-    /// `d^2 / (2 sigma^2)` of row `i` from the scaled input `x`.
+    /// `d^2 / (2 sigma^2)` of row `i` from the scaled input `x`; infinite (never near) for
+    /// a row outside `0..K`, which no caller passes.
     fn z(&self, i: usize, x: &[T; INPUTS]) -> T {
+        if i >= K {
+            return T::of(f64::INFINITY);
+        }
         let mut d2 = T::zero();
-        for (k, &xk) in x.iter().enumerate() {
-            let d = xk - self.net.centres[(i, k)];
+        for (col, &xk) in self.net.centres.data.0.iter().zip(x) {
+            let d = xk - col[i];
             d2 += d * d;
         }
-        d2 * self.net.inv_two_sigma2[i]
+        d2 * self.net.inv_two_sigma2.data.0[0][i]
     }
 
+    /// Moves sleeping row `i` to the end of the awake prefix. Nothing when all are awake
+    /// or `i` is not a row (no caller does either).
     fn wake(&mut self, i: usize) {
         let a = self.awake;
+        if a >= K || i >= K {
+            return;
+        }
         self.swap_slots(i, a);
-        self.stamp[a] = self.elapsed;
+        self.stamp.data.0[0][a] = self.elapsed;
         self.awake += 1;
     }
 
+    /// Moves awake row `i` past the end of the awake prefix. Nothing when none is awake or
+    /// `i` is not a row (no caller does either).
     fn sleep(&mut self, i: usize) {
-        self.awake -= 1;
-        let a = self.awake;
+        let Some(a) = self.awake.checked_sub(1) else { return };
+        if a >= K || i >= K {
+            return;
+        }
+        self.awake = a;
         self.swap_slots(i, a);
-        self.phi[a] = T::zero();
-        self.stamp[a] = self.elapsed;
+        self.phi.data.0[0][a] = T::zero();
+        self.stamp.data.0[0][a] = self.elapsed;
     }
 
     /// Rules 2-4 of [`Dormancy`] after an accepted step. Returns whether any neuron moved
@@ -723,7 +740,10 @@ impl<T: Real, const K: usize> Controller<T, K> {
             let mut i = self.awake;
             while i > self.pinned {
                 i -= 1;
-                if !near(self.phi[i]) && now - self.stamp[i] >= d.sleep_after {
+                let (Some(&p), Some(&stamp)) = (self.phi.as_slice().get(i), self.stamp.as_slice().get(i)) else {
+                    continue;
+                };
+                if !near(p) && now - stamp >= d.sleep_after {
                     self.sleep(i);
                     moved = true;
                 }
@@ -742,7 +762,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
                 };
                 budget -= skipped + 1;
                 tested += 1;
-                let r = self.rows[found] as usize;
+                let r = self.rows.get(found).map_or(K, |&r| r as usize);
                 if self.z(r, x) <= self.cutoff {
                     self.wake(r);
                     moved = true;
@@ -778,20 +798,21 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // A never-used slot first (asleep before awake), else the longest-idle sleeping one.
         let mut slot = None;
         if self.never_used > 0 {
-            let never = |c: &Self, lo: usize, hi: usize| (lo..hi).find(|&i| !c.used[i]);
+            let never = |c: &Self, lo: usize, hi: usize| (lo..hi).find(|&i| c.used.get(i) == Some(&false));
             slot = never(self, self.awake, K).or_else(|| never(self, self.pinned, self.awake));
             if slot.is_none() {
                 self.never_used = 0;
             }
         }
         if slot.is_none() {
-            for i in self.awake..K {
-                if slot.is_none_or(|j| self.stamp[i] < self.stamp[j]) {
+            let stamp = self.stamp.as_slice();
+            for (i, &si) in stamp.iter().enumerate().skip(self.awake) {
+                if slot.is_none_or(|j: usize| stamp.get(j).is_some_and(|&sj| si < sj)) {
                     slot = Some(i);
                 }
             }
         }
-        let Some(slot) = slot else {
+        let Some(slot) = slot.filter(|&s| s < K) else {
             return false;
         };
         // Width from the distance to the nearest other centre (scaled input units).

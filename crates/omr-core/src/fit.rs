@@ -161,10 +161,13 @@ pub fn fit<T: Real, const K: usize>(
     if scratch.len() < needed {
         return Err(FitError::ScratchTooSmall { needed });
     }
-    let scratch = &mut scratch[..needed];
+    let Some(scratch) = scratch.get_mut(..needed) else {
+        return Err(FitError::ScratchTooSmall { needed });
+    };
     let n = x.len();
+    // Every caller passes `j < n`: the zero sample is never used.
     let scaled = |j: usize| -> [T; INPUTS] {
-        let mut s = x[j];
+        let mut s = x.get(j).copied().unwrap_or([T::zero(); INPUTS]);
         for (v, k) in s.iter_mut().zip(opts.input_scale.iter()) {
             *v *= *k;
         }
@@ -202,32 +205,33 @@ pub fn fit<T: Real, const K: usize>(
 
     // 3. Ridge least squares, per output on normalized targets.
     let (gram, rest) = scratch.split_at_mut(K * K);
-    let rhs = &mut rest[..3 * K];
+    let Some(rhs) = rest.get_mut(..3 * K) else {
+        return Err(FitError::ScratchTooSmall { needed });
+    };
     gram.fill(T::zero());
     rhs.fill(T::zero());
     let mut phi = SVector::<T, K>::zeros();
-    for j in 0..n {
+    for (j, t) in tau.iter().enumerate().take(n) {
         activations(&net, &scaled(j), &mut phi);
         for a in 0..K {
             for k in 0..3 {
-                rhs[k * K + a] += phi[a] * tau[j][k] / scale[k];
+                add_at(rhs, k * K + a, phi[a] * t[k] / scale[k]);
             }
             for b in 0..=a {
-                gram[a * K + b] += phi[a] * phi[b];
+                add_at(gram, a * K + b, phi[a] * phi[b]);
             }
         }
     }
     let ridge = opts.ridge * T::of(n as f64);
     for a in 0..K {
-        gram[a * K + a] += ridge;
+        add_at(gram, a * K + a, ridge);
     }
     cholesky(gram, K)?;
     let mut w = SMatrix::<T, K, 3>::zeros();
-    for k in 0..3 {
-        let col = &mut rhs[k * K..(k + 1) * K];
+    for (k, col) in rhs.chunks_exact_mut(K.max(1)).take(3).enumerate() {
         cholesky_solve(gram, K, col);
         for a in 0..K {
-            w[(a, k)] = col[a];
+            w[(a, k)] = at(col, a);
         }
     }
     net.weights = w;
@@ -329,11 +333,11 @@ fn error<T: Real, const K: usize>(
     phi: &mut SVector<T, K>,
 ) -> T {
     let mut e = T::zero();
-    for j in 0..n {
+    for (j, t) in tau.iter().enumerate().take(n) {
         activations(net, &scaled(j), phi);
         let y = net.weights.transpose() * *phi;
         for k in 0..3 {
-            let r = y[k] - tau[j][k] / scale[k];
+            let r = y[k] - t[k] / scale[k];
             e += r * r;
         }
     }
@@ -354,13 +358,13 @@ fn gradients<T: Real, const K: usize>(
     let mut gs = SVector::<T, K>::zeros();
     let mut gw = SMatrix::<T, K, 3>::zeros();
     let norm = T::of(2.0) / T::of((3 * n) as f64);
-    for j in 0..n {
+    for (j, t) in tau.iter().enumerate().take(n) {
         let x = scaled(j);
         activations(net, &x, phi);
         let y = net.weights.transpose() * *phi;
         let mut r = [T::zero(); 3];
         for k in 0..3 {
-            r[k] = (y[k] - tau[j][k] / scale[k]) * norm;
+            r[k] = (y[k] - t[k] / scale[k]) * norm;
         }
         for i in 0..K {
             let p = phi[i];
@@ -433,23 +437,24 @@ fn kmeans<T: Real, const K: usize>(
         }
     }
     let (sums, counts) = scratch.split_at_mut(K * INPUTS);
-    let counts = &mut counts[..K];
+    let Some(counts) = counts.get_mut(..K) else { return };
     for _ in 0..iterations {
         sums.fill(T::zero());
         counts.fill(T::zero());
         for j in 0..n {
             let x = scaled(j);
             let (_, i) = nearest(centres, K, &x);
-            counts[i] += T::one();
+            add_at(counts, i, T::one());
             for k in 0..INPUTS {
-                sums[i * INPUTS + k] += x[k];
+                add_at(sums, i * INPUTS + k, x[k]);
             }
         }
         for i in 0..K {
             // An empty cluster keeps its centre.
-            if counts[i] > T::zero() {
+            let count = at(counts, i);
+            if count > T::zero() {
                 for k in 0..INPUTS {
-                    centres[(i, k)] = sums[i * INPUTS + k] / counts[i];
+                    centres[(i, k)] = at(sums, i * INPUTS + k) / count;
                 }
             }
         }
@@ -479,44 +484,69 @@ fn nearest_widths<T: Real, const K: usize>(c: &SMatrix<T, K, INPUTS>, factor: T)
     w
 }
 
-/// In-place Cholesky of the lower triangle of the row-major `n x n` matrix `a`.
+/// `a[i]`, 0 past the end. The scratch slices hold every index the callers form (their
+/// lengths are checked once, up front); `get` keeps a panic path out of the offline fit
+/// that the optimizer could not remove from the index arithmetic.
+#[inline(always)]
+fn at<T: Real>(a: &[T], i: usize) -> T {
+    a.get(i).copied().unwrap_or(T::zero())
+}
+
+/// `a[i] += v`; nothing past the end (see [`at`]).
+#[inline(always)]
+fn add_at<T: Real>(a: &mut [T], i: usize, v: T) {
+    if let Some(x) = a.get_mut(i) {
+        *x += v;
+    }
+}
+
+/// `a[i] = v`; nothing past the end (see [`at`]).
+#[inline(always)]
+fn set_at<T: Real>(a: &mut [T], i: usize, v: T) {
+    if let Some(x) = a.get_mut(i) {
+        *x = v;
+    }
+}
+
+/// In-place Cholesky of the lower triangle of the row-major `n x n` matrix `a`
+/// (`a.len() >= n * n`).
 fn cholesky<T: Real>(a: &mut [T], n: usize) -> Result<(), FitError> {
     for j in 0..n {
-        let mut d = a[j * n + j];
+        let mut d = at(a, j * n + j);
         for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
+            d -= at(a, j * n + k) * at(a, j * n + k);
         }
         if !(d > T::zero() && d.is_finite()) {
             return Err(FitError::Singular);
         }
         let d = T::sqrt_fast(d);
-        a[j * n + j] = d;
+        set_at(a, j * n + j, d);
         for i in j + 1..n {
-            let mut s = a[i * n + j];
+            let mut s = at(a, i * n + j);
             for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
+                s -= at(a, i * n + k) * at(a, j * n + k);
             }
-            a[i * n + j] = s / d;
+            set_at(a, i * n + j, s / d);
         }
     }
     Ok(())
 }
 
-/// Solves `L L^T x = b` in place, `L` the factor left by [`cholesky`].
+/// Solves `L L^T x = b` in place, `L` the factor left by [`cholesky`] (`b.len() >= n`).
 fn cholesky_solve<T: Real>(l: &[T], n: usize, b: &mut [T]) {
     for i in 0..n {
-        let mut s = b[i];
+        let mut s = at(b, i);
         for k in 0..i {
-            s -= l[i * n + k] * b[k];
+            s -= at(l, i * n + k) * at(b, k);
         }
-        b[i] = s / l[i * n + i];
+        set_at(b, i, s / at(l, i * n + i));
     }
     for i in (0..n).rev() {
-        let mut s = b[i];
+        let mut s = at(b, i);
         for k in i + 1..n {
-            s -= l[k * n + i] * b[k];
+            s -= at(l, k * n + i) * at(b, k);
         }
-        b[i] = s / l[i * n + i];
+        set_at(b, i, s / at(l, i * n + i));
     }
 }
 

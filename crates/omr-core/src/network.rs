@@ -128,11 +128,12 @@ impl<T: Real, const K: usize> Network<T, K> {
     }
 
     /// Exchanges neurons `i` and `j` (centres, widths, weights).
+    /// Rows outside `0..K` (which no caller passes) change nothing.
     pub(crate) fn swap_rows(&mut self, i: usize, j: usize) {
-        self.centres.swap_rows(i, j);
-        self.widths.swap_rows(i, j);
-        self.inv_two_sigma2.swap_rows(i, j);
-        self.weights.swap_rows(i, j);
+        swap_rows(&mut self.centres, i, j);
+        swap_rows(&mut self.widths, i, j);
+        swap_rows(&mut self.inv_two_sigma2, i, j);
+        swap_rows(&mut self.weights, i, j);
     }
 
     pub(crate) fn set_centres(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
@@ -168,6 +169,17 @@ impl<T: Real, const K: usize> Network<T, K> {
         }
         self.weights = *w;
         Ok(n2)
+    }
+}
+
+/// Exchanges rows `i` and `j` of a `K x C` matrix; nothing when either is not below `K`.
+/// (nalgebra's `swap_rows` asserts instead: a panic path the optimizer cannot remove.)
+#[inline]
+pub(crate) fn swap_rows<T: Real, const K: usize, const C: usize>(m: &mut SMatrix<T, K, C>, i: usize, j: usize) {
+    if i < K && j < K {
+        for col in &mut m.data.0 {
+            col.swap(i, j);
+        }
     }
 }
 

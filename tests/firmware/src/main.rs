@@ -1,34 +1,62 @@
-//! Firmware-shaped link proof for omr-core.
+//! Firmware-shaped link proof for omr-core: no heap, and no panic.
 //!
-//! No `std`, no `main`, no C runtime start files, no global allocator, `panic = "abort"`.
-//! `_start` builds a `PaperController<f32>` and a `Controller<f64, 100>`, runs each in a
-//! small closed loop on a toy rigid-body plant (the wrench goes through a mecanum
-//! [`WheelLayout`] allocation, as on a robot), feeds each one step with a NaN input and
-//! one with `dt = 0`, saves each one's adapted state into a `static` buffer and loads it
-//! into a fresh controller (and refuses a corrupt copy), runs an offline fit of a network ([`omr_core::fit`]) on samples and
-//! scratch space on the stack, prints a short summary and exits through the Linux
-//! `exit_group` syscall with a code that is 0 only if every check held (see [`fail`]).
+//! No `std`, no `main`, no C runtime start files, no global allocator, `panic = "abort"`,
+//! and a panic handler that calls a symbol defined nowhere ([`rt`]): the binary links only
+//! if the optimizer removed every panic path from everything it calls. `_start` calls
+//! every public entry point of omr-core with inputs behind [`black_box`] (nothing is
+//! constant-folded), for `f32` and `f64` at `K` = 25, 100 and 400, each with four
+//! configs (the paper's; PD assist on; dormancy on; [`Config::improved`], which has both,
+//! the divergence monitor and the prior leak):
+//!
+//! - `Controller::new`, `from_prior`, a closed loop of `step` and `step_with_wheels` on a
+//!   toy rigid-body plant (through a mecanum [`WheelLayout`]), a NaN step and a `dt = 0`
+//!   step (refused, weights bit-identical), a `dt` above `dt_max` (clamped);
+//! - `save` into a `static` buffer and `load` into a fresh controller (stepping
+//!   identically after), a corrupt copy refused with the state kept;
+//! - the setters (`set_centres`, `set_widths`, `set_weights`, each once accepted and once
+//!   refused), `reset` (stepping bit-identically to a fresh controller after) and
+//!   `reset_to_prior`;
+//! - [`omr_core::fit`] with random centres and fixed widths, and with k-means++ and
+//!   nearest-centre widths, on a `static` scratch buffer;
+//! - per scalar type, the wheel layouts (`mecanum`, `omni`, `new`, `with_available`) and
+//!   their maps (`allocate`, `wrench`, `wheel_speeds`, `body_velocity`), and
+//!   [`integrate_pose`].
+//!
+//! It prints a short summary, the stack high-water mark of `new`, `step`,
+//! `step_with_wheels`, `save` and `load` per instantiation (measured on a painted stack,
+//! [`rt::stack`]), and exits through the Linux `exit_group` syscall with a code that is 0
+//! only if every check held (see [`fail`]).
 //!
 //! Built by `tests/tests/firmware.rs` with
 //! `cargo rustc --release --manifest-path tests/firmware/Cargo.toml --bin omr-firmware-check
 //! -- -C link-arg=-nostartfiles -C link-arg=-static`. If anything in omr-core used `alloc`,
-//! the link would fail with "no global memory allocator found".
+//! the link would fail with "no global memory allocator found"; if a panic path survived,
+//! with "undefined reference to `omr_panic_path_survives_in_link`".
+//!
+//! Features: `diagnose-panics` defines that symbol (so the binary links and its panic
+//! sites can be listed); `deliberate-panic` adds an indexing with an index the optimizer
+//! cannot see, to show that the proof catches one.
 //!
 //! Only x86_64 Linux is supported (the syscalls and the entry point are written for it).
 
 #![no_std]
 #![no_main]
 
-use core::fmt::{self, Write};
+#[path = "rt.rs"]
+mod rt;
+
 use core::hint::black_box;
 
-use omr_core::fit::{FitOptions, fit, scratch_len};
-use omr_core::nalgebra::Vector3;
-use omr_core::{Config, Controller, Faults, INPUTS, Input, PaperController, PersistError, Real, WheelLayout};
+use omr_core::fit::{CentreInit, FitOptions, WidthInit, fit, scratch_len};
+use omr_core::nalgebra::{SMatrix, SVector, Vector3};
+use omr_core::{
+    Config, Controller, Dormancy, Faults, INPUTS, Input, PdAssist, PersistError, Real, WheelLayout, integrate_pose,
+};
+use rt::{Out, exit, stack};
 
 /// Exit-code bits: each names a check that failed. 0 means all passed.
 mod fail {
-    /// `Controller::new` refused `Config::paper()`.
+    /// `Controller::new` or `from_prior` refused a valid config.
     pub const CONSTRUCT: i32 = 1 << 0;
     /// A closed-loop step produced a non-finite `tau`, or was flagged.
     pub const TAU_NOT_FINITE: i32 = 1 << 1;
@@ -36,65 +64,121 @@ mod fail {
     pub const NO_TRACKING: i32 = 1 << 2;
     /// The NaN-input step was not rejected with a zero wrench and `INPUT_NOT_FINITE`.
     pub const NAN_ACCEPTED: i32 = 1 << 3;
-    /// The `dt = 0` step was not rejected with a zero wrench and `DT_NOT_POSITIVE`.
+    /// The `dt = 0` step was not rejected with a zero wrench and `DT_NOT_POSITIVE`, or
+    /// a `dt` above `dt_max` was not clamped.
     pub const DT_ZERO_ACCEPTED: i32 = 1 << 4;
     /// A rejected step changed the weights; or a saved state did not load back into a
     /// fresh controller, or the loaded one stepped differently, or a corrupt copy was
-    /// accepted or changed the state.
+    /// accepted or changed the state; or a setter or reset misbehaved.
     pub const STATE_CHANGED: i32 = 1 << 5;
-    /// The offline fit failed or did not reduce the error, or the wheel layout was refused.
+    /// The offline fit failed or did not reduce the error, or a wheel layout or map was
+    /// wrong.
     pub const FIT_OR_WHEELS: i32 = 1 << 6;
-    /// The panic handler ran (the controller must never panic).
-    pub const PANICKED: i32 = 1 << 7;
+    /// The panic handler ran (only possible in a `diagnose-panics` build).
+    #[allow(dead_code)]
+    pub const PANICKED: i32 = super::rt::PANICKED;
 }
 
-// The process entry point. The kernel enters with `rsp` 16-byte aligned and no return
-// address; a Rust function expects `rsp + 8` aligned, so call into Rust from assembly.
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-core::arch::global_asm!(
-    ".globl _start",
-    ".type _start, @function",
-    "_start:",
-    "xor ebp, ebp",
-    "and rsp, -16",
-    "call {main}",
-    "ud2",
-    main = sym firmware_main,
-);
+/// Buffers firmware would keep in static memory, sized for the largest instantiation.
+const STATE_MAX: usize = Controller::<f64, 400>::STATE_BYTES;
+const SCRATCH_MAX: usize = scratch_len(400);
 
 extern "C" fn firmware_main() -> ! {
-    let mut code = 0;
-    let mut out = Stdout;
-
-    // The saved state's buffer, as firmware would keep it (or a flash sector's image):
-    // static, sized at compile time for the larger of the two controllers.
-    static mut STATE: [u8; Controller::<f64, 100>::STATE_BYTES] = [0; Controller::<f64, 100>::STATE_BYTES];
-    // SAFETY: the only reference to `STATE`, made once, on the only thread.
+    let mut out = Out;
+    // SAFETY: the only references to these statics, made once, on the only thread.
     let state = unsafe { &mut *core::ptr::addr_of_mut!(STATE) };
+    static mut STATE: [u8; STATE_MAX] = [0; STATE_MAX];
 
-    match PaperController::<f32>::new(Config::paper()) {
-        Ok(mut c) => {
-            code |= exercise("f32, K = 25", &mut c, &mut out);
-            code |= persistence("f32, K = 25", &mut c, state, &mut out);
-        }
-        Err(_) => code |= fail::CONSTRUCT,
+    let mut code = 0;
+    code |= wheels::<f32>(&mut out) | wheels::<f64>(&mut out);
+    code |= instantiation::<f32, 25>("f32, K = 25", state, &mut out);
+    code |= instantiation::<f64, 25>("f64, K = 25", state, &mut out);
+    code |= instantiation::<f32, 100>("f32, K = 100", state, &mut out);
+    code |= instantiation::<f64, 100>("f64, K = 100", state, &mut out);
+    code |= instantiation::<f32, 400>("f32, K = 400", state, &mut out);
+    code |= instantiation::<f64, 400>("f64, K = 400", state, &mut out);
+    {
+        static mut SCRATCH32: [f32; SCRATCH_MAX] = [0.0; SCRATCH_MAX];
+        static mut SCRATCH64: [f64; SCRATCH_MAX] = [0.0; SCRATCH_MAX];
+        // SAFETY: as above.
+        let (s32, s64) = unsafe { (&mut *core::ptr::addr_of_mut!(SCRATCH32), &mut *core::ptr::addr_of_mut!(SCRATCH64)) };
+        code |= offline_fit::<f32, 25>(s32, &mut out) | offline_fit::<f64, 25>(s64, &mut out);
+        code |= offline_fit::<f32, 100>(s32, &mut out) | offline_fit::<f64, 100>(s64, &mut out);
+        code |= offline_fit::<f32, 400>(s32, &mut out) | offline_fit::<f64, 400>(s64, &mut out);
     }
-    match Controller::<f64, 100>::new(Config::paper()) {
-        Ok(mut c) => {
-            code |= exercise("f64, K = 100", &mut c, &mut out);
-            code |= persistence("f64, K = 100", &mut c, state, &mut out);
-        }
-        Err(_) => code |= fail::CONSTRUCT,
+    #[cfg(feature = "deliberate-panic")]
+    {
+        code |= deliberate_panic_site(black_box(3));
     }
 
-    code |= offline_fit(&mut out);
-
-    let _ = writeln!(out, "omr-firmware-check: exit code {code}");
+    out.str("omr-firmware-check: exit code ").u64(code as u64).str("\n");
     exit(code)
 }
 
-/// Closed loop, then the two faulty steps. Returns the failed-check bits.
-fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, out: &mut Stdout) -> i32 {
+/// An indexing whose index the optimizer cannot see: a panic path it cannot remove. The
+/// `deliberate-panic` build must fail to link, and the diagnosis must name this function.
+#[cfg(feature = "deliberate-panic")]
+#[inline(never)]
+fn deliberate_panic_site(i: usize) -> i32 {
+    let table = black_box([0i32, 0, 0, 0]);
+    table[i]
+}
+
+/// The four configs every instantiation runs: the paper's, PD assist, dormancy, improved.
+fn configs<T: Real>() -> [(&'static str, Config<T>); 4] {
+    let paper = Config::<T>::paper();
+    let pd = Config { pd: Some(PdAssist::default()), ..paper };
+    let dormancy = Config { dormancy: Some(Dormancy::default()), ..paper };
+    [("paper", paper), ("pd", pd), ("dormancy", dormancy), ("improved", Config::improved())]
+}
+
+/// Stack high-water marks of one instantiation's entry points, bytes (max over configs).
+#[derive(Default)]
+struct Stack {
+    new: usize,
+    step: usize,
+    step_wheels: usize,
+    save: usize,
+    load: usize,
+}
+
+/// Everything for one `(T, K)`. Returns the failed-check bits.
+fn instantiation<T: Real, const K: usize>(name: &str, state: &mut [u8], out: &mut Stdout) -> i32 {
+    let mut code = 0;
+    let mut hw = Stack::default();
+    for (cname, cfg) in configs::<T>() {
+        let cfg = black_box(cfg);
+        stack::paint();
+        let mut built = None;
+        stack::run(&mut || built = Some(Controller::<T, K>::new(cfg)));
+        hw.new = hw.new.max(stack::high_water());
+        let Some(Ok(mut c)) = built else {
+            code |= fail::CONSTRUCT;
+            continue;
+        };
+        let mut bits = exercise(&mut c, &mut hw);
+        bits |= persistence(&mut c, state, &mut hw);
+        let (w_norm, awake) = (c.weight_norm(), c.awake());
+        // The adapted network as a prior (with dormancy its trained rows move first, so
+        // compare norms, which only the summation order can change).
+        match Controller::<T, K>::from_prior(cfg, black_box(c.network().clone())) {
+            Ok(p) if (p.weight_norm() - w_norm).abs() <= w_norm * T::of(1e-4) => {}
+            _ => bits |= fail::CONSTRUCT,
+        }
+        bits |= setters_and_reset(&mut c);
+        out.str("omr-firmware-check: ").str(name).str(", ").str(cname);
+        out.str(": ||W|| = ").fixed(w_norm.to_f64(), 4).str(", awake ").u64(awake as u64);
+        out.str(", checks ").hex8(bits as u8).str("\n");
+        code |= bits;
+    }
+    out.str("omr-firmware-check: stack ").str(name).str(": new ").u64(hw.new as u64);
+    out.str(" B, step ").u64(hw.step as u64).str(" B, step_with_wheels ").u64(hw.step_wheels as u64);
+    out.str(" B, save ").u64(hw.save as u64).str(" B, load ").u64(hw.load as u64).str(" B\n");
+    code
+}
+
+/// Closed loop, then the faulty steps. Returns the failed-check bits.
+fn exercise<T: Real, const K: usize>(ctrl: &mut Controller<T, K>, hw: &mut Stack) -> i32 {
     let t = T::of;
     let mut code = 0;
 
@@ -110,6 +194,8 @@ fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, ou
         return fail::FIT_OR_WHEELS;
     };
     let steps = 3000;
+    stack::paint();
+    let mut step_hw = 0;
     for k in 0..steps {
         let time = t(k as f64 * 0.001);
         // A circle of radius 0.5 m, period 10 s, heading turning slowly.
@@ -123,7 +209,20 @@ fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, ou
             dq_d: Vector3::new(-r * w * sn, r * w * cs, t(0.1)),
             ddq_d: Vector3::new(-r * w * w * cs, -r * w * w * sn, T::zero()),
         };
-        let o = ctrl.step(&black_box(input), black_box(dt));
+        let input = black_box(input);
+        // The first half with `step`, the second through the wheel allocation (and its
+        // anti-windup memory); neurons fall asleep (and wake) in both halves.
+        let mut res = None;
+        if k < steps / 2 {
+            stack::run(&mut || res = Some(ctrl.step(&input, black_box(dt))));
+        } else {
+            if k == steps / 2 {
+                step_hw = stack::high_water();
+                stack::paint();
+            }
+            stack::run(&mut || res = Some(ctrl.step_with_wheels(&input, black_box(dt), &wheels).0));
+        }
+        let Some(o) = res else { return fail::TAU_NOT_FINITE };
         if !o.tau.iter().all(|x| x.is_finite()) || o.faults.is_rejected() {
             code |= fail::TAU_NOT_FINITE;
             break;
@@ -148,6 +247,9 @@ fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, ou
         q += Vector3::new(c * vx - s * vy, s * vx + c * vy, om) * dt;
         v += acc * dt;
     }
+    // The high-water marks of each half.
+    hw.step = hw.step.max(step_hw);
+    hw.step_wheels = hw.step_wheels.max(stack::high_water());
     let w_norm = ctrl.weight_norm();
     if !(e_end < e0 && w_norm > T::zero() && w_norm.is_finite()) {
         code |= fail::NO_TRACKING;
@@ -166,33 +268,38 @@ fn exercise<T: Real, const K: usize>(name: &str, ctrl: &mut Controller<T, K>, ou
     if !(o.faults.contains(Faults::DT_NOT_POSITIVE | Faults::REJECTED) && o.tau == Vector3::zeros()) {
         code |= fail::DT_ZERO_ACCEPTED;
     }
-    let same = ctrl.weights().iter().zip(before.iter()).all(|(a, b)| a.to_f64().to_bits() == b.to_f64().to_bits());
-    if !same {
+    if !same(ctrl.weights().as_slice(), before.as_slice()) {
         code |= fail::STATE_CHANGED;
     }
-
-    let _ = writeln!(
-        out,
-        "omr-firmware-check: {name}: {steps} steps, |e| {:.4} -> {:.4}, ||W|| = {:.4}, checks 0x{code:02x}",
-        e0.to_f64(),
-        e_end.to_f64(),
-        w_norm.to_f64(),
-    );
+    // dt far above dt_max: clamped (the paper's config clamps).
+    let cfg = *ctrl.config();
+    let o = ctrl.step(&black_box(Input::zeros()), black_box(cfg.dt_max * t(10.0)));
+    if !(o.faults.contains(Faults::DT_ABOVE_MAX) && !o.faults.is_rejected() && o.dt_used == cfg.dt_max) {
+        code |= fail::DT_ZERO_ACCEPTED;
+    }
     code
+}
+
+fn same<T: Real>(a: &[T], b: &[T]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_f64().to_bits() == y.to_f64().to_bits())
 }
 
 /// Saves `ctrl`'s adapted state into `buf`, loads it into a fresh controller of the same
 /// config, checks that both then step bit-identically, and that a copy with one bit
 /// flipped is refused with the state kept. Returns the failed-check bits.
-fn persistence<T: Real, const K: usize>(
-    name: &str,
-    ctrl: &mut Controller<T, K>,
-    buf: &mut [u8],
-    out: &mut Stdout,
-) -> i32 {
-    let Ok(n) = ctrl.save(black_box(&mut *buf)) else { return fail::STATE_CHANGED };
+fn persistence<T: Real, const K: usize>(ctrl: &mut Controller<T, K>, buf: &mut [u8], hw: &mut Stack) -> i32 {
+    let mut saved = None;
+    stack::paint();
+    stack::run(&mut || saved = Some(ctrl.save(black_box(&mut *buf))));
+    hw.save = hw.save.max(stack::high_water());
+    let Some(Ok(n)) = saved else { return fail::STATE_CHANGED };
     let Ok(mut fresh) = Controller::<T, K>::new(*ctrl.config()) else { return fail::CONSTRUCT };
-    if fresh.load(black_box(&buf[..n])).is_err() {
+    let Some(bytes) = buf.get(..n) else { return fail::STATE_CHANGED };
+    let mut loaded = None;
+    stack::paint();
+    stack::run(&mut || loaded = Some(fresh.load(black_box(bytes))));
+    hw.load = hw.load.max(stack::high_water());
+    if loaded != Some(Ok(())) {
         return fail::STATE_CHANGED;
     }
     let mut code = 0;
@@ -207,211 +314,153 @@ fn persistence<T: Real, const K: usize>(
     }
     // One bit flipped: a CRC mismatch, and the state as it was.
     let Ok(n) = ctrl.save(&mut *buf) else { return fail::STATE_CHANGED };
-    buf[n / 2] ^= 0x10;
+    if let Some(b) = buf.get_mut(n / 2) {
+        *b ^= 0x10;
+    }
     let before = *fresh.weights();
-    if !matches!(fresh.load(black_box(&buf[..n])), Err(PersistError::BadCrc { .. })) {
+    if !matches!(fresh.load(black_box(buf.get(..n).unwrap_or(&[]))), Err(PersistError::BadCrc { .. })) {
         code |= fail::STATE_CHANGED;
     }
-    let same = fresh.weights().iter().zip(before.iter()).all(|(a, b)| a.to_f64().to_bits() == b.to_f64().to_bits());
-    if !same {
+    if !same(fresh.weights().as_slice(), before.as_slice()) {
         code |= fail::STATE_CHANGED;
     }
-    let _ = writeln!(
-        out,
-        "omr-firmware-check: persist {name}: {n} bytes, loaded and stepped identically, corrupt copy refused, checks 0x{code:02x}"
-    );
     code
 }
 
-/// Fits a 16-neuron f32 network offline to a linear inverse-dynamics model on 64 samples,
-/// everything on the stack (firmware would use a `static` scratch buffer).
-fn offline_fit(out: &mut Stdout) -> i32 {
+/// The setters, each once refused (state kept) and once accepted, then `reset_to_prior`
+/// and `reset` (after which the controller steps bit-identically to a fresh one).
+fn setters_and_reset<T: Real, const K: usize>(c: &mut Controller<T, K>) -> i32 {
+    let mut code = 0;
+    let nan = T::of(f64::NAN);
+    let before = *c.weights();
+
+    let mut centres: SMatrix<T, K, INPUTS> = *c.centres();
+    centres[(K / 2, 7)] = nan;
+    let refused = c.set_centres(&black_box(centres)).is_err();
+    let kept = c.centres().iter().all(|x| x.is_finite());
+    let accepted = c.set_centres(&black_box(*c.centres())).is_ok();
+    code |= if refused && kept && accepted { 0 } else { fail::STATE_CHANGED };
+
+    let mut widths: SVector<T, K> = *c.widths();
+    widths[K - 1] = T::zero();
+    let refused = c.set_widths(&black_box(widths)).is_err();
+    let accepted = c.set_widths(&black_box(*c.widths())).is_ok();
+    code |= if refused && accepted && c.widths().iter().all(|&w| w > T::zero()) { 0 } else { fail::STATE_CHANGED };
+
+    let mut weights = before;
+    weights[(0, 2)] = nan;
+    let refused = c.set_weights(&black_box(weights)).is_err() && same(c.weights().as_slice(), before.as_slice());
+    let half = before * T::of(0.5);
+    let accepted = c.set_weights(&black_box(half)).is_ok() && same(c.weights().as_slice(), half.as_slice());
+    code |= if refused && accepted { 0 } else { fail::STATE_CHANGED };
+
+    c.reset_to_prior();
+    let zero_weights = c.weights().iter().all(|&w| w == T::zero());
+    c.reset();
+    let Ok(mut fresh) = Controller::<T, K>::new(*c.config()) else { return fail::CONSTRUCT };
+    let mut input = Input::zeros();
+    input.q_d[1] = T::of(0.2);
+    input.dq_d[0] = T::of(0.3);
+    let mut agree = zero_weights;
+    for _ in 0..5 {
+        let (a, b) = (c.step(&black_box(input), T::of(0.001)), fresh.step(&input, T::of(0.001)));
+        agree &= a == b;
+    }
+    code | if agree { 0 } else { fail::STATE_CHANGED }
+}
+
+/// Fits a `K`-neuron network offline to a linear inverse-dynamics model on 64 samples,
+/// twice: random centres with fixed widths, then k-means++ with nearest-centre widths.
+fn offline_fit<T: Real, const K: usize>(scratch: &mut [T], out: &mut Stdout) -> i32 {
     const N: usize = 64;
-    const K: usize = 16;
-    let mut xs = [[0.0f32; INPUTS]; N];
-    let mut ts = [[0.0f32; 3]; N];
+    let t = T::of;
+    let mut xs = [[T::zero(); INPUTS]; N];
+    let mut ts = [[T::zero(); 3]; N];
     let mut seed = 0x2545_f491_u32;
     for (x, tau) in xs.iter_mut().zip(ts.iter_mut()) {
         for xi in x.iter_mut() {
             seed ^= seed << 13;
             seed ^= seed >> 17;
             seed ^= seed << 5;
-            *xi = (seed >> 8) as f32 / (1u32 << 24) as f32 - 0.5;
+            *xi = t((seed >> 8) as f64 / (1u32 << 24) as f64 - 0.5);
         }
-        *tau = [10.0 * x[0] + 2.0 * x[6], 10.0 * x[1] + 2.0 * x[7], x[2] + 0.5 * x[8]];
+        *tau = [t(10.0) * x[0] + t(2.0) * x[6], t(10.0) * x[1] + t(2.0) * x[7], x[2] + t(0.5) * x[8]];
     }
-    let mut scratch = [0.0f32; scratch_len(K)];
-    let opts = FitOptions { max_epochs: 50, ..FitOptions::default() };
-    match fit::<f32, K>(black_box(&xs), &ts, &opts, &mut scratch, |_, _| {}) {
-        Ok((net, report)) => {
-            let ok = report.final_error.is_finite()
-                && report.final_error <= report.least_squares_error
-                && net.weights().iter().all(|w| w.is_finite());
-            let _ = writeln!(
-                out,
-                "omr-firmware-check: fit K = {K} on {N} samples: error {:.4} -> {:.4} in {} epochs",
-                report.least_squares_error, report.final_error, report.epochs
-            );
-            if ok { 0 } else { fail::FIT_OR_WHEELS }
-        }
-        Err(_) => fail::FIT_OR_WHEELS,
-    }
-}
-
-/// Writes to file descriptor 1 with the `write` syscall.
-struct Stdout;
-
-impl Write for Stdout {
-    fn write_str(&mut self, s: &str) -> fmt::Result {
-        let mut bytes = s.as_bytes();
-        while !bytes.is_empty() {
-            let n = write(1, bytes);
-            if n <= 0 {
-                return Err(fmt::Error);
+    let plain = FitOptions { max_epochs: 5, ..FitOptions::default() };
+    let kmeans = FitOptions {
+        centres: CentreInit::KMeansPlusPlus { seed: 7, iterations: 3 },
+        widths: WidthInit::NearestCentre { factor: t(2.0) },
+        ..plain
+    };
+    let mut code = 0;
+    for (what, opts) in [("random", plain), ("k-means++", kmeans)] {
+        match fit::<T, K>(black_box(&xs), &ts, &black_box(opts), scratch, |_, _| {}) {
+            Ok((net, report)) => {
+                let ok = report.final_error.is_finite()
+                    && report.final_error <= report.least_squares_error
+                    && net.weights().iter().all(|w| w.is_finite());
+                out.str("omr-firmware-check: fit ").str(if T::BYTES == 4 { "f32" } else { "f64" });
+                out.str(" K = ").u64(K as u64).str(" (").str(what).str(") on ").u64(N as u64).str(" samples: error ");
+                out.fixed(report.least_squares_error.to_f64(), 4).str(" -> ").fixed(report.final_error.to_f64(), 4);
+                out.str(" in ").u64(report.epochs as u64).str(" epochs\n");
+                if !ok {
+                    code |= fail::FIT_OR_WHEELS;
+                }
             }
-            bytes = &bytes[n as usize..];
+            Err(_) => code |= fail::FIT_OR_WHEELS,
         }
-        Ok(())
     }
+    // Refused: too little scratch.
+    if fit::<T, K>(&xs, &ts, &plain, &mut [], |_, _| {}).is_ok() {
+        code |= fail::FIT_OR_WHEELS;
+    }
+    code
 }
 
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-fn write(fd: i32, buf: &[u8]) -> isize {
-    let ret: isize;
-    // SAFETY: `write(fd, buf, len)` reads `len` bytes from `buf`, which is a valid slice.
-    unsafe {
-        core::arch::asm!(
-            "syscall",
-            inlateout("rax") 1isize => ret,
-            in("rdi") fd as isize,
-            in("rsi") buf.as_ptr(),
-            in("rdx") buf.len(),
-            lateout("rcx") _,
-            lateout("r11") _,
-            options(nostack),
-        );
-    }
-    ret
-}
-
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-fn exit(code: i32) -> ! {
-    // SAFETY: `exit_group` (231) ends the process and does not return.
-    unsafe {
-        core::arch::asm!("syscall", in("rax") 231isize, in("rdi") code as isize, options(noreturn, nostack));
-    }
-}
-
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
-    let _ = Stdout.write_str("omr-firmware-check: panicked\n");
-    exit(fail::PANICKED)
-}
-
-/// The host's prebuilt `core` is compiled with unwinding and refers to this symbol even
-/// under `panic = "abort"`; nothing ever calls it.
-#[unsafe(no_mangle)]
-pub extern "C" fn rust_eh_personality() {}
-
-// Firmware links no C library (rustc passes `-nodefaultlibs`), so the memory routines that
-// the compiler emits calls to come from here, as they would from a board support package.
-// Written with string instructions: a plain Rust loop could be turned back into a call
-// to the very function it implements.
-
-/// `memcpy`: copies `n` bytes from `src` to `dst` (non-overlapping).
-///
-/// # Safety
-/// The C contract: both ranges valid for `n` bytes and not overlapping.
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn memcpy(dst: *mut u8, src: *const u8, n: usize) -> *mut u8 {
-    // SAFETY: the caller guarantees the C contract; the direction flag is clear per the ABI.
-    unsafe {
-        core::arch::asm!(
-            "rep movsb",
-            inout("rcx") n => _,
-            inout("rdi") dst => _,
-            inout("rsi") src => _,
-            options(nostack, preserves_flags),
-        );
-    }
-    dst
-}
-
-/// `memmove`: copies `n` bytes from `src` to `dst`; the ranges may overlap.
-///
-/// # Safety
-/// The C contract: both ranges valid for `n` bytes.
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn memmove(dst: *mut u8, src: *const u8, n: usize) -> *mut u8 {
-    if (dst as usize).wrapping_sub(src as usize) >= n {
-        // Forward copy is safe: dst is below src or past the end of src.
-        // SAFETY: forwarded contract.
-        return unsafe { memcpy(dst, src, n) };
-    }
-    // Backward copy, from the last byte down.
-    // SAFETY: the caller guarantees the C contract; the direction flag is restored.
-    unsafe {
-        core::arch::asm!(
-            "std",
-            "rep movsb",
-            "cld",
-            inout("rcx") n => _,
-            inout("rdi") dst.wrapping_add(n).wrapping_sub(1) => _,
-            inout("rsi") src.wrapping_add(n).wrapping_sub(1) => _,
-            options(nostack),
-        );
-    }
-    dst
-}
-
-/// `memset`: fills `n` bytes at `dst` with the low byte of `c`.
-///
-/// # Safety
-/// The C contract: the range valid for `n` bytes.
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn memset(dst: *mut u8, c: i32, n: usize) -> *mut u8 {
-    // SAFETY: the caller guarantees the C contract; the direction flag is clear per the ABI.
-    unsafe {
-        core::arch::asm!(
-            "rep stosb",
-            inout("rcx") n => _,
-            inout("rdi") dst => _,
-            in("al") c as u8,
-            options(nostack, preserves_flags),
-        );
-    }
-    dst
-}
-
-/// `memcmp`: compares `n` bytes.
-///
-/// # Safety
-/// The C contract: both ranges valid for `n` bytes.
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn memcmp(a: *const u8, b: *const u8, n: usize) -> i32 {
-    let mut i = 0;
-    while i < n {
-        // SAFETY: i < n and both ranges are valid for n bytes.
-        let (x, y) = unsafe { (core::ptr::read_volatile(a.add(i)), core::ptr::read_volatile(b.add(i))) };
-        if x != y {
-            return i32::from(x) - i32::from(y);
+/// Wheel layouts and maps, and pose integration, for one scalar type.
+fn wheels<T: Real>(out: &mut Stdout) -> i32 {
+    let t = T::of;
+    let mut ok = true;
+    let tau = black_box(Vector3::new(t(12.0), t(-7.0), t(3.0)));
+    let twist = black_box(Vector3::new(t(0.4), t(0.25), t(-0.7)));
+    match WheelLayout::<T, 4>::mecanum(black_box(t(0.228)), t(0.158), t(0.0475), t(30.0)) {
+        Ok(w) => {
+            // Unsaturated: the wheels deliver the wrench; odometry inverts wheel speeds.
+            let a = w.allocate(&tau);
+            ok &= !a.saturated() && (w.wrench(&a.torques) - tau).norm() < t(1e-3);
+            ok &= (w.body_velocity(&w.wheel_speeds(&twist)) - twist).norm() < t(1e-4);
+            // One wheel lost: the other three still deliver it; two diagonal ones: refused.
+            match w.with_available(black_box([true, false, true, true])) {
+                Ok(w3) => ok &= (w3.wrench(&w3.allocate(&tau).torques) - tau).norm() < t(1e-3),
+                Err(_) => ok = false,
+            }
+            ok &= w.with_available(black_box([true, false, false, true])).is_err();
         }
-        i += 1;
+        Err(_) => ok = false,
     }
-    0
+    let third = t(2.0 * core::f64::consts::PI / 3.0);
+    match WheelLayout::<T, 3>::omni(black_box([T::zero(), third, third + third]), t(0.2), t(0.05), t(1.0)) {
+        Ok(w) => {
+            let big = w.allocate(&(tau * t(100.0)));
+            ok &= big.saturated() && big.torques.iter().all(|x| x.abs() <= t(1.0) * (t(1.0) + T::EPS * t(4.0)));
+            ok &= (w.body_velocity(&w.wheel_speeds(&twist)) - twist).norm() < t(1e-4);
+            match WheelLayout::<T, 3>::new(*w.positions(), *w.drive(), w.radius(), w.torque_max()) {
+                Ok(w2) => ok &= w2 == w,
+                Err(_) => ok = false,
+            }
+        }
+        Err(_) => ok = false,
+    }
+    ok &= WheelLayout::<T, 4>::mecanum(black_box(t(f64::NAN)), t(0.158), t(0.0475), t(30.0)).is_err();
+    // A straight line, then a pure rotation: closed forms.
+    let q = black_box(Vector3::new(t(1.0), t(2.0), T::zero()));
+    let line = integrate_pose(&q, &Vector3::new(t(0.5), T::zero(), T::zero()), black_box(t(2.0)));
+    ok &= (line - Vector3::new(t(2.0), t(2.0), T::zero())).norm() < t(1e-5);
+    let spin = integrate_pose(&q, &Vector3::new(T::zero(), T::zero(), t(1.5)), black_box(t(2.0)));
+    ok &= (spin - Vector3::new(t(1.0), t(2.0), t(3.0))).norm() < t(1e-5);
+    out.str("omr-firmware-check: wheels ").str(if T::BYTES == 4 { "f32" } else { "f64" });
+    out.str(if ok { ": layouts and maps ok\n" } else { ": FAILED\n" });
+    if ok { 0 } else { fail::FIT_OR_WHEELS }
 }
 
-/// `bcmp`: like `memcmp`, only equality matters.
-///
-/// # Safety
-/// The C contract: both ranges valid for `n` bytes.
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn bcmp(a: *const u8, b: *const u8, n: usize) -> i32 {
-    // SAFETY: forwarded contract.
-    unsafe { memcmp(a, b, n) }
-}
+type Stdout = Out;

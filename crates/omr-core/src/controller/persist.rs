@@ -761,7 +761,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // put first; a state saved before pinning existed pins only that prefix).
         let pin = self.config.dormancy.is_some();
         self.pinned = if pin {
-            (0..self.awake).take_while(|&r| (0..3).any(|j| self.prior.weights[(r, j)] != T::zero())).count()
+            let cols = &self.prior.weights.data.0;
+            let has_weights = |r: usize| cols.iter().any(|col| col.get(r).is_some_and(|&w| w != T::zero()));
+            (0..self.awake).take_while(|&r| has_weights(r)).count()
         } else {
             0
         };
