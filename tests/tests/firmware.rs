@@ -1,79 +1,71 @@
-//! Firmware-shaped link proof: omr-core's `step` in a `#![no_std]`, `#![no_main]` binary
-//! with no global allocator, `panic = "abort"`, no C start files and no C library.
+//! Firmware-shaped link proof: omr-core's public entry points in a `#![no_std]`,
+//! `#![no_main]` binary with no global allocator, `panic = "abort"`, no C start files, no
+//! C library, and a panic handler that calls a symbol defined nowhere.
 //!
-//! The binary is `tests/firmware` (its own Cargo workspace). This test builds it with
+//! The binary is `tests/firmware` (its own Cargo workspace). These tests build it with
 //!
 //! ```text
 //! cargo rustc --release --manifest-path tests/firmware/Cargo.toml --bin omr-firmware-check \
-//!     --target-dir target/firmware -- -C link-arg=-nostartfiles -C link-arg=-static
+//!     --target-dir target/firmware [--features ...] -- -C link-arg=-nostartfiles -C link-arg=-static
 //! ```
 //!
-//! (a separate target directory, so the inner cargo never waits on the outer one's lock),
-//! asserts that it linked (any use of `alloc` fails the link with "no global memory
-//! allocator found"), that no allocator symbol made it in, and that running it exits with
-//! 0: the closed loops (through a mecanum wheel allocation) stayed finite and tracked, the
-//! NaN and `dt = 0` steps were refused with the weights bit-identical, each controller's
-//! state was saved and loaded back through a static buffer, an offline fit ran. See
-//! `tests/firmware/src/main.rs` for the exit-code bits.
+//! (a separate target directory, so the inner cargo never waits on the outer one's lock).
+//!
+//! - [`firmware_links_without_allocator_or_panic_and_runs`]: the plain build links, which
+//!   proves that nothing in omr-core needs `alloc` ("no global memory allocator found"
+//!   otherwise) and that the optimizer removed every panic path from every entry point the
+//!   binary calls ("undefined symbol: omr_panic_path_survives_in_link" otherwise: the test
+//!   then rebuilds with the `diagnose-panics` feature and names the functions and source
+//!   lines that still call into the panic machinery). No allocator symbol made it in, and
+//!   running it exits with 0 (see `tests/firmware/src/main.rs` for the exit-code bits);
+//!   it prints the stack high-water marks of each instantiation's entry points.
+//! - [`firmware_panic_proof_catches_a_panic_site`]: the same binary with one deliberate
+//!   out-of-bounds indexing (`deliberate-panic`) must fail to link with that symbol, and
+//!   the diagnosis must name the function that holds it.
 //!
 //! Only on x86_64 Linux (the binary's entry point and syscalls are written for it; no
-//! embedded target is installed on these machines). Elsewhere the test prints why it is
-//! skipped and passes.
+//! embedded target is installed on these machines). Elsewhere the tests print why they
+//! are skipped and pass.
 
 #[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
 #[test]
-fn firmware_links_without_allocator_and_runs() {
+fn firmware_links_without_allocator_or_panic_and_runs() {
     eprintln!("skipped: the firmware link check needs an x86_64 Linux host (its _start and syscalls are x86_64 Linux)");
 }
 
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
 #[test]
-fn firmware_links_without_allocator_and_runs() {
-    use std::path::{Path, PathBuf};
+fn firmware_links_without_allocator_or_panic_and_runs() {
     use std::process::Command;
 
-    const BIN: &str = "omr-firmware-check";
-
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf();
-    let firmware = root.join("tests").join("firmware");
-    let target_dir = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .map(|d| if d.is_absolute() { d } else { root.join(d) })
-        .unwrap_or_else(|| root.join("target"))
-        .join("firmware");
-
-    let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(&firmware)
-        .arg("rustc")
-        .arg("--release")
-        .arg("--manifest-path")
-        .arg(firmware.join("Cargo.toml"))
-        .args(["--bin", BIN])
-        .arg("--target-dir")
-        .arg(&target_dir)
-        .args(["--", "-C", "link-arg=-nostartfiles", "-C", "link-arg=-static"]);
-    // Flags meant for the outer build (coverage instrumentation, target-cpu, a cross
-    // target) would change what this link proves, or break it; the firmware build is its own.
-    for var in
-        ["RUSTFLAGS", "CARGO_ENCODED_RUSTFLAGS", "CARGO_BUILD_RUSTFLAGS", "CARGO_BUILD_TARGET", "CARGO_TARGET_DIR"]
-    {
-        cmd.env_remove(var);
+    let _serial = linux::SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let build = linux::build(&[]);
+    let stderr = String::from_utf8_lossy(&build.status.stderr).into_owned();
+    if !build.status.status.success() && stderr.contains(linux::PANIC_SYMBOL) {
+        // Name the panic sites: the same binary with the symbol defined links.
+        let diag = linux::build(&["diagnose-panics"]);
+        let sites = if diag.status.status.success() {
+            linux::panic_sites(&diag.exe).join("\n")
+        } else {
+            format!("(the diagnose-panics build failed too:)\n{}", String::from_utf8_lossy(&diag.status.stderr))
+        };
+        panic!(
+            "a panic path survives in the firmware binary: the link failed on `{}`.\n\
+             Call sites into the panic machinery (function, then the inlined frames and source lines):\n{sites}",
+            linux::PANIC_SYMBOL
+        );
     }
-    let build = cmd.output().expect("run cargo rustc for the firmware check");
-    let stderr = String::from_utf8_lossy(&build.stderr);
     assert!(
-        build.status.success(),
+        build.status.status.success(),
         "the firmware-shaped binary did not build or link ({}).\n\
          \"no global memory allocator found\" below means something in omr-core needs `alloc`.\n{stderr}",
-        build.status
+        build.status.status
     );
-
-    let exe = target_dir.join("release").join(BIN);
+    let exe = build.exe;
     assert!(exe.is_file(), "cargo succeeded but {} is missing", exe.display());
 
     // No allocator may have been linked in. Prefer `nm`'s symbol table; without `nm`, scan
-    // the file for the names (the release profile keeps the symbol table, only debug info
-    // is stripped).
+    // the file for the names (the release profile keeps the symbol table).
     let symbols: Vec<String> = match Command::new("nm").arg(&exe).output() {
         Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout)
             .lines()
@@ -125,7 +117,210 @@ fn firmware_links_without_allocator_and_runs() {
         Some(0),
         "firmware checks failed (exit code bits are listed in tests/firmware/src/main.rs):\n{stdout}"
     );
-    for part in ["f32, K = 25", "f64, K = 100", "fit K = 16", "persist f32, K = 25", "persist f64, K = 100"] {
+    let instantiations = ["f32, K = 25", "f64, K = 25", "f32, K = 100", "f64, K = 100", "f32, K = 400", "f64, K = 400"];
+    for name in instantiations {
+        for config in ["paper", "pd", "dormancy", "improved"] {
+            let part = format!("{name}, {config}: ");
+            assert!(stdout.contains(&part), "no `{part}` in the output:\n{stdout}");
+        }
+        // The stack line, with a plausible figure for each entry point: more than a frame
+        // (the pattern was overwritten) and less than the painted stack.
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("omr-firmware-check: stack {name}: ")))
+            .unwrap_or_else(|| panic!("no stack line for {name}:\n{stdout}"));
+        for entry in ["new", "step", "step_with_wheels", "save", "load"] {
+            let bytes = linux::figure(line, entry).unwrap_or_else(|| panic!("no `{entry} N B` in `{line}`"));
+            assert!((16..1 << 20).contains(&bytes), "implausible stack figure for {entry} in `{line}`");
+        }
+    }
+    for part in ["wheels f32: layouts and maps ok", "wheels f64: layouts and maps ok"] {
         assert!(stdout.contains(part), "no `{part}` in the output:\n{stdout}");
+    }
+    for k in [25, 100, 400] {
+        for scalar in ["f32", "f64"] {
+            let part = format!("fit {scalar} K = {k} (k-means++)");
+            assert!(stdout.contains(&part), "no `{part}` in the output:\n{stdout}");
+        }
+    }
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
+#[test]
+fn firmware_panic_proof_catches_a_panic_site() {
+    eprintln!("skipped: the firmware link check needs an x86_64 Linux host (its _start and syscalls are x86_64 Linux)");
+}
+
+/// The proof has teeth: one indexing the optimizer cannot prove in bounds fails the link,
+/// and the diagnosis names the function that holds it.
+#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+#[test]
+fn firmware_panic_proof_catches_a_panic_site() {
+    let _serial = linux::SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let build = linux::build(&["deliberate-panic"]);
+    let stderr = String::from_utf8_lossy(&build.status.stderr);
+    assert!(!build.status.status.success(), "a binary with a deliberate panic site linked: the proof proves nothing");
+    assert!(
+        stderr.contains(linux::PANIC_SYMBOL),
+        "the deliberate panic site failed the build, but not on `{}`:\n{stderr}",
+        linux::PANIC_SYMBOL
+    );
+    let diag = linux::build(&["deliberate-panic", "diagnose-panics"]);
+    assert!(
+        diag.status.status.success(),
+        "the diagnose-panics build did not link:\n{}",
+        String::from_utf8_lossy(&diag.status.stderr)
+    );
+    let sites = linux::panic_sites(&diag.exe);
+    assert!(
+        sites.iter().any(|s| s.contains("deliberate_panic_site")),
+        "the diagnosis does not name `deliberate_panic_site`:\n{}",
+        sites.join("\n")
+    );
+    // The site is the only one: omr-core contributes none.
+    assert!(
+        sites.iter().all(|s| s.contains("deliberate_panic_site")),
+        "panic sites besides the deliberate one:\n{}",
+        sites.join("\n")
+    );
+}
+
+#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+mod linux {
+    use std::collections::{BTreeMap, BTreeSet};
+    use std::path::{Path, PathBuf};
+    use std::process::{Command, Output};
+    use std::sync::Mutex;
+
+    /// The builds share one target directory and one output path: one at a time.
+    pub static SERIAL: Mutex<()> = Mutex::new(());
+
+    /// What the panic handler calls in a plain build (defined nowhere).
+    pub const PANIC_SYMBOL: &str = "omr_panic_path_survives_in_link";
+
+    /// What the panic handler calls in a `diagnose-panics` build (defined there).
+    const STUB: &str = "omr_panic_stub";
+
+    const BIN: &str = "omr-firmware-check";
+
+    pub struct Build {
+        pub status: Output,
+        pub exe: PathBuf,
+    }
+
+    /// Builds the firmware check with `features`.
+    pub fn build(features: &[&str]) -> Build {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf();
+        let firmware = root.join("tests").join("firmware");
+        let target_dir = std::env::var_os("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .map(|d| if d.is_absolute() { d } else { root.join(d) })
+            .unwrap_or_else(|| root.join("target"))
+            .join("firmware");
+        let mut cmd = Command::new(env!("CARGO"));
+        cmd.current_dir(&firmware)
+            .arg("rustc")
+            .arg("--release")
+            .arg("--manifest-path")
+            .arg(firmware.join("Cargo.toml"))
+            .args(["--bin", BIN])
+            .arg("--target-dir")
+            .arg(&target_dir);
+        if !features.is_empty() {
+            cmd.arg("--features").arg(features.join(","));
+        }
+        cmd.args(["--", "-C", "link-arg=-nostartfiles", "-C", "link-arg=-static"]);
+        // Flags meant for the outer build (coverage instrumentation, target-cpu, a cross
+        // target) would change what this link proves, or break it; the firmware build is its own.
+        for var in
+            ["RUSTFLAGS", "CARGO_ENCODED_RUSTFLAGS", "CARGO_BUILD_RUSTFLAGS", "CARGO_BUILD_TARGET", "CARGO_TARGET_DIR"]
+        {
+            cmd.env_remove(var);
+        }
+        let status = cmd.output().expect("run cargo rustc for the firmware check");
+        Build { status, exe: target_dir.join("release").join(BIN) }
+    }
+
+    /// `N` in `... <entry> N B ...` of a stack line.
+    pub fn figure(line: &str, entry: &str) -> Option<usize> {
+        let words: Vec<&str> = line.split([' ', ',', ':']).filter(|w| !w.is_empty()).collect();
+        words.windows(3).find(|w| w[0] == entry && w[2] == "B").and_then(|w| w[1].parse().ok())
+    }
+
+    /// The panic handler's machinery: what a panic site calls, not a panic site itself.
+    fn machinery(name: &str) -> bool {
+        name.starts_with("core::") || name.contains("rust_begin_unwind") || name == STUB
+    }
+
+    /// Every call from outside the panic machinery into a machinery function from which
+    /// the panic stub can be reached, in a `diagnose-panics` binary: the function that holds it, the
+    /// callee, and the inlined frames at that address (function and source line, from the
+    /// line tables, innermost first). Empty if the stub is unreachable. Needs `objdump`
+    /// and `addr2line` (binutils); without them, one line saying so.
+    pub fn panic_sites(exe: &Path) -> Vec<String> {
+        let Ok(dis) = Command::new("objdump").args(["-d", "--no-show-raw-insn", "-C"]).arg(exe).output() else {
+            return vec!["(objdump not found: cannot list the panic sites)".into()];
+        };
+        let dis = String::from_utf8_lossy(&dis.stdout);
+        // Functions by start address; call and jump edges (site address, caller, callee).
+        let mut names: BTreeMap<u64, String> = BTreeMap::new();
+        let mut edges: Vec<(u64, u64, u64)> = Vec::new();
+        let mut current = None;
+        for line in dis.lines() {
+            if let Some((addr, rest)) = line.split_once(" <") {
+                if let (Ok(a), Some(name)) = (u64::from_str_radix(addr.trim(), 16), rest.strip_suffix(">:")) {
+                    names.insert(a, name.to_owned());
+                    current = Some(a);
+                    continue;
+                }
+            }
+            // "  4011a0:\tcall   401000 <core::panicking::panic_bounds_check>"
+            let Some(func) = current else { continue };
+            let Some((site, insn)) = line.trim_start().split_once(":\t") else { continue };
+            let mut parts = insn.split_whitespace();
+            let (Some(op), Some(target)) = (parts.next(), parts.next()) else { continue };
+            if !(op.starts_with("call") || op.starts_with('j')) {
+                continue;
+            }
+            if let (Ok(site), Ok(target)) = (u64::from_str_radix(site, 16), u64::from_str_radix(target, 16)) {
+                edges.push((site, func, target));
+            }
+        }
+        // Jumps inside a function target addresses that start no function: keep only calls
+        // and tail calls into function starts.
+        edges.retain(|(_, caller, callee)| names.contains_key(callee) && caller != callee);
+        let Some((&stub, _)) = names.iter().find(|(_, n)| n.as_str() == STUB) else {
+            return Vec::new();
+        };
+        // Walk back from the stub.
+        let mut reach: BTreeSet<u64> = BTreeSet::from([stub]);
+        loop {
+            let before = reach.len();
+            for &(_, caller, callee) in &edges {
+                if reach.contains(&callee) {
+                    reach.insert(caller);
+                }
+            }
+            if reach.len() == before {
+                break;
+            }
+        }
+        let mut sites = Vec::new();
+        for &(site, caller, callee) in &edges {
+            let (cname, tname) = (&names[&caller], &names[&callee]);
+            // A site: a call from outside the machinery into it, on a path to the stub.
+            if !reach.contains(&callee) || !machinery(tname) || machinery(cname) {
+                continue;
+            }
+            let frames = Command::new("addr2line")
+                .args(["-f", "-i", "-C", "-e"])
+                .arg(exe)
+                .arg(format!("{site:x}"))
+                .output()
+                .map(|o| String::from_utf8_lossy(&o.stdout).lines().collect::<Vec<_>>().join(" | "))
+                .unwrap_or_else(|_| "(addr2line not found)".into());
+            sites.push(format!("{cname} at {site:#x} calls {tname}: {frames}"));
+        }
+        sites
     }
 }
