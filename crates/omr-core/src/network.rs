@@ -685,8 +685,12 @@ dispatched! {
 
 /// Multiplies every weight by `k` (the projection of step 13).
 pub(crate) fn scale_weights<T: Real, const K: usize>(weights: &mut SMatrix<T, K, 3>, k: T) {
-    for w in weights.iter_mut() {
-        *w *= k;
+    // Column by column over the arrays themselves: nalgebra's element iterator is not
+    // vectorized (about 10 instructions per weight in the scalar build, 4x this loop).
+    for col in &mut weights.data.0 {
+        for w in col.iter_mut() {
+            *w *= k;
+        }
     }
 }
 

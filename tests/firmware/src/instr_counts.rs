@@ -24,7 +24,8 @@
 //! - `large-error`: errors of 1 m, 1 m, 0.5 rad and 1 m/s: the robust term saturated;
 //! - `nan-refused`: the ring with a NaN in `q[0]`: refused;
 //! - `dt-clamped`: the ring with `dt = 10 dt_max`: run with `dt_max`;
-//! - `projection`: `w_max` below the warmed-up norm: every step scales the weights back;
+//! - `projection`: `w_max` at half the warmed-up norm, the large errors all of one sign
+//!   (after 1000 steps of them): every step scales the weights back to `w_max`;
 //! - `dormancy-asleep`: a reference far from every centre followed exactly for 0.6 s, so
 //!   every neuron sleeps; then 64 more such steps (4 wake tests each, none wakes);
 //! - `dormancy-awake`: dormancy on, 400 steps of the ring (before anything may sleep),
@@ -81,6 +82,8 @@ const DT: f64 = 1e-3;
 /// The ring of the benches (`benches/src/lib.rs`): one period of eq. 35 (`x = sin(2 pi t /
 /// 100)`, `y = 2 sin(2 pi t / 100)`, heading 0) with irregular tracking errors of a few cm,
 /// mm/s and mrad; `err` scales the errors (0: followed exactly), `offset` moves the pose.
+/// `large`: errors of 1 m, 1 m, 0.5 rad and 1 m/s instead, their signs varying (`err` > 0)
+/// or all positive (`err` = 0).
 fn ring<T: Real>(err: f64, large: bool, offset: f64) -> [Input<T>; RING] {
     let w = 2.0 * core::f64::consts::PI / 100.0;
     core::array::from_fn(|i| {
@@ -94,7 +97,8 @@ fn ring<T: Real>(err: f64, large: bool, offset: f64) -> [Input<T>; RING] {
         let (q, vw, om) = if large {
             // 1 m, 1 m, 0.5 rad and 1 m/s off, signs varying: ||s_b|| far above the
             // boundary layer.
-            let (sa, sb) = (if a < 0.0 { -1.0 } else { 1.0 }, if b < 0.0 { -1.0 } else { 1.0 });
+            let sign = |x: f64| if x < 0.0 && err > 0.0 { -1.0 } else { 1.0 };
+            let (sa, sb) = (sign(a), sign(b));
             ([q_d[0] - sa, q_d[1] + sb, 0.5 * sa], [dq_d[0] + sb, dq_d[1] - sa], 0.3 * sa * sb)
         } else {
             (
@@ -200,13 +204,15 @@ fn instantiation<T: Real, const K: usize>(inst: &str, out: &mut Out) -> i32 {
     let clamped = move |_: &Controller<T, K>, o: &Output<T>| o.faults == Faults::DT_ABOVE_MAX && o.dt_used == dt_max;
     code |= steps(&mut c, &nominal, dt_max * t(10.0), (inst, "dt-clamped"), out, &clamped);
 
-    // Projection: `w_max` at 80 % of the warmed-up norm, reached during the warm-up.
-    let w_max = warm.weight_norm() * t(0.8);
+    // Projection: `w_max` at half the warmed-up norm, reached during a warm-up on large
+    // errors of one sign (whose updates push outward every step), measured on them too.
+    let w_max = warm.weight_norm() * t(0.5);
     match Controller::<T, K>::new(Config { w_max, ..paper() }) {
         Ok(mut c) => {
-            run(&mut c, &nominal, 1000);
+            let push = ring::<T>(0.0, true, 0.0);
+            run(&mut c, &push, 1000);
             let projected = |_: &Controller<T, K>, o: &Output<T>| o.faults == Faults::WEIGHT_BOUND;
-            code |= steps(&mut c, &nominal, dt, (inst, "projection"), out, &projected);
+            code |= steps(&mut c, &push, dt, (inst, "projection"), out, &projected);
         }
         Err(_) => code |= MISLABELLED,
     }
