@@ -24,14 +24,15 @@
 //!   the diagnosis must name the function that holds it.
 //!
 //! Only on x86_64 Linux (the binary's entry point and syscalls are written for it; no
-//! embedded target is installed on these machines). Elsewhere the tests print why they
-//! are skipped and pass.
+//! embedded target is installed on these machines). Elsewhere the tests
+//! are reported as ignored (`#[ignore]`), so a run there never counts them as passed.
 
+/// Off x86_64 Linux the test is reported as ignored (its `_start` and syscalls are x86_64
+/// Linux's), never as passed.
 #[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
 #[test]
-fn firmware_links_without_allocator_or_panic_and_runs() {
-    eprintln!("skipped: the firmware link check needs an x86_64 Linux host (its _start and syscalls are x86_64 Linux)");
-}
+#[ignore = "the firmware link check needs an x86_64 Linux host"]
+fn firmware_links_without_allocator_or_panic_and_runs() {}
 
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
 #[test]
@@ -145,11 +146,12 @@ fn firmware_links_without_allocator_or_panic_and_runs() {
     }
 }
 
+/// Off x86_64 Linux the test is reported as ignored (its `_start` and syscalls are x86_64
+/// Linux's), never as passed.
 #[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
 #[test]
-fn firmware_panic_proof_catches_a_panic_site() {
-    eprintln!("skipped: the firmware link check needs an x86_64 Linux host (its _start and syscalls are x86_64 Linux)");
-}
+#[ignore = "the firmware link check needs an x86_64 Linux host"]
+fn firmware_panic_proof_catches_a_panic_site() {}
 
 /// The proof has teeth: one indexing the optimizer cannot prove in bounds fails the link,
 /// and the diagnosis names the function that holds it.
