@@ -725,7 +725,9 @@ mod tests {
     fn dispatched_match_baseline<T: Real, const K: usize>(seed: u64) -> usize {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let base = Kernel::get(Isa::Baseline).unwrap();
-        let others: [Option<Kernel>; 3] = [Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512), Some(Kernel::best())];
+        // Only the copies that are not the baseline: comparing the baseline with itself
+        // proves nothing (`Kernel::best` is one of these or the baseline).
+        let others: [Option<Kernel>; 2] = [Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512)];
         let mut compared = 0;
         for round in 0..40 {
             let net0 = random_network::<T, K>(&mut rng);
@@ -760,8 +762,24 @@ mod tests {
         compared
     }
 
+    /// Only where there is a second copy to compare: x86_64 with `std` (elsewhere the
+    /// baseline is the only copy, and the test is reported as ignored, not passed).
     #[test]
+    #[cfg_attr(not(all(feature = "std", target_arch = "x86_64")), ignore = "no SIMD copies in this build")]
     fn dispatched_kernels_are_bit_identical_to_the_baseline() {
+        let isas: [Option<Kernel>; 2] = [Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512)];
+        // `best` picks the widest available copy; this also checks the detection agrees.
+        let widest = isas.iter().flatten().last().map_or(Isa::Baseline, |k| k.isa());
+        assert_eq!(Kernel::best().isa(), widest, "Kernel::best disagrees with the copies this CPU can run");
+        if isas.iter().all(Option::is_none) {
+            // A CPU without AVX2: nothing to compare. Fail loudly unless the runner says it
+            // knows (a silent pass would claim a comparison that never ran).
+            assert!(
+                std::env::var_os("OMR_NO_SIMD_OK").is_some(),
+                "this CPU runs no SIMD copy (no AVX2+FMA): set OMR_NO_SIMD_OK=1 to accept that nothing is compared"
+            );
+            return;
+        }
         let mut n = 0;
         n += dispatched_match_baseline::<f64, 1>(1);
         n += dispatched_match_baseline::<f64, 7>(2);
@@ -775,9 +793,10 @@ mod tests {
         n += dispatched_match_baseline::<f32, 25>(10);
         n += dispatched_match_baseline::<f32, 100>(11);
         n += dispatched_match_baseline::<f32, 400>(12);
-        // Which copies ran depends on the CPU and on the `std` feature.
-        let isas: [Option<Kernel>; 2] = [Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512)];
-        std::eprintln!("compared {n} kernel runs; available besides the baseline: {isas:?}");
+        let copies = isas.iter().flatten().count();
+        // 12 instantiations x 40 rounds x 3 passes, once per available copy.
+        assert_eq!(n, 12 * 40 * 3 * copies, "not every copy was compared");
+        std::eprintln!("compared {n} kernel runs against the baseline on {isas:?}");
     }
 
     /// The blocked kernels against the formulas written plainly: every neuron counted

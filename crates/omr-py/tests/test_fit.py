@@ -54,9 +54,20 @@ def test_controller_from_network_starts_from_it_and_resets_to_it():
     assert not np.array_equal(ctrl.weights, net.weights)
     ctrl.reset()
     assert np.array_equal(ctrl.weights, net.weights)
-    # The network term at a sample equals the fitted model there (input_scale carried over).
+    # The network term equals the fitted model evaluated here in NumPy at the step's
+    # network input (input_scale carried over). With the reference on the measured state
+    # (e = de = s = 0, heading 0 so J = I) control-law.md's steps 1-6 give
+    # X = [ddq_d, dq_d, v, q] exactly, the feedback and robust terms vanish, and tau = f_hat.
+    q, v, ddq_d = np.array([0.3, -0.2, 0.0]), np.array([0.1, 0.05, 0.0]), np.array([0.2, -0.1, 0.0])
+    tau = ctrl.step(q, v, q, v, ddq_d, 0.001)
+    x = np.r_[ddq_d, v, v, q] * scale
+    phi = np.exp(-((x[None, :] - net.centers) ** 2).sum(axis=1) / (2 * net.widths**2))
+    f_hat = phi @ net.weights
     d = ctrl.diagnostics
-    assert d["f_hat"].shape == (3,)
+    assert np.allclose(d["phi"], phi, rtol=1e-12, atol=1e-300)
+    assert phi.max() > 1e-3  # the input is where the network was fitted: phi is not all 0
+    assert np.allclose(d["f_hat"], f_hat, rtol=1e-12, atol=1e-12 * np.abs(f_hat).max())
+    assert np.allclose(tau, f_hat, rtol=1e-12, atol=1e-12 * np.abs(f_hat).max())
     blob = omr.Controller.from_bytes(ctrl.to_bytes())
     assert np.array_equal(blob.weights, net.weights)
 

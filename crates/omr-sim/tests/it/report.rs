@@ -233,14 +233,26 @@ fn report_on_a_tiny_grid() {
         let robot = sc.robot();
         let mut c = Rbf::variant(&Context::of(&sc, &robot), |c| c.pd = None, true).unwrap();
         let opts = RunOptions { seed: Some(sc.seed), duration: Some(DURATION), sample_rate: 1.0 / sc.dt };
+        let t0 = std::time::Instant::now();
         let run = omr_sim::run_with(&sc, &mut c, &opts).unwrap();
+        // A whole simulated step here (rapier, traction, the controller, the log's samples).
+        let whole_step_ns = t0.elapsed().as_nanos() as f64 / (DURATION / sc.dt);
         let r = recompute(&sc, &run);
         let cells = row(abl, &["no PD assist"]);
         let k = if name == "paper-fig4" { 1 } else { 3 };
         check("ablation first 10 s", nums(&cells[k])[0], r.first_rms * 1e3, 3);
         check("ablation steady", nums(&cells[k + 1])[0], r.rms_after * 1e3, 3);
         let cost = nums(&cells[5]);
-        assert!(cost[0] > 0.0 && cost[1] >= cost[0], "step cost min <= median: {cost:?}");
+        assert!(cost[1] >= cost[0], "step cost min <= median: {cost:?}");
+        // The controller's step is a part of a whole simulated step, timed independently
+        // just above: its minimum cannot exceed the whole step's mean (a cost in the wrong
+        // unit, or per batch instead of per call, would). And it cannot be below 20 ns: a
+        // K = 25 step is ~3k instructions, more than 6 per cycle at 5 GHz would take.
+        assert!(
+            cost[0] >= 20.0 && cost[0] < whole_step_ns,
+            "{name}: step cost min {} ns outside [20 ns, whole simulated step {whole_step_ns:.0} ns)",
+            cost[0]
+        );
     }
     let _ = std::fs::remove_dir_all(&out);
 }
