@@ -23,10 +23,38 @@ fn run_all(name: &str) -> Vec<Run> {
 
 #[test]
 fn payload_drop() {
-    for r in run_all("payload-drop") {
-        // Tracking survives losing a quarter of the mass.
-        assert!(r.metrics.position_max_after < 0.3, "{}: {:?}", r.controller, r.metrics);
+    // Tracking survives losing the 30 kg load (a quarter of the total mass): over the last lap
+    // (60-80 s, the drop 20 s behind) the position error is no worse than over the lap
+    // before the drop (20-40 s), for every controller that does not hold a model of the
+    // load (the adaptive ones and PD). A plant left broken by the drop
+    // (mass or inertia mis-set, the load still attached to a body that is gone) shows there;
+    // a single bound over the whole run would not see it for the controllers whose error
+    // is already large.
+    let runs = run_all("payload-drop");
+    for r in &runs {
+        let lap = |from: f64, to: f64| {
+            let e: Vec<f64> = (r.series.t.iter().zip(&r.series.q).zip(&r.series.q_d))
+                .filter(|((t, _), _)| **t >= from && **t < to)
+                .map(|((_, q), qd)| (qd[0] - q[0]).hypot(qd[1] - q[1]))
+                .collect();
+            assert!(e.len() > 100, "{}: too few samples in [{from}, {to})", r.controller);
+            (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
+        };
+        let (before, after) = (lap(20.0, 40.0), lap(60.0, 80.0));
+        eprintln!("{}: position RMS 20-40 s {:.2} mm, 60-80 s {:.2} mm", r.controller, before * 1e3, after * 1e3);
+        if r.controller == "ct" {
+            // Computed torque keeps the model it was built with, load included: after the
+            // drop its feedforward is a third too heavy and its error grows. This is the
+            // evidence that the plant really changed at 40 s.
+            assert!(after > 5.0 * before, "ct: the drop did not change the plant: {before} m -> {after} m");
+        } else {
+            assert!(after <= 1.25 * before, "{}: the drop left tracking worse: {before} m -> {after} m", r.controller);
+        }
     }
+    // The improved controller meets its 2 cm through the drop (README: 1.4 mm steady on
+    // paper-fig4); the paper's and the baselines' errors are in docs/results.md.
+    let rbf = runs.iter().find(|r| r.controller == "rbf").unwrap();
+    assert!(rbf.metrics.position_max_after < 0.02, "rbf: {:?}", rbf.metrics);
     // The payload is really gone after 40 s.
     let sc = Scenario::builtin("payload-drop").unwrap();
     let mut c = omr_sim::controllers::build(
