@@ -27,6 +27,10 @@ section "tests (unit, integration, doc tests, the counting-allocator test and th
 # link, so cargo leaves it out and pytest tests it below, through the built wheel.
 run cargo test --workspace --exclude omr-py
 
+section "omr-core instruction counts per input class (callgrind; each class checked to be what it names)"
+# The table of BENCHMARKS.md "omr-core instruction counts"; installs valgrind if missing.
+run bash scripts/instr-counts.sh
+
 section "omr-core builds without std and with std"
 run cargo build -p omr-core --no-default-features
 run cargo build -p omr-core --features std

@@ -1,13 +1,19 @@
 """The examples run headless (matplotlib's Agg backend) as a user runs them, with short
-durations, and a process-pool sweep gives exactly the numbers of the same sweep run
-serially."""
+durations; what they print is checked against the same quantities recomputed here in NumPy
+from the library's own arrays, and against what the control should do (errors shrink, a
+higher gain tracks tighter); a process-pool sweep gives exactly the numbers of the same
+sweep run serially."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+import omr
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -21,23 +27,43 @@ def run_example(name, *args, cwd):
     return r.stdout
 
 
-def test_paper_fig4_draws_the_figures(tmp_path):
-    out = run_example("paper_fig4.py", "--duration", "5", "--out", str(tmp_path / "fig"), cwd=tmp_path)
+def numbers(pattern, text):
+    m = re.search(pattern, text)
+    assert m, f"no {pattern!r} in:\n{text}"
+    return [float(g) for g in m.groups()]
+
+
+def test_paper_fig4_prints_the_runs_numbers_and_draws_the_figures(tmp_path):
+    out = run_example("paper_fig4.py", "--duration", "12", "--out", str(tmp_path / "fig"), cwd=tmp_path)
     assert "paper-fig4 with rbf" in out
+    rms, mx = numbers(r"position RMS after the transient: ([\d.]+) mm, max ([\d.]+) mm", out)
+    # The same run, every physics step recorded: the position error after the scenario's
+    # 10 s transient, recomputed here from the poses.
+    run = omr.simulate("paper-fig4", controller="rbf", seed=1, duration=12.0, sample_rate=1000.0)
+    after = run.t >= 10.0
+    e = np.hypot(*(run.q_d - run.q)[after, :2].T) * 1000
+    assert after.sum() >= 1999
+    assert rms == pytest.approx(np.sqrt(np.mean(e**2)), abs=0.0015)
+    assert mx == pytest.approx(e.max(), abs=0.0015)
     for png in ("fig4_tracking.png", "fig4_adaptation.png"):
         data = (tmp_path / "fig" / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 
 
-def test_custom_loop_runs_and_tracks(tmp_path):
+def test_custom_loop_converges_from_its_offset(tmp_path):
     out = run_example("custom_loop.py", "--duration", "2", cwd=tmp_path)
-    assert "position error" in out
+    first, second = numbers(r"first half RMS ([\d.]+) mm, second half RMS ([\d.]+) mm", out)
+    # It starts 28 mm off the circle: the first second carries the convergence, the
+    # second is tracking with 0.5 mm of pose noise.
+    assert second < first and second < 10.0, (first, second)
 
 
-def test_sweep_runs(tmp_path):
+def test_sweep_runs_and_a_higher_gain_tracks_tighter(tmp_path):
     out = run_example("sweep.py", "--duration", "0.5", "--seeds", "1", "2", "--scales", "1", "2",
                       "--workers", "2", cwd=tmp_path)
-    assert "Kd x 1" in out and "Kd x 2" in out
+    (e1,) = numbers(r"Kd x 1\s+([\d.]+) mm", out)
+    (e2,) = numbers(r"Kd x 2\s+([\d.]+) mm", out)
+    assert e2 < e1, (e1, e2)
 
 
 @pytest.fixture
