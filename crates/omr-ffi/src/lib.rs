@@ -2,8 +2,8 @@
 //! caller-owned storage, no allocation, no unwinding across the boundary.
 //!
 //! The C header is `include/omr.h`, generated from this file by cbindgen (the test
-//! `tests/header.rs` fails when it would change; `OMR_BLESS=1 cargo test -p omr-ffi --test
-//! header` rewrites it). See `README.md` for the surface, the build for a microcontroller
+//! `tests/it/header.rs` fails when it would change; `OMR_BLESS=1 cargo test -p omr-ffi --test
+//! it header` rewrites it). See `README.md` for the surface, the build for a microcontroller
 //! and the memory figures.
 //!
 //! # Conventions of every function
@@ -28,13 +28,16 @@
 //! cbindgen names each instantiation after its scalar (`omr_config<f32>` is
 //! `omr_config_f32` in C).
 
-// `no_std` whenever panics abort: the `ffi` profile and every embedded target. A host build
-// with unwinding panics (cargo's dev, release and test profiles, which the Rust tests use)
-// links `std` instead: a `no_std` staticlib cannot be built with `panic = "unwind"`, and
-// std's panic handler then replaces the one below.
-#![cfg_attr(panic = "abort", no_std)]
+#![no_std]
+// Host test builds (cargo's dev, test and release profiles unwind) link `std` for its panic
+// runtime: a `no_std` staticlib cannot be built with `panic = "unwind"`, and std's panic
+// handler then stands in for the one at the end of this file. The `ffi` profile and every
+// embedded target abort on panic and link no `std`.
 #![allow(non_camel_case_types)]
 #![warn(missing_docs)]
+
+#[cfg(panic = "unwind")]
+extern crate std;
 
 use core::ffi::{CStr, c_char};
 use core::mem::{align_of, size_of};
@@ -359,7 +362,8 @@ pub struct omr_allocation4<T> {
 // Opaque storage
 // ---------------------------------------------------------------------------------------
 
-// The storage is an array of `u64`, so C gets its alignment with no compiler extension
+// The storage is an array of `u64` (its length a literal: cbindgen makes an incomplete type
+// of an array whose length is an expression), so C gets its alignment with no compiler extension
 // (`uint64_t` is 8-aligned on every target omr supports, as Rust's `u64` is). The sizes are
 // those of the 64-bit targets; on 32-bit targets the Rust types are smaller (`usize`
 // fields) and the storage is a little larger than needed: the asserts below check that it
@@ -408,35 +412,35 @@ pub const OMR_WHEELS4_F64_SIZE: usize = 416;
 /// `OMR_F32K25_ALIGN`.
 #[repr(C)]
 pub struct omr_f32k25 {
-    _opaque: [u64; OMR_F32K25_SIZE / 8],
+    _opaque: [u64; 554],
 }
 
 /// Storage for a controller with `float` scalars and 100 neurons. Size
 /// `OMR_F32K100_SIZE`, alignment `OMR_F32K100_ALIGN`; see `omr_f32k25`.
 #[repr(C)]
 pub struct omr_f32k100 {
-    _opaque: [u64; OMR_F32K100_SIZE / 8],
+    _opaque: [u64; 2101],
 }
 
 /// Storage for a controller with `double` scalars and 25 neurons. Size
 /// `OMR_F64K25_SIZE`, alignment `OMR_F64K25_ALIGN`; see `omr_f32k25`.
 #[repr(C)]
 pub struct omr_f64k25 {
-    _opaque: [u64; OMR_F64K25_SIZE / 8],
+    _opaque: [u64; 1071],
 }
 
 /// Storage for a four-wheel layout with `float` scalars, made by
 /// `omr_wheels4_f32_mecanum` or `omr_wheels4_f32_omni`. Size `OMR_WHEELS4_F32_SIZE`.
 #[repr(C)]
 pub struct omr_wheels4_f32 {
-    _opaque: [u64; OMR_WHEELS4_F32_SIZE / 8],
+    _opaque: [u64; 26],
 }
 
 /// Storage for a four-wheel layout with `double` scalars, made by
 /// `omr_wheels4_f64_mecanum` or `omr_wheels4_f64_omni`. Size `OMR_WHEELS4_F64_SIZE`.
 #[repr(C)]
 pub struct omr_wheels4_f64 {
-    _opaque: [u64; OMR_WHEELS4_F64_SIZE / 8],
+    _opaque: [u64; 52],
 }
 
 macro_rules! opaque_debug {

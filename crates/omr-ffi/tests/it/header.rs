@@ -4,14 +4,12 @@
 //! rewrites it, when the checked-in copy differs. The compile tests build a translation
 //! unit that includes it as C99 and as C++17 with every warning an error.
 
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn crate_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::{STRICT, crate_dir, scratch};
 
-fn generate() -> String {
+/// The header cbindgen makes from `src/lib.rs` and `cbindgen.toml` now.
+pub fn generate() -> String {
     let dir = crate_dir();
     let config = cbindgen::Config::from_file(dir.join("cbindgen.toml")).expect("read cbindgen.toml");
     let bindings = cbindgen::Builder::new()
@@ -41,7 +39,7 @@ fn header_is_up_to_date() {
             .unwrap_or_else(|| checked_in.lines().count().min(fresh.lines().count()));
         panic!(
             "crates/omr-ffi/include/omr.h is out of date with src/lib.rs (first difference at line {}).\n\
-             Regenerate it with:\n    OMR_BLESS=1 cargo test -p omr-ffi --test header\n\
+             Regenerate it with:\n    OMR_BLESS=1 cargo test -p omr-ffi --test it header\n\
              checked in: {:?}\nregenerated: {:?}",
             first + 1,
             checked_in.lines().nth(first).unwrap_or("<end of file>"),
@@ -53,8 +51,7 @@ fn header_is_up_to_date() {
 /// Compiles `source` (which includes omr.h) with `compiler` and `flags`; panics with the
 /// compiler's diagnostics on failure.
 fn compile(compiler: &str, flags: &[&str], source: &str, name: &str) {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("omr-header");
-    std::fs::create_dir_all(&dir).expect("create the scratch directory");
+    let dir = scratch("header");
     let src = dir.join(name);
     std::fs::write(&src, source).expect("write the translation unit");
     let include = crate_dir().join("include");
@@ -115,8 +112,6 @@ int omr_header_user(void) {
     return (int)s + (int)(f & OMR_FAULT_REJECTED) + (omr_version()[0] == 0);
 }
 "#;
-
-const STRICT: [&str; 5] = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-pedantic-errors"];
 
 #[test]
 fn header_compiles_as_c99() {

@@ -1,0 +1,110 @@
+//! omr-ffi's integration tests, in one test binary (one link): the header (drift and
+//! compiling as C99 / C++17), the sizes the header states, the C ABI called from Rust, the
+//! C closed-loop program (hosted and freestanding) against the same loop through omr-core,
+//! and the C++ RAII example.
+//!
+//! The C and C++ programs link `libomr_ffi.a` as firmware would: built by [`staticlib`]
+//! with the workspace's `ffi` profile (`panic = "abort"`, fat LTO, so the crate is
+//! `no_std`) in its own target directory, so that the inner cargo never waits for the
+//! outer one's lock.
+
+mod api;
+mod c_program;
+mod cpp_example;
+mod header;
+mod mirror;
+mod sizes;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// `crates/omr-ffi`.
+pub fn crate_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The workspace root.
+pub fn workspace_root() -> PathBuf {
+    crate_dir().join("..").join("..")
+}
+
+/// A scratch directory for compiled programs.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("omr-ffi").join(name);
+    std::fs::create_dir_all(&dir).expect("create the scratch directory");
+    dir
+}
+
+/// Which staticlib: the release one firmware links, or the same with the `link-check`
+/// feature (the panic handler calls an undefined symbol: it links only without panic paths).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lib {
+    Release,
+    LinkCheck,
+}
+
+/// Builds `libomr_ffi.a` with `cargo build -p omr-ffi --profile ffi --lib` (once per test
+/// process and kind) and returns its path.
+pub fn staticlib(kind: Lib) -> &'static Path {
+    static RELEASE: OnceLock<PathBuf> = OnceLock::new();
+    static LINK_CHECK: OnceLock<PathBuf> = OnceLock::new();
+    let cell = match kind {
+        Lib::Release => &RELEASE,
+        Lib::LinkCheck => &LINK_CHECK,
+    };
+    cell.get_or_init(|| build_staticlib(kind))
+}
+
+fn build_staticlib(kind: Lib) -> PathBuf {
+    let root = workspace_root();
+    let outer = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map(|d| if d.is_absolute() { d } else { root.join(d) })
+        .unwrap_or_else(|| root.join("target"));
+    let target_dir = outer.join(match kind {
+        Lib::Release => "ffi-staticlib",
+        Lib::LinkCheck => "ffi-link-check",
+    });
+    let mut cmd = Command::new(env!("CARGO"));
+    cmd.current_dir(&root)
+        .args(["build", "--profile", "ffi", "--lib", "-p", "omr-ffi", "--locked"])
+        .arg("--target-dir")
+        .arg(&target_dir);
+    if kind == Lib::LinkCheck {
+        cmd.args(["--features", "link-check"]);
+    }
+    // Flags meant for the outer build (coverage instrumentation, a cross target) would
+    // change what the C programs link against.
+    for var in
+        ["RUSTFLAGS", "CARGO_ENCODED_RUSTFLAGS", "CARGO_BUILD_RUSTFLAGS", "CARGO_BUILD_TARGET", "CARGO_TARGET_DIR"]
+    {
+        cmd.env_remove(var);
+    }
+    let out = cmd.output().expect("run cargo build for the staticlib");
+    assert!(
+        out.status.success(),
+        "cargo build -p omr-ffi --profile ffi failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lib = target_dir.join("ffi").join("libomr_ffi.a");
+    assert!(lib.is_file(), "cargo succeeded but {} is missing", lib.display());
+    lib
+}
+
+/// Runs `cmd`, panicking with its output when it fails; returns its stdout.
+pub fn run(cmd: &mut Command, what: &str) -> String {
+    let out = cmd.output().unwrap_or_else(|e| panic!("{what}: could not run {cmd:?}: {e}"));
+    assert!(
+        out.status.success(),
+        "{what}: {cmd:?} failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Warnings are errors in every C and C++ compile of these tests.
+pub const STRICT: [&str; 5] = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-pedantic-errors"];
