@@ -9,6 +9,7 @@ use omr_core::{Config, ConfigError, Divergence, Dormancy, DtPolicy, INPUTS, PdAs
 use crate::status::{c_field, omr_status};
 use crate::{a3, v3};
 
+/// `dt_policy`: a `dt` above `dt_max` runs as `dt_max` (flagged `OMR_FAULT_DT_ABOVE_MAX`).
 pub const OMR_DT_CLAMP: u32 = 0;
 /// `dt_policy`: a `dt` above `dt_max` is refused (zero wrench, state unchanged).
 pub const OMR_DT_REFUSE: u32 = 1;

@@ -92,8 +92,6 @@ pub const OMR_FAULT_ANTI_WINDUP: omr_faults = 1024;
 /// read, written or stepped (comes with `OMR_FAULT_REJECTED`).
 pub const OMR_FAULT_BAD_POINTER: omr_faults = 32768;
 
-/// `dt_policy`: a `dt` above `dt_max` runs as `dt_max` (flagged `OMR_FAULT_DT_ABOVE_MAX`).
-
 const _: () = {
     assert!(OMR_FAULT_REJECTED == Faults::REJECTED.bits() as u32);
     assert!(OMR_FAULT_INPUT_NOT_FINITE == Faults::INPUT_NOT_FINITE.bits() as u32);

@@ -32,7 +32,7 @@ impl<T: Real> omr_allocation4<T> {
         Self { torques: a.torques.into(), wrench: a3(a.wrench), scale: a.scale }
     }
 
-    fn zero() -> Self {
+    pub(crate) fn zero() -> Self {
         Self { torques: [T::zero(); 4], wrench: [T::zero(); 3], scale: T::one() }
     }
 }
