@@ -82,6 +82,15 @@ pub extern "C" fn omr_version() -> *const c_char {
 // Panics
 // ---------------------------------------------------------------------------------------
 
+/// The host's prebuilt `core` (x86_64 Linux and the other targets with unwinding) is
+/// compiled with `panic = "unwind"`, and its objects in the staticlib refer to this symbol
+/// even though nothing here unwinds; a C program linking `libomr_ffi.a` would fail on the
+/// undefined reference. Nothing ever calls it. Bare-metal targets (`target_os = "none"`,
+/// `thumbv7em-none-eabihf`) ship a `core` built with `panic = "abort"` and need none.
+#[cfg(all(panic = "abort", not(target_os = "none")))]
+#[unsafe(no_mangle)]
+pub extern "C" fn rust_eh_personality() {}
+
 /// No panic is meant to be reachable (omr-core's entry points are written not to panic).
 /// Should one be, the staticlib halts here (a watchdog resets the board), as
 /// `panic-halt` does. With the `link-check` feature it calls a symbol nothing defines

@@ -155,7 +155,14 @@ const FIELDS: &[&CStr] = &[
 /// The C string for a field name omr-core reported; `"unknown"` for a name this table
 /// does not have yet (a newer omr-core field).
 pub(crate) fn c_field(name: &str) -> &'static CStr {
-    FIELDS.iter().copied().find(|f| f.to_bytes() == name.as_bytes()).unwrap_or(c"unknown")
+    FIELDS.iter().copied().find(|f| same_bytes(f.to_bytes(), name.as_bytes())).unwrap_or(c"unknown")
+}
+
+/// `a == b`, written as a loop: slice equality compiles to a call to `bcmp`, which the
+/// staticlib would then need from the C library (it needs only `memcpy`, `memmove` and
+/// `memset`; `tests/it/c_program.rs` links it without anything else).
+fn same_bytes(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x == y)
 }
 
 /// Writes `value` through the optional out-parameter `field`.

@@ -92,7 +92,7 @@ int omr_header_user(void) {
     static uint8_t state[OMR_F32K25_STATE_BYTES];
     omr_config_f32 cfg = omr_config_f32_paper();
     omr_config_f64 cfg64 = omr_config_f64_paper();
-    omr_input_f32 in = {{0}};
+    static omr_input_f32 in;
     omr_output_f32 out;
     omr_allocation4_f32 alloc;
     omr_wheels4_f32 wheels;
