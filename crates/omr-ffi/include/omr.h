@@ -3,7 +3,8 @@
  * crates/omr-ffi/src/ (cbindgen.toml); do not edit. Regenerate with
  *   OMR_BLESS=1 cargo test -p omr-ffi --test it header
  *
- * Link libomr_ffi.a (cargo build -p omr-ffi --profile ffi --lib: target/ffi/).
+ * Link libomr_ffi.a, built by (see README.md)
+ *   cargo rustc -p omr-ffi --profile ffi --lib --crate-type staticlib
  * Every function is total: NULL or misaligned pointers are refused with a status,
  * nothing allocates, nothing unwinds. Units are SI (m, rad, s, N, N m) unless a
  * comment says otherwise.

@@ -111,26 +111,30 @@ fn c_closed_loop_freestanding_needs_only_memcpy_memmove_memset() {
     let text = run_program(&exe);
     assert_same_text("closed_loop (freestanding)", &text);
 
-    // What the archive as a whole leaves undefined (references between its own members
-    // aside), where `nm` is available: only the three.
-    if let Ok(out) = Command::new("nm").args(["--format=posix"]).arg(lib).output()
+    // What the crate's own object (fat LTO: omr-ffi, omr-core, their dependencies and
+    // `core`, in one member) leaves undefined, where `nm` is available: only the three. The
+    // archive's other members are compiler-rt's objects, which a linker pulls only for a
+    // symbol that is still undefined (here none: the link above needed nothing else).
+    if let Ok(out) = Command::new("nm").args(["--format=posix", "--undefined-only"]).arg(lib).output()
         && out.status.success()
     {
         let listing = String::from_utf8_lossy(&out.stdout);
-        let mut defined = std::collections::BTreeSet::new();
-        let mut undefined = std::collections::BTreeSet::new();
+        let mut member = String::new();
+        let mut needed = std::collections::BTreeSet::new();
+        let mut members = 0;
         for line in listing.lines() {
+            if let Some(name) = line.strip_suffix("]:").and_then(|l| l.rsplit_once('[')).map(|(_, m)| m) {
+                member = name.to_owned();
+                members += usize::from(member.starts_with("omr_ffi-"));
+                continue;
+            }
             let mut w = line.split_whitespace();
-            let (Some(name), Some(kind)) = (w.next(), w.next()) else { continue };
-            match kind {
-                "U" => undefined.insert(name.to_owned()),
-                // Weak undefined references need no definition.
-                "w" | "v" => false,
-                _ => defined.insert(name.to_owned()),
-            };
+            if let (true, Some(name), Some("U")) = (member.starts_with("omr_ffi-"), w.next(), w.next()) {
+                needed.insert(name.to_owned());
+            }
         }
-        let needed: Vec<&String> = undefined.difference(&defined).collect();
-        let unexpected: Vec<&&String> =
+        assert_eq!(members, 1, "expected one omr_ffi object in the fat-LTO archive:\n{listing}");
+        let unexpected: Vec<&String> =
             needed.iter().filter(|s| !["memcpy", "memmove", "memset"].contains(&s.as_str())).collect();
         assert!(unexpected.is_empty(), "libomr_ffi.a needs symbols beyond memcpy/memmove/memset: {unexpected:?}");
     }

@@ -44,8 +44,8 @@ pub enum Lib {
     LinkCheck,
 }
 
-/// Builds `libomr_ffi.a` with `cargo build -p omr-ffi --profile ffi --lib` (once per test
-/// process and kind) and returns its path.
+/// Builds `libomr_ffi.a` with `cargo rustc -p omr-ffi --profile ffi --lib --crate-type
+/// staticlib` (once per test process and kind) and returns its path.
 pub fn staticlib(kind: Lib) -> &'static Path {
     static RELEASE: OnceLock<PathBuf> = OnceLock::new();
     static LINK_CHECK: OnceLock<PathBuf> = OnceLock::new();
@@ -68,7 +68,11 @@ fn build_staticlib(kind: Lib) -> PathBuf {
     });
     let mut cmd = Command::new(env!("CARGO"));
     cmd.current_dir(&root)
-        .args(["build", "--profile", "ffi", "--lib", "-p", "omr-ffi", "--locked"])
+        // `cargo rustc --crate-type staticlib`, not `cargo build`: cargo runs LTO only when
+        // every crate type of the unit can take it, and the manifest's `rlib` cannot, so
+        // `cargo build` would archive every dependency's objects as they are (panic paths,
+        // `core`'s `bcmp` callers and all).
+        .args(["rustc", "--profile", "ffi", "--lib", "-p", "omr-ffi", "--locked", "--crate-type", "staticlib"])
         .arg("--target-dir")
         .arg(&target_dir);
     if kind == Lib::LinkCheck {
