@@ -59,7 +59,11 @@ pub(crate) unsafe fn save<T: Real, const K: usize>(
 /// # Safety
 /// `ctrl` null or initialised; `buf` null or valid for `len` byte reads, not overlapping
 /// `ctrl`.
-pub(crate) unsafe fn load<T: Real, const K: usize>(ctrl: *mut Controller<T, K>, buf: *const u8, len: usize) -> omr_status {
+pub(crate) unsafe fn load<T: Real, const K: usize>(
+    ctrl: *mut Controller<T, K>,
+    buf: *const u8,
+    len: usize,
+) -> omr_status {
     // SAFETY: forwarded contract.
     let Some(c) = (unsafe { as_mut(ctrl) }) else { return omr_status::OMR_BAD_POINTER };
     if buf.is_null() || len > isize::MAX as usize {

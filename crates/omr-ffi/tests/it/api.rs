@@ -198,10 +198,16 @@ fn wheel_refusals_name_the_parameter() {
     let angles = [0.0f32, 0.0, 0.0, 0.0];
     // SAFETY: valid pointers, and a null `angles` (refused).
     unsafe {
-        assert_eq!(omr_wheels4_f32_omni(angles.as_ptr(), 0.2, 0.05, 1.0, w.as_mut_ptr(), &mut field), OMR_WHEELS_SINGULAR);
+        assert_eq!(
+            omr_wheels4_f32_omni(angles.as_ptr(), 0.2, 0.05, 1.0, w.as_mut_ptr(), &mut field),
+            OMR_WHEELS_SINGULAR
+        );
         assert!(field.is_null(), "a singular layout names no parameter");
         let bad = [0.0f32, f32::NAN, 1.0, 2.0];
-        assert_eq!(omr_wheels4_f32_omni(bad.as_ptr(), 0.2, 0.05, 1.0, w.as_mut_ptr(), &mut field), OMR_WHEELS_NOT_FINITE);
+        assert_eq!(
+            omr_wheels4_f32_omni(bad.as_ptr(), 0.2, 0.05, 1.0, w.as_mut_ptr(), &mut field),
+            OMR_WHEELS_NOT_FINITE
+        );
         assert_eq!(field_str(field), "angles");
         assert_eq!(omr_wheels4_f32_omni(ptr::null(), 0.2, 0.05, 1.0, w.as_mut_ptr(), &mut field), OMR_BAD_POINTER);
         assert_eq!(omr_wheels4_f32_omni(angles.as_ptr(), 0.2, 0.05, 1.0, ptr::null_mut(), &mut field), OMR_BAD_POINTER);
@@ -231,8 +237,14 @@ fn steps_through_the_abi_are_omr_core_s() {
     let mut mec = MaybeUninit::<omr_wheels4_f64>::uninit();
     // SAFETY: valid pointers.
     unsafe {
-        assert_eq!(omr_wheels4_f64_omni(angles.as_ptr(), 0.25, 0.05, 2.0, omni.as_mut_ptr(), ptr::null_mut()), omr_status::OMR_OK);
-        assert_eq!(omr_wheels4_f64_mecanum(0.2, 0.15, 0.05, 2.0, mec.as_mut_ptr(), ptr::null_mut()), omr_status::OMR_OK);
+        assert_eq!(
+            omr_wheels4_f64_omni(angles.as_ptr(), 0.25, 0.05, 2.0, omni.as_mut_ptr(), ptr::null_mut()),
+            omr_status::OMR_OK
+        );
+        assert_eq!(
+            omr_wheels4_f64_mecanum(0.2, 0.15, 0.05, 2.0, mec.as_mut_ptr(), ptr::null_mut()),
+            omr_status::OMR_OK
+        );
     }
     let mut saturated = 0;
     for k in 0..400 {
@@ -244,13 +256,21 @@ fn steps_through_the_abi_are_omr_core_s() {
             dq_d: Vector3::new(0.0, 0.2, 0.0),
             ddq_d: Vector3::zeros(),
         };
-        let c_in = omr_input { q: input.q.into(), v: input.v.into(), q_d: input.q_d.into(), dq_d: input.dq_d.into(), ddq_d: [0.0; 3] };
+        let c_in = omr_input {
+            q: input.q.into(),
+            v: input.v.into(),
+            q_d: input.q_d.into(),
+            dq_d: input.dq_d.into(),
+            ddq_d: [0.0; 3],
+        };
         let (layout, c_layout) = if k % 2 == 0 { (&core_omni, omni.as_ptr()) } else { (&core_mec, mec.as_ptr()) };
         let (o, a) = core.step_with_wheels(&input, 0.002, layout);
         let mut c_out = MaybeUninit::uninit();
         let mut c_alloc = MaybeUninit::uninit();
         // SAFETY: valid pointers; the layouts were made by the layout functions.
-        let f = unsafe { omr_f64k25_step_wheels(&mut *ffi, &c_in, 0.002, c_layout, c_out.as_mut_ptr(), c_alloc.as_mut_ptr()) };
+        let f = unsafe {
+            omr_f64k25_step_wheels(&mut *ffi, &c_in, 0.002, c_layout, c_out.as_mut_ptr(), c_alloc.as_mut_ptr())
+        };
         // SAFETY: written by the step.
         let (c_out, c_alloc) = unsafe { (c_out.assume_init(), c_alloc.assume_init()) };
         assert_eq!(c_out, omr_output::from_output(&o), "step {k}");

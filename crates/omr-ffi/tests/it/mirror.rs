@@ -164,9 +164,9 @@ fn run<T: Real, const K: usize>(t: &mut Text, label: &str, cfg: Config<T>) {
         let ay = (al.wrench[1] - friction * vy) / mass - om * vx;
         let aw = (al.wrench[2] - friction * om) / inertia;
         let (s, c) = sincos(q[2]);
-        q[0] = q[0] + (c * vx - s * vy) * dt;
-        q[1] = q[1] + (s * vx + c * vy) * dt;
-        q[2] = q[2] + om * dt;
+        q[0] += (c * vx - s * vy) * dt;
+        q[1] += (s * vx + c * vy) * dt;
+        q[2] += om * dt;
         v[0] = vx + ax * dt;
         v[1] = vy + ay * dt;
         v[2] = om + aw * dt;
