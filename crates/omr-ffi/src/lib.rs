@@ -91,6 +91,15 @@ pub extern "C" fn omr_version() -> *const c_char {
 #[unsafe(no_mangle)]
 pub extern "C" fn rust_eh_personality() {}
 
+/// The `deliberate-panic` feature's panic path (for the link check's own test): an
+/// indexing with an index from C, which the optimizer cannot prove in bounds.
+#[cfg(feature = "deliberate-panic")]
+#[unsafe(no_mangle)]
+pub extern "C" fn omr_link_check_deliberate_panic(i: usize) -> u32 {
+    const TABLE: [u32; 4] = [2, 3, 5, 7];
+    TABLE[i]
+}
+
 /// No panic is meant to be reachable (omr-core's entry points are written not to panic).
 /// Should one be, the staticlib halts here (a watchdog resets the board), as
 /// `panic-halt` does. With the `link-check` feature it calls a symbol nothing defines

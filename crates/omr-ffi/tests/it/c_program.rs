@@ -140,11 +140,37 @@ fn c_closed_loop_freestanding_needs_only_memcpy_memmove_memset() {
     }
 }
 
+/// What the panic handler calls in a `link-check` staticlib; defined nowhere.
+const PANIC_SYMBOL: &str = "omr_link_check_no_panic_path";
+
+/// Links the freestanding program against `lib`; on failure, links it again with
+/// `tests/c/panic_stub.c` (which defines [`PANIC_SYMBOL`]) and lists the panic sites of
+/// that program. Returns the executable, or the linker's output and the sites.
+fn link_check(lib: &Path, name: &str) -> Result<PathBuf, (String, Vec<String>)> {
+    let exe = scratch(name).join("closed_loop");
+    let out = freestanding_cc(lib, &exe).output().expect("run cc");
+    if out.status.success() {
+        return Ok(exe);
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let diag = scratch(name).join("closed_loop_diagnose");
+    let mut cmd = freestanding_cc(lib, &diag);
+    cmd.arg(crate_dir().join("tests").join("c").join("panic_stub.c"));
+    let sites = match cmd.output() {
+        Ok(o) if o.status.success() => crate::panic_sites::panic_sites(&diag, PANIC_SYMBOL),
+        Ok(o) => vec![format!("(the diagnosis link failed too:)\n{}", String::from_utf8_lossy(&o.stderr))],
+        Err(e) => vec![format!("(could not run cc for the diagnosis: {e})")],
+    };
+    Err((stderr, sites))
+}
+
 /// Issue 14 item 4's link-time proof on the C side: the freestanding program linked against
 /// the staticlib built with the `link-check` feature, whose panic handler calls
-/// `omr_link_check_no_panic_path`, a symbol nothing defines. It links only if fat LTO
-/// proved every panic path in the C ABI's functions dead; otherwise the linker names each
-/// function that still reaches the handler.
+/// `omr_link_check_no_panic_path`, a symbol nothing defines. The program is linked without
+/// `--gc-sections`, so the whole fat-LTO object is kept: every exported function of the C
+/// ABI, called by the program or not. It links only if LTO proved every panic path in them
+/// dead; otherwise the test lists each call into the panic machinery (function, inlined
+/// frames, source lines).
 ///
 /// Ignored until omr-core's entry points are panic-free (helper "nopanic", issue 14 item
 /// 4): switch it on by deleting the `#[ignore]` line. Run it by hand with
@@ -153,18 +179,68 @@ fn c_closed_loop_freestanding_needs_only_memcpy_memmove_memset() {
 #[test]
 #[ignore = "needs issue 14 item 4 (panic-free omr-core) to land; see the doc comment"]
 fn link_check_no_panic_path_survives() {
-    let lib = staticlib(Lib::LinkCheck);
-    let exe = scratch("c_link_check").join("closed_loop");
-    let out = freestanding_cc(lib, &exe).output().expect("run cc");
-    if !out.status.success() {
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        let sites: Vec<&str> = stderr.lines().filter(|l| l.contains("in function")).collect();
-        panic!(
-            "the link-check staticlib does not link: {} panic path(s) survived fat LTO:\n{}\n\nfull linker output:\n{stderr}",
+    match link_check(staticlib(Lib::LinkCheck), "c_link_check") {
+        Ok(exe) => {
+            let text = run_program(&exe);
+            assert_same_text("closed_loop (link-check)", &text);
+        }
+        Err((stderr, sites)) => panic!(
+            "the link-check staticlib does not link: {} call site(s) into the panic machinery survived fat LTO:\n{}\n\n\
+             linker output:\n{stderr}",
             sites.len(),
             sites.join("\n")
-        );
+        ),
     }
-    let text = run_program(&exe);
-    assert_same_text("closed_loop (link-check)", &text);
+}
+
+/// The proof can fail: with the `deliberate-panic` feature (one exported function indexing
+/// a table with an index from C) the link fails on the undefined panic symbol, and the
+/// diagnosis names that function.
+#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+#[test]
+fn link_check_catches_a_deliberate_panic_and_names_it() {
+    let Err((stderr, sites)) = link_check(staticlib(Lib::Deliberate), "c_link_check_deliberate") else {
+        panic!("the staticlib with a deliberate panic path linked: the link check proves nothing");
+    };
+    assert!(
+        stderr.contains(&format!("undefined reference to `{PANIC_SYMBOL}'")),
+        "the link failed, but not on the panic symbol:\n{stderr}"
+    );
+    let deliberate: Vec<&String> = sites.iter().filter(|s| s.starts_with("omr_link_check_deliberate_panic ")).collect();
+    assert!(
+        !deliberate.is_empty(),
+        "the diagnosis does not name `omr_link_check_deliberate_panic`:\n{}",
+        sites.join("\n")
+    );
+    // And `link_check_finds_no_panic_site_in_omr_ffi_itself` would place it in omr-ffi.
+    assert!(deliberate.iter().all(|s| in_omr_ffi(s)), "the deliberate site is not placed in omr-ffi: {deliberate:?}");
+}
+
+/// Whether a panic site (a line of `panic_sites`) is omr-ffi's own: its innermost frame in
+/// this workspace is in `crates/omr-ffi/`, or it has none.
+fn in_omr_ffi(site: &str) -> bool {
+    let (_, frames) = site.split_once(": ").unwrap_or(("", site));
+    // addr2line -f -i: function, file:line, function, file:line, ... innermost first.
+    let innermost = frames.split(" | ").skip(1).step_by(2).find(|f| f.contains("/crates/"));
+    innermost.is_none_or(|f| f.contains("/crates/omr-ffi/"))
+}
+
+/// Until omr-core's entry points are panic-free (`link_check_no_panic_path_survives`,
+/// ignored), the part of the proof that is omr-ffi's own: no surviving panic site comes
+/// from omr-ffi's code. A site belongs to the crate whose source holds its innermost frame
+/// in this workspace (`crates/<crate>/src`, from the line tables): a bounds check in
+/// omr-core inlined into an `omr_f32k25_*` function is omr-core's.
+#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+#[test]
+fn link_check_finds_no_panic_site_in_omr_ffi_itself() {
+    let Err((_, sites)) = link_check(staticlib(Lib::LinkCheck), "c_link_check_own") else {
+        return; // No panic path at all.
+    };
+    let own: Vec<&String> = sites.iter().filter(|s| in_omr_ffi(s)).collect();
+    assert!(!sites.is_empty() && !sites[0].starts_with('('), "the diagnosis failed: {sites:?}");
+    assert!(
+        own.is_empty(),
+        "panic sites in omr-ffi's own code (or with no workspace frame to place them):\n{}",
+        own.iter().map(|s| s.as_str()).collect::<Vec<_>>().join("\n")
+    );
 }

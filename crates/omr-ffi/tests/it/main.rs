@@ -13,6 +13,7 @@ mod c_program;
 mod cpp_example;
 mod header;
 mod mirror;
+mod panic_sites;
 mod sizes;
 
 use std::path::{Path, PathBuf};
@@ -37,11 +38,13 @@ pub fn scratch(name: &str) -> PathBuf {
 }
 
 /// Which staticlib: the release one firmware links, or the same with the `link-check`
-/// feature (the panic handler calls an undefined symbol: it links only without panic paths).
+/// feature (the panic handler calls an undefined symbol: it links only without panic paths),
+/// or that with the `deliberate-panic` feature too (one panic path that must be caught).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Lib {
     Release,
     LinkCheck,
+    Deliberate,
 }
 
 /// Builds `libomr_ffi.a` with `cargo rustc -p omr-ffi --profile ffi --lib --crate-type
@@ -49,9 +52,11 @@ pub enum Lib {
 pub fn staticlib(kind: Lib) -> &'static Path {
     static RELEASE: OnceLock<PathBuf> = OnceLock::new();
     static LINK_CHECK: OnceLock<PathBuf> = OnceLock::new();
+    static DELIBERATE: OnceLock<PathBuf> = OnceLock::new();
     let cell = match kind {
         Lib::Release => &RELEASE,
         Lib::LinkCheck => &LINK_CHECK,
+        Lib::Deliberate => &DELIBERATE,
     };
     cell.get_or_init(|| build_staticlib(kind))
 }
@@ -65,6 +70,7 @@ fn build_staticlib(kind: Lib) -> PathBuf {
     let target_dir = outer.join(match kind {
         Lib::Release => "ffi-staticlib",
         Lib::LinkCheck => "ffi-link-check",
+        Lib::Deliberate => "ffi-deliberate-panic",
     });
     let mut cmd = Command::new(env!("CARGO"));
     cmd.current_dir(&root)
@@ -75,8 +81,19 @@ fn build_staticlib(kind: Lib) -> PathBuf {
         .args(["rustc", "--profile", "ffi", "--lib", "-p", "omr-ffi", "--locked", "--crate-type", "staticlib"])
         .arg("--target-dir")
         .arg(&target_dir);
-    if kind == Lib::LinkCheck {
-        cmd.args(["--features", "link-check"]);
+    match kind {
+        Lib::Release => {}
+        Lib::LinkCheck => {
+            cmd.args(["--features", "link-check"]);
+        }
+        Lib::Deliberate => {
+            cmd.args(["--features", "link-check,deliberate-panic"]);
+        }
+    }
+    if kind != Lib::Release {
+        // Line tables, so that a failed link check can name the source lines of each panic
+        // site (they change no code).
+        cmd.env("CARGO_PROFILE_FFI_DEBUG", "line-tables-only");
     }
     // Flags meant for the outer build (coverage instrumentation, a cross target) would
     // change what the C programs link against.
