@@ -561,6 +561,9 @@ typedef struct omr_config_f64 {
  * `OMR_F32K25_ALIGN`.
  */
 typedef struct omr_f32k25 {
+    /**
+     * Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
+     */
     uint64_t _opaque[554];
 } omr_f32k25;
 
@@ -665,6 +668,9 @@ typedef struct omr_output_f32 {
  * `omr_wheels4_f32_mecanum` or `omr_wheels4_f32_omni`. Size `OMR_WHEELS4_F32_SIZE`.
  */
 typedef struct omr_wheels4_f32 {
+    /**
+     * Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
+     */
     uint64_t _opaque[26];
 } omr_wheels4_f32;
 
@@ -694,6 +700,9 @@ typedef struct omr_allocation4_f32 {
  * `OMR_F32K100_SIZE`, alignment `OMR_F32K100_ALIGN`; see `omr_f32k25`.
  */
 typedef struct omr_f32k100 {
+    /**
+     * Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
+     */
     uint64_t _opaque[2101];
 } omr_f32k100;
 
@@ -702,6 +711,9 @@ typedef struct omr_f32k100 {
  * `OMR_F64K25_SIZE`, alignment `OMR_F64K25_ALIGN`; see `omr_f32k25`.
  */
 typedef struct omr_f64k25 {
+    /**
+     * Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
+     */
     uint64_t _opaque[1071];
 } omr_f64k25;
 
@@ -798,6 +810,9 @@ typedef struct omr_output_f64 {
  * `omr_wheels4_f64_mecanum` or `omr_wheels4_f64_omni`. Size `OMR_WHEELS4_F64_SIZE`.
  */
 typedef struct omr_wheels4_f64 {
+    /**
+     * Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
+     */
     uint64_t _opaque[52];
 } omr_wheels4_f64;
 

@@ -61,6 +61,7 @@ pub const OMR_WHEELS4_F64_SIZE: usize = 416;
 /// `OMR_F32K25_ALIGN`.
 #[repr(C)]
 pub struct omr_f32k25 {
+    /// Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
     _opaque: [u64; 554],
 }
 
@@ -68,6 +69,7 @@ pub struct omr_f32k25 {
 /// `OMR_F32K100_SIZE`, alignment `OMR_F32K100_ALIGN`; see `omr_f32k25`.
 #[repr(C)]
 pub struct omr_f32k100 {
+    /// Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
     _opaque: [u64; 2101],
 }
 
@@ -75,6 +77,7 @@ pub struct omr_f32k100 {
 /// `OMR_F64K25_SIZE`, alignment `OMR_F64K25_ALIGN`; see `omr_f32k25`.
 #[repr(C)]
 pub struct omr_f64k25 {
+    /// Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
     _opaque: [u64; 1071],
 }
 
@@ -82,6 +85,7 @@ pub struct omr_f64k25 {
 /// `omr_wheels4_f32_mecanum` or `omr_wheels4_f32_omni`. Size `OMR_WHEELS4_F32_SIZE`.
 #[repr(C)]
 pub struct omr_wheels4_f32 {
+    /// Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
     _opaque: [u64; 26],
 }
 
@@ -89,6 +93,7 @@ pub struct omr_wheels4_f32 {
 /// `omr_wheels4_f64_mecanum` or `omr_wheels4_f64_omni`. Size `OMR_WHEELS4_F64_SIZE`.
 #[repr(C)]
 pub struct omr_wheels4_f64 {
+    /// Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
     _opaque: [u64; 52],
 }
 
