@@ -47,6 +47,11 @@ fn assert_same_text(program: &str, c_text: &str) {
 }
 
 fn run_program(exe: &Path) -> String {
+    run_program_with_stderr(exe).0
+}
+
+/// As [`run_program`], also returning what the program wrote to stderr.
+fn run_program_with_stderr(exe: &Path) -> (String, String) {
     let out = Command::new(exe).output().unwrap_or_else(|e| panic!("run {}: {e}", exe.display()));
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
     assert_eq!(
@@ -56,7 +61,7 @@ fn run_program(exe: &Path) -> String {
         exe.display(),
         text.lines().rev().take(5).collect::<Vec<_>>().join("\n")
     );
-    text
+    (text, String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
 #[test]
@@ -108,8 +113,24 @@ fn c_closed_loop_freestanding_needs_only_memcpy_memmove_memset() {
         &mut freestanding_cc(lib, &exe),
         "compile and link the freestanding C program (an undefined reference names what the staticlib needs)",
     );
-    let text = run_program(&exe);
+    let (text, stderr) = run_program_with_stderr(&exe);
     assert_same_text("closed_loop (freestanding)", &text);
+
+    // The stack high-water of each function (freestanding_start.c paints 256 KiB below the
+    // measuring frame): printed for the README, and each must have stayed inside the paint
+    // (else it is only a lower bound) and above the bare call's return address.
+    const DEPTH: usize = 256 << 10;
+    let stack: Vec<(&str, usize)> = stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix("stack "))
+        .filter_map(|l| l.rsplit_once(' '))
+        .map(|(what, n)| (what, n.parse().expect("a byte count")))
+        .collect();
+    println!("stack high-water (bytes), x86_64 -O ffi profile:\n{stderr}");
+    assert_eq!(stack.len(), 3 * 4, "expected init, step, save, load per instantiation:\n{stderr}");
+    for (what, n) in stack {
+        assert!(n > 8 && n < DEPTH + 256, "{what}: {n} bytes is outside what the paint can measure");
+    }
 
     // What the crate's own object (fat LTO: omr-ffi, omr-core, their dependencies and
     // `core`, in one member) leaves undefined, where `nm` is available: only the three. The
