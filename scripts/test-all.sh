@@ -38,6 +38,7 @@ section "docs (rustdoc, warnings denied)"
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-core --no-deps
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-sim --no-deps
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-py --no-deps
+run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-ffi --no-deps
 
 section "Python package omr (crates/omr-py): wheel into a venv, pytest, stubtest"
 # One release build of the abi3 wheel by maturin (the build backend pip fetches), then the

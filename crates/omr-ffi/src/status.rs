@@ -58,7 +58,7 @@ pub enum omr_status {
 }
 
 /// Bit flags of one step: the bits of omr-core's `Faults`, plus
-/// [`OMR_FAULT_BAD_POINTER`]. Any of `OMR_FAULT_INPUT_NOT_FINITE`,
+/// `OMR_FAULT_BAD_POINTER`. Any of `OMR_FAULT_INPUT_NOT_FINITE`,
 /// `OMR_FAULT_DT_NOT_FINITE`, `OMR_FAULT_DT_NOT_POSITIVE`, `OMR_FAULT_OUT_OF_RANGE` and
 /// `OMR_FAULT_BAD_POINTER` comes with `OMR_FAULT_REJECTED`.
 pub type omr_faults = u32;

@@ -102,10 +102,10 @@ fn build_staticlib(kind: Lib) -> PathBuf {
     {
         cmd.env_remove(var);
     }
-    let out = cmd.output().expect("run cargo build for the staticlib");
+    let out = cmd.output().expect("run cargo rustc for the staticlib");
     assert!(
         out.status.success(),
-        "cargo build -p omr-ffi --profile ffi failed ({}):\n{}",
+        "cargo rustc -p omr-ffi --profile ffi --crate-type staticlib failed ({}):\n{}",
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );
