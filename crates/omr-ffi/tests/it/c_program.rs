@@ -194,7 +194,9 @@ fn link_check(lib: &Path, name: &str) -> Result<PathBuf, (String, Vec<String>)> 
 /// frames, source lines).
 ///
 /// Ignored until omr-core's entry points are panic-free (helper "nopanic", issue 14 item
-/// 4): switch it on by deleting the `#[ignore]` line. Run it by hand with
+/// 4): switch it on by deleting the `#[ignore]` line. Against omr-core as it is on branch
+/// h14-ffi it lists 24 sites, all omr-core's; with the nopanic branch's omr-core (commit
+/// 08dadf0) the program linked and its output was identical to this branch's. Run it by hand with
 /// `cargo test -p omr-ffi --test it -- --ignored link_check`.
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
 #[test]
