@@ -193,14 +193,9 @@ fn link_check(lib: &Path, name: &str) -> Result<PathBuf, (String, Vec<String>)> 
 /// dead; otherwise the test lists each call into the panic machinery (function, inlined
 /// frames, source lines).
 ///
-/// Ignored until omr-core's entry points are panic-free (helper "nopanic", issue 14 item
-/// 4): switch it on by deleting the `#[ignore]` line. Against omr-core as it is on branch
-/// h14-ffi it lists 24 sites, all omr-core's; with the nopanic branch's omr-core (commit
-/// 08dadf0) the program linked and its output was identical to this branch's. Run it by hand with
-/// `cargo test -p omr-ffi --test it -- --ignored link_check`.
+/// Runs in the suite since omr-core's entry points are panic-free (issue 14 item 4).
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
 #[test]
-#[ignore = "needs issue 14 item 4 (panic-free omr-core) to land; see the doc comment"]
 fn link_check_no_panic_path_survives() {
     match link_check(staticlib(Lib::LinkCheck), "c_link_check") {
         Ok(exe) => {
