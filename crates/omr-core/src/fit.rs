@@ -127,6 +127,16 @@ pub enum FitError {
     },
     /// The least-squares system could not be solved (it is not positive definite).
     Singular,
+    /// The fitted network would not be finite: the samples are finite but so large that a
+    /// centre (`what = "x"`: the scaled inputs, e.g. k-means sums beyond the float range) or
+    /// a weight in physical units (`what = "tau"`: targets near the largest float) overflows.
+    /// A fit never returns a non-finite network.
+    Overflow {
+        /// `"x"` or `"tau"`: which samples are too large.
+        what: &'static str,
+    },
+    /// `keep_going` of [`fit_with`] returned false (the caller's interrupt).
+    Interrupted,
 }
 
 impl fmt::Display for FitError {
@@ -137,6 +147,10 @@ impl fmt::Display for FitError {
             Self::ScratchTooSmall { needed } => write!(f, "scratch slice needs {needed} entries"),
             Self::BadOption { field } => write!(f, "fit option `{field}` is out of range"),
             Self::Singular => write!(f, "least-squares system is singular"),
+            Self::Overflow { what } => {
+                write!(f, "the fitted network overflows the float range: the `{what}` samples are too large")
+            }
+            Self::Interrupted => write!(f, "fit interrupted"),
         }
     }
 }
@@ -154,7 +168,22 @@ pub fn fit<T: Real, const K: usize>(
     tau: &[[T; 3]],
     opts: &FitOptions<T>,
     scratch: &mut [T],
+    on_epoch: impl FnMut(usize, T),
+) -> Result<(Network<T, K>, FitReport<T>), FitError> {
+    fit_with(x, tau, opts, scratch, on_epoch, || true)
+}
+
+/// [`fit`] that can be stopped: `keep_going()` is asked after every k-means++ placement,
+/// every Lloyd iteration, the least-squares solve and every refinement epoch (each a pass
+/// over the samples, about `N * K * 12` multiply-adds), and a `false` ends the fit with
+/// [`FitError::Interrupted`]. A host checks its interrupt flag there (Ctrl-C).
+pub fn fit_with<T: Real, const K: usize>(
+    x: &[[T; INPUTS]],
+    tau: &[[T; 3]],
+    opts: &FitOptions<T>,
+    scratch: &mut [T],
     mut on_epoch: impl FnMut(usize, T),
+    mut keep_going: impl FnMut() -> bool,
 ) -> Result<(Network<T, K>, FitReport<T>), FitError> {
     check_inputs(x, tau, opts)?;
     let needed = scratch_len(K);
@@ -171,26 +200,14 @@ pub fn fit<T: Real, const K: usize>(
         s
     };
 
-    // Output scales: RMS per output, so the error is unitless and comparable across axes.
-    let mut scale = [T::zero(); 3];
-    for t in tau {
-        for k in 0..3 {
-            scale[k] += t[k] * t[k];
-        }
-    }
-    for s in &mut scale {
-        *s = T::sqrt_fast(*s / T::of(n as f64));
-        if *s <= T::zero() {
-            *s = T::one();
-        }
-    }
+    let scale = output_scales(tau);
 
     // 1-2. Centres and widths.
     let mut net = match opts.centres {
         CentreInit::Random { seed, range } => Network::<T, K>::seeded(seed, range, T::one(), T::of(0.5)),
         CentreInit::KMeansPlusPlus { seed, iterations } => {
             let mut net = Network::<T, K>::seeded(seed, T::zero(), T::one(), T::of(0.5));
-            kmeans(&mut net.centres, n, &scaled, seed, iterations, scratch);
+            kmeans(&mut net.centres, n, &scaled, seed, iterations, scratch, &mut keep_going)?;
             net
         }
     };
@@ -233,6 +250,9 @@ pub fn fit<T: Real, const K: usize>(
     net.weights = w;
     let ls_error = error(&net, n, &scaled, tau, &scale, &mut phi);
     on_epoch(0, ls_error);
+    if !keep_going() {
+        return Err(FitError::Interrupted);
+    }
 
     // 4. Gradient refinement of centres, widths and weights.
     let mut err = ls_error;
@@ -263,6 +283,9 @@ pub fn fit<T: Real, const K: usize>(
             rate *= T::of(0.5);
         }
         on_epoch(epochs, err);
+        if !keep_going() {
+            return Err(FitError::Interrupted);
+        }
     }
 
     // Back to physical units.
@@ -271,9 +294,45 @@ pub fn fit<T: Real, const K: usize>(
             net.weights[(a, k)] *= scale[k];
         }
     }
+    // Never a non-finite network: finite samples can still overflow (k-means sums of inputs
+    // near the float range, or weights times an RMS near it).
+    if !(net.centres.iter().chain(net.widths.iter()).all(|v| v.is_finite())) {
+        return Err(FitError::Overflow { what: "x" });
+    }
+    if !(net.weights.iter().all(|v| v.is_finite()) && ls_error.is_finite() && err.is_finite()) {
+        return Err(FitError::Overflow { what: "tau" });
+    }
     let report =
         FitReport { least_squares_error: ls_error, final_error: err, epochs, converged: err <= opts.target_error };
     Ok((net, report))
+}
+
+/// RMS of each output over the samples (1 for an output that is zero throughout), so the
+/// error is unitless and comparable across axes. The plain sum of squares overflows for
+/// targets above about 1e154 (f64) and underflows below 1e-162; then the RMS is computed
+/// on the targets divided by their largest magnitude and multiplied back, which is finite
+/// for every finite target (the plain sum is kept otherwise, bit for bit as before).
+fn output_scales<T: Real>(tau: &[[T; 3]]) -> [T; 3] {
+    let n = T::of(tau.len() as f64);
+    let mut scale = [T::one(); 3];
+    for (k, out) in scale.iter_mut().enumerate() {
+        let sum = tau.iter().fold(T::zero(), |a, t| a + t[k] * t[k]);
+        let plain = T::sqrt_fast(sum / n);
+        let big = tau.iter().fold(T::zero(), |m, t| m.max(t[k].abs()));
+        *out = if big <= T::zero() {
+            T::one()
+        } else if plain.is_finite() && plain > T::zero() && sum.is_finite() {
+            plain
+        } else {
+            let sum = tau.iter().fold(T::zero(), |a, t| {
+                let r = t[k] / big;
+                a + r * r
+            });
+            // sum / n is in [1/n, 1]: the product is at most `big`.
+            big * T::sqrt_fast(sum / n)
+        };
+    }
+    scale
 }
 
 fn check_inputs<T: Real>(x: &[[T; INPUTS]], tau: &[[T; 3]], o: &FitOptions<T>) -> Result<(), FitError> {
@@ -394,7 +453,8 @@ fn kmeans<T: Real, const K: usize>(
     seed: u64,
     iterations: usize,
     scratch: &mut [T],
-) {
+    keep_going: &mut impl FnMut() -> bool,
+) -> Result<(), FitError> {
     use rand_core::{Rng, SeedableRng};
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x6b6d_6561_6e73_2b2b);
     let mut uniform = || T::of((rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64));
@@ -431,6 +491,9 @@ fn kmeans<T: Real, const K: usize>(
         for k in 0..INPUTS {
             centres[(placed, k)] = xp[k];
         }
+        if !keep_going() {
+            return Err(FitError::Interrupted);
+        }
     }
     let (sums, counts) = scratch.split_at_mut(K * INPUTS);
     let counts = &mut counts[..K];
@@ -453,7 +516,11 @@ fn kmeans<T: Real, const K: usize>(
                 }
             }
         }
+        if !keep_going() {
+            return Err(FitError::Interrupted);
+        }
     }
+    Ok(())
 }
 
 fn nearest_widths<T: Real, const K: usize>(c: &SMatrix<T, K, INPUTS>, factor: T) -> SVector<T, K> {

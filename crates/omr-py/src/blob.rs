@@ -230,3 +230,35 @@ pub(crate) fn unseal<'a>(magic: &[u8], b: &'a [u8], what: &str) -> Result<&'a [u
     }
     Ok(&body[magic.len()..])
 }
+
+/// Envelope of the text-carrying pickles (`Robot`, `Scenario`): `magic`, the envelope
+/// version (u16), the body's length (u32), the body, and a CRC-32 of everything before it,
+/// little endian. The same checks as the controller's blob: a flipped bit anywhere (the
+/// CRC catches every single-bit and every burst error up to 32 bits), a truncation or a
+/// foreign blob is refused before the body is parsed.
+pub(crate) fn seal_versioned(magic: &[u8], body: &[u8]) -> Vec<u8> {
+    let mut b = Vec::with_capacity(magic.len() + body.len() + 10);
+    b.extend_from_slice(magic);
+    b.extend_from_slice(&VERSION.to_le_bytes());
+    b.extend_from_slice(&(body.len() as u32).to_le_bytes());
+    b.extend_from_slice(body);
+    let crc = CRC.checksum(&b);
+    b.extend_from_slice(&crc.to_le_bytes());
+    b
+}
+
+/// The body of a [`seal_versioned`] blob, or why it was refused.
+pub(crate) fn unseal_versioned<'a>(magic: &[u8], b: &'a [u8], what: &str) -> Result<&'a [u8], BlobError> {
+    let body = unseal(magic, b, what)?;
+    let mut r = Reader { b: body, at: 0 };
+    let version = r.u16()?;
+    if version != VERSION {
+        return Err(format!("unsupported envelope version {version} (this build reads {VERSION})"));
+    }
+    let n = r.u32()? as usize;
+    let text = r.take(n)?;
+    if r.at != body.len() {
+        return Err(format!("{} trailing bytes", body.len() - r.at));
+    }
+    Ok(text)
+}

@@ -11,7 +11,7 @@ use pyo3::types::{PyBytes, PyDict, PyList, PyTuple, PyType};
 
 use crate::OmrError;
 use crate::blob;
-use crate::convert::{finite_array, positive, type_error, value_error, vec3};
+use crate::convert::{finite_array, positive, type_error, type_name, value_error, vec3};
 use crate::core::{AnyController, AnyNetwork, Dtype, NEURONS, Out, fit_network, new_controller};
 use crate::fastcall::{self, FastMethod, Signature};
 
@@ -30,6 +30,22 @@ fn check_neurons(k: usize) -> PyResult<usize> {
 fn parse_dtype(s: &str) -> PyResult<Dtype> {
     Dtype::parse(s)
         .ok_or_else(|| value_error("dtype", format!("{s:?} is not supported; use \"float64\" or \"float32\"")))
+}
+
+/// Largest gain accepted (`kd`, `lam`, `gamma`, and `PdAssist`'s `kp`, `kv`), per axis. The
+/// control law multiplies gains by errors and by each other (`kd * s`, `gamma * phi * s`,
+/// `lam * e`): with gains up to 1e9 (the paper's are 0.5 to 400) every product stays finite
+/// for errors up to about 1e290, so a refused step can always be blamed on the input that is
+/// too large. omr-core accepts any finite gain; a larger one is a mistake caught here, naming
+/// the argument, instead of every step being refused later.
+pub(crate) const GAIN_MAX: f64 = 1e9;
+
+/// Refuses a gain vector with an entry above [`GAIN_MAX`], naming `arg`.
+fn check_gains(arg: &str, v: &Vector3<f64>) -> PyResult<()> {
+    match v.iter().position(|x| x.abs() > GAIN_MAX) {
+        Some(i) => Err(value_error(arg, format!("entry [{i}] = {:e} is above the largest accepted gain {GAIN_MAX:e}", v[i]))),
+        None => Ok(()),
+    }
 }
 
 /// A refused configuration as `ValueError` naming the keyword argument.
@@ -81,6 +97,8 @@ impl PdAssist {
         let kp = kp.map(|o| vec3(o, "kp")).transpose()?.map_or(d.kp, Vector3::from);
         let kv = kv.map(|o| vec3(o, "kv")).transpose()?.map_or(d.kv, Vector3::from);
         let fade = fade.unwrap_or(d.fade);
+        check_gains("kp", &kp)?;
+        check_gains("kv", &kv)?;
         let p = Self { kp: tuple3(&kp), kv: tuple3(&kv), fade };
         let cfg = Config { pd: Some(p.core()), ..Config::paper() };
         cfg.validate().map_err(|e| value_error(e.field().trim_start_matches("pd."), e))?;
@@ -182,6 +200,12 @@ impl Dormancy {
             min_width: min_width.unwrap_or(d.min_width),
             max_width: max_width.unwrap_or(d.max_width),
         };
+        if s.min_width > s.max_width {
+            return Err(value_error(
+                "min_width",
+                format!("must be <= max_width (got min_width={:?}, max_width={:?})", s.min_width, s.max_width),
+            ));
+        }
         let cfg = Config { dormancy: Some(s.core()), ..Config::paper() };
         cfg.validate().map_err(|e| value_error(e.field().trim_start_matches("dormancy."), e))?;
         Ok(s)
@@ -271,6 +295,9 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Part {
 /// - `input_scale`: (12,) multipliers of the network input `[dv_r, v_r, v, q]` (None: ones).
 /// - `pd`: `PdAssist` or None (`PdAssist()`). `dormancy`: `Dormancy` or None (`Dormancy()`).
 /// - `seed`: seed of the random initial centres (0). `dtype`: "float64" or "float32" ("float64").
+///
+/// Gains (`kd`, `lam`, `gamma`) are at most 1e9 per axis. While `simulate(controller=c)`
+/// runs, every method and property of `c` raises `omr.BusyError` (a `RuntimeError`).
 #[pyclass(module = "omr._omr")]
 #[derive(Debug)]
 pub(crate) struct Controller {
@@ -279,11 +306,13 @@ pub(crate) struct Controller {
     /// The arrays `step` returns its wrench in, reused when free.
     results: Results,
     /// Number of neurons K (fixed for the object's life, like `dtype`).
-    #[pyo3(get)]
     neurons: usize,
     /// "float64" or "float32".
-    #[pyo3(get)]
     dtype: &'static str,
+}
+
+impl crate::busy::Busy for Controller {
+    const NAME: &'static str = "Controller";
 }
 
 fn vec_or(o: Option<&Bound<'_, PyAny>>, arg: &str, d: Vector3<f64>) -> PyResult<Vector3<f64>> {
@@ -391,20 +420,22 @@ writable (3,) float64 array, positional or keyword) filled and returned. Every p
 
 impl Controller {
     /// `step`'s work once the arguments are bound (shared by the fastcall method and the
-    /// pyo3-generated benchmark twin `_step_pyo3`).
+    /// pyo3-generated benchmark twin `_step_pyo3`): the arguments are converted first (their
+    /// `__float__` / `__array__` may use this controller), then the controller is borrowed
+    /// ([`crate::busy`]) for the step alone.
     #[inline(always)]
     fn step<'py>(
-        &mut self,
-        py: Python<'py>,
+        slf: &Bound<'py, Self>,
         vectors: [&Bound<'py, PyAny>; 5],
         dt: &Bound<'py, PyAny>,
         out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (input, dt, out) = step_args(vectors, dt, out)?;
-        let tau = self.checked_step(&input, dt)?;
+        let mut c = crate::busy::write(slf)?;
+        let tau = c.checked_step(&input, dt)?;
         Ok(match out {
             Some(out) => out.write(&tau),
-            None => self.results.give(py, &tau),
+            None => c.results.give(slf.py(), &tau),
         })
     }
 
@@ -462,7 +493,7 @@ impl FastMethod for Step {
     }
     fn call<'py>(slf: &Bound<'py, PyAny>, a: &fastcall::Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>> {
         let (vectors, dt, out) = step_params(a)?;
-        slf.cast::<Controller>()?.try_borrow_mut()?.step(slf.py(), vectors, dt, out)
+        Controller::step(slf.cast::<Controller>()?, vectors, dt, out)
     }
 }
 
@@ -480,7 +511,7 @@ impl<const STAGE: u8> FastMethod for Partial<STAGE> {
     }
     fn call<'py>(slf: &Bound<'py, PyAny>, a: &fastcall::Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>> {
         let (vectors, dt, out) = step_params(a)?;
-        let _c = slf.cast::<Controller>()?.try_borrow_mut()?;
+        let _c = crate::busy::write(slf.cast::<Controller>()?)?;
         let py = slf.py();
         Ok(match STAGE {
             0 => py.None().into_bound(py),
@@ -531,8 +562,8 @@ impl FastMethod for TimedStep {
     }
     fn call<'py>(slf: &Bound<'py, PyAny>, a: &fastcall::Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>> {
         let (vectors, dt, out) = step_params(a)?;
-        let mut c = slf.cast::<Controller>()?.try_borrow_mut()?;
         let (input, dt, out) = step_args(vectors, dt, out)?;
+        let mut c = crate::busy::write(slf.cast::<Controller>()?)?;
         let start = std::time::Instant::now();
         let tau = c.checked_step(&input, dt)?;
         TIMED_NS.fetch_add(start.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
@@ -561,7 +592,7 @@ pub(crate) fn _bench_step_each(
     #[pyo3(from_py_with = crate::convert::arg::max_epochs)] n: usize,
 ) -> PyResult<u64> {
     let (input, dt, _) = step_args([q, v, q_d, dq_d, ddq_d], dt, None)?;
-    let mut c = ctrl.try_borrow_mut().map_err(|e| value_error("ctrl", e))?;
+    let mut c = crate::busy::write(ctrl)?;
     let mut total = 0u64;
     for _ in 0..n {
         let start = std::time::Instant::now();
@@ -569,6 +600,16 @@ pub(crate) fn _bench_step_each(
         total += start.elapsed().as_nanos() as u64;
     }
     Ok(total)
+}
+
+/// K of a controller (borrowed for reading, [`crate::busy`]).
+fn slf_neurons(slf: &Bound<'_, Controller>) -> PyResult<usize> {
+    Ok(crate::busy::read(slf)?.neurons)
+}
+
+/// A setter's value; `del ctrl.weights` (no value) is refused naming the attribute.
+fn settable<'a, 'py>(value: Option<&'a Bound<'py, PyAny>>, name: &str) -> PyResult<&'a Bound<'py, PyAny>> {
+    value.ok_or_else(|| pyo3::exceptions::PyAttributeError::new_err(format!("{name}: cannot be deleted")))
 }
 
 fn frobenius(w: &[f64]) -> f64 {
@@ -624,10 +665,14 @@ impl Controller {
     #[pyo3(signature = (network, **kwargs))]
     fn from_network(
         cls: &Bound<'_, PyType>,
-        network: PyRef<'_, Network>,
+        network: &Bound<'_, PyAny>,
         kwargs: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let py = cls.py();
+        let network = network.cast::<Network>().map_err(|_| {
+            type_error("network", format!("expected an omr.Network (from omr.fit), got {}", type_name(network)))
+        })?;
+        let network = network.get();
         let kw = match kwargs {
             Some(k) => k.copy()?,
             None => PyDict::new(py),
@@ -647,8 +692,9 @@ impl Controller {
         if kw.get_item("input_scale")?.is_none() {
             kw.set_item("input_scale", array1(py, &network.input_scale))?;
         }
-        let plain: PyRef<'_, Controller> = cls.call((), Some(&kw))?.extract()?;
-        let config = plain.core.config();
+        let plain = cls.call((), Some(&kw))?;
+        let plain = plain.cast::<Controller>()?;
+        let config = crate::busy::read(plain)?.core.config();
         let core = net.controller(&config).map_err(config_error)?;
         Ok(Self::from_core(core))
     }
@@ -658,14 +704,16 @@ impl Controller {
     /// this build (abi3-py39: the arguments arrive as a tuple and a dict) and the `&mut self`
     /// borrow.
     #[pyo3(signature = (*_args, **_kwargs))]
-    fn _noop(&mut self, _args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) {}
+    fn _noop(slf: &Bound<'_, Self>, _args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
+        crate::busy::write(slf).map(drop)
+    }
 
     /// Benchmark helper, not API: `step`'s signature generated by pyo3 (a tuple per call),
     /// doing nothing: the floor of the pyo3-generated method, beside `_noop_fast` (the
     /// fastcall one, [`Partial`]) in benchmarks/step_overhead.py.
     #[pyo3(signature = (q, v, q_d, dq_d, ddq_d, dt, out=None))]
     fn _noop_sig(
-        &mut self,
+        slf: &Bound<'_, Self>,
         q: &Bound<'_, PyAny>,
         v: &Bound<'_, PyAny>,
         q_d: &Bound<'_, PyAny>,
@@ -673,16 +721,16 @@ impl Controller {
         ddq_d: &Bound<'_, PyAny>,
         dt: &Bound<'_, PyAny>,
         out: Option<&Bound<'_, PyAny>>,
-    ) {
+    ) -> PyResult<()> {
         let _ = (q, v, q_d, dq_d, ddq_d, dt, out);
+        crate::busy::write(slf).map(drop)
     }
 
     /// Benchmark helper, not API: the whole `step` through a pyo3-generated method (what
     /// `step` was before the fastcall path), for an interleaved before/after comparison.
     #[pyo3(signature = (q, v, q_d, dq_d, ddq_d, dt, out=None))]
     fn _step_pyo3<'py>(
-        &mut self,
-        py: Python<'py>,
+        slf: &Bound<'py, Self>,
         q: &Bound<'py, PyAny>,
         v: &Bound<'py, PyAny>,
         q_d: &Bound<'py, PyAny>,
@@ -691,15 +739,17 @@ impl Controller {
         dt: &Bound<'py, PyAny>,
         out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.step(py, [q, v, q_d, dq_d, ddq_d], dt, out)
+        Self::step(slf, [q, v, q_d, dq_d, ddq_d], dt, out)
     }
 
     /// Each term of the last step: `tau`, `e`, `de`, `s`, `s_b`, `phi` (K,), `f_hat`
     /// (network term), `feedback`, `robust`, `pd` (arrays), `awake` (int), `w_norm`,
     /// `dt_used` (floats), `flags` (list of fault-flag names).
     #[getter]
-    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let o = &self.last;
+    fn diagnostics<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let c = crate::busy::read(slf)?;
+        let o = &c.last;
         let d = PyDict::new(py);
         for (k, x) in [
             ("tau", &o.tau),
@@ -714,7 +764,7 @@ impl Controller {
         ] {
             d.set_item(k, array1(py, x))?;
         }
-        d.set_item("phi", array1(py, &self.core.phi()))?;
+        d.set_item("phi", array1(py, &c.core.phi()))?;
         d.set_item("awake", o.awake)?;
         d.set_item("w_norm", o.w_norm)?;
         d.set_item("dt_used", o.dt_used)?;
@@ -729,66 +779,84 @@ impl Controller {
     /// Centres, (K, 12) float64, in scaled input units. Assigning checks shape and
     /// finiteness (`ValueError`, state unchanged).
     #[getter]
-    fn get_centers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        matrix(py, self.core.centres(), INPUTS)
+    fn get_centers<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        matrix(slf.py(), crate::busy::read(slf)?.core.centres(), INPUTS)
     }
 
     #[setter]
-    fn set_centers(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let d = finite_array(value, "centers", &[self.core.neurons(), INPUTS])?;
-        self.core.set_centres(&d).map_err(|e| value_error("centers", e))
+    fn set_centers(slf: &Bound<'_, Self>, value: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let k = slf_neurons(slf)?;
+        let d = finite_array(settable(value, "centers")?, "centers", &[k, INPUTS])?;
+        crate::busy::write(slf)?.core.set_centres(&d).map_err(|e| value_error("centers", e))
     }
 
     /// Widths sigma_i, (K,) float64, each > 0. Assigning checks them (`ValueError`, state
     /// unchanged).
     #[getter]
-    fn get_widths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        array1(py, &self.core.widths())
+    fn get_widths<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(array1(slf.py(), &crate::busy::read(slf)?.core.widths()))
     }
 
     #[setter]
-    fn set_widths(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let d = finite_array(value, "widths", &[self.core.neurons()])?;
-        self.core.set_widths(&d).map_err(|e| value_error("widths", e))
+    fn set_widths(slf: &Bound<'_, Self>, value: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let k = slf_neurons(slf)?;
+        let d = finite_array(settable(value, "widths")?, "widths", &[k])?;
+        crate::busy::write(slf)?.core.set_widths(&d).map_err(|e| value_error("widths", e))
     }
 
     /// Output weights W, (K, 3) float64. Assigning checks shape, finiteness and
     /// `||W||_F <= w_max` (`ValueError`, state unchanged).
     #[getter]
-    fn get_weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        matrix(py, self.core.weights(), 3)
+    fn get_weights<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        matrix(slf.py(), crate::busy::read(slf)?.core.weights(), 3)
     }
 
     #[setter]
-    fn set_weights(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let d = finite_array(value, "weights", &[self.core.neurons(), 3])?;
-        self.core.set_weights(&d).map_err(|e| value_error("weights", e))
+    fn set_weights(slf: &Bound<'_, Self>, value: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let k = slf_neurons(slf)?;
+        let d = finite_array(settable(value, "weights")?, "weights", &[k, 3])?;
+        crate::busy::write(slf)?.core.set_weights(&d).map_err(|e| value_error("weights", e))
+    }
+
+    /// Number of neurons K (fixed for the object's life, like `dtype`).
+    #[getter]
+    fn neurons(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        slf_neurons(slf)
+    }
+
+    /// "float64" or "float32".
+    #[getter]
+    fn dtype(slf: &Bound<'_, Self>) -> PyResult<&'static str> {
+        Ok(crate::busy::read(slf)?.dtype)
     }
 
     /// Awake neurons (K without dormancy).
     #[getter]
-    fn awake(&self) -> usize {
-        self.core.awake()
+    fn awake(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        Ok(crate::busy::read(slf)?.core.awake())
     }
 
     /// Seconds of operation: the sum of the `dt` of accepted steps.
     #[getter]
-    fn elapsed(&self) -> f64 {
-        self.core.elapsed()
+    fn elapsed(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        Ok(crate::busy::read(slf)?.core.elapsed())
     }
 
     /// Back to the start: the online network becomes the prior again (zero weights on the
     /// initial centres for a controller built with `Controller(...)`), clocks restart.
-    fn reset(&mut self) {
-        self.core.reset();
-        self.last = Out { w_norm: frobenius(&self.core.weights()), awake: self.core.awake(), ..Out::default() };
+    fn reset(slf: &Bound<'_, Self>) -> PyResult<()> {
+        let mut c = crate::busy::write(slf)?;
+        c.core.reset();
+        c.last = Out { w_norm: frobenius(&c.core.weights()), awake: c.core.awake(), ..Out::default() };
+        Ok(())
     }
 
     /// The whole controller (configuration and adapted state, omr-core's persistence
     /// format inside, CRC-checked) as bytes; `Controller.from_bytes` rebuilds it.
-    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        let b = blob::encode(self.core.dtype(), self.core.neurons(), &self.core.config(), &self.core.save());
-        PyBytes::new(py, &b)
+    fn to_bytes<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyBytes>> {
+        let c = crate::busy::read(slf)?;
+        let b = blob::encode(c.core.dtype(), c.core.neurons(), &c.core.config(), &c.core.save());
+        Ok(PyBytes::new(slf.py(), &b))
     }
 
     /// Rebuilds a controller from `to_bytes()`; corrupted or foreign data raises
@@ -807,27 +875,31 @@ impl Controller {
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
-        let py = slf.py();
         let f = slf.get_type().getattr("from_bytes")?;
-        Ok((f, (slf.borrow().to_bytes(py),)))
+        Ok((f, (Self::to_bytes(slf)?,)))
     }
 
-    fn __copy__(&self) -> Self {
-        Self {
-            core: self.core.clone_box(),
-            last: self.last,
+    fn __copy__(slf: &Bound<'_, Self>) -> PyResult<Self> {
+        let c = crate::busy::read(slf)?;
+        Ok(Self {
+            core: c.core.clone_box(),
+            last: c.last,
             results: Results::default(),
-            neurons: self.neurons,
-            dtype: self.dtype,
+            neurons: c.neurons,
+            dtype: c.dtype,
+        })
+    }
+
+    fn __deepcopy__(slf: &Bound<'_, Self>, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Self::__copy__(slf)
+    }
+
+    /// Never refused: a busy controller shows as such.
+    fn __repr__(slf: &Bound<'_, Self>) -> String {
+        match crate::busy::read(slf) {
+            Ok(c) => format!("Controller(neurons={}, dtype={:?})", c.core.neurons(), c.core.dtype().name()),
+            Err(_) => "<omr.Controller, in use by another call>".into(),
         }
-    }
-
-    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
-        self.__copy__()
-    }
-
-    fn __repr__(&self) -> String {
-        format!("Controller(neurons={}, dtype={:?})", self.core.neurons(), self.core.dtype().name())
     }
 }
 
@@ -888,6 +960,9 @@ fn parse_config(
         ..base
     };
     config.validate().map_err(config_error)?;
+    for (arg, v) in [("kd", &config.kd), ("lam", &config.lam), ("gamma", &config.gamma)] {
+        check_gains(arg, v)?;
+    }
     Ok((k, dtype, config))
 }
 
@@ -958,7 +1033,10 @@ impl Network {
 /// `"kmeans"` (k-means++ and `kmeans_iterations` Lloyd steps); widths: `width` for all
 /// (the paper: 1), or `width_factor` times the distance to the nearest other centre; then
 /// ridge least squares and gradient refinement (`learning_rate`, `max_epochs`,
-/// `target_error`: the paper's 0.3, 300, 0.01). Runs without the GIL.
+/// `target_error`: the paper's 0.3, 300, 0.01). `kmeans_iterations` and `max_epochs` are
+/// at most 1 000 000. Runs without the GIL; Ctrl-C (on the main thread) stops it between
+/// iterations with `KeyboardInterrupt`. Huge or tiny targets are scaled internally; data
+/// so large that the network would overflow raises `ValueError` naming `X` or `tau`.
 #[pyfunction]
 #[pyo3(signature = (X, tau, *, neurons=25, dtype="float64".to_string(), centres="random".to_string(), seed=0, centre_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-6, learning_rate=0.3, max_epochs=300, target_error=0.01), text_signature = "(X, tau, *, neurons=25, dtype='float64', centres='random', seed=0, centre_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-06, learning_rate=0.3, max_epochs=300, target_error=0.01)")]
 #[allow(non_snake_case)]
@@ -982,6 +1060,11 @@ pub(crate) fn fit(
 ) -> PyResult<Network> {
     let k = check_neurons(neurons)?;
     let dtype = parse_dtype(&dtype)?;
+    for (name, n) in [("kmeans_iterations", kmeans_iterations), ("max_epochs", max_epochs)] {
+        if n > MAX_ITERATIONS {
+            return Err(value_error(name, format!("{n} is above the limit of {MAX_ITERATIONS}")));
+        }
+    }
     let (xd, xs) = crate::convert::array(X, "X")?;
     if xs.len() != 2 || xs[1] != INPUTS || xs[0] == 0 {
         return Err(value_error(
@@ -1017,7 +1100,14 @@ pub(crate) fn fit(
     let x: Vec<[f64; INPUTS]> = xd.chunks_exact(INPUTS).map(|c| std::array::from_fn(|i| c[i])).collect();
     let t: Vec<[f64; 3]> = td.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let mut errors = Vec::new();
-    let r = py.detach(|| fit_network(dtype, k, &x, &t, &opts, &mut errors));
+    let (mut check, mut interrupted) = (crate::interrupt::Interrupt::new(), None);
+    let r = py.detach(|| {
+        let mut keep_going = crate::interrupt::keep_going(&mut check, &mut interrupted);
+        fit_network(dtype, k, &x, &t, &opts, &mut errors, &mut keep_going)
+    });
+    if let Some(e) = interrupted {
+        return Err(e);
+    }
     let (net, report) = match r {
         None => return Err(value_error("neurons", choices())),
         Some(Err(omr_core::fit::FitError::BadOption { field })) => {
@@ -1032,10 +1122,36 @@ pub(crate) fn fit(
                 }
                 f => f,
             };
-            return Err(value_error(arg, format!("out of range ({field})")));
+            let accepted = match arg {
+                "ridge" | "width_factor" => "must be finite and > 0",
+                "width" => "must be finite and > 0, with 1 / (2 width^2) finite and > 0 (about 1e-154 to 1e154)",
+                "centre_range" | "learning_rate" | "target_error" => "must be finite and >= 0",
+                "input_scale" => "every entry must be finite and >= 0",
+                _ => "out of range",
+            };
+            let value = match arg {
+                "ridge" => format!(", got {ridge}"),
+                "width_factor" => format!(", got {}", width_factor.unwrap_or(f64::NAN)),
+                "width" => format!(", got {width}"),
+                "centre_range" => format!(", got {centre_range}"),
+                "learning_rate" => format!(", got {learning_rate}"),
+                "target_error" => format!(", got {target_error}"),
+                _ => String::new(),
+            };
+            return Err(value_error(arg, format!("{accepted}{value}")));
         }
         Some(Err(omr_core::fit::FitError::NotFinite { index })) => {
             return Err(value_error("X", format!("sample {index} is not finite")));
+        }
+        Some(Err(omr_core::fit::FitError::Overflow { what })) => {
+            let (arg, what) = if what == "x" { ("X", "inputs (times input_scale)") } else { ("tau", "targets") };
+            return Err(value_error(
+                arg,
+                format!(
+                    "{what} so large that the fitted network would overflow the float range (|values| up to about \
+                     1e300 fit; finite values nearer 1.8e308 may not); scale the data down"
+                ),
+            ));
         }
         Some(Err(e)) => return Err(OmrError::new_err(format!("fit failed: {e}"))),
         Some(Ok(x)) => x,
@@ -1053,6 +1169,11 @@ pub(crate) fn fit(
     })
 }
 
+/// Largest `kmeans_iterations` and `max_epochs` `fit` takes: far above what a fit needs
+/// (Lloyd settles in tens of iterations, the paper refines for 300 epochs); a larger count
+/// is a mistake, refused up front.
+pub(crate) const MAX_ITERATIONS: usize = 1_000_000;
+
 /// Benchmark helper, not API: `n` steps of `ctrl`'s Rust controller on one input with no
 /// Python in the loop (the same trait call `Controller.step` makes); returns the seconds.
 #[pyfunction]
@@ -1068,7 +1189,7 @@ pub(crate) fn _bench_step(
 ) -> PyResult<f64> {
     let input = step_input([q, v, q_d, dq_d, ddq_d])?;
     positive(dt, "dt")?;
-    let mut c = ctrl.try_borrow_mut().map_err(|e| value_error("ctrl", e))?;
+    let mut c = crate::busy::write(ctrl)?;
     let start = std::time::Instant::now();
     for _ in 0..n {
         std::hint::black_box(c.core.step(std::hint::black_box(&input), dt));

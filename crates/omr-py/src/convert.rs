@@ -2,11 +2,14 @@
 //! the argument named, and Python data <-> TOML values (scenarios, robots and metrics go
 //! through omr-sim's serde types, so its field checks and messages apply unchanged).
 
-use numpy::{AllowTypeChange, PyArray1, PyArrayDescr, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods, npyffi};
+use numpy::{
+    AllowTypeChange, PyArray1, PyArrayDescr, PyArrayDescrMethods, PyArrayLikeDyn, PyArrayMethods, PyUntypedArray,
+    PyUntypedArrayMethods, npyffi,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::types::{PyBool, PyByteArray, PyBytes, PyComplex, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 /// A `ValueError` whose message starts with the argument's name.
 pub(crate) fn value_error(arg: &str, msg: impl std::fmt::Display) -> PyErr {
@@ -18,18 +21,168 @@ pub(crate) fn type_error(arg: &str, msg: impl std::fmt::Display) -> PyErr {
     PyTypeError::new_err(format!("{arg}: {msg}"))
 }
 
-/// A float64 array-like of any shape, flattened in C order, with its shape.
-/// Anything numpy can turn into float64 is accepted (lists, tuples, int arrays).
-pub(crate) fn array(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
-    if obj.is_instance_of::<PyString>() || obj.is_none() {
-        return Err(type_error(arg, format!("expected an array of numbers, got {}", type_name(obj))));
+/// numpy dtype kinds taken as numbers: signed and unsigned integers and floats. Everything
+/// else (bool, complex, datetime64, timedelta64, str, bytes, object, structured) is refused
+/// with a `TypeError` naming the argument rather than reinterpreted.
+const REAL_KINDS: &[u8] = b"iuf";
+
+/// What a numpy dtype kind is, for the error message.
+fn kind_name(kind: u8) -> &'static str {
+    match kind {
+        b'b' => "bool",
+        b'c' => "complex",
+        b'M' => "datetime64",
+        b'm' => "timedelta64",
+        b'U' => "str",
+        b'S' => "bytes",
+        b'O' => "object",
+        b'V' => "structured (void)",
+        _ => "non-numeric",
     }
-    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj
+}
+
+/// `numpy.asarray` and `numpy.generic`, fetched once per process.
+fn numpy_objects(py: Python<'_>) -> PyResult<&(Py<PyAny>, Py<PyAny>)> {
+    static NP: PyOnceLock<(Py<PyAny>, Py<PyAny>)> = PyOnceLock::new();
+    NP.get_or_try_init(py, || {
+        let np = py.import("numpy")?;
+        Ok((np.getattr("asarray")?.unbind(), np.getattr("generic")?.unbind()))
+    })
+}
+
+/// Strings, bytes and bools: values numpy or Python would turn into numbers, refused.
+fn not_a_number(obj: &Bound<'_, PyAny>) -> bool {
+    obj.is_instance_of::<PyString>()
+        || obj.is_instance_of::<PyBytes>()
+        || obj.is_instance_of::<PyByteArray>()
+        || obj.is_instance_of::<PyBool>()
+        || obj.is_none()
+}
+
+/// An array of real numbers as numpy sees it: `obj` itself if it is an ndarray, else
+/// `numpy.asarray(obj)` (which calls `__array__` and reads sequences); its dtype must be an
+/// integer or floating one ([`REAL_KINDS`]), else `TypeError` naming `arg`.
+fn real_ndarray<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let py = obj.py();
+    if not_a_number(obj) {
+        return Err(type_error(arg, format!("expected an array of real numbers, got {}", type_name(obj))));
+    }
+    let a = match obj.cast::<PyUntypedArray>() {
+        Ok(a) => a.clone(),
+        Err(_) => {
+            let (asarray, _) = numpy_objects(py)?;
+            let a = asarray.bind(py).call1((obj,)).map_err(|e| {
+                if e.is_instance_of::<PyValueError>(py) || e.is_instance_of::<PyTypeError>(py) {
+                    type_error(arg, format!("expected an array of real numbers, got {} ({e})", type_name(obj)))
+                } else {
+                    e // raised by the user's own code (`__array__`, `__len__`, ...): theirs to see
+                }
+            })?;
+            a.cast_into::<PyUntypedArray>().map_err(|_| {
+                type_error(arg, format!("expected an array of real numbers, got {}", type_name(obj)))
+            })?
+        }
+    };
+    let kind = a.dtype().kind();
+    if !REAL_KINDS.contains(&kind) {
+        let what = if obj.is_instance_of::<PyUntypedArray>() { "an array" } else { "a sequence" };
+        return Err(type_error(
+            arg,
+            format!(
+                "expected real numbers (an integer or floating dtype), got {what} of {} ({}); convert it explicitly",
+                kind_name(kind),
+                a.dtype()
+            ),
+        ));
+    }
+    Ok(a)
+}
+
+/// A float64 array-like of any shape, flattened in C order, with its shape. Accepted: numpy
+/// arrays of an integer or floating dtype, and anything `numpy.asarray` turns into one
+/// (lists, tuples, objects with `__array__`); refused with `TypeError` naming `arg`: bool,
+/// complex, datetime64, timedelta64, str, bytes and object data (see [`REAL_KINDS`]).
+pub(crate) fn array(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    let a = real_ndarray(obj, arg)?;
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = a
         .extract()
-        .map_err(|e| type_error(arg, format!("expected an array of numbers, got {} ({e})", type_name(obj))))?;
+        .map_err(|e| type_error(arg, format!("expected an array of real numbers, got {} ({e})", type_name(obj))))?;
     let shape = a.shape().to_vec();
     let data: Vec<f64> = a.as_array().iter().copied().collect();
     Ok((data, shape))
+}
+
+/// A real number: an `int` or `float` (not a `bool`), a numpy integer or floating scalar (or
+/// 0-d array), or another object implementing `__float__` / `__index__` (a `Fraction`, a
+/// `Decimal`) other than a str, bytes or complex. Refused with `TypeError` naming `arg`;
+/// an int beyond the float range is a `ValueError`. An exception the object's own
+/// `__float__` raises (other than a `TypeError`) propagates as it is.
+#[inline]
+pub(crate) fn real(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<f64> {
+    if let Ok(f) = obj.cast_exact::<PyFloat>() {
+        return Ok(f.value());
+    }
+    real_slow(obj, arg)
+}
+
+#[cold]
+fn real_slow(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<f64> {
+    let py = obj.py();
+    if not_a_number(obj) {
+        return Err(type_error(arg, format!("expected a real number (int or float), got {}", type_name(obj))));
+    }
+    if let Ok(f) = obj.cast::<PyFloat>() {
+        return Ok(f.value());
+    }
+    if obj.is_instance_of::<PyInt>() {
+        return obj.extract::<f64>().map_err(|_| value_error(arg, "integer out of the float range"));
+    }
+    let (_, generic) = numpy_objects(py)?;
+    if obj.is_instance(generic.bind(py))? || obj.is_instance_of::<PyUntypedArray>() {
+        let a = real_ndarray(obj, arg)?;
+        if a.ndim() != 0 {
+            return Err(type_error(
+                arg,
+                format!("expected a real number, got an array of shape {}", fmt_shape(a.shape())),
+            ));
+        }
+        return obj.extract::<f64>().map_err(|e| type_error(arg, e));
+    }
+    if obj.is_instance_of::<PyComplex>() {
+        return Err(type_error(arg, "expected a real number, got complex"));
+    }
+    if obj.hasattr("__float__")? || obj.hasattr("__index__")? {
+        return obj.extract::<f64>().map_err(|e| if e.is_instance_of::<PyTypeError>(py) { type_error(arg, e) } else { e });
+    }
+    Err(type_error(arg, format!("expected a real number (int or float), got {}", type_name(obj))))
+}
+
+/// A whole number for a count or a seed: an `int` or a numpy integer (not a `bool`, not a
+/// float), in `T`'s range (`ValueError` naming `arg` otherwise).
+pub(crate) fn whole<T: for<'a, 'py> FromPyObject<'a, 'py>>(obj: &Bound<'_, PyAny>, arg: &str, range: &str) -> PyResult<T> {
+    let py = obj.py();
+    if not_a_number(obj) || obj.is_instance_of::<PyFloat>() {
+        return Err(type_error(arg, format!("expected {range} int, got {}", type_name(obj))));
+    }
+    if !obj.is_instance_of::<PyInt>() {
+        let (_, generic) = numpy_objects(py)?;
+        if obj.is_instance(generic.bind(py))? {
+            let kind = obj.getattr("dtype")?.cast_into::<PyArrayDescr>().map(|d| d.kind()).unwrap_or(b'O');
+            if !b"iu".contains(&kind) {
+                return Err(type_error(arg, format!("expected {range} int, got a numpy {}", kind_name(kind))));
+            }
+        }
+    }
+    obj.extract::<T>().map_err(|e| {
+        let e: PyErr = e.into();
+        if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(py) {
+            value_error(arg, format!("expected {range} int, got {obj} (out of range)"))
+        } else if e.is_instance_of::<PyTypeError>(py) {
+            type_error(arg, format!("expected {range} int, got {}", type_name(obj)))
+        } else {
+            e
+        }
+    })
 }
 
 /// A float64 array of exactly `shape`, every entry finite.
@@ -199,19 +352,32 @@ pub(crate) fn vec3(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<[f64; 3]> {
             (Some(x), Some(y), Some(z)) => [x, y, z],
             _ => return Err(value_error(arg, "could not read the array")),
         }
-    } else if let Ok(t) = obj.cast::<PyTuple>()
-        && t.len() == 3
-    {
-        let f = |i: usize| -> PyResult<f64> {
-            t.get_item(i)?.extract::<f64>().map_err(|_| type_error(arg, format!("entry [{i}] is not a number")))
-        };
-        [f(0)?, f(1)?, f(2)?]
+    } else if let Some(v) = plain_tuple3(obj) {
+        v
     } else {
         let d = finite_array(obj, arg, &[3])?;
         [d[0], d[1], d[2]]
     };
     check_finite(&v, arg, &[3])?;
     Ok(v)
+}
+
+/// A tuple of three Python floats or ints (not bools), read without numpy; `None` for
+/// anything else, which then goes through [`array`] (and its dtype rules).
+#[inline]
+fn plain_tuple3(obj: &Bound<'_, PyAny>) -> Option<[f64; 3]> {
+    let t = obj.cast::<PyTuple>().ok().filter(|t| t.len() == 3)?;
+    let f = |i: usize| -> Option<f64> {
+        let x = t.get_item(i).ok()?;
+        if let Ok(f) = x.cast::<PyFloat>() {
+            Some(f.value())
+        } else if x.is_instance_of::<PyInt>() && !x.is_instance_of::<PyBool>() {
+            x.extract::<f64>().ok()
+        } else {
+            None
+        }
+    };
+    Some([f(0)?, f(1)?, f(2)?])
 }
 
 /// A positive, finite time step.
@@ -226,7 +392,7 @@ pub(crate) fn fmt_shape(s: &[usize]) -> String {
     }
 }
 
-fn type_name(obj: &Bound<'_, PyAny>) -> String {
+pub(crate) fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
 }
 
@@ -258,8 +424,20 @@ pub(crate) fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Valu
         }
         return Ok(toml::Value::Table(t));
     }
-    // numpy arrays and scalars: through `tolist()` (nested lists of Python numbers).
-    if obj.hasattr("tolist")? && obj.hasattr("dtype")? {
+    // numpy arrays and scalars: through `tolist()` (nested lists of Python numbers), for
+    // the dtypes TOML has values for (bool, integer, floating, str); the others (complex,
+    // datetime64, timedelta64 -- whose `tolist` may give plain ints --, bytes, object) are
+    // refused rather than reinterpreted.
+    if let Ok(dtype) = obj.getattr("dtype").and_then(|d| d.cast_into::<PyArrayDescr>().map_err(PyErr::from))
+        && obj.hasattr("tolist")?
+    {
+        let kind = dtype.kind();
+        if !b"biufU".contains(&kind) {
+            return Err(type_error(
+                if path.is_empty() { "value" } else { path },
+                format!("cannot be given as a numpy {} value ({dtype}); use numbers", kind_name(kind)),
+            ));
+        }
         return to_toml(&obj.call_method0("tolist")?, path);
     }
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
@@ -297,51 +475,76 @@ pub(crate) fn from_toml<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound
     })
 }
 
+/// A scalar argument read by the rules of this module ([`real`], [`whole`]), naming the
+/// argument in every refusal.
+pub(crate) trait Arg: Sized {
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self>;
+}
+
+impl Arg for f64 {
+    #[inline]
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        real(o, name)
+    }
+}
+
+impl Arg for usize {
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        whole(o, name, "a non-negative")
+    }
+}
+
+impl Arg for u64 {
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        whole(o, name, "a non-negative 64-bit")
+    }
+}
+
+impl Arg for bool {
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        o.cast::<PyBool>().map(|b| b.is_true()).map_err(|_| type_error(name, format!("expected a bool, got {}", type_name(o))))
+    }
+}
+
+impl Arg for String {
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        let s = o.cast::<PyString>().map_err(|_| type_error(name, format!("expected a str, got {}", type_name(o))))?;
+        Ok(s.to_cow()?.into_owned())
+    }
+}
+
+impl Arg for Vec<u8> {
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        if let Ok(b) = o.cast::<PyBytes>() {
+            return Ok(b.as_bytes().to_vec());
+        }
+        if let Ok(b) = o.cast::<PyByteArray>() {
+            return Ok(b.to_vec());
+        }
+        Err(type_error(name, format!("expected bytes or bytearray, got {}", type_name(o))))
+    }
+}
+
+impl<T: Arg> Arg for Option<T> {
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        if o.is_none() { Ok(None) } else { T::read(o, name).map(Some) }
+    }
+}
+
 /// Per-argument extractors for scalars (`#[pyo3(from_py_with = crate::convert::arg::dt)]`):
 /// pyo3 0.30 puts the argument's name only in an exception note, so a wrong type would not
-/// name it. `named_args! { T => a, b = "name"; ... }` makes `arg::a` extracting a `T` and
-/// naming `a` (or `"name"`) in the error.
+/// name it. `named_args! { T => a, b = "name"; ... }` makes `arg::a` reading a `T` by
+/// [`Arg`] and naming `a` (or `"name"`) in the error.
 macro_rules! named_args {
     ($($t:ty => $($f:ident $(= $name:literal)?),+;)*) => { $( named_args!(@group $t; $($f $(= $name)?),+); )* };
     (@group $t:ty; $($f:ident $(= $name:literal)?),+) => { $(
         #[inline]
         pub(crate) fn $f(o: &Bound<'_, PyAny>) -> PyResult<$t> {
-            super::extract_named::<$t>(o, named_args!(@name $f $($name)?))
+            <$t as super::Arg>::read(o, named_args!(@name $f $($name)?))
         }
     )+ };
     (@name $f:ident $name:literal) => { $name };
     (@name $f:ident) => { stringify!($f) };
-}
-
-#[inline]
-fn extract_named<T: for<'a, 'py> FromPyObject<'a, 'py>>(o: &Bound<'_, PyAny>, name: &str) -> PyResult<T> {
-    o.extract::<T>().map_err(
-        #[cold]
-        |e| {
-            let e: PyErr = e.into();
-            if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(o.py()) {
-                value_error(name, format!("out of range ({e})"))
-            } else {
-                type_error(name, format!("expected {}, got {}", python_type::<T>(), type_name(o)))
-            }
-        },
-    )
-}
-
-/// How the extracted Rust type reads to a Python user.
-fn python_type<T>() -> &'static str {
-    let t = std::any::type_name::<T>();
-    let opt = t.contains("Option<");
-    match (t.contains("f64"), t.contains("u64") || t.contains("usize"), t.contains("String"), t.contains("bool"), opt) {
-        (true, _, _, _, false) => "a float",
-        (true, _, _, _, true) => "a float or None",
-        (_, true, _, _, false) => "a non-negative int",
-        (_, true, _, _, true) => "a non-negative int or None",
-        (_, _, true, _, _) => "a str",
-        (_, _, _, true, _) => "a bool",
-        _ if t.contains("u8") => "bytes",
-        _ => "another type",
-    }
 }
 
 /// The scalar arguments of the whole API, by Python name.
@@ -358,7 +561,7 @@ pub(crate) mod arg {
         u64 => seed;
         Option<u64> => opt_seed = "seed";
         bool => friction;
-        String => dtype, centres, name, text;
+        String => dtype, centres, name, text, controller_name = "controller";
         Vec<u8> => data;
     }
 }

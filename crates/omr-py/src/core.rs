@@ -4,7 +4,7 @@
 
 use std::fmt::Debug;
 
-use omr_core::fit::{FitError, FitOptions, FitReport, fit, scratch_len};
+use omr_core::fit::{FitError, FitOptions, FitReport, fit_with, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::network::{INPUTS, Network, NetworkError};
 use omr_core::{Config, ConfigError, Divergence, Dormancy, Faults, Input, Output, PdAssist, PersistError, Real};
@@ -327,7 +327,8 @@ pub(crate) fn new_controller(
 pub(crate) type Fitted = (Box<dyn AnyNetwork>, FitReport<f64>);
 
 /// Fits a network to the samples with omr-core's offline fit (`None`: unsupported count).
-/// `errors` receives the normalized error of every epoch (0: the least-squares fit).
+/// `errors` receives the normalized error of every epoch (0: the least-squares fit);
+/// `keep_going` is asked between iterations (omr-core's `fit_with`; false: interrupted).
 pub(crate) fn fit_network(
     dtype: Dtype,
     k: usize,
@@ -335,8 +336,9 @@ pub(crate) fn fit_network(
     tau: &[[f64; 3]],
     opts: &FitOptions<f64>,
     errors: &mut Vec<f64>,
+    keep_going: &mut dyn FnMut() -> bool,
 ) -> Option<Result<Fitted, FitError>> {
-    dispatch!(dtype, k, |T, K| fit_as::<T, K>(x, tau, opts, errors))
+    dispatch!(dtype, k, |T, K| fit_as::<T, K>(x, tau, opts, errors, keep_going))
 }
 
 fn fit_as<T: Real, const K: usize>(
@@ -344,6 +346,7 @@ fn fit_as<T: Real, const K: usize>(
     tau: &[[f64; 3]],
     opts: &FitOptions<f64>,
     errors: &mut Vec<f64>,
+    keep_going: &mut dyn FnMut() -> bool,
 ) -> Result<Fitted, FitError>
 where
     Network<T, K>: Send + Sync,
@@ -373,7 +376,7 @@ where
         target_error: T::of(opts.target_error),
     };
     let mut scratch = vec![T::zero(); scratch_len(K)];
-    let (net, r) = fit::<T, K>(&xs, &ts, &o, &mut scratch, |_, e| errors.push(e.to_f64()))?;
+    let (net, r) = fit_with::<T, K>(&xs, &ts, &o, &mut scratch, |_, e| errors.push(e.to_f64()), keep_going)?;
     let report = FitReport {
         least_squares_error: r.least_squares_error.to_f64(),
         final_error: r.final_error.to_f64(),

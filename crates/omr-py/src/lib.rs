@@ -3,19 +3,24 @@
 //! (`python/omr/_omr.pyi`) and README; this crate is only glue: omr-core computes every
 //! control step and fit, omr-sim every simulation.
 //!
-//! Errors: `ValueError` / `TypeError` whose message starts with the argument's name, and
-//! [`OmrError`] (`omr.OmrError`) for the rest. Nothing here panics on any input; pyo3
-//! turns a panic into `pyo3_runtime.PanicException` rather than unwinding into Python, and
-//! so does the trampoline of the two hand-made fastcall methods (`Controller.step`,
-//! `Simulator.step`, see `src/fastcall.rs`).
+//! Errors: `ValueError` / `TypeError` whose message starts with the argument's name,
+//! `omr.BusyError` (a `RuntimeError`) for an object in use by another call
+//! ([`busy`]), `KeyboardInterrupt` when Ctrl-C stops long native work, and [`OmrError`]
+//! (`omr.OmrError`) for the rest. No code path here panics: `tests/test_no_panic.py` scans
+//! these sources for `borrow()`, `unwrap()`, `expect(`, `panic!` and the like outside an
+//! allow-list with reasons. The trampoline of the two hand-made fastcall methods
+//! (`Controller.step`, `Simulator.step`, see `src/fastcall.rs`) still catches a panic,
+//! because one must not unwind into C, but nothing reaches it.
 
 use pyo3::prelude::*;
 
 mod blob;
+mod busy;
 mod controller;
 mod convert;
 mod core;
 mod fastcall;
+mod interrupt;
 mod sim;
 
 pyo3::create_exception!(
@@ -31,6 +36,7 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("OmrError", py.get_type::<OmrError>())?;
+    m.add("BusyError", py.get_type::<busy::BusyError>())?;
     m.add("NEURONS", core::NEURONS.to_vec())?;
     m.add_class::<controller::Controller>()?;
     // The hot methods, with the fastcall convention pyo3 does not use for abi3-py39.

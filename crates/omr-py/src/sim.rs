@@ -23,6 +23,16 @@ use pyo3::sync::PyOnceLock;
 
 /// Magic of `Simulator.to_bytes` (version 1 of the envelope; the snapshot has its own).
 const SIM_MAGIC: &[u8] = b"OMRSIM1";
+/// Magic of `Robot.to_bytes` (the robot's TOML text in [`blob::seal_versioned`]'s envelope).
+const ROBOT_MAGIC: &[u8] = b"OMRROBOT";
+/// Magic of `Scenario.to_bytes` (the scenario's TOML text, same envelope).
+const SCENARIO_MAGIC: &[u8] = b"OMRSCENE";
+
+/// The TOML text inside a [`blob::seal_versioned`] blob (`ValueError` naming `data`).
+fn unseal_text<'a>(magic: &[u8], data: &'a [u8], what: &str) -> PyResult<&'a str> {
+    let body = blob::unseal_versioned(magic, data, what).map_err(|e| value_error("data", e))?;
+    std::str::from_utf8(body).map_err(|e| value_error("data", format!("not UTF-8 text: {e}")))
+}
 
 fn toml_of<T: serde::Serialize>(x: &T) -> PyResult<toml::Value> {
     toml::Value::try_from(x).map_err(|e| OmrError::new_err(format!("serialization failed: {e}")))
@@ -113,8 +123,10 @@ impl Robot {
     /// A robot from a TOML table (the scenario file's `[robot]` shape, as `to_toml` writes).
     #[staticmethod]
     fn from_toml(#[pyo3(from_py_with = crate::convert::arg::text)] text: String) -> PyResult<Self> {
-        let table: toml::Table = toml::from_str(&text).map_err(|e| value_error("text", e.message()))?;
-        Self::from_table(table)
+        Self::from_text(&text).map_err(|(field, msg)| match field {
+            Some(f) => value_error("text", format!("field `{f}`: {msg}")),
+            None => value_error("text", msg),
+        })
     }
 
     /// This robot as TOML text.
@@ -169,9 +181,23 @@ impl Robot {
         self.inner.wheel_count()
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
-        let f = slf.get_type().getattr("from_toml")?;
-        Ok((f, (slf.get().to_toml()?,)))
+    /// This robot as bytes: its TOML text in a versioned, CRC-checked envelope (what
+    /// pickling uses). `Robot.from_bytes` rebuilds it.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        Ok(PyBytes::new(py, &blob::seal_versioned(ROBOT_MAGIC, self.to_toml()?.as_bytes())))
+    }
+
+    /// Rebuilds a robot from `to_bytes()`; corrupted, truncated or foreign data raises
+    /// `ValueError` naming `data`.
+    #[staticmethod]
+    fn from_bytes(#[pyo3(from_py_with = crate::convert::arg::data)] data: Vec<u8>) -> PyResult<Self> {
+        let text = unseal_text(ROBOT_MAGIC, &data, "omr robot")?;
+        Self::from_text(text).map_err(|(_, e)| value_error("data", format!("stored robot refused: {e}")))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let f = slf.get_type().getattr("from_bytes")?;
+        Ok((f, (slf.get().to_bytes(slf.py())?,)))
     }
 
     fn __repr__(&self) -> String {
@@ -186,11 +212,41 @@ impl Robot {
 }
 
 impl Robot {
+    /// A robot from keyword values: refusals name the field (`mass`, `wheel.radius`).
     fn from_table(table: toml::Table) -> PyResult<Self> {
+        let text = toml::to_string(&table).map_err(|e| value_error("robot", e))?;
+        Self::from_text(&text).map_err(|(field, msg)| value_error(field.as_deref().unwrap_or("robot"), msg))
+    }
+
+    /// A robot from TOML text, or the field at fault (when it can be told) and why.
+    fn from_text(text: &str) -> Result<Self, (Option<String>, String)> {
         let inner: omr_sim::Robot =
-            toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| value_error("robot", e.message()))?;
-        inner.validate().map_err(sim_error)?;
+            toml::from_str(text).map_err(|e| (e.span().map(|s| field_at(text, s.start)), e.message().to_string()))?;
+        inner.validate().map_err(|e| match &e {
+            SimError::InvalidParameter { field, .. } => (Some(field.clone()), e.to_string()),
+            _ => (None, e.to_string()),
+        })?;
         Ok(Self { inner })
+    }
+}
+
+/// The dotted path of the TOML key on the line holding byte `at` of `text` (`wheel.radius`
+/// for `radius = ...` under `[wheel]`), as the user wrote it in a dict.
+fn field_at(text: &str, at: usize) -> String {
+    let before = text.get(..at).unwrap_or(text);
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = text.get(line_start..).and_then(|l| l.lines().next()).unwrap_or("");
+    let key = line.split_once('=').map_or(line, |(k, _)| k).trim().trim_matches('"');
+    let section = before
+        .get(..line_start)
+        .unwrap_or("")
+        .lines()
+        .rev()
+        .find_map(|l| l.trim().strip_prefix('[').and_then(|l| l.strip_suffix(']')))
+        .map(|s| s.trim_matches(|c| c == '[' || c == ']').trim());
+    match section {
+        Some(s) if !key.starts_with('[') => format!("{s}.{key}"),
+        _ => key.to_string(),
     }
 }
 
@@ -207,74 +263,91 @@ pub(crate) struct Simulator {
     plant: Plant,
 }
 
+impl crate::busy::Busy for Simulator {
+    const NAME: &'static str = "Simulator";
+}
+
+/// `robot=`: an `omr.Robot` (`TypeError` naming `robot` otherwise).
+fn robot_arg(o: &Bound<'_, PyAny>) -> PyResult<omr_sim::Robot> {
+    o.cast::<Robot>().map(|r| r.get().inner.clone()).map_err(|_| {
+        crate::convert::type_error(
+            "robot",
+            format!("expected an omr.Robot (e.g. omr.Robot.preset(\"walker\")), got {}", crate::convert::type_name(o)),
+        )
+    })
+}
+
 #[pymethods]
 impl Simulator {
     #[new]
     #[pyo3(signature = (robot, dt=0.001, friction=true, seed=0))]
     fn new(
-        robot: PyRef<'_, Robot>,
+        #[pyo3(from_py_with = robot_arg)] robot: omr_sim::Robot,
         #[pyo3(from_py_with = crate::convert::arg::dt)] dt: f64,
         #[pyo3(from_py_with = crate::convert::arg::friction)] friction: bool,
         #[pyo3(from_py_with = crate::convert::arg::seed)] seed: u64,
     ) -> PyResult<Self> {
         positive(dt, "dt")?;
         let opts = PlantOptions { dt, friction, seed, ..PlantOptions::default() };
-        Ok(Self { plant: Plant::new(robot.inner.clone(), opts).map_err(sim_error)? })
+        Ok(Self { plant: Plant::new(robot, opts).map_err(sim_error)? })
     }
 
     /// Puts the robot at pose `q` (world) with body velocity `v`, time back to 0, every
     /// random stream re-seeded. Bad values raise `ValueError` and change nothing.
     #[pyo3(signature = (q=None, v=None))]
-    fn reset(&mut self, q: Option<&Bound<'_, PyAny>>, v: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
-        let q = q.map(|o| vec3(o, "q")).transpose()?.unwrap_or([0.0; 3]);
-        let v = v.map(|o| vec3(o, "v")).transpose()?.unwrap_or([0.0; 3]);
-        self.plant.reset(&Vector3::from(q), &Vector3::from(v)).map_err(sim_error)
+    fn reset(slf: &Bound<'_, Self>, q: Option<&Bound<'_, PyAny>>, v: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let q = q.filter(|o| !o.is_none()).map(|o| vec3(o, "q")).transpose()?.unwrap_or([0.0; 3]);
+        let v = v.filter(|o| !o.is_none()).map(|o| vec3(o, "v")).transpose()?.unwrap_or([0.0; 3]);
+        // omr-sim names `q` or `v` itself.
+        crate::busy::write(slf)?.plant.reset(&Vector3::from(q), &Vector3::from(v)).map_err(sim_error)
     }
 
     /// Pose [x, y, phi], world frame (m, m, rad).
     #[getter]
-    fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        arr3(py, &self.plant.state().q)
+    fn q<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(arr3(slf.py(), &crate::busy::read(slf)?.plant.state().q))
     }
 
     /// Velocity [vx, vy, w], body frame (m/s, m/s, rad/s).
     #[getter]
-    fn v<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        arr3(py, &self.plant.state().v)
+    fn v<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(arr3(slf.py(), &crate::busy::read(slf)?.plant.state().v))
     }
 
     /// Time, s.
     #[getter]
-    fn t(&self) -> f64 {
-        self.plant.state().t
+    fn t(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        Ok(crate::busy::read(slf)?.plant.state().t)
     }
 
     /// Physics step, s.
     #[getter]
-    fn dt(&self) -> f64 {
-        self.plant.dt()
+    fn dt(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        Ok(crate::busy::read(slf)?.plant.dt())
     }
 
     /// What the sensors deliver now: `(q, v)` (with a scenario's noise, delay and
     /// faults; equal to `(q, v)` for a plain `Simulator`).
     #[getter]
-    fn measurement<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
-        let m = self.plant.measure();
-        (arr3(py, &m.q), arr3(py, &m.v))
+    fn measurement<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let py = slf.py();
+        let s = crate::busy::read(slf)?;
+        let m = s.plant.measure();
+        Ok((arr3(py, &m.q), arr3(py, &m.v)))
     }
 
     /// Kinetic energy of chassis, payload and wheels, J.
     #[getter]
-    fn kinetic_energy(&self) -> f64 {
-        self.plant.kinetic_energy()
+    fn kinetic_energy(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        Ok(crate::busy::read(slf)?.plant.kinetic_energy())
     }
 
     /// The whole simulator (robot, options, rapier's world, wheel, sensor and disturbance
     /// state, random streams) as bytes: omr-sim's plant snapshot in a CRC-checked envelope.
     /// `Simulator.from_bytes` gives a simulator that continues bit for bit; pickling and
     /// `copy` use it.
-    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        PyBytes::new(py, &blob::seal(SIM_MAGIC, &self.plant.snapshot()))
+    fn to_bytes<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyBytes>> {
+        Ok(PyBytes::new(slf.py(), &blob::seal(SIM_MAGIC, &crate::busy::read(slf)?.plant.snapshot())))
     }
 
     /// Rebuilds a simulator from `to_bytes()`; corrupted or foreign data raises
@@ -287,11 +360,26 @@ impl Simulator {
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
         let f = slf.get_type().getattr("from_bytes")?;
-        Ok((f, (slf.borrow().to_bytes(slf.py()),)))
+        Ok((f, (Self::to_bytes(slf)?,)))
     }
 
-    fn __repr__(&self) -> String {
-        format!("Simulator(robot={:?}, dt={}, t={})", self.plant.robot().name, self.plant.dt(), self.plant.state().t)
+    /// `copy.copy` / `copy.deepcopy`: through the snapshot, like pickling.
+    fn __copy__(slf: &Bound<'_, Self>) -> PyResult<Self> {
+        let s = crate::busy::read(slf)?;
+        let plant = Plant::from_snapshot(&s.plant.snapshot()).map_err(|e| OmrError::new_err(format!("copy failed: {e}")))?;
+        Ok(Self { plant })
+    }
+
+    fn __deepcopy__(slf: &Bound<'_, Self>, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Self::__copy__(slf)
+    }
+
+    /// Never refused: a busy simulator shows as such.
+    fn __repr__(slf: &Bound<'_, Self>) -> String {
+        match crate::busy::read(slf) {
+            Ok(s) => format!("Simulator(robot={:?}, dt={}, t={})", s.plant.robot().name, s.plant.dt(), s.plant.state().t),
+            Err(_) => "<omr.Simulator, in use by another call>".into(),
+        }
     }
 }
 
@@ -424,8 +512,24 @@ impl Scenario {
         toml::to_string(&self.inner).map_err(|e| OmrError::new_err(e.to_string()))
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
-        Ok((slf.get_type().into_any(), (slf.get().to_toml()?,)))
+    /// This scenario as bytes: its TOML text in a versioned, CRC-checked envelope (what
+    /// pickling uses). `Scenario.from_bytes` rebuilds it.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        Ok(PyBytes::new(py, &blob::seal_versioned(SCENARIO_MAGIC, self.to_toml()?.as_bytes())))
+    }
+
+    /// Rebuilds a scenario from `to_bytes()`; corrupted, truncated or foreign data raises
+    /// `ValueError` naming `data`.
+    #[staticmethod]
+    fn from_bytes(#[pyo3(from_py_with = crate::convert::arg::data)] data: Vec<u8>) -> PyResult<Self> {
+        let text = unseal_text(SCENARIO_MAGIC, &data, "omr scenario")?;
+        let inner = SimScenario::from_toml(text).map_err(|e| value_error("data", format!("stored scenario refused: {e}")))?;
+        Ok(Self { inner })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let f = slf.get_type().getattr("from_bytes")?;
+        Ok((f, (slf.get().to_bytes(slf.py())?,)))
     }
 
     fn __repr__(&self) -> String {
@@ -640,7 +744,8 @@ impl SimController for Adapter<'_> {
 /// built-in name ("rbf", "rbf-paper", "pd", "ct") or an `omr.Controller`, which is reset
 /// first and adapts during the run (it holds the learned weights afterwards). `seed`:
 /// disturbances and sensor noise (default: the scenario's). `log`: a path for an MCAP log.
-/// `duration` shortens the run; `sample_rate` (Hz) sets the series' rate.
+/// `duration` shortens the run; `sample_rate` (Hz) sets the series' rate. Ctrl-C (on the
+/// main thread) stops a run without `log` within about 10 ms with `KeyboardInterrupt`.
 #[pyfunction]
 #[pyo3(signature = (scenario, controller=None, seed=None, log=None, *, duration=None, sample_rate=100.0))]
 pub(crate) fn simulate(
@@ -671,9 +776,9 @@ pub(crate) fn simulate(
                 let name = name.to_cow()?.into_owned();
                 run_named(py, &sc, &name, &opts, log.as_deref())
             } else if let Ok(ctrl) = c.cast::<Controller>() {
-                let mut guard = ctrl.try_borrow_mut().map_err(|e| value_error("controller", e))?;
+                let mut guard = crate::busy::write(ctrl)?;
                 let core: &mut dyn AnyController = guard.core.as_mut();
-                py.detach(|| run_logged(&sc, &mut Adapter { core }, &opts, log.as_deref()))
+                py.detach(|| run_any(&sc, &mut Adapter { core }, &opts, log.as_deref()))
             } else {
                 return Err(crate::convert::type_error(
                     "controller",
@@ -709,8 +814,35 @@ fn run_named(
 ) -> PyResult<omr_sim::Run> {
     py.detach(|| {
         let mut ctrl = omr_sim::build_controller(sc, name).map_err(|e| scenario_error("scenario", e))?;
-        run_logged(sc, ctrl.as_mut(), opts, log)
+        run_any(sc, ctrl.as_mut(), opts, log)
     })
+}
+
+/// A run, logged ([`run_logged`]) or not ([`run_interruptible`]).
+fn run_any(sc: &SimScenario, ctrl: &mut dyn SimController, opts: &RunOptions, log: Option<&Path>) -> PyResult<omr_sim::Run> {
+    match log {
+        Some(_) => run_logged(sc, ctrl, opts, log),
+        None => run_interruptible(sc, ctrl, opts),
+    }
+}
+
+/// Physics steps between two looks at the clock in [`run_interruptible`] (a few µs of
+/// work; the signal check itself happens at most every [`crate::interrupt::PERIOD`]).
+const STEPS_PER_CHECK: u32 = 64;
+
+/// omr-sim's runner loop (the same [`omr_sim::Simulation`] steps `run_with` takes, so the
+/// run is bit-identical), checking for Ctrl-C about every 10 ms of work: a pending
+/// `KeyboardInterrupt` (or whatever the signal handler raised) ends the run and is raised.
+fn run_interruptible(sc: &SimScenario, ctrl: &mut dyn SimController, opts: &RunOptions) -> PyResult<omr_sim::Run> {
+    let mut sim = omr_sim::Simulation::new(sc, ctrl, opts).map_err(|e| scenario_error("scenario", e))?;
+    let mut check = crate::interrupt::Interrupt::new();
+    while !sim.done() {
+        for _ in 0..STEPS_PER_CHECK {
+            sim.step().map_err(|e| scenario_error("scenario", e))?;
+        }
+        check.poll()?;
+    }
+    sim.finish().map_err(|e| scenario_error("scenario", e))
 }
 
 /// The run, with the MCAP log at `log` when given. The log is written to a temporary file
@@ -781,9 +913,18 @@ One physics step with the body wrench `tau` = [Fx, Fy, Mz] (N, N, N m, body fram
 wrong shape or a non-finite value raises `ValueError` naming `tau` and changes nothing.";
 
 impl Simulator {
-    fn step(&mut self, tau: &Bound<'_, PyAny>) -> PyResult<()> {
+    /// `tau` converted first (its `__array__` may use this simulator), then one step; every
+    /// refusal of the wrench names `tau`, the argument the user wrote.
+    fn step(slf: &Bound<'_, Self>, tau: &Bound<'_, PyAny>) -> PyResult<()> {
         let tau = vec3(tau, "tau")?;
-        self.plant.step_wrench(&Vector3::from(tau)).map_err(sim_error)
+        crate::busy::write(slf)?.plant.step_wrench(&Vector3::from(tau)).map_err(|e| match e {
+            SimError::OutOfRange { index, value, limit, .. } => value_error(
+                "tau",
+                format!("entry [{index}] = {value:e} is out of range: each component must satisfy |tau| <= {limit:e}; state unchanged"),
+            ),
+            SimError::NonFinite { index, .. } => value_error("tau", format!("entry [{index}] is not finite")),
+            other => sim_error(other),
+        })
     }
 }
 
@@ -802,7 +943,7 @@ impl FastMethod for SimStep {
             // `Signature::bind` has refused a call without it.
             return Err(pyo3::exceptions::PyTypeError::new_err("Simulator.step(): missing tau"));
         };
-        slf.cast::<Simulator>()?.try_borrow_mut()?.step(tau)?;
+        Simulator::step(slf.cast::<Simulator>()?, tau)?;
         Ok(slf.py().None().into_bound(slf.py()))
     }
 }

@@ -70,7 +70,7 @@ def test_step_refuses_bad_dt(ctrl, dt):
 
 def test_step_refuses_dt_of_wrong_type(ctrl):
     kw = dict(GOOD, dt="fast")
-    refused(ctrl, TypeError, "dt: expected a float", lambda: ctrl.step(**kw))
+    refused(ctrl, TypeError, "dt: expected a real number", lambda: ctrl.step(**kw))
 
 
 def test_float32_array_input_is_accepted_like_float64(ctrl):
@@ -181,7 +181,7 @@ def test_pd_assist_refuses(kwargs, name):
 
 @pytest.mark.parametrize("kwargs,name", [
     (dict(activation_threshold=1.0), "activation_threshold"), (dict(novelty_threshold=-0.1), "novelty_threshold"),
-    (dict(min_width=2.0, max_width=1.0), "max_width"), (dict(width_factor=0.0), "width_factor")])
+    (dict(min_width=2.0, max_width=1.0), "min_width: must be <= max_width"), (dict(width_factor=0.0), "width_factor")])
 def test_dormancy_refuses(kwargs, name):
     with pytest.raises(ValueError, match=f"^{name}"):
         omr.Dormancy(**kwargs)
@@ -196,7 +196,7 @@ def test_simulator_refuses_and_keeps_state():
     sim.step((10.0, 0.0, 0.0))
     q, v, t = sim.q, sim.v, sim.t
     for bad, exc, name in [((1.0, math.nan, 0.0), ValueError, "tau"), ((1.0, 2.0), ValueError, "tau"),
-                           ("x", TypeError, "tau"), ((1e12, 0.0, 0.0), ValueError, "wrench")]:
+                           ("x", TypeError, "tau"), ((1e12, 0.0, 0.0), ValueError, "tau"), ((1e300, 0.0, 0.0), ValueError, "tau")]:
         with pytest.raises(exc, match=f"^{name}"):
             sim.step(bad)
         assert np.array_equal(sim.q, q) and np.array_equal(sim.v, v) and sim.t == t

@@ -4,6 +4,7 @@ bit-identical), wrong calls raise TypeError worded as pyo3 words them, every ref
 the state bit-identical, and the method behaves as a method descriptor (unbound calls,
 inspect.signature, the docstring)."""
 
+import copy
 import inspect
 
 import numpy as np
@@ -135,26 +136,25 @@ def test_the_method_is_a_descriptor_of_the_class():
         type("Sub", (omr.Controller,), {})
 
 
-def test_a_reentrant_call_is_refused_without_harm():
+def test_a_reentrant_call_runs_before_the_refused_outer_one():
     """A step whose argument converts through Python code that steps the same controller:
-    the inner call finds the controller borrowed and fails; nothing is changed."""
+    arguments are converted before the controller is borrowed, so the inner step runs
+    (one step, as a copy stepped once shows); the outer call is then refused for its NaN
+    and changes nothing more."""
     c = omr.Controller(neurons=25)
     c.step(*SIX)
-    before = c.to_bytes()
+    once = copy.copy(c)
+    once.step(*SIX)
     seen = []
 
     class Sneaky:
         def __array__(self, dtype=None, copy=None):
-            try:
-                c.step(*SIX)
-            except RuntimeError as e:  # pyo3's "Already borrowed"
-                seen.append(str(e))
+            seen.append(c.step(*SIX).copy())
             return np.array([0.0, np.nan, 0.0])
 
     with pytest.raises(ValueError, match="^q: "):
         c.step(Sneaky(), *SIX[1:])
-    assert seen and "borrow" in seen[0].lower()
-    assert c.to_bytes() == before
+    assert len(seen) == 1 and c.to_bytes() == once.to_bytes()
 
 
 def test_simulator_step_by_keyword_and_its_errors():

@@ -9,6 +9,7 @@ robots, from Rust (omr-core, omr-sim) with numpy in and out.
 
 from ._omr import (
     NEURONS,
+    BusyError,
     Controller,
     Dormancy,
     Network,
@@ -26,6 +27,7 @@ from ._omr import (
 
 __all__ = [
     "NEURONS",
+    "BusyError",
     "Controller",
     "Dormancy",
     "Network",

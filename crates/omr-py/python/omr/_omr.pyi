@@ -9,6 +9,7 @@ import numpy.typing as npt
 __all__ = [
     "__version__",
     "OmrError",
+    "BusyError",
     "NEURONS",
     "Controller",
     "PdAssist",
@@ -37,6 +38,15 @@ _T = TypeVar("_T")
 
 class OmrError(Exception):
     """Base class of omr's errors other than ValueError and TypeError."""
+
+class BusyError(RuntimeError):
+    """An omr.Controller or omr.Simulator called while another call uses it.
+
+    simulate(controller=ctrl) holds ctrl for the whole run (in another thread, every
+    method of ctrl raises this meanwhile), and a call holds its object while Python code
+    it runs (a callback) tries to use it. The object is unchanged: wait for the other
+    call to return, or work on a copy (copy.copy(obj)).
+    """
 
 
 @final
@@ -145,6 +155,8 @@ class Controller:
     ) -> "Controller": ...
     @classmethod
     def from_network(cls: Type[_T], network: Network, **kwargs: Any) -> _T: ...
+    # Every method and property of a Controller raises BusyError while another call uses
+    # it (simulate(controller=...) in another thread, or a callback of a call on it).
     def step(
         self,
         q: _ArrayLike,
@@ -232,6 +244,9 @@ class Robot:
     @staticmethod
     def from_toml(text: str) -> "Robot": ...
     def to_toml(self) -> str: ...
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> "Robot": ...
     def to_dict(self) -> Dict[str, Any]: ...
     @property
     def name(self) -> str: ...
@@ -273,6 +288,8 @@ class Simulator:
     @staticmethod
     def from_bytes(data: bytes) -> "Simulator": ...
     def __reduce__(self) -> Any: ...
+    def __copy__(self) -> "Simulator": ...
+    def __deepcopy__(self, memo: Any) -> "Simulator": ...
 
 @final
 class Scenario:
@@ -300,6 +317,9 @@ class Scenario:
     def reference(self, t: float) -> Tuple[_F64Array, _F64Array, _F64Array]: ...
     def simulator(self, seed: Optional[int] = None) -> Simulator: ...
     def to_toml(self) -> str: ...
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> "Scenario": ...
     def __reduce__(self) -> Any: ...
 
 @final
