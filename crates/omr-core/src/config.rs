@@ -200,10 +200,10 @@ impl<T: Real> Default for Dormancy<T> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config<T: Real> {
     /// Feedback gain `Kd` of eq. 17, per axis. Units: N/(m/s), N/(m/s), N m/(rad/s).
-    /// Default `[200, 200, 100]`. Must be finite and `>= 0`.
+    /// Default `[200, 200, 100]`. Must be finite, `>= 0` and at most [`GAIN_MAX`].
     pub kd: Vector3<T>,
     /// Filtered-error slope `lambda` of eq. 7, per axis. Units: 1/s.
-    /// Default `[0.5, 0.5, 0.5]`. Must be finite and `>= 0`.
+    /// Default `[0.5, 0.5, 0.5]`. Must be finite, `>= 0` and at most [`GAIN_MAX`].
     pub lam: Vector3<T>,
     /// Adaptation gain `Gamma` of eq. 19, one entry per network output, applied from the
     /// right. Units: (N per unit of `s_b`) per second. Default `[200, 200, 100]`.
@@ -309,6 +309,9 @@ impl<T: Real> Config<T> {
                 nonneg(field, x)?;
             }
         }
+        for (field, v) in [("kd", &self.kd), ("lam", &self.lam)] {
+            gain(field, v)?;
+        }
         nonneg("zeta", self.zeta)?;
         nonneg("eps_n", self.eps_n)?;
         nonneg("d_b", self.d_b)?;
@@ -341,6 +344,7 @@ impl<T: Real> Config<T> {
                 for &x in v.iter() {
                     nonneg(field, x)?;
                 }
+                gain(field, v)?;
             }
             positive("pd.fade", pd.fade)?;
         }
@@ -364,7 +368,7 @@ impl<T: Real> Config<T> {
             crate::network::check_width(d.max_width)
                 .map_err(|_| ConfigError::OutOfRange { field: "dormancy.max_width" })?;
             if d.max_width < d.min_width {
-                return Err(ConfigError::OutOfRange { field: "dormancy.max_width" });
+                return Err(ConfigError::AboveOther { field: "dormancy.min_width", other: "dormancy.max_width" });
             }
         }
         if let Some(d) = &self.divergence {
@@ -389,6 +393,20 @@ fn nonneg<T: Real>(field: &'static str, x: T) -> Result<(), ConfigError> {
     } else {
         Ok(())
     }
+}
+
+/// Largest feedback gain [`Config::validate`] accepts, per axis: `kd`, `lam` and the PD
+/// assist's `kp`, `kv`. These multiply the tracking errors straight into the wrench
+/// (`Kd s`, `Kd lambda e`, eq. 17, and `Kp e + Kv de`): with gains up to 1e9 (the paper's
+/// are 0.5 to 200) the products stay finite for errors up to about 1e290 in f64 (1e20 in
+/// f32), so a step refused for overflow can be blamed on an input that is too large. A
+/// larger gain is a mistake (`kd = 1e300` made every ordinary step overflow), refused here,
+/// naming the field. `gamma` has no such bound: a huge adaptation gain only holds the
+/// update (the hold of step 12), it never makes the wrench overflow.
+pub const GAIN_MAX: f64 = 1e9;
+
+fn gain<T: Real>(field: &'static str, v: &Vector3<T>) -> Result<(), ConfigError> {
+    if v.iter().any(|&x| x > T::of(GAIN_MAX)) { Err(ConfigError::TooLarge { field }) } else { Ok(()) }
 }
 
 fn positive<T: Real>(field: &'static str, x: T) -> Result<(), ConfigError> {
@@ -422,6 +440,19 @@ pub enum ConfigError {
         /// The field's name in [`Config`].
         field: &'static str,
     },
+    /// A gain above [`GAIN_MAX`] (`kd`, `lam`, `pd.kp`, `pd.kv`).
+    TooLarge {
+        /// The field's name in [`Config`].
+        field: &'static str,
+    },
+    /// The field must not be above `other` (`dormancy.min_width` above
+    /// `dormancy.max_width`).
+    AboveOther {
+        /// The field's name in [`Config`].
+        field: &'static str,
+        /// The field it must not exceed.
+        other: &'static str,
+    },
 }
 
 impl ConfigError {
@@ -431,7 +462,9 @@ impl ConfigError {
             Self::NotFinite { field }
             | Self::Negative { field }
             | Self::NotPositive { field }
-            | Self::OutOfRange { field } => field,
+            | Self::OutOfRange { field }
+            | Self::TooLarge { field }
+            | Self::AboveOther { field, .. } => field,
         }
     }
 }
@@ -443,6 +476,10 @@ impl fmt::Display for ConfigError {
             Self::Negative { field } => write!(f, "config field `{field}` must not be negative"),
             Self::NotPositive { field } => write!(f, "config field `{field}` must be positive"),
             Self::OutOfRange { field } => write!(f, "config field `{field}` is out of the representable range"),
+            Self::TooLarge { field } => {
+                write!(f, "config field `{field}` is above the largest accepted gain {GAIN_MAX:e} (per axis)")
+            }
+            Self::AboveOther { field, other } => write!(f, "config field `{field}` must be <= `{other}`"),
         }
     }
 }

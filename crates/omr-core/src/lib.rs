@@ -14,7 +14,7 @@ pub mod network;
 mod real;
 pub mod wheels;
 
-pub use config::{Config, ConfigError, Divergence, Dormancy, DtPolicy, PdAssist};
+pub use config::{Config, ConfigError, Divergence, Dormancy, DtPolicy, GAIN_MAX, PdAssist};
 pub use controller::persist::{self, PersistError};
 pub use controller::{Controller, Input, Output, PaperController, wrap_angle};
 pub use faults::Faults;

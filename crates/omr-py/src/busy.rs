@@ -24,17 +24,16 @@ pyo3::create_exception!(
      the other call to return, or use a copy (copy.copy(obj))."
 );
 
-/// A class whose instances can be busy: its Python name.
-pub(crate) trait Busy: PyClass<Frozen = False> {
-    const NAME: &'static str;
-}
+/// A class whose instances can be busy (a mutable pyclass; its Python name is
+/// `PyClass::NAME`).
+pub(crate) trait Busy: PyClass<Frozen = False> {}
 
 #[cold]
 fn busy<T: Busy>() -> PyErr {
     BusyError::new_err(format!(
         "omr.{} is in use by another call (simulate(controller=...) in another thread, or a callback of \
          a call on it); wait for that call to return, or work on a copy (copy.copy)",
-        T::NAME
+        <T as PyClass>::NAME
     ))
 }
 

@@ -32,22 +32,6 @@ fn parse_dtype(s: &str) -> PyResult<Dtype> {
         .ok_or_else(|| value_error("dtype", format!("{s:?} is not supported; use \"float64\" or \"float32\"")))
 }
 
-/// Largest gain accepted (`kd`, `lam`, `gamma`, and `PdAssist`'s `kp`, `kv`), per axis. The
-/// control law multiplies gains by errors and by each other (`kd * s`, `gamma * phi * s`,
-/// `lam * e`): with gains up to 1e9 (the paper's are 0.5 to 400) every product stays finite
-/// for errors up to about 1e290, so a refused step can always be blamed on the input that is
-/// too large. omr-core accepts any finite gain; a larger one is a mistake caught here, naming
-/// the argument, instead of every step being refused later.
-pub(crate) const GAIN_MAX: f64 = 1e9;
-
-/// Refuses a gain vector with an entry above [`GAIN_MAX`], naming `arg`.
-fn check_gains(arg: &str, v: &Vector3<f64>) -> PyResult<()> {
-    match v.iter().position(|x| x.abs() > GAIN_MAX) {
-        Some(i) => Err(value_error(arg, format!("entry [{i}] = {:e} is above the largest accepted gain {GAIN_MAX:e}", v[i]))),
-        None => Ok(()),
-    }
-}
-
 /// A refused configuration as `ValueError` naming the keyword argument.
 fn config_error(e: ConfigError) -> PyErr {
     value_error(e.field(), e)
@@ -97,8 +81,6 @@ impl PdAssist {
         let kp = kp.map(|o| vec3(o, "kp")).transpose()?.map_or(d.kp, Vector3::from);
         let kv = kv.map(|o| vec3(o, "kv")).transpose()?.map_or(d.kv, Vector3::from);
         let fade = fade.unwrap_or(d.fade);
-        check_gains("kp", &kp)?;
-        check_gains("kv", &kv)?;
         let p = Self { kp: tuple3(&kp), kv: tuple3(&kv), fade };
         let cfg = Config { pd: Some(p.core()), ..Config::paper() };
         cfg.validate().map_err(|e| value_error(e.field().trim_start_matches("pd."), e))?;
@@ -296,7 +278,8 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Part {
 /// - `pd`: `PdAssist` or None (`PdAssist()`). `dormancy`: `Dormancy` or None (`Dormancy()`).
 /// - `seed`: seed of the random initial centres (0). `dtype`: "float64" or "float32" ("float64").
 ///
-/// Gains (`kd`, `lam`, `gamma`) are at most 1e9 per axis. While `simulate(controller=c)`
+/// Gains `kd`, `lam` (and `PdAssist`'s `kp`, `kv`) are at most 1e9 per axis (omr-core's
+/// `GAIN_MAX`). While `simulate(controller=c)`
 /// runs, every method and property of `c` raises `omr.BusyError` (a `RuntimeError`).
 #[pyclass(module = "omr._omr")]
 #[derive(Debug)]
@@ -311,9 +294,7 @@ pub(crate) struct Controller {
     dtype: &'static str,
 }
 
-impl crate::busy::Busy for Controller {
-    const NAME: &'static str = "Controller";
-}
+impl crate::busy::Busy for Controller {}
 
 fn vec_or(o: Option<&Bound<'_, PyAny>>, arg: &str, d: Vector3<f64>) -> PyResult<Vector3<f64>> {
     Ok(match o {
@@ -960,9 +941,6 @@ fn parse_config(
         ..base
     };
     config.validate().map_err(config_error)?;
-    for (arg, v) in [("kd", &config.kd), ("lam", &config.lam), ("gamma", &config.gamma)] {
-        check_gains(arg, v)?;
-    }
     Ok((k, dtype, config))
 }
 

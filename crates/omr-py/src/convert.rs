@@ -561,7 +561,7 @@ pub(crate) mod arg {
         u64 => seed;
         Option<u64> => opt_seed = "seed";
         bool => friction;
-        String => dtype, centres, name, text, controller_name = "controller";
+        String => dtype, centres, name, text;
         Vec<u8> => data;
     }
 }

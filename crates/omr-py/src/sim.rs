@@ -263,9 +263,7 @@ pub(crate) struct Simulator {
     plant: Plant,
 }
 
-impl crate::busy::Busy for Simulator {
-    const NAME: &'static str = "Simulator";
-}
+impl crate::busy::Busy for Simulator {}
 
 /// `robot=`: an `omr.Robot` (`TypeError` naming `robot` otherwise).
 fn robot_arg(o: &Bound<'_, PyAny>) -> PyResult<omr_sim::Robot> {

@@ -23,7 +23,7 @@ def refusal(exc, fn):
     return str(info.value)
 
 
-@pytest.mark.parametrize("arg", ["kd", "lam", "gamma"])
+@pytest.mark.parametrize("arg", ["kd", "lam"])
 @pytest.mark.parametrize("value", [1e300, 1e10, (0.0, 0.0, 2e9)])
 def test_huge_gains_are_refused_at_construction_naming_them(arg, value):
     v = value if isinstance(value, tuple) else (value, 1.0, 1.0)
