@@ -47,3 +47,37 @@ pub(crate) fn keep_going<'a>(check: &'a mut Interrupt, err: &'a mut Option<PyErr
         }
     }
 }
+
+/// An omr-sim [`Observer`](omr_sim::Observer) that shows every step to `inner` (the MCAP
+/// logger of `simulate(log=...)`) and polls an [`Interrupt`] after it: a pending
+/// `KeyboardInterrupt` ends the run (omr-sim sees an output error, so the partial log is
+/// removed) and is kept in `err` for the caller to raise instead.
+pub(crate) struct Stoppable<'a, O> {
+    inner: O,
+    check: Interrupt,
+    err: &'a mut Option<PyErr>,
+}
+
+impl<'a, O> Stoppable<'a, O> {
+    pub(crate) fn new(inner: O, err: &'a mut Option<PyErr>) -> Self {
+        Self { inner, check: Interrupt::new(), err }
+    }
+}
+
+impl<O: omr_sim::Observer> omr_sim::Observer for Stoppable<'_, O> {
+    fn start(&mut self, sim: &omr_sim::Simulation<'_>) -> Result<(), omr_sim::RunError> {
+        self.inner.start(sim)
+    }
+
+    fn step(&mut self, sim: &omr_sim::Simulation<'_>) -> Result<(), omr_sim::RunError> {
+        self.inner.step(sim)?;
+        self.check.poll().map_err(|e| {
+            *self.err = Some(e);
+            omr_sim::RunError::output("log", "interrupted")
+        })
+    }
+
+    fn finish(&mut self, run: &omr_sim::Run) -> Result<(), omr_sim::RunError> {
+        self.inner.finish(run)
+    }
+}

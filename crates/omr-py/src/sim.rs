@@ -19,6 +19,7 @@ use crate::controller::Controller;
 use crate::convert::{from_toml, positive, to_toml, value_error, vec3};
 use crate::core::AnyController;
 use crate::fastcall::{FastMethod, Signature};
+use crate::interrupt::Stoppable;
 use pyo3::sync::PyOnceLock;
 
 /// Magic of `Simulator.to_bytes` (version 1 of the envelope; the snapshot has its own).
@@ -743,7 +744,8 @@ impl SimController for Adapter<'_> {
 /// first and adapts during the run (it holds the learned weights afterwards). `seed`:
 /// disturbances and sensor noise (default: the scenario's). `log`: a path for an MCAP log.
 /// `duration` shortens the run; `sample_rate` (Hz) sets the series' rate. Ctrl-C (on the
-/// main thread) stops a run without `log` within about 10 ms with `KeyboardInterrupt`.
+/// main thread) stops a run within about 10 ms with `KeyboardInterrupt` (a log is then
+/// not written).
 #[pyfunction]
 #[pyo3(signature = (scenario, controller=None, seed=None, log=None, *, duration=None, sample_rate=100.0))]
 pub(crate) fn simulate(
@@ -861,12 +863,19 @@ fn run_logged(
         return Err(PyOSError::new_err(format!("log: cannot write `{}`: it is a directory", path.display())));
     }
     let tmp = partial_path(path);
+    // Ctrl-C between steps ends the run like a failed write (the partial log goes).
+    let mut interrupted = None;
     let result = McapLogger::create(&tmp, &LogOptions::default())
-        .and_then(|mut logger| omr_sim::run_observed_with(sc, ctrl, opts, &mut logger))
+        .and_then(|logger| {
+            omr_sim::run_observed_with(sc, ctrl, opts, &mut Stoppable::new(logger, &mut interrupted))
+        })
         .and_then(|run| std::fs::rename(&tmp, path).map(|()| run).map_err(|e| RunError::output(path, e)));
     if result.is_err() {
         // Nothing half-written: the temporary file goes (it may not exist).
         let _ = std::fs::remove_file(&tmp);
+    }
+    if let Some(e) = interrupted {
+        return Err(e);
     }
     result.map_err(|e| match e {
         RunError::Scenario(e) => scenario_error("scenario", e),

@@ -74,6 +74,17 @@ def test_ctrl_c_stops_a_long_simulate_with_a_python_controller():
     ctrl.step((0, 0, 0), (0, 0, 0), (0, 0, 0), (0, 0, 0), (0, 0, 0), 0.001)
 
 
+def test_ctrl_c_stops_a_logged_simulate_and_writes_nothing(tmp_path):
+    long = {"name": "long", "robot": "walker", "duration": 1e5,
+            "reference": {"type": "circle", "radius": 1.0, "period": 10.0}}
+    log = tmp_path / "run.mcap"
+    log.write_bytes(b"before")
+    took = interrupted_after(0.3, lambda: omr.simulate(long, controller="pd", sample_rate=0.0, log=log))
+    assert took < 1.0, took
+    assert log.read_bytes() == b"before"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+
+
 def test_without_a_signal_the_run_is_omr_sims_own(tmp_path):
     """The interrupt-checking loop (unlogged runs) changes nothing: its Run equals, bit for
     bit, the one omr-sim's own runner loop gives (`run_observed_with`, which the logged

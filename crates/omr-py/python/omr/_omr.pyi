@@ -1,4 +1,26 @@
-"""Type stubs of the native module omr._omr (checked with `python -m mypy.stubtest omr._omr`)."""
+"""Type stubs of the native module omr._omr (checked with `python -m mypy.stubtest omr._omr`).
+
+Errors (the rules of every entry point; README "Errors" has the details):
+
+- ValueError (a value out of its domain) and TypeError (a value of the wrong kind) start
+  with the name of the argument or field the user wrote (`tau: ...`, `wheel.radius: ...`)
+  and say what is accepted. A refused call changes nothing.
+- Numbers: arrays must have an integer or floating dtype (numpy arrays, or lists, tuples
+  and `__array__` objects numpy makes one of); bool, complex, datetime64, timedelta64,
+  str, bytes and object data raise TypeError. Scalars: int, float, numpy integer or
+  floating scalars, 0-d arrays, objects with `__float__` (Fraction, Decimal); never bool,
+  str, bytes or complex. Counts and seeds: int or numpy integers only.
+- Bounds: `kd`, `lam`, `kp`, `kv` at most 1e9 per axis; `fit`'s `kmeans_iterations` and
+  `max_epochs` at most 1_000_000; `fit` never returns a non-finite network.
+- Busy objects: while `simulate(controller=ctrl)` runs (in another thread), every method
+  and property of `ctrl` raises BusyError; `repr` never raises. Arguments are converted
+  before the object is used, so their `__float__` / `__array__` may call it.
+- Ctrl-C: `fit` and `simulate` raise KeyboardInterrupt within about 10 ms of work
+  when called on the main thread (an interrupted `simulate(log=path)` writes nothing).
+- Pickles of Robot and Scenario (and every `to_bytes`) are CRC-checked: corrupted,
+  truncated or foreign data raises ValueError naming `data`.
+- Everything else is an OmrError. No input makes Rust panic (no PanicException).
+"""
 
 import os
 from typing import final, Any, Dict, List, Optional, Sequence, Tuple, Type, TypeVar, Union
@@ -42,10 +64,12 @@ class OmrError(Exception):
 class BusyError(RuntimeError):
     """An omr.Controller or omr.Simulator called while another call uses it.
 
-    simulate(controller=ctrl) holds ctrl for the whole run (in another thread, every
-    method of ctrl raises this meanwhile), and a call holds its object while Python code
-    it runs (a callback) tries to use it. The object is unchanged: wait for the other
-    call to return, or work on a copy (copy.copy(obj)).
+    simulate(controller=ctrl) holds ctrl for the whole run, without the GIL: every method
+    and property of ctrl called from another thread meanwhile raises this (a
+    RuntimeError, never a PanicException). The object is unchanged: wait for the other
+    call to return, or work on a copy made before (copy.copy(obj)). Callbacks of a call
+    (an argument's `__float__` or `__array__`) run before the object is used, so they may
+    use it freely.
     """
 
 
