@@ -214,15 +214,29 @@ impl Robot {
 
 impl Robot {
     /// A robot from keyword values: refusals name the field (`mass`, `wheel.radius`).
+    /// A value of the wrong kind (serde's `invalid type: ...` refusal: a str or a list where a
+    /// number goes, a bool for a float) is a `TypeError`, every other refusal a `ValueError`.
     fn from_table(table: toml::Table) -> PyResult<Self> {
         let text = toml::to_string(&table).map_err(|e| value_error("robot", e))?;
-        Self::from_text(&text).map_err(|(field, msg)| value_error(field.as_deref().unwrap_or("robot"), msg))
+        Self::from_text(&text).map_err(|(field, msg)| {
+            let field = field.as_deref().unwrap_or("robot");
+            if msg.starts_with("invalid type:") { crate::convert::type_error(field, msg) } else { value_error(field, msg) }
+        })
     }
 
     /// A robot from TOML text, or the field at fault (when it can be told) and why.
     fn from_text(text: &str) -> Result<Self, (Option<String>, String)> {
-        let inner: omr_sim::Robot =
-            toml::from_str(text).map_err(|e| (e.span().map(|s| field_at(text, s.start)), e.message().to_string()))?;
+        let inner: omr_sim::Robot = toml::from_str(text).map_err(|e| {
+            let mut field = e.span().map(|s| field_at(text, s.start));
+            // An unknown key is reported at its table: name the key itself (`wheels.colour`).
+            if let (Some(f), Some(key)) = (&mut field, unknown_key(e.message()))
+                && f != key
+                && !f.ends_with(&format!(".{key}"))
+            {
+                *f = if f.is_empty() { key.to_string() } else { format!("{f}.{key}") };
+            }
+            (field, e.message().to_string())
+        })?;
         inner.validate().map_err(|e| match &e {
             SimError::InvalidParameter { field, .. } => (Some(field.clone()), e.to_string()),
             _ => (None, e.to_string()),
@@ -232,23 +246,26 @@ impl Robot {
 }
 
 /// The dotted path of the TOML key on the line holding byte `at` of `text` (`wheel.radius`
-/// for `radius = ...` under `[wheel]`), as the user wrote it in a dict.
+/// for `radius = ...` under `[wheel]`; `wheels` for the header line `[wheels]` itself), as
+/// the user wrote it in a dict.
 fn field_at(text: &str, at: usize) -> String {
     let before = text.get(..at).unwrap_or(text);
     let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    let line = text.get(line_start..).and_then(|l| l.lines().next()).unwrap_or("");
-    let key = line.split_once('=').map_or(line, |(k, _)| k).trim().trim_matches('"');
-    let section = before
-        .get(..line_start)
-        .unwrap_or("")
-        .lines()
-        .rev()
-        .find_map(|l| l.trim().strip_prefix('[').and_then(|l| l.strip_suffix(']')))
-        .map(|s| s.trim_matches(|c| c == '[' || c == ']').trim());
-    match section {
-        Some(s) if !key.starts_with('[') => format!("{s}.{key}"),
-        _ => key.to_string(),
+    let line = text.get(line_start..).and_then(|l| l.lines().next()).unwrap_or("").trim();
+    let header = |l: &str| l.strip_prefix('[').map(|h| h.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    if let Some(table) = header(line) {
+        return table;
     }
+    let key = line.split_once('=').map_or(line, |(k, _)| k).trim().trim_matches('"');
+    match before.get(..line_start).unwrap_or("").lines().rev().find_map(|l| header(l.trim())) {
+        Some(table) => format!("{table}.{key}"),
+        None => key.to_string(),
+    }
+}
+
+/// `colour` of serde's "unknown field `colour`, expected ..." refusal.
+fn unknown_key(msg: &str) -> Option<&str> {
+    msg.strip_prefix("unknown field `")?.split('`').next()
 }
 
 fn arr3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {

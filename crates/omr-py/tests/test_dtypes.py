@@ -112,15 +112,16 @@ INT_ENTRIES = [
     ("Scenario.simulator seed", "seed", lambda b: omr.Scenario("paper-fig4").simulator(seed=b)),
     ("simulate seed", "seed", lambda b: omr.simulate("paper-fig4", seed=b, duration=0.01)),
 ] + [
-    (f"fit {a}", a, (lambda a: lambda b: omr.fit(X, TAU, max_epochs=1, **{a: b}))(a))
+    (f"fit {a}", a, (lambda a: lambda b: omr.fit(X, TAU, **{"max_epochs": 1, a: b}))(a))
     for a in ("neurons", "seed", "kmeans_iterations", "max_epochs")
 ]
 
 
 def refused_naming(arg, fn):
+    """TypeError whose message starts with `arg` (or one of its entries, `arg[0]`)."""
     with pytest.raises(TypeError) as info:
         fn()
-    assert str(info.value).startswith(f"{arg}:"), str(info.value)
+    assert str(info.value).startswith((f"{arg}:", f"{arg}[")), str(info.value)
 
 
 @pytest.mark.parametrize("kind", list(bad_arrays((3,))))

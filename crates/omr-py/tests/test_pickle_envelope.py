@@ -21,38 +21,48 @@ def flips(blob):
 
 
 def sweep(obj, same):
-    """Every single-bit flip of `pickle.dumps(obj)`: (refused, loaded-equal) counts."""
+    """Every single-bit flip of `pickle.dumps(obj)`: (refused, loaded-equal, other, total).
+
+    `other` counts flips of pickle's own framing (outside the envelope) that make
+    `pickle.loads` return something that is not an object of this class at all (e.g. a
+    STOP opcode moved up returns the `from_bytes` function or the bytes argument): pickle
+    has no integrity check of its own, and such a result cannot pass for a robot. What may
+    never happen is an object of the class that differs from the original."""
     data = pickle.dumps(obj)
     inner = obj.to_bytes()
     start = data.find(inner)
     assert start > 0, "the envelope is inside the pickle"
-    refused = equal = 0
+    refused = equal = other = 0
     for at, bad in flips(data):
+        inside = start <= at < start + len(inner)
         try:
             got = pickle.loads(bad)
         except Exception as e:  # noqa: BLE001 -- any refusal is fine outside the envelope
-            if start <= at < start + len(inner):
+            if inside:
                 # Inside the envelope: our own refusal, naming the argument.
                 assert isinstance(e, ValueError) and str(e).startswith("data:"), (at, repr(e))
             refused += 1
             continue
-        assert type(got) is type(obj) and same(got, obj), f"bit flip at byte {at} loaded a different object"
-        assert not (start <= at < start + len(inner)), f"a flip inside the envelope (byte {at}) was accepted"
+        assert not inside, f"a flip inside the envelope (byte {at}) was accepted"
+        if type(got) is not type(obj):
+            other += 1
+            continue
+        assert same(got, obj), f"bit flip at byte {at} loaded a different object"
         equal += 1
-    return refused, equal, len(data) * 8
+    return refused, equal, other, len(data) * 8
 
 
 def test_every_bit_flip_of_a_robot_pickle_is_refused():
     robot = omr.Robot(mass=93.5, wheels={"kind": "mecanum", "lx": 0.25, "ly": 0.22})
-    refused, equal, total = sweep(robot, lambda a, b: a == b)
-    assert refused + equal == total and refused > 0.95 * total, (refused, equal, total)
+    refused, equal, other, total = sweep(robot, lambda a, b: a == b)
+    assert refused + equal + other == total and refused > 0.95 * total, (refused, equal, other, total)
 
 
 @pytest.mark.parametrize("name", ["paper-fig4", "wheel-fault"])
 def test_every_bit_flip_of_a_scenario_pickle_is_refused(name):
     sc = omr.Scenario(name)
-    refused, equal, total = sweep(sc, lambda a, b: a.to_toml() == b.to_toml())
-    assert refused + equal == total and refused > 0.95 * total, (refused, equal, total)
+    refused, equal, other, total = sweep(sc, lambda a, b: a.to_toml() == b.to_toml())
+    assert refused + equal + other == total and refused > 0.95 * total, (refused, equal, other, total)
 
 
 def test_the_envelope_layout_is_checked_independently():
