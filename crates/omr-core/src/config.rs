@@ -433,9 +433,9 @@ pub enum ConfigError {
         /// The field's name in [`Config`].
         field: &'static str,
     },
-    /// The field is finite and of the right sign but outside what can be represented
-    /// usefully: a width whose `1 / (2 sigma^2)` overflows or underflows, or a `w_max`
-    /// below machine epsilon.
+    /// The field is finite and of the right sign but outside its range: a width whose
+    /// `1 / (2 sigma^2)` overflows or underflows, a `w_max` below machine epsilon, a
+    /// dormancy threshold above 1. The message says what is accepted.
     OutOfRange {
         /// The field's name in [`Config`].
         field: &'static str,
@@ -475,12 +475,26 @@ impl fmt::Display for ConfigError {
             Self::NotFinite { field } => write!(f, "config field `{field}` must be finite"),
             Self::Negative { field } => write!(f, "config field `{field}` must not be negative"),
             Self::NotPositive { field } => write!(f, "config field `{field}` must be positive"),
-            Self::OutOfRange { field } => write!(f, "config field `{field}` is out of the representable range"),
+            Self::OutOfRange { field } => write!(f, "config field `{field}` {}", accepted_range(field)),
             Self::TooLarge { field } => {
                 write!(f, "config field `{field}` is above the largest accepted gain {GAIN_MAX:e} (per axis)")
             }
             Self::AboveOther { field, other } => write!(f, "config field `{field}` must be <= `{other}`"),
         }
+    }
+}
+
+/// What [`ConfigError::OutOfRange`] accepts for `field`, for its message.
+fn accepted_range(field: &str) -> &'static str {
+    match field {
+        "dormancy.activation_threshold" => "must be in [0, 1)",
+        "dormancy.novelty_threshold" => "must be in [0, 1]",
+        "w_max" => "must be at least the float type's machine epsilon (inf: no bound)",
+        "width" | "dormancy.min_width" | "dormancy.max_width" => {
+            "is too small or too large a width for the float type: 1 / (2 width^2) must be finite and positive \
+             (about 5e-155 to 9e153 in f64, 4e-20 to 1e19 in f32)"
+        }
+        _ => "is out of the representable range",
     }
 }
 

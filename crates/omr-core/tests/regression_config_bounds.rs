@@ -80,3 +80,49 @@ fn min_width_above_max_width_names_both() {
     cfg.dormancy = Some(Dormancy { min_width: 1.0, max_width: 1.0, ..Dormancy::default() });
     assert_eq!(cfg.validate(), Ok(()));
 }
+
+/// `OutOfRange` said "out of the representable range" for every field, also for a dormancy
+/// threshold of 1.5, where the range is [0, 1): each message now says what is accepted. The
+/// width bounds it states are checked against the closed form of the condition
+/// (`1 / (2 w^2)` finite and positive: `w` between `sqrt(1 / (2 MAX))` and `sqrt(MAX / 2)`).
+#[test]
+fn out_of_range_messages_say_what_is_accepted() {
+    fn dorm(f: impl FnOnce(&mut Dormancy<f64>)) -> Result<(), ConfigError> {
+        let mut d = Dormancy::default();
+        f(&mut d);
+        Config::<f64> { dormancy: Some(d), ..Config::paper() }.validate()
+    }
+    let e = dorm(|d| d.activation_threshold = 1.0).expect_err("1 is outside [0, 1)");
+    assert_eq!(e, ConfigError::OutOfRange { field: "dormancy.activation_threshold" });
+    assert!(e.to_string().contains("[0, 1)"), "{e}");
+    let e = dorm(|d| d.novelty_threshold = 1.5).expect_err("1.5 is outside [0, 1]");
+    assert!(e.to_string().contains("[0, 1]"), "{e}");
+    assert_eq!(dorm(|d| d.novelty_threshold = 1.0), Ok(()));
+
+    let lo = (1.0 / (2.0 * f64::MAX)).sqrt();
+    let hi = (f64::MAX / 2.0).sqrt();
+    for (w, ok) in [(lo * 1.01, true), (lo * 0.99, false), (hi * 0.99, true), (hi * 1.01, false)] {
+        let got = dorm(|d| {
+            d.min_width = w;
+            d.max_width = w;
+        });
+        assert_eq!(got.is_ok(), ok, "width {w:e}: {got:?}");
+        let mut c = Config::<f64>::paper();
+        c.width = w;
+        match c.validate() {
+            Ok(()) => assert!(ok, "width {w:e}"),
+            Err(e) => {
+                assert!(!ok, "width {w:e}: {e}");
+                let text = e.to_string();
+                assert!(text.contains("5e-155") && text.contains("9e153"), "{text}");
+            }
+        }
+    }
+    // The stated bounds are the closed-form ones, rounded.
+    assert!((5.0e-155..5.5e-155).contains(&lo) && (9.0e153..9.5e153).contains(&hi), "{lo:e} {hi:e}");
+    let (lo32, hi32) = ((1.0 / (2.0 * f32::MAX as f64)).sqrt(), (f32::MAX as f64 / 2.0).sqrt());
+    assert!((3.5e-20..4.5e-20).contains(&lo32) && (1.0e19..1.5e19).contains(&hi32), "{lo32:e} {hi32:e}");
+    for field in ["width", "w_max", "dormancy.min_width"] {
+        assert!(!ConfigError::OutOfRange { field }.to_string().contains("representable"), "{field}");
+    }
+}

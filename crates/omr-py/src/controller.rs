@@ -182,14 +182,20 @@ impl Dormancy {
             min_width: min_width.unwrap_or(d.min_width),
             max_width: max_width.unwrap_or(d.max_width),
         };
-        if s.min_width > s.max_width {
-            return Err(value_error(
+        let cfg = Config { dormancy: Some(s.core()), ..Config::paper() };
+        cfg.validate().map_err(|e| match e {
+            // Each width is checked on its own first; then their order, naming the one the
+            // user wrote (both written: `min_width`).
+            ConfigError::AboveOther { .. } if min_width.is_none() => value_error(
+                "max_width",
+                format!("must be >= min_width (default {:?}), got max_width={:?}", s.min_width, s.max_width),
+            ),
+            ConfigError::AboveOther { .. } => value_error(
                 "min_width",
                 format!("must be <= max_width (got min_width={:?}, max_width={:?})", s.min_width, s.max_width),
-            ));
-        }
-        let cfg = Config { dormancy: Some(s.core()), ..Config::paper() };
-        cfg.validate().map_err(|e| value_error(e.field().trim_start_matches("dormancy."), e))?;
+            ),
+            e => value_error(e.field().trim_start_matches("dormancy."), e),
+        })?;
         Ok(s)
     }
 
@@ -588,11 +594,6 @@ fn slf_neurons(slf: &Bound<'_, Controller>) -> PyResult<usize> {
     Ok(crate::busy::read(slf)?.neurons)
 }
 
-/// A setter's value; `del ctrl.weights` (no value) is refused naming the attribute.
-fn settable<'a, 'py>(value: Option<&'a Bound<'py, PyAny>>, name: &str) -> PyResult<&'a Bound<'py, PyAny>> {
-    value.ok_or_else(|| pyo3::exceptions::PyAttributeError::new_err(format!("{name}: cannot be deleted")))
-}
-
 fn frobenius(w: &[f64]) -> f64 {
     w.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
@@ -765,9 +766,9 @@ impl Controller {
     }
 
     #[setter]
-    fn set_centers(slf: &Bound<'_, Self>, value: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    fn set_centers(slf: &Bound<'_, Self>, value: &Bound<'_, PyAny>) -> PyResult<()> {
         let k = slf_neurons(slf)?;
-        let d = finite_array(settable(value, "centers")?, "centers", &[k, INPUTS])?;
+        let d = finite_array(value, "centers", &[k, INPUTS])?;
         crate::busy::write(slf)?.core.set_centres(&d).map_err(|e| value_error("centers", e))
     }
 
@@ -779,9 +780,9 @@ impl Controller {
     }
 
     #[setter]
-    fn set_widths(slf: &Bound<'_, Self>, value: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    fn set_widths(slf: &Bound<'_, Self>, value: &Bound<'_, PyAny>) -> PyResult<()> {
         let k = slf_neurons(slf)?;
-        let d = finite_array(settable(value, "widths")?, "widths", &[k])?;
+        let d = finite_array(value, "widths", &[k])?;
         crate::busy::write(slf)?.core.set_widths(&d).map_err(|e| value_error("widths", e))
     }
 
@@ -793,9 +794,9 @@ impl Controller {
     }
 
     #[setter]
-    fn set_weights(slf: &Bound<'_, Self>, value: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    fn set_weights(slf: &Bound<'_, Self>, value: &Bound<'_, PyAny>) -> PyResult<()> {
         let k = slf_neurons(slf)?;
-        let d = finite_array(settable(value, "weights")?, "weights", &[k, 3])?;
+        let d = finite_array(value, "weights", &[k, 3])?;
         crate::busy::write(slf)?.core.set_weights(&d).map_err(|e| value_error("weights", e))
     }
 
@@ -1052,7 +1053,19 @@ pub(crate) fn fit(
     }
     let n = xs[0];
     crate::convert::check_finite(&xd, "X", &xs)?;
-    let td = finite_array(tau, "tau", &[n, 3])?;
+    let (td, ts) = crate::convert::array(tau, "tau")?;
+    match ts[..] {
+        [m, 3] if m != n => {
+            return Err(value_error("tau", format!("has {m} rows but X has {n}: one target row per sample row")));
+        }
+        [_, 3] => crate::convert::check_finite(&td, "tau", &ts)?,
+        _ => {
+            return Err(value_error(
+                "tau",
+                format!("expected shape ({n}, 3) (one row per row of X), got {}", crate::convert::fmt_shape(&ts)),
+            ));
+        }
+    }
     let scale = match input_scale {
         Some(o) => finite_array(o, "input_scale", &[INPUTS])?,
         None => vec![1.0; INPUTS],

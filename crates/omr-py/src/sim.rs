@@ -56,6 +56,30 @@ fn scenario_error(arg: &str, e: ScenarioError) -> PyErr {
     }
 }
 
+/// A refusal of a scenario given as a dict: named by the field's path in the dict
+/// (`duration`, `reference.radius`), not by a line of the TOML text made from it, which the
+/// user never saw; a value of the wrong kind (serde's `invalid type: ...`) is a `TypeError`.
+fn dict_error(arg: &str, e: ScenarioError) -> PyErr {
+    match e {
+        ScenarioError::Parse { field, message, .. } if !field.is_empty() => {
+            if message.starts_with("invalid type:") {
+                crate::convert::type_error(&field, message)
+            } else {
+                value_error(&field, message)
+            }
+        }
+        ScenarioError::Invalid { field, reason, .. } => value_error(&field, reason),
+        ScenarioError::Parse { message, .. } => {
+            // A missing top-level key is named by itself (`duration: missing field ...`).
+            match message.strip_prefix("missing field `").and_then(|m| m.split('`').next()) {
+                Some(key) => value_error(key, format!("{message} (required)")),
+                None => value_error(arg, message),
+            }
+        }
+        e => scenario_error(arg, e),
+    }
+}
+
 /// A planar omni-directional robot (omr-sim's `Robot`): chassis, wheels, motors, ground.
 /// Keyword-only; anything left out is the `walker` preset's value. `wheels`, `wheel`,
 /// `motor`, `ground` and `payload` are dicts in the shape of the scenario file's `[robot]`
@@ -429,7 +453,7 @@ pub(crate) fn parse_scenario(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<SimS
     if obj.cast::<PyDict>().is_ok() {
         let v = to_toml(obj, "")?;
         let text = toml::to_string(&v).map_err(|e| value_error(arg, e))?;
-        return SimScenario::from_toml(&text).map_err(|e| scenario_error(arg, e));
+        return SimScenario::from_toml(&text).map_err(|e| dict_error(arg, e));
     }
     Err(crate::convert::type_error(arg, "expected a scenario name, TOML text, a dict or omr.Scenario"))
 }
