@@ -42,14 +42,15 @@ pub(crate) fn encode(dtype: Dtype, neurons: usize, config: &Config<f64>, state: 
 }
 
 pub(crate) fn decode(b: &[u8]) -> Result<Parts<'_>, BlobError> {
-    if b.len() < MAGIC.len() || &b[..MAGIC.len()] != MAGIC {
+    if !b.starts_with(MAGIC) {
         return Err("not a saved omr controller (bad magic)".into());
     }
     if b.len() < MAGIC.len() + 4 + 4 {
         return Err(format!("truncated: {} bytes", b.len()));
     }
     unseal(MAGIC, b, "omr controller")?;
-    let body = &b[..b.len() - 4];
+    // The blob without its CRC (`unseal` has checked that it is there).
+    let body = b.len().checked_sub(4).and_then(|n| b.get(..n)).ok_or("truncated")?;
     let mut r = Reader { b: body, at: MAGIC.len() };
     let version = r.u16()?;
     if version != VERSION {
@@ -122,8 +123,12 @@ impl<'a> Reader<'a> {
         self.at += n;
         Ok(s)
     }
+    /// The next `N` bytes as an array.
+    fn bytes<const N: usize>(&mut self) -> Result<[u8; N], BlobError> {
+        self.take(N)?.try_into().map_err(|_| "truncated".into())
+    }
     fn u8(&mut self) -> Result<u8, BlobError> {
-        Ok(self.take(1)?[0])
+        Ok(u8::from_le_bytes(self.bytes()?))
     }
     fn flag(&mut self) -> Result<bool, BlobError> {
         match self.u8()? {
@@ -133,17 +138,13 @@ impl<'a> Reader<'a> {
         }
     }
     fn u16(&mut self) -> Result<u16, BlobError> {
-        let s = self.take(2)?;
-        Ok(u16::from_le_bytes([s[0], s[1]]))
+        Ok(u16::from_le_bytes(self.bytes()?))
     }
     fn u32(&mut self) -> Result<u32, BlobError> {
-        let s = self.take(4)?;
-        Ok(u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
+        Ok(u32::from_le_bytes(self.bytes()?))
     }
     fn u64(&mut self) -> Result<u64, BlobError> {
-        let mut a = [0u8; 8];
-        a.copy_from_slice(self.take(8)?);
-        Ok(u64::from_le_bytes(a))
+        Ok(u64::from_le_bytes(self.bytes()?))
     }
     fn f64(&mut self) -> Result<f64, BlobError> {
         Ok(f64::from_bits(self.u64()?))
@@ -221,14 +222,15 @@ pub(crate) fn seal(magic: &[u8], body: &[u8]) -> Vec<u8> {
 
 /// The body of a [`seal`]ed blob, or why it was refused (foreign, truncated, corrupted).
 pub(crate) fn unseal<'a>(magic: &[u8], b: &'a [u8], what: &str) -> Result<&'a [u8], BlobError> {
-    if b.len() < magic.len() + 4 || &b[..magic.len()] != magic {
-        return Err(format!("not a saved {what} (bad magic or truncated)"));
+    let truncated = || format!("not a saved {what} (bad magic or truncated)");
+    if b.len() < magic.len() + 4 || !b.starts_with(magic) {
+        return Err(truncated());
     }
-    let (body, crc) = b.split_at(b.len() - 4);
-    if CRC.checksum(body) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
+    let (body, crc) = b.split_last_chunk::<4>().ok_or_else(truncated)?;
+    if CRC.checksum(body) != u32::from_le_bytes(*crc) {
         return Err("CRC mismatch: the data is corrupted".into());
     }
-    Ok(&body[magic.len()..])
+    body.get(magic.len()..).ok_or_else(truncated)
 }
 
 /// Envelope of the text-carrying pickles (`Robot`, `Scenario`): `magic`, the envelope

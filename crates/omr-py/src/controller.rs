@@ -64,7 +64,7 @@ pub(crate) struct PdAssist {
 }
 
 fn tuple3(v: &Vector3<f64>) -> (f64, f64, f64) {
-    (v[0], v[1], v[2])
+    (v.x, v.y, v.z)
 }
 
 #[pymethods]
@@ -323,12 +323,13 @@ fn step_input(a: [&Bound<'_, PyAny>; 5]) -> PyResult<Input<f64>> {
     if let Some([q, v, q_d, dq_d, ddq_d]) = crate::convert::vectors_fast(a) {
         return Ok(Input { q: q.into(), v: v.into(), q_d: q_d.into(), dq_d: dq_d.into(), ddq_d: ddq_d.into() });
     }
+    let [q, v, q_d, dq_d, ddq_d] = a;
     Ok(Input {
-        q: vec3(a[0], "q")?.into(),
-        v: vec3(a[1], "v")?.into(),
-        q_d: vec3(a[2], "q_d")?.into(),
-        dq_d: vec3(a[3], "dq_d")?.into(),
-        ddq_d: vec3(a[4], "ddq_d")?.into(),
+        q: vec3(q, "q")?.into(),
+        v: vec3(v, "v")?.into(),
+        q_d: vec3(q_d, "q_d")?.into(),
+        dq_d: vec3(dq_d, "dq_d")?.into(),
+        ddq_d: vec3(ddq_d, "ddq_d")?.into(),
     })
 }
 
@@ -387,7 +388,7 @@ impl Results {
         // The array this replaces is released through `Bound` (a direct decref): `step`
         // runs in the fastcall trampoline, where pyo3 does not count the thread as attached
         // and would queue a dropped `Py` for later instead.
-        if let Some(old) = self.slots[self.next].replace(a.clone().unbind()) {
+        if let Some(old) = self.slots.get_mut(self.next).and_then(|s| s.replace(a.clone().unbind())) {
             drop(old.into_bound(py));
         }
         self.next = (self.next + 1) % self.slots.len();
@@ -1045,13 +1046,15 @@ pub(crate) fn fit(
         }
     }
     let (xd, xs) = crate::convert::array(X, "X")?;
-    if xs.len() != 2 || xs[1] != INPUTS || xs[0] == 0 {
-        return Err(value_error(
-            "X",
-            format!("expected shape (N, 12) with N >= 1, got {}", crate::convert::fmt_shape(&xs)),
-        ));
-    }
-    let n = xs[0];
+    let n = match xs[..] {
+        [n, INPUTS] if n > 0 => n,
+        _ => {
+            return Err(value_error(
+                "X",
+                format!("expected shape (N, 12) with N >= 1, got {}", crate::convert::fmt_shape(&xs)),
+            ));
+        }
+    };
     crate::convert::check_finite(&xd, "X", &xs)?;
     let (td, ts) = crate::convert::array(tau, "tau")?;
     match ts[..] {
@@ -1088,8 +1091,8 @@ pub(crate) fn fit(
         max_epochs,
         target_error,
     };
-    let x: Vec<[f64; INPUTS]> = xd.chunks_exact(INPUTS).map(|c| std::array::from_fn(|i| c[i])).collect();
-    let t: Vec<[f64; 3]> = td.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let x: Vec<[f64; INPUTS]> = xd.as_chunks::<INPUTS>().0.to_vec();
+    let t: Vec<[f64; 3]> = td.as_chunks::<3>().0.to_vec();
     let mut errors = Vec::new();
     let (mut check, mut interrupted) = (crate::interrupt::Interrupt::new(), None);
     let r = py.detach(|| {

@@ -197,13 +197,12 @@ pub(crate) fn finite_array(obj: &Bound<'_, PyAny>, arg: &str, shape: &[usize]) -
 
 /// Refuses the first non-finite entry, naming its index.
 pub(crate) fn check_finite(data: &[f64], arg: &str, shape: &[usize]) -> PyResult<()> {
-    if let Some(i) = data.iter().position(|x| !x.is_finite()) {
-        let at = if shape.len() == 2 && shape[1] > 0 {
-            format!("[{}, {}]", i / shape[1], i % shape[1])
-        } else {
-            format!("[{i}]")
+    if let Some((i, x)) = data.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        let at = match shape {
+            [_, cols] if *cols > 0 => format!("[{}, {}]", i / cols, i % cols),
+            _ => format!("[{i}]"),
         };
-        return Err(value_error(arg, format!("entry {at} is {} (must be finite)", data[i])));
+        return Err(value_error(arg, format!("entry {at} is {x} (must be finite)")));
     }
     Ok(())
 }
@@ -356,7 +355,7 @@ pub(crate) fn vec3(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<[f64; 3]> {
         v
     } else {
         let d = finite_array(obj, arg, &[3])?;
-        [d[0], d[1], d[2]]
+        <[f64; 3]>::try_from(d.as_slice()).map_err(|_| value_error(arg, "expected 3 entries"))?
     };
     check_finite(&v, arg, &[3])?;
     Ok(v)

@@ -81,7 +81,7 @@ pub(crate) trait AnyNetwork: Send + Sync + Debug {
 }
 
 pub(crate) fn v3<T: Real>(v: &Vector3<T>) -> [f64; 3] {
-    [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()]
+    [v.x.to_f64(), v.y.to_f64(), v.z.to_f64()]
 }
 
 fn vec3_of<T: Real, U: Real>(v: &Vector3<T>) -> Vector3<U> {
@@ -164,13 +164,8 @@ fn dtype_of<T: Real>() -> Dtype {
 
 /// Row-major f64 copy of a column-major nalgebra matrix.
 fn rows<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> Vec<f64> {
-    let mut out = Vec::with_capacity(R * C);
-    for i in 0..R {
-        for j in 0..C {
-            out.push(m[(i, j)].to_f64());
-        }
-    }
-    out
+    // The transpose's column-major order is `m`'s row-major order.
+    m.transpose().iter().map(|x| x.to_f64()).collect()
 }
 
 fn from_rows<T: Real, const R: usize, const C: usize>(d: &[f64]) -> SMatrix<T, R, C> {

@@ -104,15 +104,19 @@ impl Signature {
                 };
                 // SAFETY: the value of keyword `k` follows the positional arguments (caller).
                 let value = unsafe { Borrowed::from_ptr(py, *args.add(nargs + k)) };
-                if out[i].replace(value).is_some() {
+                let Some(slot) = out.get_mut(i) else {
+                    return Err(PyTypeError::new_err(format!("{}() takes at most {MAX_PARAMS} arguments", self.qualname)));
+                };
+                if slot.replace(value).is_some() {
                     return Err(PyTypeError::new_err(format!(
                         "{}() got multiple values for argument '{}'",
-                        self.qualname, self.params[i]
+                        self.qualname,
+                        self.params.get(i).copied().unwrap_or("?")
                     )));
                 }
             }
         }
-        if out[..self.required].iter().any(Option::is_none) {
+        if out.iter().take(self.required).any(Option::is_none) {
             return Err(self.missing(&out));
         }
         Ok(out)
@@ -141,7 +145,14 @@ impl Signature {
 
     #[cold]
     fn missing(&self, bound: &Args<'_, '_>) -> PyErr {
-        let names: Vec<&str> = (0..self.required).filter(|&i| bound[i].is_none()).map(|i| self.params[i]).collect();
+        let names: Vec<&str> = self
+            .params
+            .iter()
+            .zip(bound.iter())
+            .take(self.required)
+            .filter(|(_, b)| b.is_none())
+            .map(|(p, _)| *p)
+            .collect();
         let list: Vec<String> = names.iter().map(|n| format!("'{n}'")).collect();
         let joined = match list.as_slice() {
             [one] => one.clone(),

@@ -185,7 +185,8 @@ impl Robot {
     /// Half length and half width of the footprint, m.
     #[getter]
     fn footprint(&self) -> (f64, f64) {
-        (self.inner.footprint[0], self.inner.footprint[1])
+        let [x, y] = self.inner.footprint;
+        (x, y)
     }
 
     /// Wheel radius, m.
@@ -987,7 +988,7 @@ impl FastMethod for SimStep {
         &SIM_STEP_SIGNATURE
     }
     fn call<'py>(slf: &Bound<'py, PyAny>, a: &crate::fastcall::Args<'_, 'py>) -> PyResult<Bound<'py, PyAny>> {
-        let Some(tau) = &a[0] else {
+        let Some(Some(tau)) = a.first() else {
             // `Signature::bind` has refused a call without it.
             return Err(pyo3::exceptions::PyTypeError::new_err("Simulator.step(): missing tau"));
         };

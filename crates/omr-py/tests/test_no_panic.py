@@ -5,9 +5,11 @@ What broke: `slf.borrow()` in `__reduce__` panicked while another call held the 
 and pyo3's implicit borrow of `&self` / `&mut self` methods answered a busy object with
 "Already mutably borrowed". This test reads the crate's sources so the class stays fixed:
 no panicking call (`.borrow()`, `.borrow_mut()`, `.unwrap()`, `.expect(`, `panic!`,
-`unreachable!`, `todo!`, `unimplemented!`, `assert!`) outside the allow-list below, each
-entry with its reason, and no `&self` / `&mut self` receiver in the `#[pymethods]` of the
-two mutable classes (they borrow through `src/busy.rs`, which raises omr.BusyError)."""
+`unreachable!`, `todo!`, `unimplemented!`, `assert!`) and no indexing (`v[i]`, `s[a..b]`:
+out of bounds panics) outside the allow-lists below, each entry with its reason, and no
+`&self` / `&mut self` receiver in the `#[pymethods]` of the two mutable classes (they
+borrow through `src/busy.rs`, which raises omr.BusyError). tests/test_probe.py checks the
+same from the outside, with hostile values through every entry point."""
 
 import pathlib
 import re
@@ -47,6 +49,34 @@ def test_no_panicking_call_on_any_path():
                 found.append(f"{path.name}:{n}: {line.strip()}")
     assert not found, "panicking calls (use try_borrow via crate::busy, `?`, get(), or allow-list with a reason):\n" \
         + "\n".join(found)
+
+
+# Indexing (`v[i]`, `s[a..b]`, `m[(i, j)]`) panics when out of bounds. An index expression is
+# a name, `)` or `]` directly followed by `[`; the full range `[..]` cannot panic. Every
+# other one must be listed here with why it is in bounds (empty today: the crate reads with
+# `get`, slice patterns, `first`, `split_last_chunk`, `as_chunks` and destructuring instead).
+INDEXING = re.compile(r"[A-Za-z0-9_)\]]\[(?!\.\.\])")
+INDEXING_ALLOWED: dict = {}
+
+
+def test_no_indexing_on_any_path():
+    found = []
+    for path in sorted(SRC.glob("*.rs")):
+        for n, line in code_lines(path):
+            if line.lstrip().startswith("#"):
+                continue  # attributes: #[pyo3(...)], #[derive(...)]
+            if INDEXING.search(line) and not any(f == path.name and t in line for f, t in INDEXING_ALLOWED):
+                found.append(f"{path.name}:{n}: {line.strip()}")
+    assert not found, "indexing that can panic (use get(), a slice pattern, or allow-list with a reason):\n" \
+        + "\n".join(found)
+
+
+def test_the_indexing_scan_finds_indexing():
+    """The pattern is not vacuous: it flags the forms it is meant to, and not the others."""
+    for bad in ["v[0]", "s[a..b]", "m[(i, j)]", "f()[1]", "x[i][j]", "&b[..n]"]:
+        assert INDEXING.search(bad), bad
+    for ok in ["let [a, b] = v;", "-> [f64; 3]", "vec![0; 3]", "&[1, 2]", "xs[..]", "Vec<[u8; 4]>"]:
+        assert not INDEXING.search(ok), ok
 
 
 def test_catch_unwind_only_in_the_trampoline():
