@@ -99,7 +99,8 @@ fn out_of_range_messages_say_what_is_accepted() {
     assert!(e.to_string().contains("[0, 1]"), "{e}");
     assert_eq!(dorm(|d| d.novelty_threshold = 1.0), Ok(()));
 
-    let lo = (1.0 / (2.0 * f64::MAX)).sqrt();
+    // sqrt(1 / (2 MAX)), without forming 2 MAX (which overflows).
+    let lo = std::f64::consts::FRAC_1_SQRT_2 / f64::MAX.sqrt();
     let hi = (f64::MAX / 2.0).sqrt();
     for (w, ok) in [(lo * 1.01, true), (lo * 0.99, false), (hi * 0.99, true), (hi * 1.01, false)] {
         let got = dorm(|d| {
