@@ -577,8 +577,9 @@ pub(crate) fn _bench_step_each(
     dq_d: &Bound<'_, PyAny>,
     ddq_d: &Bound<'_, PyAny>,
     dt: &Bound<'_, PyAny>,
-    #[pyo3(from_py_with = crate::convert::arg::max_epochs)] n: usize,
+    #[pyo3(from_py_with = crate::convert::arg::n)] n: usize,
 ) -> PyResult<u64> {
+    let n = bench_count(n)?;
     let (input, dt, _) = step_args([q, v, q_d, dq_d, ddq_d], dt, None)?;
     let mut c = crate::busy::write(ctrl)?;
     let mut total = 0u64;
@@ -588,6 +589,15 @@ pub(crate) fn _bench_step_each(
         total += start.elapsed().as_nanos() as u64;
     }
     Ok(total)
+}
+
+/// The step count of the benchmark helpers, which hold the GIL (Ctrl-C waits for them):
+/// at most [`MAX_ITERATIONS`] (about a second of steps), else `ValueError` naming `n`.
+fn bench_count(n: usize) -> PyResult<usize> {
+    if n > MAX_ITERATIONS {
+        return Err(value_error("n", format!("{n} is above the limit of {MAX_ITERATIONS}")));
+    }
+    Ok(n)
 }
 
 /// K of a controller (borrowed for reading, [`crate::busy`]).
@@ -1091,8 +1101,17 @@ pub(crate) fn fit(
         max_epochs,
         target_error,
     };
-    let x: Vec<[f64; INPUTS]> = xd.as_chunks::<INPUTS>().0.to_vec();
-    let t: Vec<[f64; 3]> = td.as_chunks::<3>().0.to_vec();
+    // Rows of the checked (n, 12) and (n, 3) arrays (exact chunks: every conversion succeeds).
+    let x: Vec<[f64; INPUTS]> = xd
+        .chunks_exact(INPUTS)
+        .map(<[f64; INPUTS]>::try_from)
+        .collect::<Result<_, _>>()
+        .map_err(|_| value_error("X", "rows of 12 entries expected"))?;
+    let t: Vec<[f64; 3]> = td
+        .chunks_exact(3)
+        .map(<[f64; 3]>::try_from)
+        .collect::<Result<_, _>>()
+        .map_err(|_| value_error("tau", "rows of 3 entries expected"))?;
     let mut errors = Vec::new();
     let (mut check, mut interrupted) = (crate::interrupt::Interrupt::new(), None);
     let r = py.detach(|| {
@@ -1118,7 +1137,7 @@ pub(crate) fn fit(
             };
             let accepted = match arg {
                 "ridge" | "width_factor" => "must be finite and > 0",
-                "width" => "must be finite and > 0, with 1 / (2 width^2) finite and > 0 (about 1e-154 to 1e154)",
+                "width" => "must be finite and > 0, with 1 / (2 width^2) finite and > 0 (about 5e-155 to 9e153)",
                 "centre_range" | "learning_rate" | "target_error" => "must be finite and >= 0",
                 "input_scale" => "every entry must be finite and >= 0",
                 _ => "out of range",
@@ -1179,8 +1198,9 @@ pub(crate) fn _bench_step(
     dq_d: &Bound<'_, PyAny>,
     ddq_d: &Bound<'_, PyAny>,
     #[pyo3(from_py_with = crate::convert::arg::dt)] dt: f64,
-    #[pyo3(from_py_with = crate::convert::arg::max_epochs)] n: usize,
+    #[pyo3(from_py_with = crate::convert::arg::n)] n: usize,
 ) -> PyResult<f64> {
+    let n = bench_count(n)?;
     let input = step_input([q, v, q_d, dq_d, ddq_d])?;
     positive(dt, "dt")?;
     let mut c = crate::busy::write(ctrl)?;

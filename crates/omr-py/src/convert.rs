@@ -78,9 +78,8 @@ fn real_ndarray<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Bound<'py, 
                     e // raised by the user's own code (`__array__`, `__len__`, ...): theirs to see
                 }
             })?;
-            a.cast_into::<PyUntypedArray>().map_err(|_| {
-                type_error(arg, format!("expected an array of real numbers, got {}", type_name(obj)))
-            })?
+            a.cast_into::<PyUntypedArray>()
+                .map_err(|_| type_error(arg, format!("expected an array of real numbers, got {}", type_name(obj))))?
         }
     };
     let kind = a.dtype().kind();
@@ -152,14 +151,20 @@ fn real_slow(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<f64> {
         return Err(type_error(arg, "expected a real number, got complex"));
     }
     if obj.hasattr("__float__")? || obj.hasattr("__index__")? {
-        return obj.extract::<f64>().map_err(|e| if e.is_instance_of::<PyTypeError>(py) { type_error(arg, e) } else { e });
+        return obj
+            .extract::<f64>()
+            .map_err(|e| if e.is_instance_of::<PyTypeError>(py) { type_error(arg, e) } else { e });
     }
     Err(type_error(arg, format!("expected a real number (int or float), got {}", type_name(obj))))
 }
 
 /// A whole number for a count or a seed: an `int` or a numpy integer (not a `bool`, not a
 /// float), in `T`'s range (`ValueError` naming `arg` otherwise).
-pub(crate) fn whole<T: for<'a, 'py> FromPyObject<'a, 'py>>(obj: &Bound<'_, PyAny>, arg: &str, range: &str) -> PyResult<T> {
+pub(crate) fn whole<T: for<'a, 'py> FromPyObject<'a, 'py>>(
+    obj: &Bound<'_, PyAny>,
+    arg: &str,
+    range: &str,
+) -> PyResult<T> {
     let py = obj.py();
     if not_a_number(obj) || obj.is_instance_of::<PyFloat>() {
         return Err(type_error(arg, format!("expected {range} int, got {}", type_name(obj))));
@@ -501,7 +506,9 @@ impl Arg for u64 {
 
 impl Arg for bool {
     fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
-        o.cast::<PyBool>().map(|b| b.is_true()).map_err(|_| type_error(name, format!("expected a bool, got {}", type_name(o))))
+        o.cast::<PyBool>()
+            .map(|b| b.is_true())
+            .map_err(|_| type_error(name, format!("expected a bool, got {}", type_name(o))))
     }
 }
 
@@ -555,7 +562,7 @@ pub(crate) mod arg {
             target_error, sample_rate;
         Option<f64> => fade, activation_threshold, sleep_after, novelty_threshold, s_floor, width_factor,
             min_width, max_width, duration;
-        usize => neurons, kmeans_iterations, max_epochs;
+        usize => neurons, kmeans_iterations, max_epochs, n;
         Option<usize> => wake_checks;
         u64 => seed;
         Option<u64> => opt_seed = "seed";

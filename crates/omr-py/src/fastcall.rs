@@ -105,7 +105,10 @@ impl Signature {
                 // SAFETY: the value of keyword `k` follows the positional arguments (caller).
                 let value = unsafe { Borrowed::from_ptr(py, *args.add(nargs + k)) };
                 let Some(slot) = out.get_mut(i) else {
-                    return Err(PyTypeError::new_err(format!("{}() takes at most {MAX_PARAMS} arguments", self.qualname)));
+                    return Err(PyTypeError::new_err(format!(
+                        "{}() takes at most {MAX_PARAMS} arguments",
+                        self.qualname
+                    )));
                 };
                 if slot.replace(value).is_some() {
                     return Err(PyTypeError::new_err(format!(

@@ -245,7 +245,11 @@ impl Robot {
         let text = toml::to_string(&table).map_err(|e| value_error("robot", e))?;
         Self::from_text(&text).map_err(|(field, msg)| {
             let field = field.as_deref().unwrap_or("robot");
-            if msg.starts_with("invalid type:") { crate::convert::type_error(field, msg) } else { value_error(field, msg) }
+            if msg.starts_with("invalid type:") {
+                crate::convert::type_error(field, msg)
+            } else {
+                value_error(field, msg)
+            }
         })
     }
 
@@ -292,6 +296,9 @@ fn field_at(text: &str, at: usize) -> String {
 fn unknown_key(msg: &str) -> Option<&str> {
     msg.strip_prefix("unknown field `")?.split('`').next()
 }
+
+/// Two 3-vectors (`Simulator.measurement`'s `(q, v)`).
+type Pair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 fn arr3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v.as_slice())
@@ -370,7 +377,7 @@ impl Simulator {
     /// What the sensors deliver now: `(q, v)` (with a scenario's noise, delay and
     /// faults; equal to `(q, v)` for a plain `Simulator`).
     #[getter]
-    fn measurement<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn measurement<'py>(slf: &Bound<'py, Self>) -> PyResult<Pair<'py>> {
         let py = slf.py();
         let s = crate::busy::read(slf)?;
         let m = s.plant.measure();
@@ -407,7 +414,8 @@ impl Simulator {
     /// `copy.copy` / `copy.deepcopy`: through the snapshot, like pickling.
     fn __copy__(slf: &Bound<'_, Self>) -> PyResult<Self> {
         let s = crate::busy::read(slf)?;
-        let plant = Plant::from_snapshot(&s.plant.snapshot()).map_err(|e| OmrError::new_err(format!("copy failed: {e}")))?;
+        let plant =
+            Plant::from_snapshot(&s.plant.snapshot()).map_err(|e| OmrError::new_err(format!("copy failed: {e}")))?;
         Ok(Self { plant })
     }
 
@@ -418,7 +426,9 @@ impl Simulator {
     /// Never refused: a busy simulator shows as such.
     fn __repr__(slf: &Bound<'_, Self>) -> String {
         match crate::busy::read(slf) {
-            Ok(s) => format!("Simulator(robot={:?}, dt={}, t={})", s.plant.robot().name, s.plant.dt(), s.plant.state().t),
+            Ok(s) => {
+                format!("Simulator(robot={:?}, dt={}, t={})", s.plant.robot().name, s.plant.dt(), s.plant.state().t)
+            }
             Err(_) => "<omr.Simulator, in use by another call>".into(),
         }
     }
@@ -564,7 +574,8 @@ impl Scenario {
     #[staticmethod]
     fn from_bytes(#[pyo3(from_py_with = crate::convert::arg::data)] data: Vec<u8>) -> PyResult<Self> {
         let text = unseal_text(SCENARIO_MAGIC, &data, "omr scenario")?;
-        let inner = SimScenario::from_toml(text).map_err(|e| value_error("data", format!("stored scenario refused: {e}")))?;
+        let inner =
+            SimScenario::from_toml(text).map_err(|e| value_error("data", format!("stored scenario refused: {e}")))?;
         Ok(Self { inner })
     }
 
@@ -861,7 +872,12 @@ fn run_named(
 }
 
 /// A run, logged ([`run_logged`]) or not ([`run_interruptible`]).
-fn run_any(sc: &SimScenario, ctrl: &mut dyn SimController, opts: &RunOptions, log: Option<&Path>) -> PyResult<omr_sim::Run> {
+fn run_any(
+    sc: &SimScenario,
+    ctrl: &mut dyn SimController,
+    opts: &RunOptions,
+    log: Option<&Path>,
+) -> PyResult<omr_sim::Run> {
     match log {
         Some(_) => run_logged(sc, ctrl, opts, log),
         None => run_interruptible(sc, ctrl, opts),
@@ -908,9 +924,7 @@ fn run_logged(
     // Ctrl-C between steps ends the run like a failed write (the partial log goes).
     let mut interrupted = None;
     let result = McapLogger::create(&tmp, &LogOptions::default())
-        .and_then(|logger| {
-            omr_sim::run_observed_with(sc, ctrl, opts, &mut Stoppable::new(logger, &mut interrupted))
-        })
+        .and_then(|logger| omr_sim::run_observed_with(sc, ctrl, opts, &mut Stoppable::new(logger, &mut interrupted)))
         .and_then(|run| std::fs::rename(&tmp, path).map(|()| run).map_err(|e| RunError::output(path, e)));
     if result.is_err() {
         // Nothing half-written: the temporary file goes (it may not exist).

@@ -46,6 +46,20 @@ def test_a_huge_kmeans_count_is_refused_up_front():
             omr.fit(X, TAU, centres="kmeans", **{arg: 10**12})
 
 
+def test_the_benchmark_helpers_refuse_a_huge_count_naming_it():
+    """`_bench_step` / `_bench_step_each` hold the GIL (Ctrl-C waits for them): a count above
+    the same bound is refused before any step, and the controller is unchanged."""
+    c = omr.Controller(neurons=25)
+    before = c.to_bytes()
+    z = np.zeros(3)
+    for fn in (omr._omr._bench_step, omr._omr._bench_step_each):
+        with pytest.raises(ValueError, match="^n: .*1000000"):
+            fn(c, z, z, z, z, z, 0.001, 10**12)
+        with pytest.raises(TypeError, match="^n: "):
+            fn(c, z, z, z, z, z, 0.001, 5.0)
+    assert c.to_bytes() == before
+
+
 def test_ctrl_c_stops_a_long_kmeans_fit():
     took = interrupted_after(0.3, lambda: omr.fit(X, TAU, neurons=100, centres="kmeans",
                                                   kmeans_iterations=1_000_000))

@@ -115,7 +115,11 @@ fn targets_near_the_float_range_never_give_a_non_finite_network() {
 fn inputs_whose_centres_overflow_are_refused() {
     let (xs, ts) = samples(50);
     let huge: Vec<[f64; INPUTS]> = xs.iter().map(|x| x.map(|v| if v > 0.0 { f64::MAX } else { -f64::MAX })).collect();
-    let o = FitOptions { centres: CentreInit::KMeansPlusPlus { seed: 1, iterations: 3 }, max_epochs: 2, ..FitOptions::default() };
+    let o = FitOptions {
+        centres: CentreInit::KMeansPlusPlus { seed: 1, iterations: 3 },
+        max_epochs: 2,
+        ..FitOptions::default()
+    };
     let mut scratch = vec![0.0; scratch_len(25)];
     match fit::<f64, 25>(&huge, &ts, &o, &mut scratch, |_, _| {}) {
         Err(FitError::Overflow { what: "x" }) => {}
@@ -138,19 +142,33 @@ fn fit_with_stops_when_asked() {
     };
     let mut scratch = vec![0.0; scratch_len(25)];
     let mut asked = 0;
-    let r = fit_with::<f64, 25>(&xs, &ts, &o, &mut scratch, |_, _| {}, || {
-        asked += 1;
-        asked < 100
-    });
+    let r = fit_with::<f64, 25>(
+        &xs,
+        &ts,
+        &o,
+        &mut scratch,
+        |_, _| {},
+        || {
+            asked += 1;
+            asked < 100
+        },
+    );
     assert_eq!(r.map(|_| ()), Err(FitError::Interrupted));
     assert_eq!(asked, 100);
     // Without k-means: asked once after least squares, then once per epoch.
     let o = FitOptions { max_epochs: 7, target_error: 0.0, ..FitOptions::default() };
     let mut asked = 0;
-    let (_, report) = fit_with::<f64, 25>(&xs, &ts, &o, &mut scratch, |_, _| {}, || {
-        asked += 1;
-        true
-    })
+    let (_, report) = fit_with::<f64, 25>(
+        &xs,
+        &ts,
+        &o,
+        &mut scratch,
+        |_, _| {},
+        || {
+            asked += 1;
+            true
+        },
+    )
     .unwrap();
     assert_eq!(asked, 1 + report.epochs);
 }
