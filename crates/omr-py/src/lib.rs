@@ -5,7 +5,7 @@
 //!
 //! Errors: `ValueError` / `TypeError` whose message starts with the argument's name,
 //! `omr.BusyError` (a `RuntimeError`) for an object in use by another call
-//! ([`busy`]), `KeyboardInterrupt` when Ctrl-C stops long native work, and [`OmrError`]
+//! (`src/busy.rs`), `KeyboardInterrupt` when Ctrl-C stops long native work, and [`OmrError`]
 //! (`omr.OmrError`) for the rest. No code path here panics: `tests/test_no_panic.py` scans
 //! these sources for `borrow()`, `unwrap()`, `expect(`, `panic!` and the like outside an
 //! allow-list with reasons. The trampoline of the two hand-made fastcall methods
