@@ -135,3 +135,17 @@ def test_fit_never_returns_a_non_finite_network():
         assert str(e).startswith("tau: "), str(e)
     else:
         assert np.all(np.isfinite(net.weights))
+
+
+def test_fit_inputs_that_would_overflow_the_centres_name_x():
+    """k-means sums of inputs near the float range overflow: refused naming `X` (and never
+    a network with non-finite centres); random centres do not sum the inputs, so the same
+    data fits to a finite network."""
+    rng = np.random.default_rng(3)
+    X = np.where(rng.uniform(-1, 1, (50, 12)) > 0, 1.7e308, -1.7e308)
+    tau = np.ones((50, 3))
+    msg = refusal(ValueError, lambda: omr.fit(X, tau, centres="kmeans", max_epochs=2))
+    assert msg.startswith("X: ") and "scale the data down" in msg, msg
+    net = omr.fit(X, tau, centres="random", max_epochs=2)
+    for a in (net.centers, net.widths, net.weights):
+        assert np.all(np.isfinite(a))

@@ -1,10 +1,11 @@
 """Type stubs of the native module omr._omr (checked with `python -m mypy.stubtest omr._omr`).
 
-Errors (the rules of every entry point; README "Errors" has the details):
+Errors (the rules of every entry point; the README's "Errors and refusals" has the details):
 
 - ValueError (a value out of its domain) and TypeError (a value of the wrong kind) start
   with the name of the argument or field the user wrote (`tau: ...`, `wheel.radius: ...`)
-  and say what is accepted. A refused call changes nothing.
+  and say what is accepted. A refused call changes nothing. A value of the wrong kind in
+  a Robot or scenario dict (`Robot(mass="90")`) is a TypeError naming the field.
 - Numbers: arrays must have an integer or floating dtype (numpy arrays, or lists, tuples
   and `__array__` objects numpy makes one of); bool, complex, datetime64, timedelta64,
   str, bytes and object data raise TypeError. Scalars: int, float, numpy integer or
