@@ -70,10 +70,14 @@ fn dict_error(arg: &str, e: ScenarioError) -> PyErr {
         }
         ScenarioError::Invalid { field, reason, .. } => value_error(&field, reason),
         ScenarioError::Parse { message, .. } => {
-            // A missing top-level key is named by itself (`duration: missing field ...`).
+            // A missing or unknown top-level key is named by itself (`duration: missing
+            // field ...`, `colour: unknown field ...`).
             match message.strip_prefix("missing field `").and_then(|m| m.split('`').next()) {
                 Some(key) => value_error(key, format!("{message} (required)")),
-                None => value_error(arg, message),
+                None => match unknown_key(&message) {
+                    Some(key) => value_error(key, &message),
+                    None => value_error(arg, message),
+                },
             }
         }
         e => scenario_error(arg, e),
@@ -266,11 +270,36 @@ impl Robot {
             }
             (field, e.message().to_string())
         })?;
+        // serde fills a fixed-length array from the first entries and ignores the rest: a
+        // longer array in the input is refused, naming it (the robot written back has every
+        // array at its own length, so a longer one in the input was cut).
+        if let (Ok(given), Ok(parsed)) = (toml::from_str::<toml::Value>(text), toml::Value::try_from(&inner)) {
+            longer_array("", &given, &parsed).map_or(Ok(()), Err)?;
+        }
         inner.validate().map_err(|e| match &e {
             SimError::InvalidParameter { field, .. } => (Some(field.clone()), e.to_string()),
             _ => (None, e.to_string()),
         })?;
         Ok(Self { inner })
+    }
+}
+
+/// The first array of `given` (at its dotted path) that is longer than the same array in
+/// `parsed`, the value serde made of it, with the refusal's field and message.
+fn longer_array(path: &str, given: &toml::Value, parsed: &toml::Value) -> Option<(Option<String>, String)> {
+    let join =
+        |k: &dyn std::fmt::Display, sep: &str| if path.is_empty() { k.to_string() } else { format!("{path}{sep}{k}") };
+    match (given, parsed) {
+        (toml::Value::Table(g), toml::Value::Table(p)) => {
+            g.iter().find_map(|(k, v)| p.get(k).and_then(|pv| longer_array(&join(k, "."), v, pv)))
+        }
+        (toml::Value::Array(g), toml::Value::Array(p)) if g.len() > p.len() => {
+            Some((Some(path.to_string()), format!("{} values given, expected exactly {}", g.len(), p.len())))
+        }
+        (toml::Value::Array(g), toml::Value::Array(p)) => {
+            g.iter().zip(p).enumerate().find_map(|(i, (gv, pv))| longer_array(&format!("{path}[{i}]"), gv, pv))
+        }
+        _ => None,
     }
 }
 

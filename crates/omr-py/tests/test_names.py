@@ -149,3 +149,32 @@ def test_fit_inputs_that_would_overflow_the_centres_name_x():
     net = omr.fit(X, tau, centres="random", max_epochs=2)
     for a in (net.centers, net.widths, net.weights):
         assert np.all(np.isfinite(a))
+
+
+@pytest.mark.parametrize("kwargs,field,given,expected", [
+    (dict(footprint=[0.3, 0.3, 99.0]), "footprint", 3, 2),
+    (dict(payload={"mass": 1.0, "inertia": 0.1, "offset": [0.0, 0.0, 5.0]}), "payload.offset", 3, 2),
+])
+def test_robot_arrays_longer_than_their_length_are_refused(kwargs, field, given, expected):
+    """A fixed-length array with extra entries was cut to its length silently (serde reads
+    the first entries): refused naming the field, with both counts."""
+    msg = refusal(ValueError, lambda: omr.Robot(**kwargs))
+    assert msg.startswith(f"{field}: ") and f"{given} values given, expected exactly {expected}" in msg, msg
+    text = omr.Robot.preset("walker").to_toml().replace("footprint = [", "footprint = [7.0, ")
+    msg = refusal(ValueError, lambda: omr.Robot.from_toml(text))
+    assert msg.startswith("text: ") and "footprint" in msg and "3 values given" in msg, msg
+    # The exact length is accepted and kept.
+    assert omr.Robot(footprint=[0.3, 0.25]).footprint == (0.3, 0.25)
+
+
+def test_a_scenario_dict_key_that_is_unknown_or_missing_is_named():
+    sc = {"name": "x", "robot": "walker", "duration": 1.0,
+          "reference": {"type": "circle", "radius": 1.0, "period": 10.0}}
+    msg = refusal(ValueError, lambda: omr.Scenario(dict(sc, colour="red")))
+    assert msg.startswith("colour: unknown field"), msg
+    msg = refusal(ValueError, lambda: omr.Scenario({k: v for k, v in sc.items() if k != "duration"}))
+    assert msg.startswith("duration: missing field"), msg
+    msg = refusal(TypeError, lambda: omr.Scenario(dict(sc, duration="10")))
+    assert msg.startswith("duration: invalid type"), msg
+    msg = refusal(ValueError, lambda: omr.Scenario(dict(sc, reference=dict(sc["reference"], radius=-1.0))))
+    assert msg.startswith("reference.radius: "), msg
