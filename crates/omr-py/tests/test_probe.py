@@ -132,14 +132,15 @@ def entries():
     for kw in ("q", "v"):
         out.append((f"Simulator.reset({kw})", kw, (lambda kw: lambda b, s: s.reset(**{kw: b}))(kw), simulator))
     out.append(("Simulator.from_bytes", "data", lambda b, _: omr.Simulator.from_bytes(b), None))
-    out.append(("Scenario", "source", lambda b, _: omr.Scenario(b), None))
+    # A dict source is named by its own field paths: the probe dict {"a": 1} by `a`.
+    out.append(("Scenario", ("source", "a"), lambda b, _: omr.Scenario(b), None))
     out.append(("Scenario dict duration", "duration",
                 lambda b, _: omr.Scenario({"name": "x", "robot": "walker", "duration": b,
                                            "reference": {"type": "circle", "radius": 1.0, "period": 10.0}}), None))
     out.append(("Scenario.reference", "t", lambda b, _: omr.Scenario("paper-fig4").reference(b), None))
     out.append(("Scenario.simulator", "seed", lambda b, _: omr.Scenario("paper-fig4").simulator(b), None))
     out.append(("Scenario.from_bytes", "data", lambda b, _: omr.Scenario.from_bytes(b), None))
-    out.append(("simulate(scenario)", "scenario", lambda b, _: omr.simulate(b, duration=0.01), None))
+    out.append(("simulate(scenario)", ("scenario", "a"), lambda b, _: omr.simulate(b, duration=0.01), None))
     out.append(("simulate(controller)", "controller", lambda b, _: omr.simulate("paper-fig4", controller=b, duration=0.01), None))
     for kw in ("seed", "duration", "sample_rate"):
         out.append((f"simulate({kw})", kw,
