@@ -268,6 +268,14 @@ impl Robot {
             {
                 *f = if f.is_empty() { key.to_string() } else { format!("{f}.{key}") };
             }
+            // Inside a tagged table (`wheels`, `payload.mount`) serde reports a wrong kind on
+            // the table: name the one key of it holding a value of that kind.
+            if let Some(f) = &mut field
+                && let Ok(given) = toml::from_str::<toml::Value>(text)
+                && let Some(key) = wrong_kind_key(&given, f, e.message())
+            {
+                *f = format!("{f}.{key}");
+            }
             (field, e.message().to_string())
         })?;
         // serde fills a fixed-length array from the first entries and ignores the rest: a
@@ -281,6 +289,31 @@ impl Robot {
             _ => (None, e.to_string()),
         })?;
         Ok(Self { inner })
+    }
+}
+
+/// For serde's "invalid type: KIND ..." refusal reported on the table at dotted path
+/// `table` of `given`: the only key of that table whose value is of that KIND (for a string,
+/// that very string), or `None` when it cannot be told.
+fn wrong_kind_key<'a>(given: &'a toml::Value, table: &str, msg: &str) -> Option<&'a str> {
+    let rest = msg.strip_prefix("invalid type: ")?;
+    let kind = ["string", "integer", "floating point", "boolean", "sequence", "map"]
+        .into_iter()
+        .find(|k| rest.starts_with(k))?;
+    let t = table.split('.').try_fold(given, |v, k| v.get(k))?.as_table()?;
+    let matches = |v: &toml::Value| match v {
+        toml::Value::String(s) => kind == "string" && rest.starts_with(&format!("string {s:?}")),
+        toml::Value::Integer(_) => kind == "integer",
+        toml::Value::Float(_) => kind == "floating point",
+        toml::Value::Boolean(_) => kind == "boolean",
+        toml::Value::Array(_) => kind == "sequence",
+        toml::Value::Table(_) => kind == "map",
+        toml::Value::Datetime(_) => false,
+    };
+    let mut found = t.iter().filter(|(_, v)| matches(v)).map(|(k, _)| k.as_str());
+    match (found.next(), found.next()) {
+        (Some(k), None) => Some(k),
+        _ => None,
     }
 }
 

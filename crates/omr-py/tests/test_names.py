@@ -178,3 +178,17 @@ def test_a_scenario_dict_key_that_is_unknown_or_missing_is_named():
     assert msg.startswith("duration: invalid type"), msg
     msg = refusal(ValueError, lambda: omr.Scenario(dict(sc, reference=dict(sc["reference"], radius=-1.0))))
     assert msg.startswith("reference.radius: "), msg
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    (dict(wheels={"kind": "mecanum", "lx": "0.25", "ly": 0.22}), "wheels.lx"),
+    (dict(wheels={"kind": "omni", "angles_deg": [0.0, 120.0, 240.0], "distance": True}), "wheels.distance"),
+    (dict(payload={"mass": 1.0, "inertia": 0.1, "offset": [0.0, 0.0],
+                   "mount": {"kind": "spring", "stiffness": "stiff", "damping": [1.0, 1.0, 1.0]}}), "payload.mount.stiffness"),
+])
+def test_a_wrong_kind_inside_a_tagged_table_names_the_key(kwargs, field):
+    """serde reports a wrong kind inside a tagged table (`wheels`, `payload.mount`) on the
+    table itself: `Robot(wheels={..., "lx": "0.25"})` said `wheels: invalid type`. The key
+    holding the value of that kind is named."""
+    msg = refusal(TypeError, lambda: omr.Robot(**kwargs))
+    assert msg.startswith(f"{field}: invalid type"), msg
