@@ -400,9 +400,28 @@ pub(crate) fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
 }
 
+/// Deepest nesting of dicts and lists [`to_toml`] takes. A scenario is at most about five
+/// levels deep; the bound keeps a dict that contains itself (or a list nested a million
+/// deep) from recursing until the stack overflows, which would kill the interpreter.
+pub(crate) const MAX_DEPTH: usize = 32;
+
 /// Python data (dict, list, tuple, numpy array, str, int, float, bool) to a TOML value.
 /// `None` entries of a dict are left out (TOML has no null: the field takes its default).
+/// Nesting deeper than [`MAX_DEPTH`] is refused (`ValueError` naming the path).
 pub(crate) fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
+    to_toml_at(obj, path, 0)
+}
+
+fn to_toml_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<toml::Value> {
+    let nested = |path: &str| -> PyResult<usize> {
+        if depth >= MAX_DEPTH {
+            return Err(value_error(
+                if path.is_empty() { "value" } else { path },
+                format!("nested more than {MAX_DEPTH} levels deep (a dict or list that contains itself?)"),
+            ));
+        }
+        Ok(depth + 1)
+    };
     if obj.is_instance_of::<PyBool>() {
         return Ok(toml::Value::Boolean(obj.extract()?));
     }
@@ -424,7 +443,7 @@ pub(crate) fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Valu
                 continue;
             }
             let sub = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
-            t.insert(key, to_toml(&v, &sub)?);
+            t.insert(key, to_toml_at(&v, &sub, nested(&sub)?)?);
         }
         return Ok(toml::Value::Table(t));
     }
@@ -442,12 +461,13 @@ pub(crate) fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Valu
                 format!("cannot be given as a numpy {} value ({dtype}); use numbers", kind_name(kind)),
             ));
         }
-        return to_toml(&obj.call_method0("tolist")?, path);
+        return to_toml_at(&obj.call_method0("tolist")?, path, nested(path)?);
     }
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
         let mut a = Vec::new();
         for (i, v) in obj.try_iter()?.enumerate() {
-            a.push(to_toml(&v?, &format!("{path}[{i}]"))?);
+            let sub = format!("{path}[{i}]");
+            a.push(to_toml_at(&v?, &sub, nested(&sub)?)?);
         }
         return Ok(toml::Value::Array(a));
     }

@@ -197,3 +197,43 @@ def test_none_assigned_to_an_array_attribute_is_a_type_error_naming_it():
         with pytest.raises(TypeError, match=f"^{attr}: "):
             setattr(c, attr, None)
     assert c.to_bytes() == before
+
+
+CYCLES = """
+import omr
+d = {"name": "x", "robot": "walker"}
+d["reference"] = d
+l = []
+l.append(l)
+deep = 1.0
+for _ in range(100_000):
+    deep = [deep]
+cases = [
+    ("reference", lambda: omr.Scenario(d)),
+    ("footprint", lambda: omr.Robot(footprint=l)),
+    ("payload", lambda: omr.Robot(payload={"mass": 1.0, "offset": deep})),
+    ("reference", lambda: omr.simulate({"name": "x", "robot": "walker", "duration": 1.0, "reference": d})),
+    ("source", lambda: omr.Scenario("x = " + "[" * 200_000 + "]" * 200_000)),
+]
+for name, call in cases:
+    try:
+        call()
+    except ValueError as e:
+        assert str(e).split(":")[0].split(".")[0].split("[")[0] == name and (
+            "levels deep" in str(e) or "recursion" in str(e)), str(e)[:200]
+    else:
+        raise AssertionError(name + ": accepted")
+print("all refused")
+"""
+
+
+def test_self_containing_and_very_deep_data_is_refused_not_a_crash():
+    """A dict or list that contains itself (or one nested 100 000 deep) given as scenario or
+    robot data recursed in Rust until the stack overflowed: a segmentation fault that killed
+    the interpreter (found by a fuzz of mutated scenario dicts). Nesting is now bounded
+    (32 levels, far beyond any scenario) and refused naming the field. Run in a child
+    process, so that a crash is a failure of this test rather than the end of the run."""
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-c", CYCLES], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "all refused" in r.stdout, (r.returncode, r.stdout, r.stderr[-2000:])
