@@ -237,3 +237,81 @@ def test_self_containing_and_very_deep_data_is_refused_not_a_crash():
     import sys
     r = subprocess.run([sys.executable, "-c", CYCLES], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "all refused" in r.stdout, (r.returncode, r.stdout, r.stderr[-2000:])
+
+
+MUTATED_DICTS = r'''
+import copy, math, random, re, sys, tomllib
+import numpy as np
+import omr
+
+rnd = random.Random(int(sys.argv[1]))
+SCENARIO = tomllib.loads(omr.Scenario("wheel-fault").to_toml())
+ROBOT = omr.Robot.preset("walker").to_dict()
+
+
+def leaves():
+    # Made anew for each use, so that a mutation never puts a dict inside itself by accident
+    # (that case has its own test).
+    return [None, True, 0, -1, 2**64, 1e300, -1e300, math.nan, math.inf, 5e-324, "", "x", "1e3", "../x",
+            [], [1, 2, 3, 4, 5], [math.nan], {}, {"kind": "zzz"}, {"type": "zzz"}, np.float32(1), np.int8(-3),
+            np.array([1.0, 2.0]), np.array(["a"]), np.bool_(True), [[1, 2], [3]]]
+
+
+def paths(d, prefix=()):
+    items = d.items() if isinstance(d, dict) else enumerate(d) if isinstance(d, list) else ()
+    for k, v in items:
+        yield prefix + (k,)
+        yield from paths(v, prefix + (k,))
+
+
+def mutate(d):
+    d = copy.deepcopy(d)
+    ps = list(paths(d))
+    for _ in range(rnd.randint(1, 3)):
+        *head, last = rnd.choice(ps)
+        cur = d
+        try:
+            for k in head:
+                cur = cur[k]
+            if rnd.random() < 0.1 and isinstance(cur, dict):
+                cur.pop(last, None)
+            else:
+                cur[last] = rnd.choice(leaves())
+        except (KeyError, IndexError, TypeError, ValueError):
+            pass
+    return d
+
+
+NAMED = re.compile(r"^[A-Za-z_][\w]*(?:\.[\w-]+|\[\d+\])*: ")
+for i in range(int(sys.argv[2])):
+    scenario = rnd.random() < 0.5
+    d = mutate(SCENARIO if scenario else ROBOT)
+    try:
+        if scenario:
+            s = omr.Scenario(d)
+            if rnd.random() < 0.03:
+                omr.simulate(s, controller="pd", duration=0.02)
+        else:
+            omr.Robot(**d)
+    except (TypeError, ValueError) as e:
+        msg = str(e)
+        assert type(e).__name__ != "PanicException", msg
+        assert NAMED.match(msg) or "unexpected keyword argument" in msg, (i, msg[:300])
+    except omr.OmrError:
+        pass
+print("ok")
+'''
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_mutated_scenario_and_robot_dicts_are_refused_naming_a_field(seed):
+    """1 500 scenario and robot dicts, each a built-in one with one to three values replaced
+    by a wrong or extreme one (or removed): each is accepted or refused with TypeError or
+    ValueError starting with a field path (`reference.radius: `, `wheels.lx: `), never a
+    crash. The fuzz that found the self-containing-dict segfault, bounded; in a child
+    process, so that a crash fails this test instead of ending the run."""
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-c", MUTATED_DICTS, str(seed), "1500"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stdout[-500:], r.stderr[-3000:])
