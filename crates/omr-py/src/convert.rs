@@ -102,12 +102,38 @@ fn real_ndarray<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Bound<'py, 
 /// (lists, tuples, objects with `__array__`); refused with `TypeError` naming `arg`: bool,
 /// complex, datetime64, timedelta64, str, bytes and object data (see [`REAL_KINDS`]).
 pub(crate) fn array(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    array_of(obj, arg, None)
+}
+
+/// [`array`], refused before anything is copied when its shape is not `want` (`ValueError`
+/// naming `arg`). The copy is allocated fallibly: an array too large for memory (a
+/// broadcast view of 10^12 entries costs numpy nothing) raises `MemoryError` naming `arg`
+/// instead of aborting the process.
+fn array_of(obj: &Bound<'_, PyAny>, arg: &str, want: Option<&[usize]>) -> PyResult<(Vec<f64>, Vec<usize>)> {
     let a = real_ndarray(obj, arg)?;
-    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = a
-        .extract()
-        .map_err(|e| type_error(arg, format!("expected an array of real numbers, got {} ({e})", type_name(obj))))?;
+    if let Some(want) = want
+        && a.shape() != want
+    {
+        return Err(value_error(arg, format!("expected shape {}, got {}", fmt_shape(want), fmt_shape(a.shape()))));
+    }
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = a.extract().map_err(|e| {
+        if e.is_instance_of::<pyo3::exceptions::PyMemoryError>(obj.py()) {
+            // numpy's conversion to float64 did not fit in memory.
+            pyo3::exceptions::PyMemoryError::new_err(format!("{arg}: the conversion to float64 does not fit in memory"))
+        } else {
+            type_error(arg, format!("expected an array of real numbers, got {} ({e})", type_name(obj)))
+        }
+    })?;
     let shape = a.shape().to_vec();
-    let data: Vec<f64> = a.as_array().iter().copied().collect();
+    let mut data = Vec::new();
+    data.try_reserve_exact(a.len()).map_err(|_| {
+        pyo3::exceptions::PyMemoryError::new_err(format!(
+            "{arg}: {} entries (shape {}) do not fit in memory",
+            a.len(),
+            fmt_shape(&shape)
+        ))
+    })?;
+    data.extend(a.as_array().iter().copied());
     Ok((data, shape))
 }
 
@@ -192,10 +218,7 @@ pub(crate) fn whole<T: for<'a, 'py> FromPyObject<'a, 'py>>(
 
 /// A float64 array of exactly `shape`, every entry finite.
 pub(crate) fn finite_array(obj: &Bound<'_, PyAny>, arg: &str, shape: &[usize]) -> PyResult<Vec<f64>> {
-    let (data, got) = array(obj, arg)?;
-    if got != shape {
-        return Err(value_error(arg, format!("expected shape {}, got {}", fmt_shape(shape), fmt_shape(&got))));
-    }
+    let (data, _) = array_of(obj, arg, Some(shape))?;
     check_finite(&data, arg, shape)?;
     Ok(data)
 }
