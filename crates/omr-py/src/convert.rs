@@ -116,7 +116,7 @@ fn array_of(obj: &Bound<'_, PyAny>, arg: &str, want: Option<&[usize]>) -> PyResu
     {
         return Err(value_error(arg, format!("expected shape {}, got {}", fmt_shape(want), fmt_shape(a.shape()))));
     }
-    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = a.extract().map_err(|e| {
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = a.extract().map_err(|e: PyErr| {
         if e.is_instance_of::<pyo3::exceptions::PyMemoryError>(obj.py()) {
             // numpy's conversion to float64 did not fit in memory.
             pyo3::exceptions::PyMemoryError::new_err(format!("{arg}: the conversion to float64 does not fit in memory"))
@@ -428,6 +428,11 @@ pub(crate) fn type_name(obj: &Bound<'_, PyAny>) -> String {
 /// deep) from recursing until the stack overflows, which would kill the interpreter.
 pub(crate) const MAX_DEPTH: usize = 32;
 
+/// Most entries of a numpy array [`to_toml`] takes (a scenario's longest arrays have a few
+/// dozen): `tolist()` of a larger one would make a Python object per entry, and a
+/// broadcast view of 10^12 entries costs numpy nothing but would exhaust the memory.
+pub(crate) const MAX_TOML_ENTRIES: usize = 1_000_000;
+
 /// Python data (dict, list, tuple, numpy array, str, int, float, bool) to a TOML value.
 /// `None` entries of a dict are left out (TOML has no null: the field takes its default).
 /// Nesting deeper than [`MAX_DEPTH`] is refused (`ValueError` naming the path).
@@ -478,6 +483,13 @@ fn to_toml_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<toml
         && obj.hasattr("tolist")?
     {
         let kind = dtype.kind();
+        let size: usize = obj.getattr("size")?.extract().unwrap_or(usize::MAX);
+        if size > MAX_TOML_ENTRIES {
+            return Err(value_error(
+                if path.is_empty() { "value" } else { path },
+                format!("a numpy array of {size} entries; at most {MAX_TOML_ENTRIES} are taken here"),
+            ));
+        }
         if !b"biufU".contains(&kind) {
             return Err(type_error(
                 if path.is_empty() { "value" } else { path },

@@ -8,8 +8,9 @@ or were refused with a message naming another argument (`kd = 1e300` blamed `q_d
 `Simulator.step(1e300)` named `wrench`). The rules checked here, for each probe:
 
 - the call either succeeds or raises TypeError / ValueError (whose message starts with the
-  argument's name, or a field or entry of it: `wheels.lx`, `tau[0]`), omr.OmrError, or the
-  probe's own exception raised from its `__float__` / `__array__` (which must come out
+  argument's name, or a field or entry of it: `wheels.lx`, `tau[0]`), omr.OmrError, a
+  MemoryError naming the argument (a broadcast view of 10^12 entries), or the probe's own
+  exception raised from its `__float__` / `__array__` (which must come out
   unchanged); nothing else (no PanicException, no SystemError, no OverflowError);
 - a refused call on a Controller or Simulator leaves it byte-for-byte as it was
   (`to_bytes`, an independent serialization of the whole state)."""
@@ -73,6 +74,10 @@ ZOO = {
     "(25,)": np.ones(25), "(25,3)": np.ones((25, 3)), "(25,12)": np.ones((25, 12)), "(20,12) nan": np.full((20, 12), math.nan),
     "masked": np.ma.masked_array([1.0, 2.0, 3.0], mask=[0, 1, 0]), "memoryview": memoryview(b"abc"),
     "bytearray": bytearray(b"\x00" * 8), "bad blob": b"OMR" + b"\x00" * 40, "str name": "../x", "long str": "x" * 10_000,
+    # Views that cost numpy nothing but would need terabytes copied (or a Python object
+    # per entry): refused by shape, or a MemoryError naming the argument, never an abort.
+    "huge broadcast": np.broadcast_to(1.0, (10**12,)), "huge 2-D broadcast": np.broadcast_to(1.0, (10**11, 12)),
+    "huge int broadcast": np.broadcast_to(np.int64(1), (10**11, 12)),
 }
 ZOO["read-only"].flags.writeable = False
 
@@ -174,6 +179,9 @@ def test_every_probe_is_accepted_or_refused_naming_the_argument(entry, arg, call
         except omr.OmrError:
             if obj is not None and obj.to_bytes() != before:
                 problems.append(f"{kind}: refused but the object changed")
+        except MemoryError as e:
+            if not names_the_argument(str(e), arg):
+                problems.append(f"{kind}: MemoryError: {e}"[:300])
         except BaseException as e:  # noqa: BLE001 -- PanicException, SystemError, OverflowError, ...
             problems.append(f"{kind}: {type(e).__module__}.{type(e).__name__}: {e}"[:300])
     assert not problems, f"{entry}:\n" + "\n".join(problems)
