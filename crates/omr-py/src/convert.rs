@@ -50,6 +50,38 @@ fn numpy_objects(py: Python<'_>) -> PyResult<&(Py<PyAny>, Py<PyAny>)> {
     })
 }
 
+/// A `numpy.ma` masked array with a masked entry, refused (`ValueError` naming `arg`): its
+/// data holds something at a masked place, and reading it would use a value the user
+/// marked as missing. A masked array with nothing masked is taken like its data.
+#[inline]
+fn refuse_masked(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<()> {
+    // Neither a plain ndarray (the common case, one pointer compare) nor a non-array can be
+    // a masked array.
+    let py = obj.py();
+    if unsafe { pyo3::ffi::Py_TYPE(obj.as_ptr()) } == Numpy::get(py).ndarray || !obj.is_instance_of::<PyUntypedArray>()
+    {
+        return Ok(());
+    }
+    refuse_masked_slow(obj, arg)
+}
+
+#[cold]
+fn refuse_masked_slow(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<()> {
+    static MA: PyOnceLock<(Py<PyAny>, Py<PyAny>)> = PyOnceLock::new();
+    let py = obj.py();
+    let (masked_array, is_masked) = MA.get_or_try_init(py, || -> PyResult<_> {
+        let ma = py.import("numpy.ma")?;
+        Ok((ma.getattr("MaskedArray")?.unbind(), ma.getattr("is_masked")?.unbind()))
+    })?;
+    if obj.is_instance(masked_array.bind(py))? && is_masked.bind(py).call1((obj,))?.is_truthy()? {
+        return Err(value_error(
+            arg,
+            "a masked array with masked entries; fill them first (a.filled(value)) or pass a plain array",
+        ));
+    }
+    Ok(())
+}
+
 /// Strings, bytes and bools: values numpy or Python would turn into numbers, refused.
 fn not_a_number(obj: &Bound<'_, PyAny>) -> bool {
     obj.is_instance_of::<PyString>()
@@ -68,7 +100,10 @@ fn real_ndarray<'py>(obj: &Bound<'py, PyAny>, arg: &str) -> PyResult<Bound<'py, 
         return Err(type_error(arg, format!("expected an array of real numbers, got {}", type_name(obj))));
     }
     let a = match obj.cast::<PyUntypedArray>() {
-        Ok(a) => a.clone(),
+        Ok(a) => {
+            refuse_masked(obj, arg)?;
+            a.clone()
+        }
         Err(_) => {
             let (asarray, _) = numpy_objects(py)?;
             let a = asarray.bind(py).call1((obj,)).map_err(|e| {
@@ -257,15 +292,17 @@ impl Numpy {
         Self { ndarray: ndarray.as_ptr().cast(), f64: f64.as_ptr().cast() }
     }
 
-    /// The fields of `obj` if it is a numpy array (or subclass) of shape (3,) whose
-    /// descriptor is numpy's own float64 one, else `None`.
+    /// The fields of `obj` if it is a numpy array (numpy's own type, not a subclass) of
+    /// shape (3,) whose descriptor is numpy's own float64 one, else `None`.
     #[inline]
     fn exact_f64x3<'a>(self, obj: &'a Bound<'_, PyAny>) -> Option<&'a npyffi::PyArrayObject_fields> {
         // SAFETY: the type check makes `obj` a numpy array, whose object layout starts with
         // `PyArrayObject`; the GIL is held and `obj` is borrowed for the returned lifetime,
         // so the fields stay valid; `dimensions` has `nd` entries.
         unsafe {
-            if pyo3::ffi::PyObject_TypeCheck(obj.as_ptr(), self.ndarray) == 0 {
+            // numpy's own ndarray type exactly: subclasses (a masked array, whose mask the
+            // data pointer knows nothing of) take the general path.
+            if pyo3::ffi::Py_TYPE(obj.as_ptr()) != self.ndarray {
                 return None;
             }
             let a = &(*obj.as_ptr().cast::<npyffi::PyArrayObject>()).fields;
@@ -363,6 +400,7 @@ impl<'py> Out3<'py> {
 /// A 3-vector: a float64 numpy array read directly (the hot path of `Controller.step`),
 /// else anything [`array`] takes. Every entry must be finite.
 pub(crate) fn vec3(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<[f64; 3]> {
+    refuse_masked(obj, arg)?;
     let v = if let Some(a) = f64x3(obj) {
         // SAFETY: from `f64x3`, GIL held.
         unsafe { read3(a) }

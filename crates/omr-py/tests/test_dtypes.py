@@ -179,3 +179,33 @@ def test_real_numbers_of_every_accepted_kind_give_the_same_result():
         assert np.array_equal(got, want), dt
     assert omr.Controller(neurons=np.int64(25), seed=np.uint8(3)).neurons == 25
     assert q_d == GOOD["q_d"]
+
+
+MASKED_ENTRIES = [
+    ("q", (3,), lambda b: controller().step(**dict(GOOD, q=b))),
+    ("tau", (3,), lambda b: omr.Simulator(ROBOT).step(b)),
+    ("kd", (3,), lambda b: omr.Controller(kd=b)),
+    ("X", (20, 12), lambda b: omr.fit(b, TAU, max_epochs=1)),
+    ("weights", (25, 3), lambda b: setattr(controller(), "weights", b)),
+    ("dt", (), lambda b: controller().step(**dict(GOOD, dt=b))),
+]
+
+
+@pytest.mark.parametrize("arg,shape,fn", MASKED_ENTRIES, ids=[e[0] for e in MASKED_ENTRIES])
+def test_masked_entries_are_refused_not_read(arg, shape, fn):
+    """A numpy.ma array was read through its data, masked entries included (the fast path
+    looked at the data pointer only): a value the user marked as missing was used. Now a
+    masked entry is refused naming the argument; with nothing masked, the array is taken
+    like its data (the same result as the plain array, bit for bit)."""
+    data = np.full(shape, 0.001) if shape == () else np.full(shape, 0.5)
+    mask = np.zeros(shape, dtype=bool)
+    mask.flat[0] = True
+    with pytest.raises(ValueError, match=f"^{arg}: a masked array with masked entries"):
+        fn(np.ma.masked_array(data, mask=mask))
+    unmasked = np.ma.masked_array(data, mask=np.zeros(shape, dtype=bool))
+    if arg in ("q", "dt"):
+        want = omr.Controller.from_bytes(controller().to_bytes()).step(**dict(GOOD, **{arg: data}))
+        got = omr.Controller.from_bytes(controller().to_bytes()).step(**dict(GOOD, **{arg: unmasked}))
+        assert np.array_equal(got, want)
+    else:
+        fn(unmasked)
