@@ -58,8 +58,9 @@ fn refuse_masked(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<()> {
     // Neither a plain ndarray (the common case, one pointer compare) nor a non-array can be
     // a masked array.
     let py = obj.py();
-    if unsafe { pyo3::ffi::Py_TYPE(obj.as_ptr()) } == Numpy::get(py).ndarray || !obj.is_instance_of::<PyUntypedArray>()
-    {
+    // SAFETY: `obj` is a live object (borrowed), the GIL is held; only its type is read.
+    let ty = unsafe { pyo3::ffi::Py_TYPE(obj.as_ptr()) };
+    if ty == Numpy::get(py).ndarray || !obj.is_instance_of::<PyUntypedArray>() {
         return Ok(());
     }
     refuse_masked_slow(obj, arg)
