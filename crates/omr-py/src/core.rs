@@ -4,7 +4,7 @@
 
 use std::fmt::Debug;
 
-use omr_core::fit::{FitError, FitOptions, FitReport, fit, scratch_len};
+use omr_core::fit::{FitError, FitOptions, FitReport, fit_with, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::network::{INPUTS, Network, NetworkError};
 use omr_core::{Config, ConfigError, Divergence, Dormancy, Faults, Input, Output, PdAssist, PersistError, Real};
@@ -81,7 +81,7 @@ pub(crate) trait AnyNetwork: Send + Sync + Debug {
 }
 
 pub(crate) fn v3<T: Real>(v: &Vector3<T>) -> [f64; 3] {
-    [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()]
+    [v.x.to_f64(), v.y.to_f64(), v.z.to_f64()]
 }
 
 fn vec3_of<T: Real, U: Real>(v: &Vector3<T>) -> Vector3<U> {
@@ -164,13 +164,8 @@ fn dtype_of<T: Real>() -> Dtype {
 
 /// Row-major f64 copy of a column-major nalgebra matrix.
 fn rows<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> Vec<f64> {
-    let mut out = Vec::with_capacity(R * C);
-    for i in 0..R {
-        for j in 0..C {
-            out.push(m[(i, j)].to_f64());
-        }
-    }
-    out
+    // The transpose's column-major order is `m`'s row-major order.
+    m.transpose().iter().map(|x| x.to_f64()).collect()
 }
 
 fn from_rows<T: Real, const R: usize, const C: usize>(d: &[f64]) -> SMatrix<T, R, C> {
@@ -327,7 +322,8 @@ pub(crate) fn new_controller(
 pub(crate) type Fitted = (Box<dyn AnyNetwork>, FitReport<f64>);
 
 /// Fits a network to the samples with omr-core's offline fit (`None`: unsupported count).
-/// `errors` receives the normalized error of every epoch (0: the least-squares fit).
+/// `errors` receives the normalized error of every epoch (0: the least-squares fit);
+/// `keep_going` is asked between iterations (omr-core's `fit_with`; false: interrupted).
 pub(crate) fn fit_network(
     dtype: Dtype,
     k: usize,
@@ -335,8 +331,9 @@ pub(crate) fn fit_network(
     tau: &[[f64; 3]],
     opts: &FitOptions<f64>,
     errors: &mut Vec<f64>,
+    keep_going: &mut dyn FnMut() -> bool,
 ) -> Option<Result<Fitted, FitError>> {
-    dispatch!(dtype, k, |T, K| fit_as::<T, K>(x, tau, opts, errors))
+    dispatch!(dtype, k, |T, K| fit_as::<T, K>(x, tau, opts, errors, keep_going))
 }
 
 fn fit_as<T: Real, const K: usize>(
@@ -344,6 +341,7 @@ fn fit_as<T: Real, const K: usize>(
     tau: &[[f64; 3]],
     opts: &FitOptions<f64>,
     errors: &mut Vec<f64>,
+    keep_going: &mut dyn FnMut() -> bool,
 ) -> Result<Fitted, FitError>
 where
     Network<T, K>: Send + Sync,
@@ -373,7 +371,7 @@ where
         target_error: T::of(opts.target_error),
     };
     let mut scratch = vec![T::zero(); scratch_len(K)];
-    let (net, r) = fit::<T, K>(&xs, &ts, &o, &mut scratch, |_, e| errors.push(e.to_f64()))?;
+    let (net, r) = fit_with::<T, K>(&xs, &ts, &o, &mut scratch, |_, e| errors.push(e.to_f64()), keep_going)?;
     let report = FitReport {
         least_squares_error: r.least_squares_error.to_f64(),
         final_error: r.final_error.to_f64(),

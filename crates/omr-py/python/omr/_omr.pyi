@@ -1,4 +1,27 @@
-"""Type stubs of the native module omr._omr (checked with `python -m mypy.stubtest omr._omr`)."""
+"""Type stubs of the native module omr._omr (checked with `python -m mypy.stubtest omr._omr`).
+
+Errors (the rules of every entry point; the README's "Errors and refusals" has the details):
+
+- ValueError (a value out of its domain) and TypeError (a value of the wrong kind) start
+  with the name of the argument or field the user wrote (`tau: ...`, `wheel.radius: ...`)
+  and say what is accepted. A refused call changes nothing. A value of the wrong kind in
+  a Robot or scenario dict (`Robot(mass="90")`) is a TypeError naming the field.
+- Numbers: arrays must have an integer or floating dtype (numpy arrays, or lists, tuples
+  and `__array__` objects numpy makes one of); bool, complex, datetime64, timedelta64,
+  str, bytes and object data raise TypeError. Scalars: int, float, numpy integer or
+  floating scalars, 0-d arrays, objects with `__float__` (Fraction, Decimal); never bool,
+  str, bytes or complex. Counts and seeds: int or numpy integers only.
+- Bounds: `kd`, `lam`, `kp`, `kv` at most 1e9 per axis; `fit`'s `kmeans_iterations` and
+  `max_epochs` at most 1_000_000; `fit` never returns a non-finite network.
+- Busy objects: while `simulate(controller=ctrl)` runs (in another thread), every method
+  and property of `ctrl` raises BusyError; `repr` never raises. Arguments are converted
+  before the object is used, so their `__float__` / `__array__` may call it.
+- Ctrl-C: `fit` and `simulate` raise KeyboardInterrupt within about 10 ms of work
+  when called on the main thread (an interrupted `simulate(log=path)` writes nothing).
+- Pickles of Robot and Scenario (and every `to_bytes`) are CRC-checked: corrupted,
+  truncated or foreign data raises ValueError naming `data`.
+- Everything else is an OmrError. No input makes Rust panic (no PanicException).
+"""
 
 import os
 from typing import final, Any, Dict, List, Optional, Sequence, Tuple, Type, TypeVar, Union
@@ -9,6 +32,7 @@ import numpy.typing as npt
 __all__ = [
     "__version__",
     "OmrError",
+    "BusyError",
     "NEURONS",
     "Controller",
     "PdAssist",
@@ -37,6 +61,17 @@ _T = TypeVar("_T")
 
 class OmrError(Exception):
     """Base class of omr's errors other than ValueError and TypeError."""
+
+class BusyError(RuntimeError):
+    """An omr.Controller or omr.Simulator called while another call uses it.
+
+    simulate(controller=ctrl) holds ctrl for the whole run, without the GIL: every method
+    and property of ctrl called from another thread meanwhile raises this (a
+    RuntimeError, never a PanicException). The object is unchanged: wait for the other
+    call to return, or work on a copy made before (copy.copy(obj)). Callbacks of a call
+    (an argument's `__float__` or `__array__`) run before the object is used, so they may
+    use it freely.
+    """
 
 
 @final
@@ -145,6 +180,8 @@ class Controller:
     ) -> "Controller": ...
     @classmethod
     def from_network(cls: Type[_T], network: Network, **kwargs: Any) -> _T: ...
+    # Every method and property of a Controller raises BusyError while another call uses
+    # it (simulate(controller=...) in another thread, or a callback of a call on it).
     def step(
         self,
         q: _ArrayLike,
@@ -232,6 +269,9 @@ class Robot:
     @staticmethod
     def from_toml(text: str) -> "Robot": ...
     def to_toml(self) -> str: ...
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> "Robot": ...
     def to_dict(self) -> Dict[str, Any]: ...
     @property
     def name(self) -> str: ...
@@ -273,6 +313,8 @@ class Simulator:
     @staticmethod
     def from_bytes(data: bytes) -> "Simulator": ...
     def __reduce__(self) -> Any: ...
+    def __copy__(self) -> "Simulator": ...
+    def __deepcopy__(self, memo: Any) -> "Simulator": ...
 
 @final
 class Scenario:
@@ -300,6 +342,9 @@ class Scenario:
     def reference(self, t: float) -> Tuple[_F64Array, _F64Array, _F64Array]: ...
     def simulator(self, seed: Optional[int] = None) -> Simulator: ...
     def to_toml(self) -> str: ...
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> "Scenario": ...
     def __reduce__(self) -> Any: ...
 
 @final
