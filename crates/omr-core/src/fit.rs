@@ -500,7 +500,7 @@ fn kmeans<T: Real, const K: usize>(
         }
     }
     let (sums, counts) = scratch.split_at_mut(K * INPUTS);
-    let Some(counts) = counts.get_mut(..K) else { return };
+    let Some(counts) = counts.get_mut(..K) else { return Ok(()) };
     for _ in 0..iterations {
         sums.fill(T::zero());
         counts.fill(T::zero());
