@@ -204,7 +204,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             asleep_n2: T::zero(),
             saturated: None,
             cutoff: match &config.dormancy {
-                Some(d) if d.activation_threshold > T::zero() => -d.activation_threshold.ln(),
+                Some(d) if d.activation_threshold > T::zero() => -d.activation_threshold.ln_libm(),
                 _ => T::of(f64::INFINITY),
             },
             net,
@@ -452,7 +452,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let feedback = jt(&cfg.kd.component_mul(&s));
         let pd = match &cfg.pd {
             Some(pd) if self.elapsed < pd.fade => {
-                let beta = (T::one() + (T::pi() * self.elapsed / pd.fade).cos()) * T::of(0.5);
+                let beta = (T::one() + (T::pi() * self.elapsed / pd.fade).cos_libm()) * T::of(0.5);
                 jt(&(pd.kp.component_mul(&e) + pd.kv.component_mul(&de))) * beta
             }
             _ => Vector3::zeros(),
@@ -885,8 +885,8 @@ pub fn wrap_angle<T: Real>(a: T) -> T {
     if a > -pi && a <= pi {
         a
     } else {
-        let (s, c) = a.sin_cos();
-        let r = s.atan2(c);
+        let (s, c) = a.sin_cos_libm();
+        let r = s.atan2_libm(c);
         // atan2 returns -pi for sin = -0: the interval is closed at +pi.
         if r <= -pi { pi } else { r }
     }

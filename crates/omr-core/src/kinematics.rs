@@ -20,7 +20,7 @@ impl<T: Real> Rotation<T> {
     /// The rotation by heading `phi` (rad).
     #[inline]
     pub fn new(phi: T) -> Self {
-        let (sin, cos) = phi.sin_cos();
+        let (sin, cos) = phi.sin_cos_libm();
         Self { sin, cos }
     }
 

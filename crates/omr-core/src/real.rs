@@ -41,6 +41,23 @@ pub trait Real: RealField + Copy + sealed::Sealed {
     /// state transition inside AVX code; the `core::arch` intrinsic does not.
     fn sqrt_fast(x: Self) -> Self;
 
+    /// `(sin x, cos x)` from the `libm` crate, whatever else is in the build.
+    ///
+    /// nalgebra's `sin_cos` goes to the platform's C library when any crate in the build
+    /// turns on nalgebra's `std` feature (the simulator does) and to `libm` otherwise; the
+    /// two differ in the last bit for some arguments. Calling `libm` directly makes the step
+    /// bit-identical between a host build, a firmware build and the C ABI.
+    fn sin_cos_libm(self) -> (Self, Self);
+
+    /// `cos x` from the `libm` crate (see [`Real::sin_cos_libm`]).
+    fn cos_libm(self) -> Self;
+
+    /// `atan2(self, other)` from the `libm` crate (see [`Real::sin_cos_libm`]).
+    fn atan2_libm(self, other: Self) -> Self;
+
+    /// `ln x` from the `libm` crate (see [`Real::sin_cos_libm`]).
+    fn ln_libm(self) -> Self;
+
     /// Lossy conversion from `f64`, for constants and the seeded generator.
     fn of(x: f64) -> Self;
 
@@ -120,6 +137,26 @@ impl Real for f64 {
     }
 
     #[inline(always)]
+    fn sin_cos_libm(self) -> (f64, f64) {
+        libm::sincos(self)
+    }
+
+    #[inline(always)]
+    fn cos_libm(self) -> f64 {
+        libm::cos(self)
+    }
+
+    #[inline(always)]
+    fn atan2_libm(self, other: f64) -> f64 {
+        libm::atan2(self, other)
+    }
+
+    #[inline(always)]
+    fn ln_libm(self) -> f64 {
+        libm::log(self)
+    }
+
+    #[inline(always)]
     fn of(x: f64) -> f64 {
         x
     }
@@ -196,6 +233,26 @@ impl Real for f32 {
         {
             libm::sqrtf(x)
         }
+    }
+
+    #[inline(always)]
+    fn sin_cos_libm(self) -> (f32, f32) {
+        libm::sincosf(self)
+    }
+
+    #[inline(always)]
+    fn cos_libm(self) -> f32 {
+        libm::cosf(self)
+    }
+
+    #[inline(always)]
+    fn atan2_libm(self, other: f32) -> f32 {
+        libm::atan2f(self, other)
+    }
+
+    #[inline(always)]
+    fn ln_libm(self) -> f32 {
+        libm::logf(self)
     }
 
     #[inline(always)]

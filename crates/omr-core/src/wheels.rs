@@ -144,7 +144,7 @@ impl<T: Real, const N: usize> WheelLayout<T, N> {
             if !a.is_finite() {
                 return Err(WheelError::NotFinite { field: "angles" });
             }
-            let (s, c) = a.sin_cos();
+            let (s, c) = a.sin_cos_libm();
             positions[i] = [distance * c, distance * s];
             drive[i] = [-s, c];
         }
@@ -297,11 +297,11 @@ pub fn integrate_pose<T: Real>(q: &Vector3<T>, v: &Vector3<T>, dt: T) -> Vector3
         let t2 = th * th;
         (T::one() - t2 / T::of(6.0), th / T::of(2.0) - th * t2 / T::of(24.0))
     } else {
-        let (s, c) = th.sin_cos();
+        let (s, c) = th.sin_cos_libm();
         (s / th, (T::one() - c) / th)
     };
     let (ux, uy) = ((a * v[0] - b * v[1]) * dt, (b * v[0] + a * v[1]) * dt);
-    let (s, c) = q[2].sin_cos();
+    let (s, c) = q[2].sin_cos_libm();
     Vector3::new(q[0] + c * ux - s * uy, q[1] + s * ux + c * uy, q[2] + th)
 }
 

@@ -37,12 +37,13 @@ def test_paper_fig4_prints_the_runs_numbers_and_draws_the_figures(tmp_path):
     out = run_example("paper_fig4.py", "--duration", "12", "--out", str(tmp_path / "fig"), cwd=tmp_path)
     assert "paper-fig4 with rbf" in out
     rms, mx = numbers(r"position RMS after the transient: ([\d.]+) mm, max ([\d.]+) mm", out)
-    # The same run, every physics step recorded: the position error after the scenario's
-    # 10 s transient, recomputed here from the poses.
+    # The same run, every physics step recorded: the position error after the transient
+    # (the first tenth of a shortened run, 1.2 s here), recomputed here from the poses.
     run = omr.simulate("paper-fig4", controller="rbf", seed=1, duration=12.0, sample_rate=1000.0)
-    after = run.t >= 10.0
+    assert run.metrics["transient"] == pytest.approx(1.2)
+    after = run.t >= run.metrics["transient"]
     e = np.hypot(*(run.q_d - run.q)[after, :2].T) * 1000
-    assert after.sum() >= 1999
+    assert after.sum() >= 10_799
     assert rms == pytest.approx(np.sqrt(np.mean(e**2)), abs=0.0015)
     assert mx == pytest.approx(e.max(), abs=0.0015)
     for png in ("fig4_tracking.png", "fig4_adaptation.png"):
@@ -53,9 +54,10 @@ def test_paper_fig4_prints_the_runs_numbers_and_draws_the_figures(tmp_path):
 def test_custom_loop_converges_from_its_offset(tmp_path):
     out = run_example("custom_loop.py", "--duration", "2", cwd=tmp_path)
     first, second = numbers(r"first half RMS ([\d.]+) mm, second half RMS ([\d.]+) mm", out)
-    # It starts 28 mm off the circle: the first second carries the convergence, the
-    # second is tracking with 0.5 mm of pose noise.
-    assert second < first and second < 10.0, (first, second)
+    # It starts 28 mm off a circle whose reference sets off at full speed from rest: the
+    # error peaks in the first second and shrinks in the next (a diverging or mis-signed
+    # loop grows instead).
+    assert 0 < second < 0.8 * first, (first, second)
 
 
 def test_sweep_runs_and_a_higher_gain_tracks_tighter(tmp_path):
