@@ -170,6 +170,15 @@ typedef enum omr_status {
      * error kind).
      */
     OMR_OTHER = 17,
+    /**
+     * A gain (`kd`, `lam`, `pd.kp`, `pd.kv`) is above 1e9 (omr-core's `GAIN_MAX`) on some axis
+     * (`field` names it).
+     */
+    OMR_CONFIG_TOO_LARGE = 18,
+    /**
+     * `dormancy.min_width` is above `dormancy.max_width` (`field` names `min_width`).
+     */
+    OMR_CONFIG_ABOVE_OTHER = 19,
 } omr_status;
 
 /**

@@ -156,6 +156,8 @@ pub(crate) fn config_error(e: ConfigError) -> (omr_status, &'static CStr) {
         ConfigError::Negative { .. } => omr_status::OMR_CONFIG_NEGATIVE,
         ConfigError::NotPositive { .. } => omr_status::OMR_CONFIG_NOT_POSITIVE,
         ConfigError::OutOfRange { .. } => omr_status::OMR_CONFIG_OUT_OF_RANGE,
+        ConfigError::TooLarge { .. } => omr_status::OMR_CONFIG_TOO_LARGE,
+        ConfigError::AboveOther { .. } => omr_status::OMR_CONFIG_ABOVE_OTHER,
         _ => omr_status::OMR_OTHER,
     };
     (status, c_field(e.field()))

@@ -55,6 +55,11 @@ pub enum omr_status {
     /// A refusal this version of the C ABI has no dedicated value for (a newer omr-core
     /// error kind).
     OMR_OTHER = 17,
+    /// A gain (`kd`, `lam`, `pd.kp`, `pd.kv`) is above 1e9 (omr-core's `GAIN_MAX`) on some axis
+    /// (`field` names it).
+    OMR_CONFIG_TOO_LARGE = 18,
+    /// `dormancy.min_width` is above `dormancy.max_width` (`field` names `min_width`).
+    OMR_CONFIG_ABOVE_OTHER = 19,
 }
 
 /// Bit flags of one step: the bits of omr-core's `Faults`, plus

@@ -94,9 +94,12 @@ fn every_refused_config_field_is_named_with_its_kind() {
             (c.dormancy_enabled, c.dormancy.width_factor) = (1, 0.0)
         }),
         ("dormancy.min_width", OMR_CONFIG_NOT_POSITIVE, |c| (c.dormancy_enabled, c.dormancy.min_width) = (1, 0.0)),
-        ("dormancy.max_width", OMR_CONFIG_OUT_OF_RANGE, |c| {
+        ("dormancy.min_width", OMR_CONFIG_ABOVE_OTHER, |c| {
             (c.dormancy_enabled, c.dormancy.min_width, c.dormancy.max_width) = (1, 2.0, 1.0)
         }),
+        ("kd", OMR_CONFIG_TOO_LARGE, |c| c.kd[0] = 1e10),
+        ("lam", OMR_CONFIG_TOO_LARGE, |c| c.lam[2] = f32::MAX),
+        ("pd.kv", OMR_CONFIG_TOO_LARGE, |c| (c.pd_enabled, c.pd.kv[1]) = (1, 2e9)),
     ];
     for (field, status, break_it) in cases {
         let mut cfg = paper32();
