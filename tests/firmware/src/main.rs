@@ -101,7 +101,8 @@ extern "C" fn firmware_main() -> ! {
         static mut SCRATCH32: [f32; SCRATCH_MAX] = [0.0; SCRATCH_MAX];
         static mut SCRATCH64: [f64; SCRATCH_MAX] = [0.0; SCRATCH_MAX];
         // SAFETY: as above.
-        let (s32, s64) = unsafe { (&mut *core::ptr::addr_of_mut!(SCRATCH32), &mut *core::ptr::addr_of_mut!(SCRATCH64)) };
+        let (s32, s64) =
+            unsafe { (&mut *core::ptr::addr_of_mut!(SCRATCH32), &mut *core::ptr::addr_of_mut!(SCRATCH64)) };
         code |= offline_fit::<f32, 25>(s32, &mut out) | offline_fit::<f64, 25>(s64, &mut out);
         code |= offline_fit::<f32, 100>(s32, &mut out) | offline_fit::<f64, 100>(s64, &mut out);
         code |= offline_fit::<f32, 400>(s32, &mut out) | offline_fit::<f64, 400>(s64, &mut out);
