@@ -243,8 +243,8 @@ fn in_omr_ffi(site: &str) -> bool {
     innermost.is_none_or(|f| f.contains("/crates/omr-ffi/"))
 }
 
-/// Until omr-core's entry points are panic-free (`link_check_no_panic_path_survives`,
-/// ignored), the part of the proof that is omr-ffi's own: no surviving panic site comes
+/// The part of the proof that is omr-ffi's own, kept apart so that a panic path that comes
+/// back into omr-core later is told from one in the C ABI: no surviving panic site comes
 /// from omr-ffi's code. A site belongs to the crate whose source holds its innermost frame
 /// in this workspace (`crates/<crate>/src`, from the line tables): a bounds check in
 /// omr-core inlined into an `omr_f32k25_*` function is omr-core's.
