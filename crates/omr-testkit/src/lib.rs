@@ -1,6 +1,8 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod panic_sites;
+
 use omr_core::nalgebra::{SMatrix, Vector3};
 use omr_core::{Config, Controller, Input, Output, Real};
 

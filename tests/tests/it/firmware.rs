@@ -189,7 +189,6 @@ fn firmware_panic_proof_catches_a_panic_site() {
 
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
 mod linux {
-    use std::collections::{BTreeMap, BTreeSet};
     use std::path::{Path, PathBuf};
     use std::process::{Command, Output};
     use std::sync::Mutex;
@@ -249,80 +248,9 @@ mod linux {
         words.windows(3).find(|w| w[0] == entry && w[2] == "B").and_then(|w| w[1].parse().ok())
     }
 
-    /// The panic handler's machinery: what a panic site calls, not a panic site itself.
-    fn machinery(name: &str) -> bool {
-        name.starts_with("core::") || name.contains("rust_begin_unwind") || name == STUB
-    }
-
-    /// Every call from outside the panic machinery into a machinery function from which
-    /// the panic stub can be reached, in a `diagnose-panics` binary: the function that holds it, the
-    /// callee, and the inlined frames at that address (function and source line, from the
-    /// line tables, innermost first). Empty if the stub is unreachable. Needs `objdump`
-    /// and `addr2line` (binutils); without them, one line saying so.
+    /// The surviving panic sites of a `diagnose-panics` binary (omr-testkit's walk from the
+    /// panic stub through the disassembly and line tables).
     pub fn panic_sites(exe: &Path) -> Vec<String> {
-        let Ok(dis) = Command::new("objdump").args(["-d", "--no-show-raw-insn", "-C"]).arg(exe).output() else {
-            return vec!["(objdump not found: cannot list the panic sites)".into()];
-        };
-        let dis = String::from_utf8_lossy(&dis.stdout);
-        // Functions by start address; call and jump edges (site address, caller, callee).
-        let mut names: BTreeMap<u64, String> = BTreeMap::new();
-        let mut edges: Vec<(u64, u64, u64)> = Vec::new();
-        let mut current = None;
-        for line in dis.lines() {
-            if let Some((addr, rest)) = line.split_once(" <") {
-                if let (Ok(a), Some(name)) = (u64::from_str_radix(addr.trim(), 16), rest.strip_suffix(">:")) {
-                    names.insert(a, name.to_owned());
-                    current = Some(a);
-                    continue;
-                }
-            }
-            // "  4011a0:\tcall   401000 <core::panicking::panic_bounds_check>"
-            let Some(func) = current else { continue };
-            let Some((site, insn)) = line.trim_start().split_once(":\t") else { continue };
-            let mut parts = insn.split_whitespace();
-            let (Some(op), Some(target)) = (parts.next(), parts.next()) else { continue };
-            if !(op.starts_with("call") || op.starts_with('j')) {
-                continue;
-            }
-            if let (Ok(site), Ok(target)) = (u64::from_str_radix(site, 16), u64::from_str_radix(target, 16)) {
-                edges.push((site, func, target));
-            }
-        }
-        // Jumps inside a function target addresses that start no function: keep only calls
-        // and tail calls into function starts.
-        edges.retain(|(_, caller, callee)| names.contains_key(callee) && caller != callee);
-        let Some((&stub, _)) = names.iter().find(|(_, n)| n.as_str() == STUB) else {
-            return Vec::new();
-        };
-        // Walk back from the stub.
-        let mut reach: BTreeSet<u64> = BTreeSet::from([stub]);
-        loop {
-            let before = reach.len();
-            for &(_, caller, callee) in &edges {
-                if reach.contains(&callee) {
-                    reach.insert(caller);
-                }
-            }
-            if reach.len() == before {
-                break;
-            }
-        }
-        let mut sites = Vec::new();
-        for &(site, caller, callee) in &edges {
-            let (cname, tname) = (&names[&caller], &names[&callee]);
-            // A site: a call from outside the machinery into it, on a path to the stub.
-            if !reach.contains(&callee) || !machinery(tname) || machinery(cname) {
-                continue;
-            }
-            let frames = Command::new("addr2line")
-                .args(["-f", "-i", "-C", "-e"])
-                .arg(exe)
-                .arg(format!("{site:x}"))
-                .output()
-                .map(|o| String::from_utf8_lossy(&o.stdout).lines().collect::<Vec<_>>().join(" | "))
-                .unwrap_or_else(|_| "(addr2line not found)".into());
-            sites.push(format!("{cname} at {site:#x} calls {tname}: {frames}"));
-        }
-        sites
+        omr_testkit::panic_sites::panic_sites(exe, STUB)
     }
 }

@@ -178,7 +178,7 @@ fn link_check(lib: &Path, name: &str) -> Result<PathBuf, (String, Vec<String>)> 
     let mut cmd = freestanding_cc(lib, &diag);
     cmd.arg(crate_dir().join("tests").join("c").join("panic_stub.c"));
     let sites = match cmd.output() {
-        Ok(o) if o.status.success() => crate::panic_sites::panic_sites(&diag, PANIC_SYMBOL),
+        Ok(o) if o.status.success() => omr_testkit::panic_sites::panic_sites(&diag, PANIC_SYMBOL),
         Ok(o) => vec![format!("(the diagnosis link failed too:)\n{}", String::from_utf8_lossy(&o.stderr))],
         Err(e) => vec![format!("(could not run cc for the diagnosis: {e})")],
     };

@@ -13,7 +13,6 @@ mod c_program;
 mod cpp_example;
 mod header;
 mod mirror;
-mod panic_sites;
 mod sizes;
 
 use std::path::{Path, PathBuf};

@@ -1,7 +1,7 @@
-//! Naming the panic paths that survived: the call sites into the panic machinery of a
-//! program linked with a definition of the panic handler's symbol, from its disassembly
-//! (`objdump`) and line tables (`addr2line`). The same walk as the workspace's firmware
-//! check (`tests/tests/it/firmware.rs`), on the C program.
+//! Naming the panic paths that survived a link: the call sites into the panic machinery of
+//! a program linked with a definition of the panic handler's symbol, from its disassembly
+//! (`objdump`) and line tables (`addr2line`). Used by the workspace's firmware check
+//! (`tests/tests/it/firmware.rs`) and by omr-ffi's C link check.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
