@@ -713,11 +713,15 @@ fn run_named(
     })
 }
 
-/// The run, with the MCAP log at `log` when given. The log is written to a temporary file
-/// beside `log` and renamed onto it only when the run has finished, so a run that fails
-/// (a bad scenario, a divergence, a full disk) leaves `log` as it was and no partial file
-/// behind; a directory that is missing or not writable raises `OSError` naming the path
-/// before anything runs.
+/// The run, with the MCAP log at `log` when given, by omr-sim's output rule
+/// ([`omr_sim::output`]): a new name is created; an existing regular file is replaced
+/// atomically (the log is written to `.NAME.partial-PID` beside it and renamed onto it
+/// only when the run has finished, so a run that fails leaves `log` as it was and no
+/// partial file behind); a symbolic link is written through to its target and stays a
+/// link; a directory, FIFO, socket or device raises `OSError` naming `log` before anything
+/// is opened, as does a directory that is missing or not writable. A process killed
+/// outright leaves its `.NAME.partial-PID`, removed by the next successful write of the
+/// same log (once that PID has ended).
 fn run_logged(
     sc: &SimScenario,
     ctrl: &mut dyn SimController,
@@ -727,32 +731,22 @@ fn run_logged(
     let Some(path) = log else {
         return omr_sim::run_with(sc, ctrl, opts).map_err(|e| scenario_error("scenario", e));
     };
-    if path.is_dir() {
-        return Err(PyOSError::new_err(format!("log: cannot write `{}`: it is a directory", path.display())));
-    }
-    let tmp = partial_path(path);
-    let result = McapLogger::create(&tmp, &LogOptions::default())
-        .and_then(|mut logger| omr_sim::run_observed_with(sc, ctrl, opts, &mut logger))
-        .and_then(|run| std::fs::rename(&tmp, path).map(|()| run).map_err(|e| RunError::output(path, e)));
-    if result.is_err() {
-        // Nothing half-written: the temporary file goes (it may not exist).
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(|e| match e {
+    let os_error = |e: RunError| match e {
+        RunError::Output { path: p, reason } => {
+            PyOSError::new_err(format!("log: cannot write `{}`: {reason}", p.display()))
+        }
         RunError::Scenario(e) => scenario_error("scenario", e),
-        RunError::Output { path: p, reason } => PyOSError::new_err(format!(
-            "log: cannot write `{}`: {reason}",
-            if p == tmp { path.display() } else { p.display() }
-        )),
         other => OmrError::new_err(other.to_string()),
-    })
-}
-
-/// `dir/.name.partial-<pid>`: beside the log (so the rename is atomic), hidden, and unique
-/// per process (parallel runs of a pool writing other logs do not collide).
-fn partial_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "log".into());
-    path.with_file_name(format!(".{name}.partial-{}", std::process::id()))
+    };
+    let out = omr_sim::output::AtomicFile::create(path, "log").map_err(|e| os_error(e.into()))?;
+    let result = out
+        .try_clone()
+        .map_err(RunError::from)
+        .and_then(|file| McapLogger::with_writer(std::io::BufWriter::new(file), path, &LogOptions::default()))
+        .and_then(|mut logger| omr_sim::run_observed_with(sc, ctrl, opts, &mut logger))
+        .and_then(|run| out.commit().map(|_| run).map_err(RunError::from));
+    // On an error `out` has gone (dropped or failed to commit): nothing half-written stays.
+    result.map_err(os_error)
 }
 
 /// Benchmark helper, not API: seconds of `simulate(name, controller, seed)`'s Rust part

@@ -9,9 +9,12 @@ pub mod disturbance;
 mod error;
 pub mod logging;
 pub mod model;
+pub mod output;
+mod quiet_panic;
 mod plant;
 #[cfg(feature = "cli")]
 pub mod plots;
+pub mod recover;
 pub mod reference;
 #[cfg(feature = "cli")]
 pub mod report;

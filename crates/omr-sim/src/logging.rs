@@ -222,6 +222,8 @@ pub struct McapLogger {
     rejected: bool,
     warned_nonfinite: bool,
     nonfinite: bool,
+    /// The file of [`McapLogger::create`], renamed onto its path when the log is finished.
+    out: Option<crate::output::AtomicFile>,
 }
 
 impl core::fmt::Debug for McapLogger {
@@ -430,11 +432,18 @@ enum Sink {
 }
 
 impl McapLogger {
-    /// Creates (truncates) the file. Errors name the path; a bad option names the field.
+    /// A log to `path`, by the rule of [`crate::output`]: written to `.NAME.partial-PID`
+    /// beside it and renamed onto `path` when the log is finished (also when a failed run
+    /// drops the logger: the log of what was gathered is kept); a symbolic link is written
+    /// through, a directory, FIFO, socket or device refused before anything is opened.
+    /// Errors name the path; a bad option names the field.
     pub fn create(path: &Path, opts: &LogOptions) -> Result<Self, RunError> {
         opts.validate()?;
-        let file = File::create(path).map_err(|e| RunError::output(path, e))?;
-        Self::with_writer(BufWriter::new(file), path, opts)
+        let out = crate::output::AtomicFile::create(path, "log")?;
+        let file: File = out.try_clone()?;
+        let mut logger = Self::with_writer(BufWriter::new(file), path, opts)?;
+        logger.out = Some(out);
+        Ok(logger)
     }
 
     /// Writes the log to `out` (any seekable byte sink, e.g. a `Cursor<Vec<u8>>` or a
@@ -518,6 +527,7 @@ impl McapLogger {
             rejected: false,
             warned_nonfinite: false,
             nonfinite: false,
+            out: None,
         })
     }
 
@@ -892,7 +902,11 @@ impl Observer for McapLogger {
             ),
         )?;
         self.deliver()?;
-        self.close()
+        self.close()?;
+        match self.out.take() {
+            Some(out) => out.commit().map(drop).map_err(RunError::from),
+            None => Ok(()),
+        }
     }
 }
 
@@ -902,8 +916,13 @@ impl Drop for McapLogger {
     fn drop(&mut self) {
         if self.sink.is_some() {
             let _ = self.deliver();
-            let _ = self.close();
+            if self.close().is_ok() {
+                if let Some(out) = self.out.take() {
+                    let _ = out.commit();
+                }
+            }
         }
+        // Not finished (a write failed): the temporary file goes with `out`.
     }
 }
 

@@ -1,10 +1,12 @@
 //! `omr-sim`: run a scenario (MCAP log, plots, metrics), compare controllers, list and show
 //! the built-in scenarios. Exit codes: 0 success, 2 bad usage or bad scenario (the message
-//! names the field or the path), 1 failure while running.
+//! names the field or the path), 1 failure while running, 130 interrupted (Ctrl-C: the
+//! run stops at the next step and its partial outputs are removed).
 
-use std::io::IsTerminal;
+use std::io::{BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use clap::{Parser, Subcommand};
@@ -12,6 +14,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use omr_sim::compare;
+use omr_sim::output::{self, AtomicFile};
 use omr_sim::plots::{PlotOptions, write_plots};
 use omr_sim::report::{self, ReportError, ReportOptions};
 use omr_sim::scenario::builtin_source;
@@ -36,8 +39,8 @@ enum Command {
         /// Controller: rbf (default), rbf-paper, pd or ct.
         #[arg(long, default_value = "rbf")]
         controller: String,
-        /// Seed of the disturbances and sensor noise (default: the scenario's).
-        #[arg(long)]
+        /// Seed of the disturbances and sensor noise, 0 to 2^64 - 1 (default: the scenario's).
+        #[arg(long, allow_negative_numbers = true, value_parser = parse_seed)]
         seed: Option<u64>,
         /// Run only this long, s (default: the scenario's duration).
         #[arg(long, allow_negative_numbers = true)]
@@ -46,7 +49,7 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// MCAP log rate in Hz, or `full` for every physics step.
-        #[arg(long, default_value = "100", value_parser = parse_rate)]
+        #[arg(long, default_value = "100", allow_negative_numbers = true, value_parser = parse_rate)]
         log_rate: f64,
     },
     /// Run every scenario x controller x seed in parallel: table of mean and spread, CSV and JSON.
@@ -58,7 +61,7 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         controllers: Vec<String>,
         /// Seeds per pair: the scenario's seed and the next N - 1.
-        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = count(1, 1000))]
         seeds: u64,
         /// Run only this long, s (default: each scenario's duration).
         #[arg(long, allow_negative_numbers = true)]
@@ -71,16 +74,16 @@ enum Command {
     /// the comparison, the ablation, the theorems measured, scaling (a few minutes on 2 cores).
     Report {
         /// Seeds per scenario x controller of the comparison.
-        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        #[arg(long, default_value_t = 20, allow_negative_numbers = true, value_parser = count(1, 1000))]
         seeds: u64,
         /// Seeds per scenario x variant of the ablation.
-        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        #[arg(long, default_value_t = 5, allow_negative_numbers = true, value_parser = count(1, 1000))]
         ablation_seeds: u64,
         /// Run only this long, s (default: each scenario's duration).
         #[arg(long, allow_negative_numbers = true)]
         duration: Option<f64>,
         /// Rounds of the interleaved step-cost timer of the ablation.
-        #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+        #[arg(long, default_value_t = 2000, allow_negative_numbers = true, value_parser = count(1, 1_000_000))]
         timing_rounds: u64,
         /// Output directory: results.md, img/, results-data/.
         #[arg(long, default_value = "docs")]
@@ -88,6 +91,14 @@ enum Command {
         /// Directory of the included sections (scaling.md, fault-campaign.md, monte-carlo.md, drift-soak.md).
         #[arg(long, default_value = "docs/results")]
         sections: PathBuf,
+    },
+    /// Rewrite a log cut short (a killed run) into a complete, indexed MCAP file: every
+    /// message of its readable prefix (up to its last complete chunk), with a summary.
+    Recover {
+        /// The cut log (e.g. `.run.mcap.partial-PID` of a killed run).
+        input: PathBuf,
+        /// Where to write the recovered log.
+        output: PathBuf,
     },
     /// List the built-in scenarios.
     List,
@@ -104,7 +115,46 @@ fn parse_rate(s: &str) -> Result<f64, String> {
     }
     match s.parse::<f64>() {
         Ok(r) if r.is_finite() && r > 0.0 => Ok(r),
-        _ => Err(format!("`{s}` is not a positive rate in Hz nor `full`")),
+        _ => Err(format!("`{s}` is not a positive rate in Hz nor `full` (accepted: a finite rate > 0 Hz, or `full`)")),
+    }
+}
+
+/// `--seed`: any 64-bit unsigned integer (clap names the flag in front of the message).
+fn parse_seed(s: &str) -> Result<u64, String> {
+    s.trim().parse::<u64>().map_err(|_| format!("`{s}` is not a seed (accepted: an integer from 0 to {})", u64::MAX))
+}
+
+/// A count flag accepting `lo..=hi` (clap names the flag in front of the message).
+fn count(lo: u64, hi: u64) -> impl Fn(&str) -> Result<u64, String> + Clone + Send + Sync + 'static {
+    move |s: &str| match s.trim().parse::<i128>() {
+        Ok(n) if (lo as i128..=hi as i128).contains(&n) => Ok(n as u64),
+        Ok(n) => Err(format!("{n} is out of range (accepted: an integer from {lo} to {hi})")),
+        Err(_) => Err(format!("`{s}` is not an integer (accepted: an integer from {lo} to {hi})")),
+    }
+}
+
+/// Set by Ctrl-C (SIGINT); the commands that poll it stop at the next step.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+/// The running command polls [`INTERRUPTED`]; otherwise Ctrl-C exits at once with 130.
+static POLLED: AtomicBool = AtomicBool::new(false);
+
+/// Exit code of an interrupted command (128 + SIGINT, what a shell reports).
+const INTERRUPT_CODE: u8 = 130;
+
+fn interrupted() -> Failure {
+    Failure { code: INTERRUPT_CODE, message: "interrupted (Ctrl-C): stopped, partial outputs removed".into() }
+}
+
+/// Returns an error at the next step after Ctrl-C.
+struct StopOnInterrupt;
+
+impl Observer for StopOnInterrupt {
+    fn step(&mut self, _sim: &Simulation<'_>) -> Result<(), RunError> {
+        if INTERRUPTED.load(Ordering::Relaxed) {
+            Err(RunError::output("(interrupted)", "Ctrl-C"))
+        } else {
+            Ok(())
+        }
     }
 }
 
@@ -133,8 +183,21 @@ fn failure(path: &Path, e: impl std::fmt::Display) -> Failure {
     Failure { code: 1, message: format!("cannot write `{}`: {e}", path.display()) }
 }
 
+/// An output refused or not written: 2 for a path that is not a regular file or a new
+/// name (the user's), 1 for the file system's refusal.
+fn out_failure(e: output::OutputError) -> Failure {
+    let code = if matches!(e, output::OutputError::Io { .. }) { 1 } else { 2 };
+    Failure { code, message: e.to_string() }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let _ = ctrlc::set_handler(|| {
+        // A second Ctrl-C, or one in a command that does not poll: exit at once.
+        if INTERRUPTED.swap(true, Ordering::SeqCst) || !POLLED.load(Ordering::SeqCst) {
+            std::process::exit(i32::from(INTERRUPT_CODE));
+        }
+    });
     let res = match cli.command {
         Command::Run { scenario, controller, seed, duration, out, log_rate } => {
             cmd_run(&scenario, &controller, seed, duration, &out, log_rate)
@@ -153,6 +216,7 @@ fn main() -> ExitCode {
                 progress: std::io::stdout().is_terminal() && std::io::stderr().is_terminal(),
             })
         }
+        Command::Recover { input, output } => cmd_recover(&input, &output),
         Command::List => {
             cmd_list();
             Ok(())
@@ -262,18 +326,55 @@ fn cmd_run(
     log_opts.validate()?;
     check_duration(duration)?;
     let opts = RunOptions { seed, duration, ..RunOptions::default() };
+    // `name` is a plain file-name component (checked by the scenario parser): the run stays
+    // inside `out`.
     let dir = out.join(&sc.name);
+    let existed = dir.is_dir();
     std::fs::create_dir_all(&dir).map_err(|e| failure(&dir, e))?;
-    let mcap = dir.join("run.mcap");
-    let logger = McapLogger::create(&mcap, &log_opts)?;
-    let steps = match duration {
-        Some(d) if d.is_finite() && d > 0.0 => (d.min(sc.duration) / sc.dt).round() as u64,
-        _ => sc.steps(),
+    let remove_new_dir = || {
+        if !existed {
+            let _ = std::fs::remove_dir(&dir);
+        }
     };
-    let mut obs = (logger, Progress(bar(steps.max(1), &format!("{} / {controller}", sc.name))));
-    let t0 = Instant::now();
-    let run = run_observed(&sc, controller, &opts, &mut obs)?;
-    let wall = t0.elapsed().as_secs_f64();
+    let mcap = dir.join("run.mcap");
+    // Every output checked before the run (a FIFO, a directory... is refused at once).
+    let mut outputs = vec![mcap.clone(), dir.join("metrics.json")];
+    outputs.extend(omr_sim::plots::PLOTS.iter().map(|p| dir.join(p)));
+    if let Some(e) = outputs.iter().find_map(|p| output::resolve(p, "--out").err()) {
+        remove_new_dir();
+        return Err(out_failure(e));
+    }
+    let res = (|| {
+        let log_file = AtomicFile::create(&mcap, "--out").map_err(out_failure)?;
+        let sink = BufWriter::new(log_file.try_clone().map_err(out_failure)?);
+        let logger = McapLogger::with_writer(sink, &mcap, &log_opts)?;
+        let steps = match duration {
+            Some(d) if d.is_finite() && d > 0.0 => (d.min(sc.duration) / sc.dt).round() as u64,
+            _ => sc.steps(),
+        };
+        let mut obs = (logger, (StopOnInterrupt, Progress(bar(steps.max(1), &format!("{} / {controller}", sc.name)))));
+        let t0 = Instant::now();
+        POLLED.store(true, Ordering::SeqCst);
+        let run = run_observed(&sc, controller, &opts, &mut obs);
+        POLLED.store(false, Ordering::SeqCst);
+        // The logger finishes its file (a failed run's too), then the file is renamed onto
+        // `run.mcap`, or removed after Ctrl-C.
+        drop(obs);
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            return Err(interrupted());
+        }
+        let committed = log_file.commit().map_err(out_failure);
+        let run = run?;
+        committed?;
+        Ok((run, t0.elapsed().as_secs_f64()))
+    })();
+    let (run, wall) = match res {
+        Ok(r) => r,
+        Err(f) => {
+            remove_new_dir();
+            return Err(f);
+        }
+    };
     let plots = write_plots(&run, &dir, &PlotOptions::default())?;
     let metrics_path = dir.join("metrics.json");
     let summary = RunSummary {
@@ -287,7 +388,7 @@ fn cmd_run(
         metrics: &run.metrics,
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| failure(&metrics_path, e))?;
-    std::fs::write(&metrics_path, json + "\n").map_err(|e| failure(&metrics_path, e))?;
+    output::write(&metrics_path, "--out", (json + "\n").as_bytes()).map_err(out_failure)?;
     print_run(&run, wall);
     println!("\nwrote:");
     println!("  {}", mcap.display());
@@ -341,6 +442,29 @@ fn cmd_report(opts: ReportOptions) -> Result<(), Failure> {
     for p in written {
         println!("  {}", p.display());
     }
+    Ok(())
+}
+
+fn cmd_recover(input: &Path, out: &Path) -> Result<(), Failure> {
+    let bytes =
+        std::fs::read(input).map_err(|e| usage(format!("`IN`: cannot read `{}`: {e}", input.display())))?;
+    let file = AtomicFile::create(out, "OUT").map_err(out_failure)?;
+    let sink = BufWriter::new(file.try_clone().map_err(out_failure)?);
+    let done = omr_sim::recover::recover(&bytes, sink).map_err(|e| match e {
+        e @ omr_sim::recover::RecoverError::NotMcap(_) => usage(format!("{e} (`{}`)", input.display())),
+        e => failure(out, e),
+    })?;
+    let written = file.commit().map_err(out_failure)?;
+    println!(
+        "recovered {} messages on {} channels ({} metadata, {} attachments){}, {}; wrote {}",
+        done.messages,
+        done.channels,
+        done.metadata,
+        done.attachments,
+        done.last_log_time.map_or(String::new(), |t| format!(" up to log time {:.3} s", t as f64 * 1e-9)),
+        if done.truncated { "the input was cut short" } else { "the input was complete" },
+        written.display()
+    );
     Ok(())
 }
 
@@ -422,10 +546,11 @@ fn cmd_compare(
     let pb = bar(grid.len() as u64, "compare");
     let t0 = Instant::now();
     // Series are not recorded (sample rate 0): compare needs the metrics only.
-    let runs: Vec<CompareRun> = compare::run_grid(&grid, |cell| {
+    POLLED.store(true, Ordering::SeqCst);
+    let runs = compare::run_grid(&grid, |cell| {
         let t = Instant::now();
         let opts = RunOptions { seed: Some(cell.seed), duration, sample_rate: 0.0 };
-        let r = omr_sim::run(cell.scenario, cell.controller, &opts)?;
+        let r = run_observed(cell.scenario, cell.controller, &opts, &mut StopOnInterrupt)?;
         pb.inc(1);
         Ok::<_, RunError>(CompareRun {
             scenario: cell.scenario.name.clone(),
@@ -434,7 +559,13 @@ fn cmd_compare(
             wall_time_s: t.elapsed().as_secs_f64(),
             metrics: r.metrics,
         })
-    })?;
+    });
+    POLLED.store(false, Ordering::SeqCst);
+    if INTERRUPTED.load(Ordering::SeqCst) {
+        pb.finish_and_clear();
+        return Err(interrupted());
+    }
+    let runs: Vec<CompareRun> = runs?;
     pb.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
 
@@ -485,7 +616,7 @@ fn cmd_compare(
         }
         csv.push('\n');
     }
-    std::fs::write(&csv_path, csv).map_err(|e| failure(&csv_path, e))?;
+    output::write(&csv_path, "--out", csv.as_bytes()).map_err(out_failure)?;
     let runs_path = out.join("compare-runs.csv");
     let mut csv = String::from("scenario,controller,seed");
     for (n, _, _) in COLUMNS {
@@ -499,11 +630,11 @@ fn cmd_compare(
         }
         csv.push('\n');
     }
-    std::fs::write(&runs_path, csv).map_err(|e| failure(&runs_path, e))?;
+    output::write(&runs_path, "--out", csv.as_bytes()).map_err(out_failure)?;
     let json_path = out.join("compare.json");
     let json = serde_json::to_string_pretty(&serde_json::json!({ "summary": rows, "runs": runs }))
         .map_err(|e| failure(&json_path, e))?;
-    std::fs::write(&json_path, json + "\n").map_err(|e| failure(&json_path, e))?;
+    output::write(&json_path, "--out", (json + "\n").as_bytes()).map_err(out_failure)?;
     println!("\nwrote:\n  {}\n  {}\n  {}", csv_path.display(), runs_path.display(), json_path.display());
     Ok(())
 }

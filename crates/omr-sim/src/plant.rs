@@ -7,7 +7,6 @@ use rapier2d_f64::prelude::{
     MotorModel, PhysicsWorld, Pose, RigidBodyBuilder, RigidBodyHandle, Vector,
 };
 use serde::{Deserialize, Serialize};
-use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use crate::disturbance::{Action, Disturbance, DisturbanceState, Event, WheelFault, derate_scale, total_wrench};
 use crate::error::{SimError, finite, positive};
@@ -421,7 +420,7 @@ impl Plant {
         if !p.diverged {
             let mut probe: Self = ciborium::from_reader(body).map_err(|e| bad(e.to_string()))?;
             probe.layout.core = p.layout.core;
-            let trial = catch_unwind(AssertUnwindSafe(|| probe.advance_unguarded(&[0.0; MAX_WHEELS], 1.0)));
+            let trial = crate::quiet_panic::catch(|| probe.advance_unguarded(&[0.0; MAX_WHEELS], 1.0));
             if trial.is_err() {
                 return Err(bad("inconsistent physics world (a trial step panicked in rapier)".into()));
             }
@@ -849,7 +848,7 @@ impl Plant {
         // later becomes this error instead of unwinding into the caller (a Python
         // extension, a long campaign). The world may be half-stepped, so the plant counts as
         // diverged until `reset` rebuilds it.
-        match catch_unwind(AssertUnwindSafe(|| self.advance_unguarded(cmd, scale))) {
+        match crate::quiet_panic::catch(|| self.advance_unguarded(cmd, scale)) {
             Ok(r) => r,
             Err(_) => {
                 self.diverged = true;

@@ -84,10 +84,25 @@ pub fn write_plot(run: &Run, name: &str, file: &Path, opts: &PlotOptions) -> Res
         _ => return Err(RunError::output(file, format!("`{name}` is not one of the plots {PLOTS:?}"))),
     };
     register_font();
-    let root = BitMapBackend::new(file, (opts.width, opts.height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| RunError::output(file, e))?;
-    draw(run, &root).map_err(|e| RunError::output(file, e))?;
-    root.present().map_err(|e| RunError::output(file, e))?;
+    // Drawn in memory, encoded as PNG here, and written by the rule of `crate::output`
+    // (atomically; through a link; a FIFO or directory refused).
+    let mut rgb = vec![0u8; opts.width as usize * opts.height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (opts.width, opts.height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| RunError::output(file, e))?;
+        draw(run, &root).map_err(|e| RunError::output(file, e))?;
+        root.present().map_err(|e| RunError::output(file, e))?;
+    }
+    let mut png = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut png),
+        &rgb,
+        opts.width,
+        opts.height,
+        image::ColorType::Rgb8,
+    )
+    .map_err(|e| RunError::output(file, e))?;
+    crate::output::write(file, "--out", &png)?;
     Ok(())
 }
 

@@ -386,7 +386,7 @@ fn bar(len: u64, show: bool) -> ProgressBar {
 }
 
 fn write(path: &Path, text: &str) -> Result<(), ReportError> {
-    std::fs::write(path, text).map_err(|e| RunError::output(path, e).into())
+    crate::output::write(path, "--out", text.as_bytes()).map(drop).map_err(|e| RunError::from(e).into())
 }
 
 /// Generates the page; returns the paths written (the page first).

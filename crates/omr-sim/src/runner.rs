@@ -191,6 +191,21 @@ pub enum RunError {
     },
 }
 
+impl From<crate::output::OutputError> for RunError {
+    fn from(e: crate::output::OutputError) -> Self {
+        use crate::output::OutputError as E;
+        let reason = match &e {
+            E::Io { source, .. } => source.to_string(),
+            _ => {
+                let text = e.to_string();
+                let cut = format!("cannot write `{}`: ", e.path().display());
+                text.split_once(&cut).map_or(text.clone(), |(_, r)| r.to_string())
+            }
+        };
+        Self::Output { path: e.path().to_path_buf(), reason }
+    }
+}
+
 impl RunError {
     /// An [`RunError::Output`] error for `path`.
     pub fn output(path: impl Into<PathBuf>, reason: impl core::fmt::Display) -> Self {

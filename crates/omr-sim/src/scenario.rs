@@ -319,6 +319,40 @@ pub struct Scenario {
 /// Longest accepted scenario, s (a week of simulated time).
 pub const MAX_DURATION: f64 = 7.0 * 86400.0;
 
+/// Most physics steps a scenario may ask for (`duration / dt`): a week at the default
+/// 1 ms step (6.05e8) fits; `dt = 1e-300`, which would never finish, is refused up front.
+pub const MAX_STEPS: f64 = 1e9;
+
+/// Longest accepted scenario `name`, characters.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Largest accepted controller gain (`controller.kd`, `lam`, `gamma`, `pd_kp`, `pd_kv`):
+/// `kd * ||s||` then stays below the plant's [`crate::INPUT_LIMIT`] (1e9) for a filtered
+/// error up to 1e3 m/s, far beyond any run the plant accepts; a larger gain would make
+/// every control step's command out of range (and be reported as such) instead.
+pub const GAIN_LIMIT: f64 = 1e6;
+
+/// Checks a scenario `name`: it becomes a directory name (`omr-sim run` writes into
+/// `OUT/<name>/`), so it must be a plain file-name component: 1 to [`MAX_NAME_LEN`]
+/// characters from `A-Z a-z 0-9 . _ -`, not starting with `.` (so neither `.`, `..` nor a
+/// hidden name). Returns why not, for the error message.
+pub fn check_name(name: &str) -> Result<(), String> {
+    const RULE: &str = "must be 1 to 64 characters from A-Z a-z 0-9 . _ - (a plain file name), not starting with `.`";
+    if name.is_empty() {
+        return Err(format!("empty; {RULE}"));
+    }
+    if name.chars().count() > MAX_NAME_LEN {
+        return Err(format!("{} characters long; {RULE}", name.chars().count()));
+    }
+    if let Some(c) = name.chars().find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))) {
+        return Err(format!("{:?} contains {:?}; {RULE}", name, c));
+    }
+    if name.starts_with('.') {
+        return Err(format!("{name:?} starts with `.`; {RULE}"));
+    }
+    Ok(())
+}
+
 impl Scenario {
     /// Parses and validates a scenario file. Errors carry the line and column.
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
@@ -335,6 +369,7 @@ impl Scenario {
             };
             ScenarioError::Parse { line, column, field, message: e.message().trim_end().to_string() }
         })?;
+        check_lengths(text, &sc)?;
         sc.validate().map_err(|e| locate(e, text))?;
         Ok(sc)
     }
@@ -407,6 +442,7 @@ impl Scenario {
     /// Checks every value; the error names the field (without a line: see [`Scenario::from_toml`]).
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let bad = |f: &str, r: &str| Err(ScenarioError::invalid(f, r));
+        check_name(&self.name).map_err(|r| ScenarioError::invalid("name", r))?;
         if !(self.duration.is_finite() && self.duration > 0.0) {
             return bad("duration", "must be positive and finite");
         }
@@ -418,6 +454,16 @@ impl Scenario {
         }
         if self.duration < self.dt {
             return bad("duration", "shorter than one step");
+        }
+        if self.duration / self.dt > MAX_STEPS {
+            return Err(ScenarioError::invalid(
+                "dt",
+                format!(
+                    "duration / dt = {:e} physics steps, at most {MAX_STEPS:e}: make `dt` at least duration / {MAX_STEPS:e} = {:e} s or `duration` shorter",
+                    self.duration / self.dt,
+                    self.duration / MAX_STEPS
+                ),
+            ));
         }
         if let Some(rate) = self.control_rate {
             if !(rate.is_finite() && rate > 0.0) {
@@ -478,8 +524,18 @@ fn sim_to_field(e: SimError) -> ScenarioError {
 }
 
 impl ControllerSettings {
-    /// Checks the scales (the gains are checked by omr-core when a controller is built).
+    /// Checks the scales and the gains (at most [`GAIN_LIMIT`]; omr-core checks the rest
+    /// of each gain's domain when a controller is built).
     pub fn validate(&self) -> Result<(), ScenarioError> {
+        for (f, x) in [("kd", &self.kd), ("lam", &self.lam), ("gamma", &self.gamma), ("pd_kp", &self.pd_kp), ("pd_kv", &self.pd_kv)]
+        {
+            if let Some(k) = x.and_then(|a| a.iter().position(|v| v.abs() > GAIN_LIMIT)) {
+                return Err(ScenarioError::invalid(
+                    format!("controller.{f}[{k}]"),
+                    format!("{:e} is above the largest accepted gain {GAIN_LIMIT:e} (accepted: 0 to {GAIN_LIMIT:e})", x.unwrap_or_default()[k]),
+                ));
+            }
+        }
         let pos3 = |f: &str, x: &Option<[f64; 3]>| match x {
             Some(a) => match a.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
                 Some(k) => Err(ScenarioError::invalid(format!("controller.{f}[{k}]"), "must be positive and finite")),
@@ -499,6 +555,52 @@ impl ControllerSettings {
         crate::controllers::configure(omr_core::Config::improved(), self)?;
         Ok(())
     }
+}
+
+/// Refuses an array of the file longer or shorter than the fixed-length array it was read
+/// into (serde fills `[f64; 3]` from the first three values and ignores the rest). The
+/// scenario as read is serialized again and every array of the file compared with the
+/// array at the same path: one rule for every fixed-length field (gains, offsets, bounds,
+/// wheel positions, regions), present or future.
+fn check_lengths(text: &str, sc: &Scenario) -> Result<(), ScenarioError> {
+    use toml::de::DeValue;
+    fn walk(input: &DeValue<'_>, start: usize, read: &toml::Value, path: &str, text: &str) -> Result<(), ScenarioError> {
+        match (input, read) {
+            (DeValue::Table(t), toml::Value::Table(r)) => {
+                for (k, v) in t.iter() {
+                    let key: &str = k.get_ref();
+                    if let Some(rv) = r.get(key) {
+                        let p = if path.is_empty() { key.to_string() } else { format!("{path}.{key}") };
+                        walk(v.get_ref(), v.span().start, rv, &p, text)?;
+                    }
+                }
+            }
+            (DeValue::Array(a), toml::Value::Array(r)) => {
+                if a.len() != r.len() {
+                    // At the first value too many, or at the array when too short.
+                    let at = a.get(r.len()).map_or(start, |v| v.span().start);
+                    let (line, column) = line_col(text, at);
+                    return Err(ScenarioError::Invalid {
+                        field: path.to_string(),
+                        reason: format!("{} values given, expected exactly {}", a.len(), r.len()),
+                        line: Some(line),
+                        column: Some(column),
+                    });
+                }
+                for (i, (v, rv)) in a.iter().zip(r).enumerate() {
+                    walk(v.get_ref(), v.span().start, rv, &format!("{path}[{i}]"), text)?;
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+    let (Ok(root), Ok(read)) = (toml::de::DeTable::parse(text), toml::Value::try_from(sc)) else {
+        // Not reachable for a file toml just parsed into a scenario that serializes.
+        return Ok(());
+    };
+    let root = DeValue::Table(root.into_inner());
+    walk(&root, 0, &read, "", text)
 }
 
 /// 1-based line and column (in characters) of byte offset `at`.

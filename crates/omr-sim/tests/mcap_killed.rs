@@ -1,6 +1,8 @@
 //! A run killed mid-way (the binary started here and sent SIGKILL) leaves a log whose
 //! messages up to its last flush all read back with a linear reader that needs neither the
-//! summary nor the end magic: every sample from t = 0 on, without a gap.
+//! summary nor the end magic: every sample from t = 0 on, without a gap. The log is written
+//! to `.run.mcap.partial-PID` and renamed onto `run.mcap` only when the run ends, so a
+//! killed run leaves the partial file (and `run.mcap`, if any, as it was).
 
 mod common;
 
@@ -28,7 +30,7 @@ fn a_killed_run_keeps_every_message_up_to_its_last_flush() {
         .stderr(Stdio::null())
         .spawn()
         .expect("start omr-sim");
-    let path = dir.join("paper-fig4").join("run.mcap");
+    let path = dir.join("paper-fig4").join(format!(".run.mcap.partial-{}", child.id()));
     // Wait until at least 2 simulated seconds are on disk (two flushes after t = 0).
     let t0 = Instant::now();
     let mut seen = 0;
@@ -51,6 +53,7 @@ fn a_killed_run_keeps_every_message_up_to_its_last_flush() {
     let status = child.wait().unwrap();
     assert!(!status.success(), "the run was killed, not finished");
 
+    assert!(!dir.join("paper-fig4").join("run.mcap").exists(), "a killed run commits nothing");
     let buf = std::fs::read(&path).unwrap();
     // Not a finished file: the strict reader (end magic, summary) refuses it...
     assert!(buf.len() > 16 && &buf[buf.len() - 8..] != mcap::MAGIC, "the file has its end magic");
