@@ -1,33 +1,86 @@
 //! Panics that the simulator catches and turns into an error value (rapier's, on a world
-//! restored from a corrupted snapshot) are not printed: the process-wide panic hook is
-//! wrapped, once, by one that stays silent while the panicking thread is inside
-//! [`catch`], and calls the hook that was there before otherwise (the default one prints
-//! the message and, with `RUST_BACKTRACE`, a backtrace). A program that installs a hook of
-//! its own after the first catch replaces this one, and its hook then sees these panics.
+//! restored from a corrupted snapshot) are not printed: a caught panic is an error value,
+//! not noise on stderr.
+//!
+//! The process's panic hook is swapped only while a guarded call runs: the first thread to
+//! enter [`catch`] takes the hook that is installed (the default one, or the program's)
+//! and installs a silent one in its place; the last thread to leave puts the taken hook
+//! back, so outside guarded calls the program's hook is its own, untouched. The silent
+//! hook is thread-safe: it stays quiet only for a panic of a thread that is inside
+//! [`catch`] (a thread-local depth), and hands every other thread's panic to the taken
+//! hook, so a panic elsewhere in the program prints as it always did, even while a guarded
+//! call runs on another thread. Nothing allocates (the silent hook is a function, the
+//! taken one is moved), so a guarded physics step stays allocation-free.
+//!
+//! Left as a limit: a hook that another thread installs *while* a guarded call runs is
+//! replaced by the taken one when the last guarded call ends.
 
 use std::cell::Cell;
-use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::Once;
+use std::panic::{AssertUnwindSafe, PanicHookInfo, catch_unwind};
+use std::sync::{Mutex, RwLock};
+
+type Hook = Box<dyn Fn(&PanicHookInfo<'_>) + Sync + Send + 'static>;
 
 thread_local! {
     /// Depth of [`catch`] on this thread.
     static QUIET: Cell<u32> = const { Cell::new(0) };
 }
 
-static INSTALL: Once = Once::new();
+/// Threads inside [`catch`] (the silent hook is installed while it is above 0).
+static ACTIVE: Mutex<usize> = Mutex::new(0);
+/// The hook taken while the silent one is installed. Kept apart from [`ACTIVE`]: the
+/// silent hook reads it while std holds its hook lock, and the thread swapping the hooks
+/// never holds this lock while it waits for std's.
+static TAKEN: RwLock<Option<Hook>> = RwLock::new(None);
 
-/// `catch_unwind(f)`, with the panic hook silent for a panic of `f`.
+fn silent(info: &PanicHookInfo<'_>) {
+    if QUIET.with(Cell::get) > 0 {
+        return;
+    }
+    let taken = TAKEN.read().unwrap_or_else(|e| e.into_inner());
+    match taken.as_ref() {
+        Some(hook) => hook(info),
+        // Between the take and the store of `enter` (a moment): the default message.
+        None => eprintln!("{info}"),
+    }
+}
+
+fn enter() {
+    let mut active = ACTIVE.lock().unwrap_or_else(|e| e.into_inner());
+    if *active == 0 {
+        let hook = std::panic::take_hook();
+        *TAKEN.write().unwrap_or_else(|e| e.into_inner()) = Some(hook);
+        std::panic::set_hook(Box::new(silent));
+    }
+    *active += 1;
+}
+
+fn leave() {
+    let mut active = ACTIVE.lock().unwrap_or_else(|e| e.into_inner());
+    *active = active.saturating_sub(1);
+    if *active == 0 {
+        // Drops the silent hook (and restores the default one, if nothing was taken).
+        drop(std::panic::take_hook());
+        let taken = TAKEN.write().unwrap_or_else(|e| e.into_inner()).take();
+        if let Some(hook) = taken {
+            std::panic::set_hook(hook);
+        }
+    }
+}
+
+/// `catch_unwind(f)`, with no message printed for a panic of `f`.
 pub(crate) fn catch<R>(f: impl FnOnce() -> R) -> std::thread::Result<R> {
-    INSTALL.call_once(|| {
-        let previous = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            if QUIET.with(Cell::get) == 0 {
-                previous(info);
-            }
-        }));
-    });
+    // std refuses to change the hook from a thread that is unwinding already (a guarded
+    // call from a destructor during a panic): catch without the swap there.
+    let swap = !std::thread::panicking();
+    if swap {
+        enter();
+    }
     QUIET.with(|q| q.set(q.get() + 1));
     let result = catch_unwind(AssertUnwindSafe(f));
     QUIET.with(|q| q.set(q.get().saturating_sub(1)));
+    if swap {
+        leave();
+    }
     result
 }

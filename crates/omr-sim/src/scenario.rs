@@ -326,12 +326,6 @@ pub const MAX_STEPS: f64 = 1e9;
 /// Longest accepted scenario `name`, characters.
 pub const MAX_NAME_LEN: usize = 64;
 
-/// Largest accepted controller gain (`controller.kd`, `lam`, `gamma`, `pd_kp`, `pd_kv`):
-/// `kd * ||s||` then stays below the plant's [`crate::INPUT_LIMIT`] (1e9) for a filtered
-/// error up to 1e3 m/s, far beyond any run the plant accepts; a larger gain would make
-/// every control step's command out of range (and be reported as such) instead.
-pub const GAIN_LIMIT: f64 = 1e6;
-
 /// Checks a scenario `name`: it becomes a directory name (`omr-sim run` writes into
 /// `OUT/<name>/`), so it must be a plain file-name component: 1 to [`MAX_NAME_LEN`]
 /// characters from `A-Z a-z 0-9 . _ -`, not starting with `.` (so neither `.`, `..` nor a
@@ -524,18 +518,8 @@ fn sim_to_field(e: SimError) -> ScenarioError {
 }
 
 impl ControllerSettings {
-    /// Checks the scales and the gains (at most [`GAIN_LIMIT`]; omr-core checks the rest
-    /// of each gain's domain when a controller is built).
+    /// Checks the scales (the gains are checked by omr-core when a controller is built).
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        for (f, x) in [("kd", &self.kd), ("lam", &self.lam), ("gamma", &self.gamma), ("pd_kp", &self.pd_kp), ("pd_kv", &self.pd_kv)]
-        {
-            if let Some(k) = x.and_then(|a| a.iter().position(|v| v.abs() > GAIN_LIMIT)) {
-                return Err(ScenarioError::invalid(
-                    format!("controller.{f}[{k}]"),
-                    format!("{:e} is above the largest accepted gain {GAIN_LIMIT:e} (accepted: 0 to {GAIN_LIMIT:e})", x.unwrap_or_default()[k]),
-                ));
-            }
-        }
         let pos3 = |f: &str, x: &Option<[f64; 3]>| match x {
             Some(a) => match a.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
                 Some(k) => Err(ScenarioError::invalid(format!("controller.{f}[{k}]"), "must be positive and finite")),

@@ -1,6 +1,6 @@
 //! A log cut short by a kill was readable only by a linear reader (the summary and the index are written at the end); `omr_sim::recover` rewrites its readable prefix as a complete, indexed file. Checked against the uncut log's own chunk index: the recovered file holds exactly the messages of every chunk that ends before the cut.
 
-mod common;
+use crate::common;
 
 use std::io::Cursor;
 

@@ -69,8 +69,30 @@ fn child_hook_chain() {
 }
 
 #[test]
+fn child_threads() {
+    if std::env::var_os(CHILD).is_none() {
+        return;
+    }
+    std::panic::set_hook(Box::new(|_| eprintln!("OWN HOOK")));
+    // Guarded restores on one thread while another panics on its own, 50 times: the
+    // silent hook is installed and removed many times meanwhile.
+    let restorer = std::thread::spawn(|| (0..4).map(|_| restore_corrupted(5)).sum::<usize>());
+    let mut own = 0;
+    while !restorer.is_finished() || own < 50 {
+        if own < 50 {
+            assert!(std::panic::catch_unwind(|| panic!("elsewhere {own}")).is_err());
+            own += 1;
+        }
+        std::thread::yield_now();
+    }
+    println!("CAUGHT {}", restorer.join().unwrap());
+    // The program's hook is back once no guarded call runs.
+    assert!(std::panic::catch_unwind(|| panic!("after")).is_err());
+}
+
+#[test]
 fn a_caught_rapier_panic_prints_nothing() {
-    let (ok, out, err) = child("child_restore");
+    let (ok, out, err) = child("quiet_panic::child_restore");
     assert!(ok, "{out}\n{err}");
     assert!(out.contains("CAUGHT 5"), "the child found corruptions refused by the trial step: {out}");
     assert!(!err.contains("panicked"), "a caught panic reached stderr:\n{err}");
@@ -80,8 +102,17 @@ fn a_caught_rapier_panic_prints_nothing() {
 
 #[test]
 fn other_panics_still_reach_the_previous_hook() {
-    let (ok, out, err) = child("child_hook_chain");
+    let (ok, out, err) = child("quiet_panic::child_hook_chain");
     assert!(ok, "{out}\n{err}");
     assert!(out.contains("CAUGHT 3"), "{out}");
     assert_eq!(err.matches("OWN HOOK").count(), 1, "exactly the one panic outside the plant:\n{err}");
+}
+
+#[test]
+fn a_panic_of_another_thread_during_a_guarded_call_still_reaches_the_hook() {
+    let (ok, out, err) = child("quiet_panic::child_threads");
+    assert!(ok, "{out}\n{err}");
+    assert!(out.contains("CAUGHT 20"), "{out}");
+    assert_eq!(err.matches("OWN HOOK").count(), 51, "each of the 51 panics outside the plant, none of the caught ones:\n{err}");
+    assert!(!err.contains("panicked"), "{err}");
 }

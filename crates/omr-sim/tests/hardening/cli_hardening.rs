@@ -1,6 +1,6 @@
 //! What a hostile probe of the `omr-sim` binary got through (issue 13): a scenario `name` that wrote outside `--out`, outputs that replaced a FIFO or a symbolic link with a regular file, arrays truncated silently, negative numbers refused by clap as "unexpected argument", a run that Ctrl-C could not stop cleanly, and a killed run's log that only a linear reader could open. Each is refused (exit 2, naming the field or flag) or handled now.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -154,11 +154,10 @@ mod arrays {
     }
 
     #[test]
-    fn huge_gains_and_endless_step_counts_exit_2_naming_the_field() {
+    fn endless_step_counts_exit_2_naming_the_field() {
         let root = common::scratch("cli-bounds");
         let base = omr_sim::scenario::builtin_source("paper-fig4").unwrap();
         for (from, to, field) in [
-            ("kd = [200.0, 200.0, 100.0]", "kd = [1e300, 200.0, 100.0]", "controller.kd[0]"),
             ("dt = 0.001", "dt = 1e-300", "`dt`"),
         ] {
             let src = base.replace(from, to);

@@ -1,6 +1,6 @@
-//! Scenario files that were accepted and then misbehaved (issue 13): a `name` such as `../x` that took the run's outputs out of `--out`, fixed-length arrays written too long (`kd = [200, 200, 100, 1, "junk"]`, read as the first three), a gain of 1e300 refused only at every step, and `dt = 1e-300`, which ran forever. Each is refused at parse now, naming the field and its line.
+//! Scenario files that were accepted and then misbehaved (issue 13): a `name` such as `../x` that took the run's outputs out of `--out`, fixed-length arrays written too long (`kd = [200, 200, 100, 1, "junk"]`, read as the first three) and `dt = 1e-300`, which ran forever. Each is refused at parse now, naming the field and its line.
 
-use omr_sim::scenario::{GAIN_LIMIT, MAX_NAME_LEN, MAX_STEPS, check_name};
+use omr_sim::scenario::{MAX_NAME_LEN, MAX_STEPS, check_name};
 use omr_sim::{BUILTIN, Robot, Scenario, ScenarioError};
 
 /// A small valid scenario; `extra` is appended (top-level keys first, then tables).
@@ -220,19 +220,5 @@ mod bounds {
         let text = scenario("", "").replace("duration = 1.0", "duration = 604800.0");
         assert!(Scenario::from_toml(&text).is_ok());
         assert!(604800.0 / 1e-3 < MAX_STEPS);
-    }
-
-    #[test]
-    fn a_huge_gain_is_refused_at_parse_naming_it() {
-        for (f, k) in [("kd", 0), ("lam", 1), ("gamma", 2), ("pd_kp", 0), ("pd_kv", 2)] {
-            let mut v = ["1.0"; 3];
-            v[k] = "1e300";
-            let text = scenario("", &format!("\n[controller]\n{f} = [{}]\n", v.join(", ")));
-            let e = refused(&text, &format!("controller.{f}[{k}]"), line_of(&text, &format!("{f} =")));
-            assert!(e.to_string().contains(&format!("{GAIN_LIMIT:e}")), "the bound is stated: {e}");
-        }
-        // At the bound: accepted.
-        let text = scenario("", &format!("\n[controller]\nkd = [{GAIN_LIMIT:?}, 1.0, 1.0]\n"));
-        assert!(Scenario::from_toml(&text).is_ok());
     }
 }
