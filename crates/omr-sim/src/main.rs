@@ -40,16 +40,16 @@ enum Command {
         #[arg(long, default_value = "rbf")]
         controller: String,
         /// Seed of the disturbances and sensor noise, 0 to 2^64 - 1 (default: the scenario's).
-        #[arg(long, allow_negative_numbers = true, value_parser = parse_seed)]
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_seed)]
         seed: Option<u64>,
         /// Run only this long, s (default: the scenario's duration).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_duration)]
         duration: Option<f64>,
         /// Output directory; the run goes to OUT/<scenario name>/.
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// MCAP log rate in Hz, or `full` for every physics step.
-        #[arg(long, default_value = "100", allow_negative_numbers = true, value_parser = parse_rate)]
+        #[arg(long, default_value = "100", allow_hyphen_values = true, value_parser = parse_rate)]
         log_rate: f64,
     },
     /// Run every scenario x controller x seed in parallel: table of mean and spread, CSV and JSON.
@@ -61,10 +61,10 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         controllers: Vec<String>,
         /// Seeds per pair: the scenario's seed and the next N - 1.
-        #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = count(1, 1000))]
+        #[arg(long, default_value_t = 3, allow_hyphen_values = true, value_parser = count(1, 1000))]
         seeds: u64,
         /// Run only this long, s (default: each scenario's duration).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_duration)]
         duration: Option<f64>,
         /// Output directory for compare.csv, compare-runs.csv and compare.json.
         #[arg(long, default_value = "out")]
@@ -74,16 +74,16 @@ enum Command {
     /// the comparison, the ablation, the theorems measured, scaling (a few minutes on 2 cores).
     Report {
         /// Seeds per scenario x controller of the comparison.
-        #[arg(long, default_value_t = 20, allow_negative_numbers = true, value_parser = count(1, 1000))]
+        #[arg(long, default_value_t = 20, allow_hyphen_values = true, value_parser = count(1, 1000))]
         seeds: u64,
         /// Seeds per scenario x variant of the ablation.
-        #[arg(long, default_value_t = 5, allow_negative_numbers = true, value_parser = count(1, 1000))]
+        #[arg(long, default_value_t = 5, allow_hyphen_values = true, value_parser = count(1, 1000))]
         ablation_seeds: u64,
         /// Run only this long, s (default: each scenario's duration).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_hyphen_values = true, value_parser = parse_duration)]
         duration: Option<f64>,
         /// Rounds of the interleaved step-cost timer of the ablation.
-        #[arg(long, default_value_t = 2000, allow_negative_numbers = true, value_parser = count(1, 1_000_000))]
+        #[arg(long, default_value_t = 2000, allow_hyphen_values = true, value_parser = count(1, 1_000_000))]
         timing_rounds: u64,
         /// Output directory: results.md, img/, results-data/.
         #[arg(long, default_value = "docs")]
@@ -116,6 +116,14 @@ fn parse_rate(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(r) if r.is_finite() && r > 0.0 => Ok(r),
         _ => Err(format!("`{s}` is not a positive rate in Hz nor `full` (accepted: a finite rate > 0 Hz, or `full`)")),
+    }
+}
+
+/// `--duration`: a finite, positive number of seconds (clap names the flag in front).
+fn parse_duration(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(d) if d.is_finite() && d > 0.0 => Ok(d),
+        _ => Err(format!("`{s}` is not a run duration (accepted: a positive, finite number of seconds)")),
     }
 }
 

@@ -351,17 +351,23 @@ impl Scenario {
     /// Parses and validates a scenario file. Errors carry the line and column.
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
         let sc: Self = toml::from_str(text).map_err(|e| {
+            let message = e.message().trim_end();
             let (line, column, field) = match e.span() {
                 Some(span) => {
-                    let (l, c) = line_col(text, span.start);
-                    let field = toml::de::DeTable::parse(text)
-                        .map(|root| path_at(root.get_ref(), span.start))
-                        .unwrap_or_default();
+                    let root = toml::de::DeTable::parse(text).ok();
+                    let field = root.as_ref().map(|root| path_at(root.get_ref(), span.start)).unwrap_or_default();
+                    // Inside a tagged table (`kind = { type = ... }`) serde reports the
+                    // whole table: point at the value inside it that the message is about.
+                    let (at, field) = root
+                        .as_ref()
+                        .and_then(|root| refine(root.get_ref(), &span, message))
+                        .unwrap_or((span.start, field));
+                    let (l, c) = line_col(text, at);
                     (Some(l), Some(c), field)
                 }
                 None => (None, None, String::new()),
             };
-            ScenarioError::Parse { line, column, field, message: e.message().trim_end().to_string() }
+            ScenarioError::Parse { line, column, field, message: message.to_string() }
         })?;
         check_lengths(text, &sc)?;
         sc.validate().map_err(|e| locate(e, text))?;
@@ -585,6 +591,110 @@ fn check_lengths(text: &str, sc: &Scenario) -> Result<(), ScenarioError> {
     };
     let root = DeValue::Table(root.into_inner());
     walk(&root, 0, &read, "", text)
+}
+
+/// A parse error that serde reports on a whole table (the fields of an internally tagged
+/// enum such as `kind = { type = "step", wrench = [...] }` are buffered, and lose their
+/// place): the value inside `span` that `message` is about, as (offset, path), when the
+/// message identifies it: an array of the wrong length (`invalid length N`), a value of
+/// the wrong type (`invalid type: string "x"`, `sequence`, ...), an unknown key. The
+/// deepest such value, the first in the file among equals; `None` when the error is not
+/// on a table or nothing in it matches.
+fn refine(root: &toml::de::DeTable<'_>, span: &core::ops::Range<usize>, message: &str) -> Option<(usize, String)> {
+    use toml::de::DeValue;
+    enum Want<'m> {
+        Len(usize),
+        Kind(&'static str, Option<&'m str>),
+        Key(&'m str),
+    }
+    let want = if let Some(rest) = message.strip_prefix("invalid length ") {
+        Want::Len(rest.split(|c: char| !c.is_ascii_digit()).next()?.parse().ok()?)
+    } else if let Some(rest) = message.strip_prefix("invalid type: ") {
+        let kinds = ["string", "integer", "floating point", "boolean", "sequence", "map"];
+        let kind = kinds.into_iter().find(|k| rest.starts_with(k))?;
+        // serde writes a string as `string "x"` (Debug-quoted): keep the quoted text.
+        let quoted = (kind == "string").then(|| rest["string ".len().min(rest.len())..].split(", expected").next()).flatten();
+        Want::Kind(kind, quoted)
+    } else if let Some(rest) = message.strip_prefix("unknown field `") {
+        Want::Key(rest.split('`').next()?)
+    } else {
+        return None;
+    };
+    fn kind_of(v: &DeValue<'_>) -> &'static str {
+        match v {
+            DeValue::String(_) => "string",
+            DeValue::Integer(_) => "integer",
+            DeValue::Float(_) => "floating point",
+            DeValue::Boolean(_) => "boolean",
+            DeValue::Array(_) => "sequence",
+            DeValue::Table(_) => "map",
+            DeValue::Datetime(_) => "datetime",
+        }
+    }
+    struct Search<'w, 'm> {
+        span: core::ops::Range<usize>,
+        want: &'w Want<'m>,
+        /// The table the error is reported on was found (only then is it refined).
+        on_table: bool,
+        best: Option<(usize, usize, String)>,
+    }
+    impl Search<'_, '_> {
+        fn consider(&mut self, depth: usize, at: usize, path: &str) {
+            if self.best.as_ref().is_none_or(|b| depth > b.0) {
+                self.best = Some((depth, at, path.to_string()));
+            }
+        }
+        fn walk(&mut self, v: &toml::Spanned<DeValue<'_>>, path: &str, depth: usize) {
+            let s = v.span();
+            if s == self.span && matches!(v.get_ref(), DeValue::Table(_)) {
+                self.on_table = true;
+            }
+            let inside = s.start >= self.span.start && s.end <= self.span.end && s != self.span;
+            if inside {
+                match (self.want, v.get_ref()) {
+                    (Want::Len(n), DeValue::Array(a)) if a.len() == *n => self.consider(depth, s.start, path),
+                    (Want::Kind(k, quoted), val) if kind_of(val) == *k => {
+                        let same = match (quoted, val) {
+                            (Some(q), DeValue::String(st)) => format!("{:?}", st.as_ref()) == *q,
+                            _ => true,
+                        };
+                        if same {
+                            self.consider(depth, s.start, path);
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            match v.get_ref() {
+                DeValue::Table(t) => {
+                    for (k, c) in t.iter() {
+                        let p = if path.is_empty() { k.get_ref().to_string() } else { format!("{path}.{}", k.get_ref()) };
+                        let ks = k.span();
+                        if let Want::Key(name) = self.want {
+                            if k.get_ref() == name && ks.start >= self.span.start && ks.end <= self.span.end {
+                                self.consider(depth + 1, ks.start, &p);
+                            }
+                        }
+                        self.walk(c, &p, depth + 1);
+                    }
+                }
+                DeValue::Array(a) => {
+                    for (i, c) in a.iter().enumerate() {
+                        self.walk(c, &format!("{path}[{i}]"), depth + 1);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    let mut search = Search { span: span.clone(), want: &want, on_table: false, best: None };
+    for (k, v) in root.iter() {
+        search.walk(v, k.get_ref(), 1);
+    }
+    if !search.on_table {
+        return None;
+    }
+    search.best.map(|(_, at, path)| (at, path))
 }
 
 /// 1-based line and column (in characters) of byte offset `at`.

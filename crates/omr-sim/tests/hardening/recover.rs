@@ -71,6 +71,12 @@ fn a_cut_log_recovers_every_message_of_its_complete_chunks() {
     let c2 = &chunks[2];
     let (s2, e2) = (c2.chunk_start_offset as usize, (c2.chunk_start_offset + c2.chunk_length) as usize);
     let cuts = [12, s2 + 1, (s2 + e2) / 2, e2 - 1, e2, data_end + 3, whole.len() - 1];
+    for c in &chunks {
+        eprintln!("DBG chunk start {} len {} msgs {}..{}", c.chunk_start_offset, c.chunk_length, c.message_start_time, c.message_end_time);
+    }
+    for (k, m) in per_chunk.iter().enumerate() {
+        eprintln!("DBG chunk {k}: {} messages", m.len());
+    }
     for cut in cuts {
         let part = &whole[..cut];
         // The indexed reader cannot open the cut file (no summary, or a broken one)...
