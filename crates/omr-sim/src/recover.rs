@@ -8,8 +8,12 @@
 //! attachments) is written again with [`mcap::Writer`], which adds the message indexes,
 //! the summary and the footer. A run's log is flushed in whole chunks (at least every
 //! simulated second, [`crate::LogOptions::flush_every`]), so the recovered file holds every
-//! message of every complete chunk: every sample up to the last flush before the cut. The
-//! messages of a chunk cut in the middle are compressed as one block and are lost.
+//! message of every complete chunk: every sample up to the last flush before the cut. Of a
+//! chunk cut in the middle it keeps what its compressed data decodes to before the cut
+//! (often nothing: zstd may need the whole block), so the messages written are always a
+//! prefix, in order, of the uncut log's (tested against the uncut log's index). A chunk's
+//! CRC cannot be checked when it is cut: recover is for a file cut short, not one whose
+//! bytes were altered.
 
 use std::io::{Seek, Write};
 

@@ -342,6 +342,71 @@ mod interrupt {
 mod recover {
     use super::*;
 
+    /// Log times of `/controller/state`, read through the summary's chunk index only (what
+    /// an indexed reader does).
+    fn indexed_states(buf: &[u8]) -> Vec<u64> {
+        let summary = mcap::Summary::read(buf).expect("summary reads").expect("a summary");
+        let mut chunks = summary.chunk_indexes.clone();
+        chunks.sort_by_key(|c| c.chunk_start_offset);
+        let mut out = Vec::new();
+        for c in &chunks {
+            for m in summary.stream_chunk(buf, c).expect("the index points at a chunk") {
+                let m = m.expect("message");
+                if m.channel.topic == "/controller/state" {
+                    out.push(m.log_time);
+                }
+            }
+        }
+        out
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_killed_runs_partial_log_recovers_to_an_indexed_file_with_every_sample() {
+        let root = common::scratch("cli-recover-killed");
+        let out = root.join("out");
+        let long = root.join("long.toml");
+        let src = omr_sim::scenario::builtin_source("paper-fig4").unwrap();
+        assert!(src.contains("\nduration = 100.0\n"));
+        std::fs::write(&long, src.replace("\nduration = 100.0\n", "\nduration = 3600.0\n")).unwrap();
+        let mut child = bin()
+            .arg("run")
+            .arg(&long)
+            .args(["--controller", "pd", "--out"])
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let partial = out.join("paper-fig4").join(format!(".run.mcap.partial-{}", child.id()));
+        // At least 2 simulated seconds on disk, then SIGKILL (no handler runs).
+        let t0 = Instant::now();
+        loop {
+            let seen = std::fs::read(&partial).map(|b| common::read_tolerant(&b).count("/controller/state")).unwrap_or(0);
+            if seen >= 201 {
+                break;
+            }
+            assert!(t0.elapsed() < Duration::from_secs(120), "the run never wrote 2 s");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let cut = std::fs::read(&partial).unwrap();
+        assert!(!matches!(mcap::Summary::read(&cut), Ok(Some(_))), "a killed log has no summary");
+        let linear = common::read_tolerant(&cut);
+        let fixed = root.join("recovered.mcap");
+        let o = omr_sim(&["recover", partial.to_str().unwrap(), fixed.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let states = indexed_states(&std::fs::read(&fixed).unwrap());
+        assert_eq!(states.len(), linear.count("/controller/state"), "every sample the cut file holds");
+        assert!(states.len() >= 201);
+        for (k, t) in states.iter().enumerate() {
+            assert_eq!(*t, k as u64 * 10_000_000, "sample {k}: from t = 0, 10 ms apart, no gap");
+        }
+        // The run's metadata (scenario, controller, seed) survives.
+        assert!(!common::read(&fixed).metadata.is_empty());
+    }
+
     #[test]
     fn recover_writes_an_indexed_log_of_a_cut_one_and_refuses_what_is_not_mcap() {
         let root = common::scratch("cli-recover");
@@ -358,8 +423,15 @@ mod recover {
         let buf = std::fs::read(&fixed).unwrap();
         let summary = mcap::Summary::read(&buf).unwrap().expect("a summary");
         assert!(!summary.chunk_indexes.is_empty());
-        let n = common::read(&fixed).count("/controller/state");
-        assert!(n > 100 && n < 351, "{n} samples of 351");
+        // Every sample the cut file holds (what a linear reader finds in it), from t = 0,
+        // 10 ms apart, now through the index.
+        let linear = common::read_tolerant(&whole[..whole.len() * 2 / 3]);
+        let states = indexed_states(&buf);
+        assert_eq!(states.len(), linear.count("/controller/state"));
+        assert!(states.len() > 100 && states.len() < 351, "{} samples of 351", states.len());
+        for (k, t) in states.iter().enumerate() {
+            assert_eq!(*t, k as u64 * 10_000_000, "sample {k}");
+        }
 
         let junk = root.join("junk.bin");
         std::fs::write(&junk, b"not an mcap file").unwrap();

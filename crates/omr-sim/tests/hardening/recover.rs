@@ -1,4 +1,4 @@
-//! A log cut short by a kill was readable only by a linear reader (the summary and the index are written at the end); `omr_sim::recover` rewrites its readable prefix as a complete, indexed file. Checked against the uncut log's own chunk index: the recovered file holds exactly the messages of every chunk that ends before the cut.
+//! A log cut short by a kill was readable only by a linear reader (the summary and the index are written at the end); `omr_sim::recover` rewrites its readable prefix as a complete, indexed file. Checked against the uncut log's own chunk index: the recovered file holds every message of every chunk that ends before the cut, and what it holds is exactly a prefix of the uncut log's messages.
 
 use crate::common;
 
@@ -71,12 +71,6 @@ fn a_cut_log_recovers_every_message_of_its_complete_chunks() {
     let c2 = &chunks[2];
     let (s2, e2) = (c2.chunk_start_offset as usize, (c2.chunk_start_offset + c2.chunk_length) as usize);
     let cuts = [12, s2 + 1, (s2 + e2) / 2, e2 - 1, e2, data_end + 3, whole.len() - 1];
-    for c in &chunks {
-        eprintln!("DBG chunk start {} len {} msgs {}..{}", c.chunk_start_offset, c.chunk_length, c.message_start_time, c.message_end_time);
-    }
-    for (k, m) in per_chunk.iter().enumerate() {
-        eprintln!("DBG chunk {k}: {} messages", m.len());
-    }
     for cut in cuts {
         let part = &whole[..cut];
         // The indexed reader cannot open the cut file (no summary, or a broken one)...
@@ -92,12 +86,27 @@ fn a_cut_log_recovers_every_message_of_its_complete_chunks() {
             .filter(|(c, _)| (c.chunk_start_offset + c.chunk_length) as usize <= cut)
             .flat_map(|(_, m)| m.clone())
             .collect();
+        // What a cut chunk yields on top (its compressed data decoded as far as it goes)
+        // must be the uncut file's next messages, nothing else: the recovered messages are
+        // a prefix of the uncut file's.
         let got = indexed(&fixed);
-        assert_eq!(got.len(), expect.len(), "cut at {cut} of {}", whole.len());
-        assert_eq!(got, expect, "cut at {cut}");
-        assert_eq!(done.messages as usize, expect.len());
+        assert!(got.len() >= expect.len(), "cut at {cut} of {}: {} < {}", whole.len(), got.len(), expect.len());
+        assert_eq!(got[..], all[..got.len()], "cut at {cut}: not a prefix of the uncut log");
+        let next_chunk_end = chunks
+            .iter()
+            .map(|c| (c.chunk_start_offset + c.chunk_length) as usize)
+            .find(|&e| e > cut)
+            .unwrap_or(usize::MAX);
+        let upto_next: usize = chunks
+            .iter()
+            .zip(&per_chunk)
+            .filter(|(c, _)| (c.chunk_start_offset + c.chunk_length) as usize <= next_chunk_end)
+            .map(|(_, m)| m.len())
+            .sum();
+        assert!(got.len() <= upto_next, "cut at {cut}: more than the chunk being cut holds");
+        assert_eq!(done.messages as usize, got.len());
         // The strict reader (both magics, summary) reads it too.
-        assert_eq!(mcap::MessageStream::new(&fixed).unwrap().count(), expect.len());
+        assert_eq!(mcap::MessageStream::new(&fixed).unwrap().count(), got.len());
         assert_eq!(done.truncated, cut < summary_start, "cut at {cut}");
         // Every /controller/state sample from t = 0 to the last complete chunk, 10 ms apart.
         let states: Vec<u64> = got.iter().filter(|k| k.0 == "/controller/state").map(|k| k.1).collect();
