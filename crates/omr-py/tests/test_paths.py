@@ -120,9 +120,10 @@ def test_a_cut_log_recovered_opens_with_the_indexed_reader(tmp_path):
         cut.write_bytes(data[: int(len(data) * frac)])
         # The indexed reader finds nothing (or fails) on the cut file.
         try:
-            assert states(cut) == []
+            before = states(cut)
         except Exception:
-            pass
+            before = []
+        assert before == []
         fixed = tmp_path / f"fixed-{frac}.mcap"
         subprocess.run([exe, "recover", str(cut), str(fixed)], check=True, capture_output=True)
         got = states(fixed)

@@ -319,7 +319,8 @@ pub fn fault_case(name: &str) -> Result<FaultCase, ScenarioError> {
     let mut sc = Scenario::builtin(BASE)?;
     let t0 = FAULT_AT;
     sc.duration = t0 + 30.0;
-    sc.name = format!("{BASE}/{name}");
+    // `circle-sensor-nan`: a scenario name is a plain file-name component (no `/`).
+    sc.name = format!("{BASE}-{name}");
     let event = |at: f64, action: Action| Event { at, action };
     // Every 10 ms for 2 s.
     let burst = |kind: TimingFaultKind| -> Vec<TimingFault> {
