@@ -187,6 +187,25 @@ mod arrays {
         }
     }
 
+    /// Inside a tagged table (`kind = { type = ... }`, also written as a `[table]` over
+    /// several lines) serde reports the whole table; the error names the value inside it.
+    #[test]
+    fn errors_inside_a_tagged_table_name_the_value_and_its_line() {
+        let inline = scenario("", "\n[[disturbances]]\nkind = { type = \"step\", wrench = [1.0, 2.0], bogus = 1 }\n");
+        let line = line_of(&inline, "kind =");
+        refused(&inline, "disturbances[0].kind.wrench", line);
+        let multi = scenario(
+            "",
+            "\n[[disturbances]]\n[disturbances.kind]\ntype = \"step\"\nwrench = [1.0, 2.0, 3.0]\nbogus = 1\n",
+        );
+        let e = Scenario::from_toml(&multi).expect_err("unknown key accepted");
+        assert!(e.to_string().contains("bogus"), "{e}");
+        assert_eq!(e.line(), Some(line_of(&multi, "bogus")), "{e}");
+        let typed = multi.replace("bogus = 1\n", "").replace("wrench = [1.0, 2.0, 3.0]", "wrench = [1.0, \"two\", 3.0]");
+        let e = refused(&typed, "disturbances[0].kind.wrench", line_of(&typed, "wrench ="));
+        assert!(e.to_string().contains("\"two\""), "{e}");
+    }
+
     #[test]
     fn the_issue_example_names_controller_kd() {
         let text = scenario("", "\n[controller]\nkd = [200, 200, 100, 1, \"junk\"]\n");
