@@ -644,12 +644,17 @@ fn refine(root: &toml::de::DeTable<'_>, span: &core::ops::Range<usize>, message:
                 self.best = Some((depth, at, path.to_string()));
             }
         }
-        fn walk(&mut self, v: &toml::Spanned<DeValue<'_>>, path: &str, depth: usize) {
+        /// `within`: below the table the error is reported on. A table opened by a
+        /// `[header]` spans only its header, so its body is searched by structure, not
+        /// by span.
+        fn walk(&mut self, v: &toml::Spanned<DeValue<'_>>, path: &str, depth: usize, within: bool) {
             let s = v.span();
-            if s == self.span && matches!(v.get_ref(), DeValue::Table(_)) {
+            let reported = s == self.span && matches!(v.get_ref(), DeValue::Table(_));
+            if reported {
                 self.on_table = true;
             }
-            let inside = s.start >= self.span.start && s.end <= self.span.end && s != self.span;
+            let inside = (within || s.start >= self.span.start && s.end <= self.span.end) && !reported;
+            let within = within || reported;
             if inside {
                 match (self.want, v.get_ref()) {
                     (Want::Len(n), DeValue::Array(a)) if a.len() == *n => self.consider(depth, s.start, path),
@@ -671,16 +676,17 @@ fn refine(root: &toml::de::DeTable<'_>, span: &core::ops::Range<usize>, message:
                         let p = if path.is_empty() { k.get_ref().to_string() } else { format!("{path}.{}", k.get_ref()) };
                         let ks = k.span();
                         if let Want::Key(name) = self.want {
-                            if k.get_ref() == name && ks.start >= self.span.start && ks.end <= self.span.end {
+                            let key_inside = within || ks.start >= self.span.start && ks.end <= self.span.end;
+                            if k.get_ref() == name && key_inside {
                                 self.consider(depth + 1, ks.start, &p);
                             }
                         }
-                        self.walk(c, &p, depth + 1);
+                        self.walk(c, &p, depth + 1, within);
                     }
                 }
                 DeValue::Array(a) => {
                     for (i, c) in a.iter().enumerate() {
-                        self.walk(c, &format!("{path}[{i}]"), depth + 1);
+                        self.walk(c, &format!("{path}[{i}]"), depth + 1, within);
                     }
                 }
                 _ => {}
@@ -689,7 +695,7 @@ fn refine(root: &toml::de::DeTable<'_>, span: &core::ops::Range<usize>, message:
     }
     let mut search = Search { span: span.clone(), want: &want, on_table: false, best: None };
     for (k, v) in root.iter() {
-        search.walk(v, k.get_ref(), 1);
+        search.walk(v, k.get_ref(), 1, false);
     }
     if !search.on_table {
         return None;

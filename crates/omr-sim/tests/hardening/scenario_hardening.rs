@@ -191,9 +191,14 @@ mod arrays {
     /// several lines) serde reports the whole table; the error names the value inside it.
     #[test]
     fn errors_inside_a_tagged_table_name_the_value_and_its_line() {
-        let inline = scenario("", "\n[[disturbances]]\nkind = { type = \"step\", wrench = [1.0, 2.0], bogus = 1 }\n");
+        let inline = scenario("", "\n[[disturbances]]\nkind = { type = \"step\", wrench = [1.0, 2.0] }\n");
         let line = line_of(&inline, "kind =");
-        refused(&inline, "disturbances[0].kind.wrench", line);
+        let e = refused(&inline, "disturbances[0].kind.wrench", line);
+        assert!(e.to_string().contains(&format!("column {}", inline.lines().nth(line - 1).unwrap().find('[').unwrap() + 1)), "{e}");
+        // An unknown key is pointed at (its column), naming itself.
+        let bogus = inline.replace("wrench = [1.0, 2.0] }", "wrench = [1.0, 2.0, 3.0], bogus = 1 }");
+        let e = refused(&bogus, "`bogus`", line);
+        assert!(e.to_string().contains(&format!("column {}", bogus.lines().nth(line - 1).unwrap().find("bogus").unwrap() + 1)), "{e}");
         let multi = scenario(
             "",
             "\n[[disturbances]]\n[disturbances.kind]\ntype = \"step\"\nwrench = [1.0, 2.0, 3.0]\nbogus = 1\n",
