@@ -159,6 +159,8 @@ mod arrays {
         let base = omr_sim::scenario::builtin_source("paper-fig4").unwrap();
         for (from, to, field) in [
             ("dt = 0.001", "dt = 1e-300", "`dt`"),
+            // 100 s / 5e-8 s = 2e9 steps, twice the bound.
+            ("dt = 0.001", "dt = 5e-8", "`dt`"),
         ] {
             let src = base.replace(from, to);
             let file = root.join("b.toml");

@@ -243,6 +243,6 @@ mod bounds {
         // A week at 1 ms (6.05e8 steps) stays accepted.
         let text = scenario("", "").replace("duration = 1.0", "duration = 604800.0");
         assert!(Scenario::from_toml(&text).is_ok());
-        assert!(604800.0 / 1e-3 < MAX_STEPS);
+        const { assert!(604800.0 / 1e-3 < MAX_STEPS) };
     }
 }
