@@ -319,22 +319,57 @@ pub struct Scenario {
 /// Longest accepted scenario, s (a week of simulated time).
 pub const MAX_DURATION: f64 = 7.0 * 86400.0;
 
+/// Most physics steps a scenario may ask for (`duration / dt`): a week at the default
+/// 1 ms step (6.05e8) fits; `dt = 1e-300`, which would never finish, is refused up front.
+pub const MAX_STEPS: f64 = 1e9;
+
+/// Longest accepted scenario `name`, characters.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Checks a scenario `name`: it becomes a directory name (`omr-sim run` writes into
+/// `OUT/<name>/`), so it must be a plain file-name component: 1 to [`MAX_NAME_LEN`]
+/// characters from `A-Z a-z 0-9 . _ -`, not starting with `.` (so neither `.`, `..` nor a
+/// hidden name). Returns why not, for the error message.
+pub fn check_name(name: &str) -> Result<(), String> {
+    const RULE: &str = "must be 1 to 64 characters from A-Z a-z 0-9 . _ - (a plain file name), not starting with `.`";
+    if name.is_empty() {
+        return Err(format!("empty; {RULE}"));
+    }
+    if name.chars().count() > MAX_NAME_LEN {
+        return Err(format!("{} characters long; {RULE}", name.chars().count()));
+    }
+    if let Some(c) = name.chars().find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))) {
+        return Err(format!("{:?} contains {:?}; {RULE}", name, c));
+    }
+    if name.starts_with('.') {
+        return Err(format!("{name:?} starts with `.`; {RULE}"));
+    }
+    Ok(())
+}
+
 impl Scenario {
     /// Parses and validates a scenario file. Errors carry the line and column.
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
         let sc: Self = toml::from_str(text).map_err(|e| {
+            let message = e.message().trim_end();
             let (line, column, field) = match e.span() {
                 Some(span) => {
-                    let (l, c) = line_col(text, span.start);
-                    let field = toml::de::DeTable::parse(text)
-                        .map(|root| path_at(root.get_ref(), span.start))
-                        .unwrap_or_default();
+                    let root = toml::de::DeTable::parse(text).ok();
+                    let field = root.as_ref().map(|root| path_at(root.get_ref(), span.start)).unwrap_or_default();
+                    // Inside a tagged table (`kind = { type = ... }`) serde reports the
+                    // whole table: point at the value inside it that the message is about.
+                    let (at, field) = root
+                        .as_ref()
+                        .and_then(|root| refine(root.get_ref(), &span, message))
+                        .unwrap_or((span.start, field));
+                    let (l, c) = line_col(text, at);
                     (Some(l), Some(c), field)
                 }
                 None => (None, None, String::new()),
             };
-            ScenarioError::Parse { line, column, field, message: e.message().trim_end().to_string() }
+            ScenarioError::Parse { line, column, field, message: message.to_string() }
         })?;
+        check_lengths(text, &sc)?;
         sc.validate().map_err(|e| locate(e, text))?;
         Ok(sc)
     }
@@ -407,6 +442,7 @@ impl Scenario {
     /// Checks every value; the error names the field (without a line: see [`Scenario::from_toml`]).
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let bad = |f: &str, r: &str| Err(ScenarioError::invalid(f, r));
+        check_name(&self.name).map_err(|r| ScenarioError::invalid("name", r))?;
         if !(self.duration.is_finite() && self.duration > 0.0) {
             return bad("duration", "must be positive and finite");
         }
@@ -418,6 +454,16 @@ impl Scenario {
         }
         if self.duration < self.dt {
             return bad("duration", "shorter than one step");
+        }
+        if self.duration / self.dt > MAX_STEPS {
+            return Err(ScenarioError::invalid(
+                "dt",
+                format!(
+                    "duration / dt = {:e} physics steps, at most {MAX_STEPS:e}: make `dt` at least duration / {MAX_STEPS:e} = {:e} s or `duration` shorter",
+                    self.duration / self.dt,
+                    self.duration / MAX_STEPS
+                ),
+            ));
         }
         if let Some(rate) = self.control_rate {
             if !(rate.is_finite() && rate > 0.0) {
@@ -499,6 +545,162 @@ impl ControllerSettings {
         crate::controllers::configure(omr_core::Config::improved(), self)?;
         Ok(())
     }
+}
+
+/// Refuses an array of the file longer or shorter than the fixed-length array it was read
+/// into (serde fills `[f64; 3]` from the first three values and ignores the rest). The
+/// scenario as read is serialized again and every array of the file compared with the
+/// array at the same path: one rule for every fixed-length field (gains, offsets, bounds,
+/// wheel positions, regions), present or future.
+fn check_lengths(text: &str, sc: &Scenario) -> Result<(), ScenarioError> {
+    use toml::de::DeValue;
+    fn walk(input: &DeValue<'_>, start: usize, read: &toml::Value, path: &str, text: &str) -> Result<(), ScenarioError> {
+        match (input, read) {
+            (DeValue::Table(t), toml::Value::Table(r)) => {
+                for (k, v) in t.iter() {
+                    let key: &str = k.get_ref();
+                    if let Some(rv) = r.get(key) {
+                        let p = if path.is_empty() { key.to_string() } else { format!("{path}.{key}") };
+                        walk(v.get_ref(), v.span().start, rv, &p, text)?;
+                    }
+                }
+            }
+            (DeValue::Array(a), toml::Value::Array(r)) => {
+                if a.len() != r.len() {
+                    // At the first value too many, or at the array when too short.
+                    let at = a.get(r.len()).map_or(start, |v| v.span().start);
+                    let (line, column) = line_col(text, at);
+                    return Err(ScenarioError::Invalid {
+                        field: path.to_string(),
+                        reason: format!("{} values given, expected exactly {}", a.len(), r.len()),
+                        line: Some(line),
+                        column: Some(column),
+                    });
+                }
+                for (i, (v, rv)) in a.iter().zip(r).enumerate() {
+                    walk(v.get_ref(), v.span().start, rv, &format!("{path}[{i}]"), text)?;
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+    let (Ok(root), Ok(read)) = (toml::de::DeTable::parse(text), toml::Value::try_from(sc)) else {
+        // Not reachable for a file toml just parsed into a scenario that serializes.
+        return Ok(());
+    };
+    let root = DeValue::Table(root.into_inner());
+    walk(&root, 0, &read, "", text)
+}
+
+/// A parse error that serde reports on a whole table (the fields of an internally tagged
+/// enum such as `kind = { type = "step", wrench = [...] }` are buffered, and lose their
+/// place): the value inside `span` that `message` is about, as (offset, path), when the
+/// message identifies it: an array of the wrong length (`invalid length N`), a value of
+/// the wrong type (`invalid type: string "x"`, `sequence`, ...), an unknown key. The
+/// deepest such value, the first in the file among equals; `None` when the error is not
+/// on a table or nothing in it matches.
+fn refine(root: &toml::de::DeTable<'_>, span: &core::ops::Range<usize>, message: &str) -> Option<(usize, String)> {
+    use toml::de::DeValue;
+    enum Want<'m> {
+        Len(usize),
+        Kind(&'static str, Option<&'m str>),
+        Key(&'m str),
+    }
+    let want = if let Some(rest) = message.strip_prefix("invalid length ") {
+        Want::Len(rest.split(|c: char| !c.is_ascii_digit()).next()?.parse().ok()?)
+    } else if let Some(rest) = message.strip_prefix("invalid type: ") {
+        let kinds = ["string", "integer", "floating point", "boolean", "sequence", "map"];
+        let kind = kinds.into_iter().find(|k| rest.starts_with(k))?;
+        // serde writes a string as `string "x"` (Debug-quoted): keep the quoted text.
+        let quoted = (kind == "string").then(|| rest["string ".len().min(rest.len())..].split(", expected").next()).flatten();
+        Want::Kind(kind, quoted)
+    } else if let Some(rest) = message.strip_prefix("unknown field `") {
+        Want::Key(rest.split('`').next()?)
+    } else {
+        return None;
+    };
+    fn kind_of(v: &DeValue<'_>) -> &'static str {
+        match v {
+            DeValue::String(_) => "string",
+            DeValue::Integer(_) => "integer",
+            DeValue::Float(_) => "floating point",
+            DeValue::Boolean(_) => "boolean",
+            DeValue::Array(_) => "sequence",
+            DeValue::Table(_) => "map",
+            DeValue::Datetime(_) => "datetime",
+        }
+    }
+    struct Search<'w, 'm> {
+        span: core::ops::Range<usize>,
+        want: &'w Want<'m>,
+        /// The table the error is reported on was found (only then is it refined).
+        on_table: bool,
+        best: Option<(usize, usize, String)>,
+    }
+    impl Search<'_, '_> {
+        fn consider(&mut self, depth: usize, at: usize, path: &str) {
+            if self.best.as_ref().is_none_or(|b| depth > b.0) {
+                self.best = Some((depth, at, path.to_string()));
+            }
+        }
+        /// `within`: below the table the error is reported on. A table opened by a
+        /// `[header]` spans only its header, so its body is searched by structure, not
+        /// by span.
+        fn walk(&mut self, v: &toml::Spanned<DeValue<'_>>, path: &str, depth: usize, within: bool) {
+            let s = v.span();
+            let reported = s == self.span && matches!(v.get_ref(), DeValue::Table(_));
+            if reported {
+                self.on_table = true;
+            }
+            let inside = (within || s.start >= self.span.start && s.end <= self.span.end) && !reported;
+            let within = within || reported;
+            if inside {
+                match (self.want, v.get_ref()) {
+                    (Want::Len(n), DeValue::Array(a)) if a.len() == *n => self.consider(depth, s.start, path),
+                    (Want::Kind(k, quoted), val) if kind_of(val) == *k => {
+                        let same = match (quoted, val) {
+                            (Some(q), DeValue::String(st)) => format!("{:?}", st.as_ref()) == *q,
+                            _ => true,
+                        };
+                        if same {
+                            self.consider(depth, s.start, path);
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            match v.get_ref() {
+                DeValue::Table(t) => {
+                    for (k, c) in t.iter() {
+                        let p = if path.is_empty() { k.get_ref().to_string() } else { format!("{path}.{}", k.get_ref()) };
+                        let ks = k.span();
+                        if let Want::Key(name) = self.want {
+                            let key_inside = within || ks.start >= self.span.start && ks.end <= self.span.end;
+                            if k.get_ref() == name && key_inside {
+                                self.consider(depth + 1, ks.start, &p);
+                            }
+                        }
+                        self.walk(c, &p, depth + 1, within);
+                    }
+                }
+                DeValue::Array(a) => {
+                    for (i, c) in a.iter().enumerate() {
+                        self.walk(c, &format!("{path}[{i}]"), depth + 1, within);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    let mut search = Search { span: span.clone(), want: &want, on_table: false, best: None };
+    for (k, v) in root.iter() {
+        search.walk(v, k.get_ref(), 1, false);
+    }
+    if !search.on_table {
+        return None;
+    }
+    search.best.map(|(_, at, path)| (at, path))
 }
 
 /// 1-based line and column (in characters) of byte offset `at`.

@@ -7,6 +7,8 @@ mod common;
 mod bad_input;
 #[cfg(feature = "cli")]
 mod cli;
+#[cfg(feature = "cli")]
+mod cli_hardening;
 mod closed_loop;
 mod coasting;
 mod controllers;
@@ -26,14 +28,18 @@ mod metrics;
 mod monte_carlo;
 mod motor;
 mod normal_loads;
+mod output_files;
 #[cfg(feature = "cli")]
 mod plots;
 mod presets;
+mod quiet_panic;
+mod recover;
 mod regression_wheel_fault_windup;
 #[cfg(feature = "cli")]
 mod report;
 mod run_determinism;
 mod scenario_errors;
+mod scenario_hardening;
 mod scenarios;
 mod sensors;
 mod slip;
