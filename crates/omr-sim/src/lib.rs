@@ -10,10 +10,10 @@ mod error;
 pub mod logging;
 pub mod model;
 pub mod output;
-mod quiet_panic;
 mod plant;
 #[cfg(feature = "cli")]
 pub mod plots;
+mod quiet_panic;
 pub mod recover;
 pub mod reference;
 #[cfg(feature = "cli")]

@@ -158,11 +158,7 @@ struct StopOnInterrupt;
 
 impl Observer for StopOnInterrupt {
     fn step(&mut self, _sim: &Simulation<'_>) -> Result<(), RunError> {
-        if INTERRUPTED.load(Ordering::Relaxed) {
-            Err(RunError::output("(interrupted)", "Ctrl-C"))
-        } else {
-            Ok(())
-        }
+        if INTERRUPTED.load(Ordering::Relaxed) { Err(RunError::output("(interrupted)", "Ctrl-C")) } else { Ok(()) }
     }
 }
 
@@ -454,8 +450,7 @@ fn cmd_report(opts: ReportOptions) -> Result<(), Failure> {
 }
 
 fn cmd_recover(input: &Path, out: &Path) -> Result<(), Failure> {
-    let bytes =
-        std::fs::read(input).map_err(|e| usage(format!("`IN`: cannot read `{}`: {e}", input.display())))?;
+    let bytes = std::fs::read(input).map_err(|e| usage(format!("`IN`: cannot read `{}`: {e}", input.display())))?;
     let file = AtomicFile::create(out, "OUT").map_err(out_failure)?;
     let sink = BufWriter::new(file.try_clone().map_err(out_failure)?);
     let done = omr_sim::recover::recover(&bytes, sink).map_err(|e| match e {

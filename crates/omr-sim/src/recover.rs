@@ -87,9 +87,7 @@ pub fn recover<W: Write + Seek>(input: &[u8], out: W) -> Result<Recovered, Recov
                 writer.add_schema_with_id(header.id, &header.name, &header.encoding, &data).map_err(w)?;
             }
             Record::Channel(c) => {
-                writer
-                    .add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata)
-                    .map_err(w)?;
+                writer.add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata).map_err(w)?;
                 channels.insert(c.id);
                 done.channels = channels.len();
             }

@@ -554,7 +554,13 @@ impl ControllerSettings {
 /// wheel positions, regions), present or future.
 fn check_lengths(text: &str, sc: &Scenario) -> Result<(), ScenarioError> {
     use toml::de::DeValue;
-    fn walk(input: &DeValue<'_>, start: usize, read: &toml::Value, path: &str, text: &str) -> Result<(), ScenarioError> {
+    fn walk(
+        input: &DeValue<'_>,
+        start: usize,
+        read: &toml::Value,
+        path: &str,
+        text: &str,
+    ) -> Result<(), ScenarioError> {
         match (input, read) {
             (DeValue::Table(t), toml::Value::Table(r)) => {
                 for (k, v) in t.iter() {
@@ -613,7 +619,8 @@ fn refine(root: &toml::de::DeTable<'_>, span: &core::ops::Range<usize>, message:
         let kinds = ["string", "integer", "floating point", "boolean", "sequence", "map"];
         let kind = kinds.into_iter().find(|k| rest.starts_with(k))?;
         // serde writes a string as `string "x"` (Debug-quoted): keep the quoted text.
-        let quoted = (kind == "string").then(|| rest["string ".len().min(rest.len())..].split(", expected").next()).flatten();
+        let quoted =
+            (kind == "string").then(|| rest["string ".len().min(rest.len())..].split(", expected").next()).flatten();
         Want::Kind(kind, quoted)
     } else if let Some(rest) = message.strip_prefix("unknown field `") {
         Want::Key(rest.split('`').next()?)
@@ -673,7 +680,8 @@ fn refine(root: &toml::de::DeTable<'_>, span: &core::ops::Range<usize>, message:
             match v.get_ref() {
                 DeValue::Table(t) => {
                     for (k, c) in t.iter() {
-                        let p = if path.is_empty() { k.get_ref().to_string() } else { format!("{path}.{}", k.get_ref()) };
+                        let p =
+                            if path.is_empty() { k.get_ref().to_string() } else { format!("{path}.{}", k.get_ref()) };
                         let ks = k.span();
                         if let Want::Key(name) = self.want {
                             let key_inside = within || ks.start >= self.span.start && ks.end <= self.span.end;

@@ -250,8 +250,12 @@ mod outputs {
         let fifo = dir.join("run.mcap");
         assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
         let t0 = Instant::now();
-        let mut child =
-            bin().args(["run", "circle", "--duration", "0.05", "--out"]).arg(&out).stderr(Stdio::piped()).spawn().unwrap();
+        let mut child = bin()
+            .args(["run", "circle", "--duration", "0.05", "--out"])
+            .arg(&out)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
         // Opening the FIFO for writing would block forever: the run must end on its own.
         let status = loop {
             if let Some(s) = child.try_wait().unwrap() {
@@ -384,7 +388,8 @@ mod recover {
         // At least 2 simulated seconds on disk, then SIGKILL (no handler runs).
         let t0 = Instant::now();
         loop {
-            let seen = std::fs::read(&partial).map(|b| common::read_tolerant(&b).count("/controller/state")).unwrap_or(0);
+            let seen =
+                std::fs::read(&partial).map(|b| common::read_tolerant(&b).count("/controller/state")).unwrap_or(0);
             if seen >= 201 {
                 break;
             }

@@ -82,9 +82,7 @@ fn a_fifo_a_socket_and_a_directory_are_refused_without_blocking() {
     let link_to_fifo = dir.join("to-fifo");
     symlink(&fifo, &link_to_fifo).unwrap();
     let t0 = Instant::now();
-    for (p, kind) in
-        [(&fifo, "a FIFO"), (&sock_path, "a socket"), (&sub, "a directory"), (&link_to_fifo, "a FIFO")]
-    {
+    for (p, kind) in [(&fifo, "a FIFO"), (&sock_path, "a socket"), (&sub, "a directory"), (&link_to_fifo, "a FIFO")] {
         let e = output::write(p, "log", b"data").unwrap_err();
         let msg = e.to_string();
         assert!(matches!(e, OutputError::NotRegular { .. }), "{msg}");

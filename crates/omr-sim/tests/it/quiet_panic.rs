@@ -16,7 +16,11 @@ fn child(test: &str) -> (bool, String, String) {
         .env("RUST_BACKTRACE", "full")
         .output()
         .unwrap();
-    (o.status.success(), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
 }
 
 /// Corrupted snapshots until `want` of them are refused because the trial step panicked.
@@ -113,6 +117,10 @@ fn a_panic_of_another_thread_during_a_guarded_call_still_reaches_the_hook() {
     let (ok, out, err) = child("quiet_panic::child_threads");
     assert!(ok, "{out}\n{err}");
     assert!(out.contains("CAUGHT 20"), "{out}");
-    assert_eq!(err.matches("OWN HOOK").count(), 51, "each of the 51 panics outside the plant, none of the caught ones:\n{err}");
+    assert_eq!(
+        err.matches("OWN HOOK").count(),
+        51,
+        "each of the 51 panics outside the plant, none of the caught ones:\n{err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
 }

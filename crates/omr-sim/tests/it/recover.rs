@@ -54,10 +54,8 @@ fn a_cut_log_recovers_every_message_of_its_complete_chunks() {
     chunks.sort_by_key(|c| c.chunk_start_offset);
     assert!(chunks.len() >= 5, "{} chunks: one per simulated second", chunks.len());
     // The messages of each chunk of the uncut file, from its index.
-    let per_chunk: Vec<Vec<Key>> = chunks
-        .iter()
-        .map(|c| summary.stream_chunk(&whole, c).unwrap().map(|m| key(&m.unwrap())).collect())
-        .collect();
+    let per_chunk: Vec<Vec<Key>> =
+        chunks.iter().map(|c| summary.stream_chunk(&whole, c).unwrap().map(|m| key(&m.unwrap())).collect()).collect();
     let all: Vec<Key> = per_chunk.concat();
     assert_eq!(indexed(&whole), all);
     let data_end = chunks.last().map(|c| c.chunk_start_offset + c.chunk_length).unwrap() as usize;

@@ -106,11 +106,7 @@ mod arrays {
         v.push((scenario("sensors = { velocity_noise = @ }\n", ""), "sensors.velocity_noise", 3));
         v.push((scenario("payload = { mass = 5.0, inertia = 0.1, offset = @ }\n", ""), "payload.offset", 2));
         let dist = |kind: &str| scenario("", &format!("\n[[disturbances]]\nkind = {kind}\n"));
-        v.push((
-            dist("{ type = \"random-bounded\", bound = @, hold = 0.05 }"),
-            "disturbances[0].kind.bound",
-            3,
-        ));
+        v.push((dist("{ type = \"random-bounded\", bound = @, hold = 0.05 }"), "disturbances[0].kind.bound", 3));
         v.push((dist("{ type = \"step\", wrench = @ }"), "disturbances[0].kind.wrench", 3));
         v.push((dist("{ type = \"sine\", amplitude = @, frequency = 1.0 }"), "disturbances[0].kind.amplitude", 3));
         v.push((
@@ -194,11 +190,18 @@ mod arrays {
         let inline = scenario("", "\n[[disturbances]]\nkind = { type = \"step\", wrench = [1.0, 2.0] }\n");
         let line = line_of(&inline, "kind =");
         let e = refused(&inline, "disturbances[0].kind.wrench", line);
-        assert!(e.to_string().contains(&format!("column {}", inline.lines().nth(line - 1).unwrap().find('[').unwrap() + 1)), "{e}");
+        assert!(
+            e.to_string().contains(&format!("column {}", inline.lines().nth(line - 1).unwrap().find('[').unwrap() + 1)),
+            "{e}"
+        );
         // An unknown key is pointed at (its column), naming itself.
         let bogus = inline.replace("wrench = [1.0, 2.0] }", "wrench = [1.0, 2.0, 3.0], bogus = 1 }");
         let e = refused(&bogus, "`bogus`", line);
-        assert!(e.to_string().contains(&format!("column {}", bogus.lines().nth(line - 1).unwrap().find("bogus").unwrap() + 1)), "{e}");
+        assert!(
+            e.to_string()
+                .contains(&format!("column {}", bogus.lines().nth(line - 1).unwrap().find("bogus").unwrap() + 1)),
+            "{e}"
+        );
         let multi = scenario(
             "",
             "\n[[disturbances]]\n[disturbances.kind]\ntype = \"step\"\nwrench = [1.0, 2.0, 3.0]\nbogus = 1\n",
@@ -206,7 +209,8 @@ mod arrays {
         let e = Scenario::from_toml(&multi).expect_err("unknown key accepted");
         assert!(e.to_string().contains("bogus"), "{e}");
         assert_eq!(e.line(), Some(line_of(&multi, "bogus")), "{e}");
-        let typed = multi.replace("bogus = 1\n", "").replace("wrench = [1.0, 2.0, 3.0]", "wrench = [1.0, \"two\", 3.0]");
+        let typed =
+            multi.replace("bogus = 1\n", "").replace("wrench = [1.0, 2.0, 3.0]", "wrench = [1.0, \"two\", 3.0]");
         let e = refused(&typed, "disturbances[0].kind.wrench", line_of(&typed, "wrench ="));
         assert!(e.to_string().contains("\"two\""), "{e}");
     }
