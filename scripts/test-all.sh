@@ -52,7 +52,8 @@ run python3 -m venv "$venv"
 run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check ./crates/omr-py numpy pytest mypy matplotlib mcap
 (
     cd crates/omr-py
-    run ../../"$venv"/bin/python -m pytest -q -p no:cacheprovider tests
+    # test_paths.py runs `omr-sim recover`: the binary the cargo tests above just built.
+    run env OMR_SIM_BIN="$PWD/../../target/debug/omr-sim" ../../"$venv"/bin/python -m pytest -q -p no:cacheprovider tests
     run ../../"$venv"/bin/python -m mypy.stubtest omr._omr
 )
 

@@ -91,11 +91,12 @@ def omr_sim_binary():
     env = os.environ.get("OMR_SIM_BIN")
     if env:
         return env
+    # The newest build of the workspace's binary (a stale release build must not win over
+    # the debug one the test suite just built), else one on PATH.
     root = Path(__file__).resolve().parents[3]
-    for sub in ["release", "debug"]:
-        p = root / "target" / sub / "omr-sim"
-        if p.is_file():
-            return str(p)
+    built = [p for p in (root / "target" / sub / "omr-sim" for sub in ["release", "debug"]) if p.is_file()]
+    if built:
+        return str(max(built, key=lambda p: p.stat().st_mtime))
     return shutil.which("omr-sim")
 
 
