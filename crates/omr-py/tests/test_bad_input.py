@@ -2,6 +2,8 @@
 leaves the controller's (or simulator's) state bit-identical."""
 
 import math
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -242,12 +244,39 @@ def test_bad_scenario_names_the_field():
                      'reference = { type = "circle", radius = 1.0, period = 10.0 }\n')
 
 
-def test_simulate_refuses_a_controller_in_use_and_keeps_it():
+def test_simulate_refuses_a_bad_scenario_and_keeps_the_controller():
     c = omr.Controller(neurons=25)
     before = c.to_bytes()
     with pytest.raises(ValueError):
         omr.simulate("no-such-scenario", controller=c)
     assert c.to_bytes() == before
+
+
+def test_simulate_refuses_a_controller_in_use_and_keeps_it():
+    """A second simulate of a controller that a first one (another thread) is running is
+    refused with BusyError, and the first run ends as an undisturbed run does, bit for bit."""
+    c = omr.Controller(neurons=25)
+    result = {}
+    t = threading.Thread(target=lambda: result.setdefault(
+        "run", omr.simulate("paper-fig4", controller=c, duration=60.0, sample_rate=0.0)))
+    t.start()
+    try:
+        deadline = time.monotonic() + 20
+        while True:
+            try:
+                c.elapsed
+            except omr.BusyError:
+                break
+            assert time.monotonic() < deadline, "simulate never held the controller"
+            time.sleep(0.001)
+        with pytest.raises(omr.BusyError, match="^omr.Controller is in use by another call"):
+            omr.simulate("paper-fig4", controller=c, duration=0.01)
+        assert t.is_alive(), "the first run ended before the refusal was tried: make it longer"
+    finally:
+        t.join()
+    quiet = omr.Controller(neurons=25)
+    omr.simulate("paper-fig4", controller=quiet, duration=60.0, sample_rate=0.0)
+    assert c.to_bytes() == quiet.to_bytes()
 
 
 @pytest.mark.parametrize("kwargs,name", [
