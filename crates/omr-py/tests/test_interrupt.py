@@ -30,6 +30,9 @@ def interrupted_after(delay, work):
         sent["t"] = time.monotonic()
         os.kill(os.getpid(), signal.SIGINT)
 
+    # Python installs its SIGINT handler only if SIGINT was not ignored at start-up, and a
+    # shell's background job (`cmd &`, some CI runners) starts with it ignored: install it.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     t = threading.Thread(target=fire)
     t.start()
     try:
@@ -38,6 +41,7 @@ def interrupted_after(delay, work):
         return time.monotonic() - sent["t"]
     finally:
         t.join()
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_a_huge_kmeans_count_is_refused_up_front():
