@@ -13,8 +13,9 @@ pub enum SimError {
     InvalidParameter {
         /// Path of the parameter, e.g. `payload.mass` or `disturbances[1].bound`.
         field: String,
-        /// What is wrong with it.
-        reason: &'static str,
+        /// What is wrong with it; for a value outside the range the plant is tested
+        /// physically sane in ([`crate::robot::limits`]), the value and that range.
+        reason: String,
     },
     /// An input value is NaN or infinite.
     #[error("{what}[{index}] is not finite")]
@@ -69,8 +70,8 @@ pub enum SimError {
 }
 
 impl SimError {
-    pub(crate) fn param(field: impl Into<String>, reason: &'static str) -> Self {
-        Self::InvalidParameter { field: field.into(), reason }
+    pub(crate) fn param(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self::InvalidParameter { field: field.into(), reason: reason.into() }
     }
 }
 
@@ -91,6 +92,19 @@ pub(crate) fn non_negative(field: &str, x: f64) -> Result<(), SimError> {
         Err(SimError::param(field, "must be finite"))
     } else if x < 0.0 {
         Err(SimError::param(field, "must not be negative"))
+    } else {
+        Ok(())
+    }
+}
+
+/// Checks that `x` is finite and within `range` (inclusive), `unit` for the message.
+pub(crate) fn within(field: &str, x: f64, range: (f64, f64), unit: &'static str) -> Result<(), SimError> {
+    if !x.is_finite() {
+        Err(SimError::param(field, "must be finite"))
+    } else if !(range.0..=range.1).contains(&x) {
+        let (lo, hi) = range;
+        let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+        Err(SimError::param(field, format!("{x} is outside {lo} to {hi}{unit}, the range the plant is tested sane in")))
     } else {
         Ok(())
     }

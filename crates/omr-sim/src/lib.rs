@@ -32,7 +32,8 @@ pub use error::SimError;
 pub use logging::{LogOptions, McapLogger, run_scenario};
 pub use model::RigidModel;
 pub use plant::{
-    FloorRegion, INPUT_LIMIT, PayloadState, Plant, PlantOptions, SNAPSHOT_VERSION, STATE_LIMIT, State, Wall, WheelState,
+    FloorRegion, INPUT_LIMIT, MOTOR_PIECE_TRIES, PayloadState, Plant, PlantOptions, SNAPSHOT_VERSION, STATE_LIMIT,
+    State, Wall, WheelState,
 };
 pub use reference::{Facing, Reference, ReferenceSample};
 pub use robot::{GRAVITY, Ground, MAX_WHEELS, Motor, Mount, PRESETS, Payload, Robot, Wheel, WheelGeometry};

@@ -4,15 +4,17 @@
 use omr_core::nalgebra::Vector3;
 use rapier2d_f64::prelude::{
     ColliderBuilder, FixedJointBuilder, GenericJoint, GenericJointBuilder, JointAxesMask, JointAxis, MassProperties,
-    MotorModel, PhysicsWorld, Pose, RigidBodyBuilder, RigidBodyHandle, Vector,
+    MotorModel, PhysicsWorld, Pose, RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
 };
 use serde::{Deserialize, Serialize};
 
 use crate::disturbance::{Action, Disturbance, DisturbanceState, Event, WheelFault, derate_scale, total_wrench};
-use crate::error::{SimError, finite, positive};
+use crate::error::{SimError, finite, positive, within};
 use crate::robot::{AnyLayout, GRAVITY, Ground, Layout, MAX_WHEELS, Mount, Payload, Robot};
 use crate::sensors::{Measurement, SensorOptions, Sensors, Truth};
-use crate::wheel_model::{inverse3, invert_free, motor_envelope, normal_loads, pgs, rolling_resistance};
+use crate::wheel_model::{
+    Piece, inverse_spd3, inverse3, invert_free, motor_envelope, normal_loads, pgs, rolling_secant,
+};
 
 /// Largest magnitude accepted for a wheel torque (N m) or a wrench component (N, N m):
 /// beyond it the input is refused as [`SimError::OutOfRange`]. Torques within it are then
@@ -24,6 +26,11 @@ pub const STATE_LIMIT: f64 = 1e6;
 
 /// Version of [`Plant::snapshot`]'s format (the plant's fields and rapier's world).
 pub const SNAPSHOT_VERSION: u32 = 1;
+
+/// How many times one step may move a motor to the next piece of its envelope (full
+/// torque, taper, off) when the end-of-step wheel speed lands on another piece than the one
+/// the step was solved on; after the last, the step keeps its last solution.
+pub const MOTOR_PIECE_TRIES: usize = 3;
 
 /// A static wall: a rectangle in the world.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -121,10 +128,7 @@ impl Default for PlantOptions {
 
 impl PlantOptions {
     fn validate(&self, wheels: usize) -> Result<(), SimError> {
-        positive("dt", self.dt)?;
-        if self.dt > 0.1 {
-            return Err(SimError::param("dt", "at most 0.1 s"));
-        }
+        within("dt", self.dt, crate::robot::limits::DT, "s")?;
         if !(1..=16).contains(&self.substeps) {
             return Err(SimError::param("substeps", "1 to 16"));
         }
@@ -590,10 +594,9 @@ impl Plant {
         self.payload = Some(PayloadBody { body: h, params: p });
     }
 
-    /// The mass matrix the traction solve predicts with: the chassis, plus a rigidly
-    /// mounted payload at its offset (a swaying one is left to the joint).
-    fn update_mass_matrix(&mut self) {
-        self.loads = None;
+    /// The mass matrix the traction solve predicts with (chassis frame): the chassis, plus
+    /// a rigidly mounted payload at its offset (a swaying one is left to the joint).
+    fn mass_matrix(&self) -> [[f64; 3]; 3] {
         let (m, i) = (self.robot.mass, self.robot.inertia);
         let mut mm = [[m, 0.0, 0.0], [0.0, m, 0.0], [0.0, 0.0, i]];
         if let Some(PayloadBody { params: p, .. }) = self.payload {
@@ -608,6 +611,14 @@ impl Plant {
                 mm[2][2] += p.inertia + mp * (cx * cx + cy * cy);
             }
         }
+        mm
+    }
+
+    /// Caches the inverse of [`Self::mass_matrix`] and the traction solve's matrices.
+    fn update_mass_matrix(&mut self) {
+        self.loads = None;
+        let (m, i) = (self.robot.mass, self.robot.inertia);
+        let mm = self.mass_matrix();
         // Positive definite by construction (masses and inertias are validated positive).
         self.minv = inverse3(&mm).unwrap_or([[1.0 / m, 0.0, 0.0], [0.0, 1.0 / m, 0.0], [0.0, 0.0, 1.0 / i]]);
         let n = self.layout.n;
@@ -863,9 +874,6 @@ impl Plant {
         self.apply_due_events(k as f64 * dt);
         let n = self.layout.n;
         let r = self.layout.radius;
-        let jw = self.robot.wheel.inertia;
-        let motor = self.robot.motor;
-        let ground = self.ground;
 
         // Chassis state at the start of the step.
         let (pos, rot, lv, om) = {
@@ -893,117 +901,11 @@ impl Plant {
             }
         };
 
-        // Motors.
-        for i in 0..n {
-            let target = match self.faults[i] {
-                WheelFault::None => {
-                    motor_envelope(cmd[i], self.w[i], motor.torque_max * self.torque_scale, motor.speed_max)
-                }
-                _ => 0.0,
-            };
-            self.torque[i] = if self.faults[i] == WheelFault::None {
-                self.torque[i] + self.lag_alpha * (target - self.torque[i])
-            } else {
-                0.0
-            };
-        }
-
-        // Ground speeds, losses, friction coefficients.
-        let mut u = [0.0; MAX_WHEELS];
-        let mut mu = [0.0; MAX_WHEELS];
-        let mut loss = [[0.0f64; 2]; MAX_WHEELS]; // rolling + roller force, chassis frame
-        let mut ext = wd;
-        for i in 0..n {
-            let b = &self.layout.b[i];
-            u[i] = dot3(b, &v);
-            let p = self.layout.pos[i];
-            let pw = pos + rot.transform_vector(Vector::new(p[0], p[1]));
-            mu[i] = self.mu_at([pw.x, pw.y]);
-            if self.opts.friction {
-                let d = self.layout.drive[i];
-                let rr = rolling_resistance(
-                    u[i],
-                    normal[i],
-                    ground.rolling_viscous,
-                    ground.rolling_coulomb,
-                    ground.v_smooth,
-                );
-                // Unit vector across the drive direction, and the contact's speed along it.
-                let e = [-d[1] / self.dnorm[i], d[0] / self.dnorm[i]];
-                let vc = [v[0] - v[2] * p[1], v[1] + v[2] * p[0]];
-                let cross = -ground.roller_viscous * (e[0] * vc[0] + e[1] * vc[1]);
-                loss[i] = [-rr * d[0] + cross * e[0], -rr * d[1] + cross * e[1]];
-                ext += Vector3::new(loss[i][0], loss[i][1], p[0] * loss[i][1] - p[1] * loss[i][0]);
-            }
-        }
-
-        // The traction solve: rim forces such that every rolling wheel ends the step
-        // without slip, within the friction limit (see the crate docs).
-        let mut fixed = [false; MAX_WHEELS];
-        let mut limit = [f64::INFINITY; MAX_WHEELS];
-        let mut f = self.force;
-        for i in 0..n {
-            fixed[i] = !self.free[i];
-            if fixed[i] {
-                f[i] = self.torque[i] / r;
-            } else if self.opts.friction {
-                limit[i] = mu[i] * normal[i] / self.dnorm[i];
-            }
-        }
-        let mut known = ext;
-        for i in 0..n {
-            if fixed[i] {
-                let b = &self.layout.b[i];
-                known += Vector3::new(b[0], b[1], b[2]) * f[i];
-            }
-        }
-        let acc = mat3_vec(&self.minv, &[known[0], known[1], known[2]]);
-        // Rotation of the chassis frame during the step (the C(v) v term).
-        let vpred = [v[0] + dt * (acc[0] + v[2] * v[1]), v[1] + dt * (acc[1] - v[2] * v[0]), v[2] + dt * acc[2]];
-        let mut rhs = [0.0; MAX_WHEELS];
-        let mut any_free = false;
-        for i in 0..n {
-            if fixed[i] {
-                continue;
-            }
-            any_free = true;
-            let rim =
-                if self.faults[i] == WheelFault::Stuck { 0.0 } else { r * self.w[i] + dt * r * self.torque[i] / jw };
-            rhs[i] = rim - dot3a(&self.layout.b[i], &vpred);
-        }
-        if any_free {
-            // Every wheel rolling: one product with the cached inverse. If some wheel would
-            // need more than friction gives, projected Gauss-Seidel from that point.
-            let mut inside = false;
-            if let Some(inv) = &self.a_inv {
-                inside = true;
-                for i in 0..n {
-                    if !fixed[i] {
-                        let mut x = 0.0;
-                        for j in 0..n {
-                            x += inv[i][j] * rhs[j];
-                        }
-                        f[i] = x;
-                        inside &= x.abs() <= limit[i];
-                    }
-                }
-            }
-            if !inside {
-                pgs(n, &self.a_mat, &rhs, &limit, &fixed, &mut f);
-            }
-        }
-
-        // Wheel dynamics.
-        let mut slipping = [false; MAX_WHEELS];
-        for i in 0..n {
-            if self.faults[i] == WheelFault::Stuck {
-                self.w[i] = 0.0;
-            } else if self.opts.friction {
-                self.w[i] += dt * (self.torque[i] - r * f[i]) / jw;
-            }
-            slipping[i] = self.opts.friction && limit[i].is_finite() && f[i].abs() >= limit[i] * (1.0 - 1e-9);
-        }
-
+        let (f, slipping, loss, mu) = if self.opts.friction {
+            self.traction_implicit(cmd, &v, &wd, pos, rot, &normal)
+        } else {
+            self.traction_ideal(cmd, &v, &wd, pos, rot)
+        };
         // Forces on the chassis.
         let mut wheel_wrench = Vector3::zeros();
         {
@@ -1077,6 +979,278 @@ impl Plant {
         };
         self.sensors.push(&truth, &self.layout, dt);
         Ok(())
+    }
+
+    /// The friction coefficient under each wheel now.
+    fn wheel_mu(&self, pos: Vector, rot: Rotation) -> [f64; MAX_WHEELS] {
+        let mut mu = [0.0; MAX_WHEELS];
+        for i in 0..self.layout.n {
+            let p = self.layout.pos[i];
+            let pw = pos + rot.transform_vector(Vector::new(p[0], p[1]));
+            mu[i] = self.mu_at([pw.x, pw.y]);
+        }
+        mu
+    }
+
+    /// Ideal wheels (`friction = false`): the motor envelope at the current wheel speed, no
+    /// losses, no traction limit; only a stuck wheel's rim force is solved for (the others
+    /// push with exactly `t / r`). Returns the rim forces, the slipping flags (none), the
+    /// losses (none) and the friction coefficients.
+    #[allow(clippy::type_complexity)]
+    fn traction_ideal(
+        &mut self,
+        cmd: &[f64; MAX_WHEELS],
+        v: &Vector3<f64>,
+        wd: &Vector3<f64>,
+        pos: Vector,
+        rot: Rotation,
+    ) -> ([f64; MAX_WHEELS], [bool; MAX_WHEELS], [[f64; 2]; MAX_WHEELS], [f64; MAX_WHEELS]) {
+        let (n, dt, r, motor) = (self.layout.n, self.opts.dt, self.layout.radius, self.robot.motor);
+        for i in 0..n {
+            let target = match self.faults[i] {
+                WheelFault::None => {
+                    motor_envelope(cmd[i], self.w[i], motor.torque_max * self.torque_scale, motor.speed_max)
+                }
+                _ => 0.0,
+            };
+            self.torque[i] = if self.faults[i] == WheelFault::None {
+                self.torque[i] + self.lag_alpha * (target - self.torque[i])
+            } else {
+                0.0
+            };
+        }
+        let mu = self.wheel_mu(pos, rot);
+        let mut fixed = [false; MAX_WHEELS];
+        let mut f = self.force;
+        for i in 0..n {
+            fixed[i] = !self.free[i];
+            if fixed[i] {
+                f[i] = self.torque[i] / r;
+            }
+        }
+        let mut known = *wd;
+        for i in 0..n {
+            if fixed[i] {
+                let b = &self.layout.b[i];
+                known += Vector3::new(b[0], b[1], b[2]) * f[i];
+            }
+        }
+        let acc = mat3_vec(&self.minv, &[known[0], known[1], known[2]]);
+        // Rotation of the chassis frame during the step (the C(v) v term).
+        let vpred = [v[0] + dt * (acc[0] + v[2] * v[1]), v[1] + dt * (acc[1] - v[2] * v[0]), v[2] + dt * acc[2]];
+        let mut rhs = [0.0; MAX_WHEELS];
+        let mut any_free = false;
+        for i in 0..n {
+            if fixed[i] {
+                continue;
+            }
+            any_free = true;
+            // Only stuck wheels are solved for here: their rim does not turn.
+            rhs[i] = -dot3a(&self.layout.b[i], &vpred);
+        }
+        if any_free {
+            let limit = [f64::INFINITY; MAX_WHEELS];
+            let mut inside = false;
+            if let Some(inv) = &self.a_inv {
+                inside = true;
+                for i in 0..n {
+                    if !fixed[i] {
+                        let mut x = 0.0;
+                        for j in 0..n {
+                            x += inv[i][j] * rhs[j];
+                        }
+                        f[i] = x;
+                        inside &= x.abs() <= limit[i];
+                    }
+                }
+            }
+            if !inside {
+                pgs(n, &self.a_mat, &rhs, &limit, &fixed, &mut f);
+            }
+        }
+        for i in 0..n {
+            if self.faults[i] == WheelFault::Stuck {
+                self.w[i] = 0.0;
+            }
+        }
+        (f, [false; MAX_WHEELS], [[0.0; 2]; MAX_WHEELS], mu)
+    }
+
+    /// Wheels with friction: the traction solve (rim forces such that every rolling wheel
+    /// ends the step without slip, within the friction limit; see the crate docs), with the
+    /// two stiff terms taken implicitly, at the end-of-step velocity, so that no accepted
+    /// parameter makes the step overshoot:
+    ///
+    /// - the losses (rolling resistance along each drive direction, roller friction across
+    ///   it) as `-C v'`, `C = sum_i s_i b_i b_i^T + c_roller g_i g_i^T` with `s_i` the secant
+    ///   `rolling_resistance(u_i) / u_i` at the current ground speed (`>= 0`, so `C` is
+    ///   positive semi-definite and the losses dissipate: `-v'^T C v' <= 0`); the chassis
+    ///   then solves `(M + dt C) v' = M v + dt (F + B f)`;
+    /// - the motor's speed taper at the end-of-step wheel speed `w'`: on each piece of the
+    ///   envelope (full torque, taper, off) the torque is affine in `w'` and the wheel's
+    ///   equation `J (w' - w) = dt (t(w') - r f)` is solved for `w'` exactly; the piece is
+    ///   guessed from the current speed and moved toward the one the solution lands on, at
+    ///   most [`MOTOR_PIECE_TRIES`] times.
+    ///
+    /// Returns the rim forces, the slipping flags, the losses (chassis frame, per wheel) and
+    /// the friction coefficients.
+    #[allow(clippy::type_complexity)]
+    fn traction_implicit(
+        &mut self,
+        cmd: &[f64; MAX_WHEELS],
+        v: &Vector3<f64>,
+        wd: &Vector3<f64>,
+        pos: Vector,
+        rot: Rotation,
+        normal: &[f64; MAX_WHEELS],
+    ) -> ([f64; MAX_WHEELS], [bool; MAX_WHEELS], [[f64; 2]; MAX_WHEELS], [f64; MAX_WHEELS]) {
+        let (n, dt, r, jw) = (self.layout.n, self.opts.dt, self.layout.radius, self.robot.wheel.inertia);
+        let motor = self.robot.motor;
+        let ground = self.ground;
+        let t_max = motor.torque_max * self.torque_scale;
+        let mu = self.wheel_mu(pos, rot);
+
+        // Loss matrix C and the chassis' effective mass M + dt C.
+        let mm = self.mass_matrix();
+        let mut meff = mm;
+        let mut secant = [0.0; MAX_WHEELS];
+        let mut gv = [[0.0; 3]; MAX_WHEELS];
+        for i in 0..n {
+            let (b, p, d) = (self.layout.b[i], self.layout.pos[i], self.layout.drive[i]);
+            secant[i] = rolling_secant(dot3(&b, v), normal[i], &ground);
+            let e = [-d[1] / self.dnorm[i], d[0] / self.dnorm[i]];
+            gv[i] = [e[0], e[1], p[0] * e[1] - p[1] * e[0]];
+            for a in 0..3 {
+                for c in 0..3 {
+                    meff[a][c] += dt * (secant[i] * b[a] * b[c] + ground.roller_viscous * gv[i][a] * gv[i][c]);
+                }
+            }
+        }
+        let meff_inv = inverse_spd3(&meff).unwrap_or(self.minv);
+        // The end-of-step velocity without rim forces, and the rim forces' effect on it.
+        let vfree = [v[0] + dt * v[2] * v[1], v[1] - dt * v[2] * v[0], v[2]];
+        let mv = mat3_vec(&mm, &vfree);
+        let vpred = mat3_vec(&meff_inv, &[mv[0] + dt * wd[0], mv[1] + dt * wd[1], mv[2] + dt * wd[2]]);
+        let mut mb = [[0.0; 3]; MAX_WHEELS];
+        for j in 0..n {
+            mb[j] = mat3_vec(&meff_inv, &self.layout.b[j]);
+        }
+
+        let mut limit = [f64::INFINITY; MAX_WHEELS];
+        for i in 0..n {
+            limit[i] = mu[i] * normal[i] / self.dnorm[i];
+        }
+        let working: [bool; MAX_WHEELS] = core::array::from_fn(|i| i < n && self.faults[i] == WheelFault::None);
+        let stuck: [bool; MAX_WHEELS] = core::array::from_fn(|i| i < n && self.faults[i] == WheelFault::Stuck);
+        let mut t_cmd = [0.0; MAX_WHEELS];
+        let mut piece = [Piece::Full; MAX_WHEELS];
+        for i in 0..n {
+            if working[i] {
+                t_cmd[i] = cmd[i].clamp(-t_max, t_max);
+                piece[i] = Piece::of(t_cmd[i], self.w[i], motor.speed_max);
+            }
+        }
+        let fixed = [false; MAX_WHEELS];
+        let mut f = self.force;
+        let mut w_end = [0.0; MAX_WHEELS];
+        let mut torque = [0.0; MAX_WHEELS];
+        for attempt in 1..=MOTOR_PIECE_TRIES {
+            // Wheel i's torque on its piece: tau = ta + tb w' (tb <= 0), and its equation
+            // J (w' - w) = dt (tau - r f) gives w' = (J w + dt ta - dt r f) / (J - dt tb).
+            let mut ta = [0.0; MAX_WHEELS];
+            let mut tb = [0.0; MAX_WHEELS];
+            for i in 0..n {
+                if working[i] {
+                    let (alpha, beta) = piece[i].affine(t_cmd[i], motor.speed_max);
+                    ta[i] = self.torque[i] + self.lag_alpha * (alpha - self.torque[i]);
+                    tb[i] = self.lag_alpha * beta;
+                }
+            }
+            let mut a = [[0.0; MAX_WHEELS]; MAX_WHEELS];
+            let mut rhs = [0.0; MAX_WHEELS];
+            for i in 0..n {
+                for j in 0..n {
+                    a[i][j] = dt * dot3a(&self.layout.b[i], &mb[j]);
+                }
+                let jd = jw - dt * tb[i];
+                let rim = if stuck[i] {
+                    0.0
+                } else {
+                    a[i][i] += dt * r * r / jd;
+                    if tb[i] == 0.0 {
+                        r * self.w[i] + dt * r * ta[i] / jw
+                    } else {
+                        r * (jw * self.w[i] + dt * ta[i]) / jd
+                    }
+                };
+                rhs[i] = rim - dot3a(&self.layout.b[i], &vpred);
+            }
+            // Every wheel rolling: one solve. If some wheel would need more than friction
+            // gives, projected Gauss-Seidel from that point.
+            let all = [true; MAX_WHEELS];
+            let mut inside = false;
+            if let Some(inv) = invert_free(n, &a, &all) {
+                inside = true;
+                for i in 0..n {
+                    let mut x = 0.0;
+                    for j in 0..n {
+                        x += inv[i][j] * rhs[j];
+                    }
+                    f[i] = x;
+                    inside &= x.abs() <= limit[i];
+                }
+            }
+            if !inside {
+                pgs(n, &a, &rhs, &limit, &fixed, &mut f);
+            }
+            let mut settled = true;
+            for i in 0..n {
+                if stuck[i] {
+                    w_end[i] = 0.0;
+                    continue;
+                }
+                let jd = jw - dt * tb[i];
+                w_end[i] = if tb[i] == 0.0 {
+                    self.w[i] + dt * (ta[i] - r * f[i]) / jw
+                } else {
+                    (jw * self.w[i] + dt * ta[i] - dt * r * f[i]) / jd
+                };
+                torque[i] = if working[i] { ta[i] + tb[i] * w_end[i] } else { 0.0 };
+                if working[i] {
+                    let landed = Piece::of(t_cmd[i], w_end[i], motor.speed_max);
+                    if landed != piece[i] {
+                        settled = false;
+                        if attempt < MOTOR_PIECE_TRIES {
+                            piece[i] = piece[i].toward(landed);
+                        }
+                    }
+                }
+            }
+            if settled {
+                break;
+            }
+        }
+
+        // The end-of-step velocity and the losses at it.
+        let mut vend = vpred;
+        for j in 0..n {
+            for a in 0..3 {
+                vend[a] += dt * mb[j][a] * f[j];
+            }
+        }
+        let mut loss = [[0.0f64; 2]; MAX_WHEELS];
+        let mut slipping = [false; MAX_WHEELS];
+        for i in 0..n {
+            let d = self.layout.drive[i];
+            let along = -secant[i] * dot3a(&self.layout.b[i], &vend);
+            let across = -ground.roller_viscous * dot3a(&gv[i], &vend);
+            let e = [gv[i][0], gv[i][1]];
+            loss[i] = [along * d[0] + across * e[0], along * d[1] + across * e[1]];
+            self.w[i] = w_end[i];
+            self.torque[i] = torque[i];
+            slipping[i] = limit[i].is_finite() && f[i].abs() >= limit[i] * (1.0 - 1e-9);
+        }
+        (f, slipping, loss, mu)
     }
 
     /// Fills `state` from rapier and the wheel arrays.

@@ -7,7 +7,7 @@ use omr_core::nalgebra::Vector3;
 use omr_core::{WheelError, WheelLayout};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{SimError, finite, non_negative, positive};
+use crate::error::{SimError, finite, non_negative, positive, within};
 
 /// Standard gravity, m/s^2: the normal loads are `m g` shared among the wheels.
 pub const GRAVITY: f64 = 9.81;
@@ -135,6 +135,42 @@ pub enum Mount {
     },
 }
 
+/// The accepted range of each robot parameter and of the plant's step, `(min, max)`
+/// inclusive: the ranges in which the plant is tested physically sane (a constant push
+/// never reverses the robot or makes energy, a coasting robot never speeds up or turns
+/// back: `tests/it/physical_sanity.rs`, each end of each range and random combinations).
+/// They are wide (a 10 g toy to a 10 t cart); a value outside is refused by
+/// [`Robot::validate`] and [`crate::Plant::new`] with [`SimError::InvalidParameter`], which
+/// names the field, the value and the range.
+pub mod limits {
+    /// Chassis mass, kg.
+    pub const MASS: (f64, f64) = (1e-2, 1e4);
+    /// Chassis yaw inertia, kg m^2.
+    pub const INERTIA: (f64, f64) = (1e-6, 1e4);
+    /// Footprint half-extents and wheel offsets, m.
+    pub const LENGTH: (f64, f64) = (1e-3, 10.0);
+    /// Wheel radius, m.
+    pub const WHEEL_RADIUS: (f64, f64) = (1e-3, 1.0);
+    /// Wheel inertia, kg m^2.
+    pub const WHEEL_INERTIA: (f64, f64) = (1e-8, 10.0);
+    /// Motor torque limit, N m.
+    pub const TORQUE_MAX: (f64, f64) = (1e-4, 1e4);
+    /// Motor speed limit, rad/s (or `inf`: none).
+    pub const SPEED_MAX: (f64, f64) = (0.1, 1e4);
+    /// Motor lag, s.
+    pub const LAG: (f64, f64) = (0.0, 10.0);
+    /// Friction coefficient (before floor regions scale it).
+    pub const MU: (f64, f64) = (0.0, 10.0);
+    /// Rolling resistance coefficient.
+    pub const ROLLING_COULOMB: (f64, f64) = (0.0, 1.0);
+    /// Viscous rolling loss and roller friction, N s/m per wheel.
+    pub const VISCOUS: (f64, f64) = (0.0, 1e6);
+    /// Speed scale of the Coulomb term's tanh, m/s.
+    pub const V_SMOOTH: (f64, f64) = (1e-6, 1.0);
+    /// Physics step, s.
+    pub const DT: (f64, f64) = (1e-6, 0.1);
+}
+
 /// The names [`Robot::preset`] knows.
 pub const PRESETS: [&str; 3] = ["walker", "youbot", "rosbot-xl"];
 
@@ -203,16 +239,18 @@ impl Robot {
         }
     }
 
-    /// Checks every parameter; the error names the first one out of its domain.
+    /// Checks every parameter; the error names the first one out of its domain, and for a
+    /// value outside [`limits`] the accepted range.
     pub fn validate(&self) -> Result<(), SimError> {
-        positive("mass", self.mass)?;
-        positive("inertia", self.inertia)?;
-        positive("footprint[0]", self.footprint[0])?;
-        positive("footprint[1]", self.footprint[1])?;
+        use limits as l;
+        within("mass", self.mass, l::MASS, "kg")?;
+        within("inertia", self.inertia, l::INERTIA, "kg m^2")?;
+        within("footprint[0]", self.footprint[0], l::LENGTH, "m")?;
+        within("footprint[1]", self.footprint[1], l::LENGTH, "m")?;
         match &self.wheels {
             WheelGeometry::Mecanum { lx, ly } => {
-                positive("wheels.lx", *lx)?;
-                positive("wheels.ly", *ly)?;
+                within("wheels.lx", *lx, l::LENGTH, "m")?;
+                within("wheels.ly", *ly, l::LENGTH, "m")?;
             }
             WheelGeometry::Omni { angles_deg, distance } => {
                 if !(3..=MAX_WHEELS).contains(&angles_deg.len()) {
@@ -221,16 +259,19 @@ impl Robot {
                 for a in angles_deg {
                     finite("wheels.angles_deg", *a)?;
                 }
-                positive("wheels.distance", *distance)?;
+                within("wheels.distance", *distance, l::LENGTH, "m")?;
             }
         }
-        positive("wheel.radius", self.wheel.radius)?;
-        positive("wheel.inertia", self.wheel.inertia)?;
-        positive("motor.torque_max", self.motor.torque_max)?;
+        within("wheel.radius", self.wheel.radius, l::WHEEL_RADIUS, "m")?;
+        within("wheel.inertia", self.wheel.inertia, l::WHEEL_INERTIA, "kg m^2")?;
+        within("motor.torque_max", self.motor.torque_max, l::TORQUE_MAX, "N m")?;
         if self.motor.speed_max.is_nan() || self.motor.speed_max <= 0.0 {
             return Err(SimError::param("motor.speed_max", "must be positive (inf for no limit)"));
         }
-        non_negative("motor.lag", self.motor.lag)?;
+        if self.motor.speed_max.is_finite() {
+            within("motor.speed_max", self.motor.speed_max, l::SPEED_MAX, "rad/s (or inf for no limit)")?;
+        }
+        within("motor.lag", self.motor.lag, l::LAG, "s")?;
         self.ground.validate("ground")?;
         if let Some(p) = &self.payload {
             p.validate("payload")?;
@@ -251,20 +292,22 @@ impl Ground {
     }
 
     pub(crate) fn validate(&self, at: &str) -> Result<(), SimError> {
-        non_negative(&format!("{at}.mu"), self.mu)?;
-        non_negative(&format!("{at}.rolling_coulomb"), self.rolling_coulomb)?;
-        non_negative(&format!("{at}.rolling_viscous"), self.rolling_viscous)?;
-        non_negative(&format!("{at}.roller_viscous"), self.roller_viscous)?;
-        positive(&format!("{at}.v_smooth"), self.v_smooth)
+        use limits as l;
+        within(&format!("{at}.mu"), self.mu, l::MU, "")?;
+        within(&format!("{at}.rolling_coulomb"), self.rolling_coulomb, l::ROLLING_COULOMB, "")?;
+        within(&format!("{at}.rolling_viscous"), self.rolling_viscous, l::VISCOUS, "N s/m")?;
+        within(&format!("{at}.roller_viscous"), self.roller_viscous, l::VISCOUS, "N s/m")?;
+        within(&format!("{at}.v_smooth"), self.v_smooth, l::V_SMOOTH, "m/s")
     }
 }
 
 impl Payload {
     pub(crate) fn validate(&self, at: &str) -> Result<(), SimError> {
-        positive(&format!("{at}.mass"), self.mass)?;
-        positive(&format!("{at}.inertia"), self.inertia)?;
-        finite(&format!("{at}.offset[0]"), self.offset[0])?;
-        finite(&format!("{at}.offset[1]"), self.offset[1])?;
+        within(&format!("{at}.mass"), self.mass, limits::MASS, "kg")?;
+        within(&format!("{at}.inertia"), self.inertia, limits::INERTIA, "kg m^2")?;
+        let reach = (-limits::LENGTH.1, limits::LENGTH.1);
+        within(&format!("{at}.offset[0]"), self.offset[0], reach, "m")?;
+        within(&format!("{at}.offset[1]"), self.offset[1], reach, "m")?;
         if let Mount::Spring { stiffness, damping } = &self.mount {
             for k in 0..3 {
                 positive(&format!("{at}.mount.stiffness[{k}]"), stiffness[k])?;

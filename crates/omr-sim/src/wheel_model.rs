@@ -81,6 +81,65 @@ pub fn rolling_resistance(u: f64, normal: f64, c_v: f64, c_rr: f64, v_s: f64) ->
     c_v * u + c_rr * normal * (u / v_s).tanh()
 }
 
+/// The secant of [`rolling_resistance`] at `u`: the coefficient `s >= 0` with
+/// `rolling_resistance(u) = s u` (at `u = 0`, its limit, the slope there). The plant takes the
+/// loss as `-s u'` at the end-of-step speed `u'`, which never reverses a speed in one step.
+/// `s` does not grow with `|u|` (`tanh x / x` falls), so the lagged coefficient never
+/// overshoots the speed where the loss balances a constant push.
+#[inline]
+pub fn rolling_secant(u: f64, normal: f64, ground: &crate::robot::Ground) -> f64 {
+    let x = u / ground.v_smooth;
+    let ratio = if x == 0.0 { 1.0 } else { x.tanh() / x };
+    ground.rolling_viscous + ground.rolling_coulomb * normal / ground.v_smooth * ratio
+}
+
+/// One piece of [`motor_envelope`] as a function of the wheel speed: full torque, the linear
+/// taper between `0.9 w_max` and `w_max` (motoring only), or off beyond `w_max`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Piece {
+    /// `|w| <= 0.9 w_max`, or braking, or no speed limit: the clamped command.
+    Full,
+    /// `0.9 w_max < |w| < w_max` while motoring: tapering to zero.
+    Taper,
+    /// `|w| >= w_max` while motoring: no torque.
+    Off,
+}
+
+impl Piece {
+    /// The piece the clamped command `t` is on at wheel speed `w`.
+    #[inline]
+    pub fn of(t: f64, w: f64, w_max: f64) -> Self {
+        if !(w_max.is_finite() && t * w > 0.0) || w.abs() <= 0.9 * w_max {
+            Self::Full
+        } else if w.abs() < w_max {
+            Self::Taper
+        } else {
+            Self::Off
+        }
+    }
+
+    /// The envelope on this piece as `alpha + beta w` (`beta <= 0`): equal to
+    /// [`motor_envelope`] wherever `w` is on the piece.
+    #[inline]
+    pub fn affine(self, t: f64, w_max: f64) -> (f64, f64) {
+        match self {
+            Self::Full => (t, 0.0),
+            // t (w_max - |w|) / (0.1 w_max), with |w| = w sign(t) while motoring.
+            Self::Taper => (10.0 * t, -10.0 * t.abs() / w_max),
+            Self::Off => (0.0, 0.0),
+        }
+    }
+
+    /// One piece from `self` toward `to` (so a solve never jumps over the taper).
+    #[inline]
+    pub fn toward(self, to: Self) -> Self {
+        match (self, to) {
+            (Self::Full, Self::Off) | (Self::Off, Self::Full) => Self::Taper,
+            _ => to,
+        }
+    }
+}
+
 /// Torque the motor delivers for the command `cmd` at wheel speed `w`: clamped to
 /// `±t_max`; motoring torque tapers linearly from full at `0.9 w_max` to zero at `w_max`.
 #[inline]
@@ -92,6 +151,34 @@ pub fn motor_envelope(cmd: f64, w: f64, t_max: f64, w_max: f64) -> f64 {
     } else {
         t
     }
+}
+
+/// Inverse of a symmetric positive definite 3 x 3 matrix whose entries may differ by many
+/// orders of magnitude (the chassis' mass plus `dt` times stiff losses): scaled to a unit
+/// diagonal first (`D A D`, `D = diag(a_ii)^-1/2`), inverted, scaled back. `None` if the
+/// diagonal is not positive and finite or the scaled matrix is singular.
+pub(crate) fn inverse_spd3(a: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let mut d = [0.0; 3];
+    for k in 0..3 {
+        if !(a[k][k] > 0.0 && a[k][k].is_finite()) {
+            return None;
+        }
+        d[k] = 1.0 / a[k][k].sqrt();
+    }
+    let mut s = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            s[i][j] = d[i] * a[i][j] * d[j];
+        }
+    }
+    let si = inverse3(&s)?;
+    let mut out = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[i][j] = d[i] * si[i][j] * d[j];
+        }
+    }
+    Some(out)
 }
 
 /// Inverse of the sub-matrix of `a` on the indices with `free[i]` (the others are left 0),

@@ -29,6 +29,7 @@ mod monte_carlo;
 mod motor;
 mod normal_loads;
 mod output_files;
+mod physical_sanity;
 #[cfg(feature = "cli")]
 mod plots;
 mod presets;
