@@ -2,13 +2,17 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
-use crate::config::{Config, ConfigError, Dormancy, DtPolicy};
+use crate::config::{Config, ConfigError, DtPolicy};
 use crate::kinematics::Rotation;
+use crate::law::{Tracking, norm3};
 use crate::network::{self, Active, INPUTS, Network, NetworkError, Pass};
 use crate::wheels::{Allocation, WheelLayout};
 use crate::{Faults, Real};
 
 pub mod persist;
+mod pool;
+
+use pool::Pool;
 
 /// What the controller measures and is asked to follow at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -116,32 +120,9 @@ pub struct Controller<T: Real, const K: usize> {
     /// What step 12 leaks toward when `leak_to_prior` is set: the prior's weights, with
     /// the rows of slots that novelty re-placed set to 0.
     leak: SMatrix<T, K, 3>,
-    /// Dormancy: the awake neurons are the slots `0..awake` (all `K` without dormancy).
-    awake: usize,
-    /// Dormancy: the slots `0..pinned` hold the prior's neurons (non-zero weights in the
-    /// prior), which are never masked, put to sleep or re-placed (see [`Dormancy`]).
-    pinned: usize,
-    /// Per slot: the operation time at which it last reached the activation threshold
-    /// (awake), or went to sleep (asleep).
-    stamp: SVector<T, K>,
-    /// Per slot: has its activation ever reached the threshold (or was it placed)?
-    used: [bool; K],
-    /// At least the number of slots not `used` (exact unless something outside the
-    /// dormancy code marked slots used): novelty skips its search for one when it is 0.
-    never_used: usize,
-    /// Per slot: a permanent id (slots move when neurons sleep and wake).
-    ids: [u32; K],
-    /// Per id: its slot, the inverse of `ids`, kept in step by every swap. Only used while
-    /// some neuron sleeps; rebuilt from `ids` when one falls asleep with all awake, and by
-    /// a load (which replaces `ids` wholesale).
-    rows: [u32; K],
-    /// The id the round-robin wake test (rule 3) looks at next.
-    wake_cursor: usize,
-    /// `sum of squares` of the sleeping neurons' weights, which the passes do not see.
-    asleep_n2: T,
-    /// `-ln(activation_threshold)`: a sleeping neuron with `d^2 / (2 sigma^2)` at most
-    /// this is near enough to wake.
-    cutoff: T,
+    /// Dormancy's bookkeeping: which row holds which neuron, which are awake (all `K`
+    /// without dormancy).
+    pool: Pool<T, K>,
     /// The wrench of the previous [`Controller::step_with_wheels`] if its allocation
     /// saturated: this step's learning term is held for the outputs that would deepen it.
     saturated: Option<Vector3<T>>,
@@ -159,6 +140,22 @@ pub struct Controller<T: Real, const K: usize> {
 
 /// The paper's network size: 25 neurons.
 pub type PaperController<T> = Controller<T, 25>;
+
+/// The terms of steps 9-11 that do not need the network, and the norms they use.
+struct Terms<T: Real> {
+    /// Step 9: `s_b = J^T s`.
+    s_b: Vector3<T>,
+    /// `||s||`.
+    ns: T,
+    /// `||s_b||`.
+    nsb: T,
+    /// Step 11's `J^T (kd s)`.
+    feedback: Vector3<T>,
+    /// The parallel PD assist (zero when off or faded).
+    pd: Vector3<T>,
+    /// Step 10's `alpha`.
+    robust: Vector3<T>,
+}
 
 impl<T: Real, const K: usize> Controller<T, K> {
     /// Validates `config` and builds the controller: seeded random centres, widths from
@@ -193,20 +190,8 @@ impl<T: Real, const K: usize> Controller<T, K> {
             config,
             prior: net.clone(),
             leak: net.weights,
-            awake: K,
-            pinned: 0,
-            stamp: SVector::zeros(),
-            used: [false; K],
-            never_used: K,
-            ids: core::array::from_fn(|i| i as u32),
-            rows: core::array::from_fn(|i| i as u32),
-            wake_cursor: 0,
-            asleep_n2: T::zero(),
+            pool: Pool::new(config.dormancy.as_ref()),
             saturated: None,
-            cutoff: match &config.dormancy {
-                Some(d) if d.activation_threshold > T::zero() => -d.activation_threshold.ln_libm(),
-                _ => T::of(f64::INFINITY),
-            },
             net,
             elapsed: T::zero(),
             elapsed_c: T::zero(),
@@ -241,7 +226,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
                 }
             }
         }
-        self.pinned = if pin { (0..K).filter(|&r| has_weights(&self.prior, r)).count() } else { 0 };
+        let pinned = if pin { (0..K).filter(|&r| has_weights(&self.prior, r)).count() } else { 0 };
         // Apply it: `at[r]` is the neuron now in row `r`.
         let mut at: [u32; K] = core::array::from_fn(|i| i as u32);
         for (i, &want) in order.iter().enumerate() {
@@ -250,21 +235,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
                 at.swap(i, s);
             }
         }
-        self.ids = order;
-        for (r, &id) in order.iter().enumerate() {
-            if let Some(slot) = self.rows.get_mut(id as usize) {
-                *slot = r as u32;
-            }
-        }
+        self.pool.restart(&order, pinned);
         self.net = self.prior.clone();
         self.leak = self.prior.weights;
-        self.awake = K;
-        self.stamp = SVector::zeros();
-        // Pinned neurons count as used: novelty never takes them for a new placement.
-        self.used = core::array::from_fn(|r| r < self.pinned);
-        self.never_used = K - self.pinned;
-        self.wake_cursor = 0;
-        self.asleep_n2 = T::zero();
         self.saturated = None;
         self.elapsed = T::zero();
         self.elapsed_c = T::zero();
@@ -310,13 +283,13 @@ impl<T: Real, const K: usize> Controller<T, K> {
 
     /// Number of awake neurons (`K` without dormancy). They are the first rows.
     pub fn awake(&self) -> usize {
-        self.awake
+        self.pool.awake
     }
 
     /// The permanent id of the neuron in each row (rows move when neurons sleep and wake;
     /// without dormancy row `i` holds neuron `i`).
     pub fn neuron_ids(&self) -> &[u32; K] {
-        &self.ids
+        &self.pool.ids
     }
 
     /// Hidden-layer activations `phi` of the last accepted step (zeros before the first).
@@ -344,7 +317,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// `||W||_F > w_max`.
     pub fn set_weights(&mut self, w: &SMatrix<T, K, 3>) -> Result<(), NetworkError> {
         self.w_norm2 = self.net.set_weights(w, self.config.w_max)?;
-        self.asleep_n2 = self.sleeping_norm2();
+        self.pool.asleep_n2 = self.sleeping_norm2();
         Ok(())
     }
 
@@ -359,12 +332,12 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // swaps keep it one and a load refuses anything else); at most `K - 1` swaps.
         for r in 0..K {
             for _ in 0..K {
-                let j = self.ids[r] as usize;
+                let j = self.pool.ids[r] as usize;
                 if j == r || j >= K {
                     break;
                 }
                 self.prior.swap_rows(r, j);
-                self.ids.swap(r, j);
+                self.pool.ids.swap(r, j);
             }
         }
         self.restart();
@@ -374,7 +347,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
     pub fn reset_to_prior(&mut self) {
         self.net = self.prior.clone();
         self.leak = self.prior.weights;
-        self.asleep_n2 = self.sleeping_norm2();
+        self.pool.asleep_n2 = self.sleeping_norm2();
         self.w_norm2 = network::frobenius2(&self.net.weights);
         self.phi = SVector::zeros();
         self.diverging = T::zero();
@@ -394,66 +367,122 @@ impl<T: Real, const K: usize> Controller<T, K> {
 
     /// The body of [`Controller::step`], compiled once per instruction set (see
     /// `step_dispatched`): with the network kernels inlined into it, the scalar work around
-    /// them uses the same instruction set and overlaps with them.
+    /// them uses the same instruction set and overlaps with them. Each stage is a method
+    /// named after the contract's steps (control-law.md), in their order.
     #[inline(always)]
     fn step_body(&mut self, input: &Input<T>, dt: T) -> Output<T> {
-        let cfg = &self.config;
         let mut faults = Faults::empty();
+        // Refusals before step 1, and the `dt` the update uses.
+        let dt = match self.refuse_or_clamp(input, dt, &mut faults) {
+            Ok(dt) => dt,
+            Err(rejected) => return rejected,
+        };
+        let rot = Rotation::new(input.q[2]);
+        // Steps 1-5: errors and the virtual reference.
+        let tr = Tracking::new(&rot, input, &self.config.lam);
+        // Step 6: the network input.
+        let x = self.network_input(&tr, input);
+        // Steps 9-11, the parts that do not need the network.
+        let terms = self.terms(&rot, &tr);
+        // Refusal: an intermediate outside the safe range.
+        if !self.in_range(&x, &tr, &terms) {
+            return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm(), self.pool.awake);
+        }
+        // Steps 7, 8, 12 and 13: the hidden layer, `f_hat` and the adaptive law in one pass.
+        let (network, w_norm) = self.network_pass(&x, &terms, dt, &mut faults);
+        // Step 11: the control.
+        let mut tau = network + terms.feedback + terms.robust;
+        if self.config.pd.is_some() {
+            tau += terms.pd;
+        }
+        // Around the contract: the operation clock, dormancy, the divergence monitor.
+        self.tick(dt);
+        let mut w_norm = w_norm;
+        if let Some(d) = self.config.dormancy {
+            if self.dormancy_step(&d, &x, terms.ns) {
+                w_norm = self.weight_norm();
+            }
+        }
+        if self.divergence_monitor(terms.ns, dt) {
+            w_norm = self.weight_norm();
+            faults |= Faults::PRIOR_RESET;
+        }
+        let Tracking { e, de, s, .. } = tr;
+        let Terms { feedback, robust, pd, s_b, .. } = terms;
+        Output {
+            tau,
+            network,
+            feedback,
+            robust,
+            pd,
+            e,
+            de,
+            s,
+            s_b,
+            w_norm,
+            dt_used: dt,
+            awake: self.pool.awake,
+            faults,
+        }
+    }
+
+    /// The refusals before step 1 (a non-finite input or `dt`, `dt <= 0`, `dt > dt_max`
+    /// under [`DtPolicy::Refuse`]) as the rejected output; otherwise the `dt` to use
+    /// (clamped to `dt_max` under [`DtPolicy::Clamp`], flagged in `faults`).
+    #[inline(always)]
+    fn refuse_or_clamp(&self, input: &Input<T>, dt: T, faults: &mut Faults) -> Result<T, Output<T>> {
+        let cfg = &self.config;
         if !input.all_finite() {
-            faults |= Faults::INPUT_NOT_FINITE;
+            *faults |= Faults::INPUT_NOT_FINITE;
         }
         if !dt.is_finite() {
-            faults |= Faults::DT_NOT_FINITE;
+            *faults |= Faults::DT_NOT_FINITE;
         } else if dt <= T::zero() {
-            faults |= Faults::DT_NOT_POSITIVE;
+            *faults |= Faults::DT_NOT_POSITIVE;
         }
         if !faults.is_empty() {
-            return Output::rejected(faults, self.weight_norm(), self.awake);
+            return Err(Output::rejected(*faults, self.weight_norm(), self.pool.awake));
         }
-        let dt = if dt > cfg.dt_max {
-            faults |= Faults::DT_ABOVE_MAX;
+        if dt > cfg.dt_max {
+            *faults |= Faults::DT_ABOVE_MAX;
             match cfg.dt_policy {
-                DtPolicy::Clamp => cfg.dt_max,
-                DtPolicy::Refuse => return Output::rejected(faults, self.weight_norm(), self.awake),
+                DtPolicy::Clamp => Ok(cfg.dt_max),
+                DtPolicy::Refuse => Err(Output::rejected(*faults, self.weight_norm(), self.pool.awake)),
             }
         } else {
-            dt
-        };
+            Ok(dt)
+        }
+    }
 
-        let Input { q, v, q_d, dq_d, ddq_d } = *input;
-        let rot = Rotation::new(q[2]);
-        let jt = |x: &Vector3<T>| rot.to_body(x);
-
-        // Steps 1-5.
-        let mut e = q_d - q;
-        e[2] = wrap_angle(e[2]);
-        let de = dq_d - rot.to_world(&v);
-        let le = cfg.lam.component_mul(&e);
-        let s = de + le;
-        let dq_r = dq_d + le;
-        let ddq_r = ddq_d + cfg.lam.component_mul(&de);
-        let v_r = jt(&dq_r);
-        let dv_r = jt(&(ddq_r - rot.derivative_times(v[2], &v_r)));
-
-        // Step 6.
-        let sc = &cfg.input_scale;
+    /// Step 6: `x = [dv_r, v_r, v, q] * input_scale`.
+    #[inline(always)]
+    fn network_input(&self, tr: &Tracking<T>, input: &Input<T>) -> [T; INPUTS] {
+        let sc = &self.config.input_scale;
+        let (q, v) = (&input.q, &input.v);
         let mut x = [T::zero(); INPUTS];
         for k in 0..3 {
-            x[k] = dv_r[k] * sc[k];
-            x[3 + k] = v_r[k] * sc[3 + k];
+            x[k] = tr.dv_r[k] * sc[k];
+            x[3 + k] = tr.v_r[k] * sc[3 + k];
             x[6 + k] = v[k] * sc[6 + k];
             x[9 + k] = q[k] * sc[9 + k];
         }
+        x
+    }
 
-        // Steps 9-11, the parts that do not need the network.
-        let s_b = jt(&s);
-        let ns = norm3(&s);
+    /// Steps 9-11 without the network: `s_b` (step 9), the robust term (step 10), the
+    /// feedback term of step 11, and the PD assist of the learning stage.
+    #[inline(always)]
+    fn terms(&self, rot: &Rotation<T>, tr: &Tracking<T>) -> Terms<T> {
+        let cfg = &self.config;
+        let jt = |x: &Vector3<T>| rot.to_body(x);
+        let s_b = jt(&tr.s);
+        let ns = norm3(&tr.s);
         let nsb = norm3(&s_b);
-        let feedback = jt(&cfg.kd.component_mul(&s));
+        let feedback = jt(&cfg.kd.component_mul(&tr.s));
         let pd = match &cfg.pd {
             Some(pd) if self.elapsed < pd.fade => {
                 let beta = (T::one() + (T::pi() * self.elapsed / pd.fade).cos_libm()) * T::of(0.5);
-                jt(&(pd.kp.component_mul(&e) + pd.kv.component_mul(&de))) * beta
+                jt(&(pd.kp.component_mul(&tr.e) + pd.kv.component_mul(&tr.de))) * beta
             }
             _ => Vector3::zeros(),
         };
@@ -464,26 +493,34 @@ impl<T: Real, const K: usize> Controller<T, K> {
             // Unit-bounded first: (eps_n + d_b) / den alone can overflow for a small den.
             (s_b / den) * (cfg.eps_n + cfg.d_b)
         };
+        Terms { s_b, ns, nsb, feedback, pd, robust }
+    }
 
-        // Finite inputs can still be large enough for a product of them to overflow. All
-        // of these are bounded by `range`, so every product below stays finite.
+    /// Finite inputs can still be large enough for a product of them to overflow. When all
+    /// of these are bounded by `range`, every product of the step stays finite.
+    #[inline(always)]
+    fn in_range(&self, x: &[T; INPUTS], tr: &Tracking<T>, terms: &Terms<T>) -> bool {
         let r = self.range;
         let in_range = |v: &Vector3<T>| v.iter().all(|x| x.abs() <= r);
-        let ok = x.iter().all(|x| x.abs() <= r)
-            && [&e, &de, &s, &feedback, &ddq_r, &pd].iter().all(|v| in_range(v))
-            && ns <= r;
-        if !ok {
-            return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm(), self.awake);
-        }
+        x.iter().all(|x| x.abs() <= r)
+            && [&tr.e, &tr.de, &tr.s, &terms.feedback, &tr.ddq_r, &terms.pd].iter().all(|v| in_range(v))
+            && terms.ns <= r
+    }
 
-        // Steps 7, 8 and 12-13 (the hidden layer and one fused pass over W). The update's
-        // growth is bounded by |w_new| <= |w| (1 + dt g zeta ||s||) + dt g |s_b|, checked
-        // against `w_safe` before anything runs.
+    /// Steps 7, 8 and 12-13: the hidden layer and one fused pass over `W`, then the weight
+    /// bound. Returns `f_hat` (with the weights before the update) and `||W||_F` after.
+    /// The update's growth is bounded by `|w_new| <= |w| (1 + dt g zeta ||s||) + dt g |s_b|`,
+    /// checked against `w_safe` before anything runs: beyond it the weights are held
+    /// ([`Faults::ADAPTATION_HELD`]) and only `f_hat` is computed.
+    #[inline(always)]
+    fn network_pass(&mut self, x: &[T; INPUTS], terms: &Terms<T>, dt: T, faults: &mut Faults) -> (Vector3<T>, T) {
+        let cfg = &self.config;
+        let (ns, nsb, s_b) = (terms.ns, terms.nsb, terms.s_b);
         // Pinned neurons are never masked; while there are any, the far mask is off for
         // every awake row (the rows that can sleep still do, by the stamps of rule 2).
         let act = match &cfg.dormancy {
-            Some(d) if self.pinned == 0 => Active { active: self.awake, threshold: d.activation_threshold },
-            Some(_) => Active { active: self.awake, threshold: T::zero() },
+            Some(d) if self.pool.pinned == 0 => Active { active: self.pool.awake, threshold: d.activation_threshold },
+            Some(_) => Active { active: self.pool.awake, threshold: T::zero() },
             None => Active::all(K),
         };
         let dtg = cfg.gamma * dt;
@@ -493,48 +530,54 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // weight would be NaN even though the growth bound (which multiplies it by ||W||) is 0.
         let leak = (g_max * cfg.zeta) * ns;
         let growth = wn + leak * wn + g_max * nsb;
-        let (network, w_norm) = if leak <= self.w_safe && growth.is_finite() && growth <= self.w_safe {
-            // In the order the guard above used: zeta * ||s|| alone can overflow.
-            let c = (dtg * cfg.zeta) * ns;
-            let a = Vector3::repeat(T::one()) - c;
-            let mut b = dtg.component_mul(&s_b);
-            // Anti-windup: while the wheels saturate, do not learn in the direction that
-            // deepens the saturation (an output whose s_b has the sign of the saturated wrench).
-            if let Some(t) = self.saturated {
-                for j in 0..3 {
-                    if s_b[j] * t[j] > T::zero() {
-                        b[j] = T::zero();
-                        faults |= Faults::ANTI_WINDUP;
-                    }
+        if !(leak <= self.w_safe && growth.is_finite() && growth <= self.w_safe) {
+            *faults |= Faults::ADAPTATION_HELD;
+            let f_hat = network::pass_body(x, &mut self.net, &mut self.phi, &Pass::Output, &self.leak, &act).0;
+            return (f_hat, wn);
+        }
+        // In the order the guard above used: zeta * ||s|| alone can overflow.
+        let c = (dtg * cfg.zeta) * ns;
+        let a = Vector3::repeat(T::one()) - c;
+        let mut b = dtg.component_mul(&s_b);
+        // Anti-windup: while the wheels saturate, do not learn in the direction that
+        // deepens the saturation (an output whose s_b has the sign of the saturated wrench).
+        if let Some(t) = self.saturated {
+            for j in 0..3 {
+                if s_b[j] * t[j] > T::zero() {
+                    b[j] = T::zero();
+                    *faults |= Faults::ANTI_WINDUP;
                 }
             }
-            let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
-            let (f_hat, n2) = network::pass_body(&x, &mut self.net, &mut self.phi, &pass, &self.leak, &act);
-            // The passes see the awake rows only; sleeping weights are unchanged but count
-            // toward the bound (step 13 scales them too).
-            self.w_norm2 = n2 + self.asleep_n2;
-            let norm = T::sqrt_fast(self.w_norm2);
-            // A computed norm a few ulps below w_max can hide an exact one above it: the
-            // bound acts from 4 eps below, and scales to 8 eps below.
-            if norm > cfg.w_max * (T::one() - T::of(4.0) * T::EPS) {
-                // Scale a hair below w_max so that round-off never leaves ||W|| above it.
-                let k = cfg.w_max / norm * (T::one() - T::of(8.0) * T::EPS);
-                network::scale_weights(&mut self.net.weights, k);
-                self.w_norm2 = network::frobenius2(&self.net.weights);
-                self.asleep_n2 = self.sleeping_norm2();
-                faults |= Faults::WEIGHT_BOUND;
-            }
-            (f_hat, self.weight_norm())
-        } else {
-            faults |= Faults::ADAPTATION_HELD;
-            (network::pass_body(&x, &mut self.net, &mut self.phi, &Pass::Output, &self.leak, &act).0, wn)
-        };
-
-        let mut tau = network + feedback + robust;
-        if cfg.pd.is_some() {
-            tau += pd;
         }
-        // Compensated sum (Kahan): `elapsed_c` holds what the last additions rounded off.
+        let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
+        let (f_hat, n2) = network::pass_body(x, &mut self.net, &mut self.phi, &pass, &self.leak, &act);
+        // The passes see the awake rows only; sleeping weights are unchanged but count
+        // toward the bound (step 13 scales them too).
+        self.w_norm2 = n2 + self.pool.asleep_n2;
+        self.weight_bound(faults);
+        (f_hat, self.weight_norm())
+    }
+
+    /// Step 13: a computed norm a few ulps below `w_max` can hide an exact one above it, so
+    /// the bound acts from 4 eps below, and scales to 8 eps below.
+    #[inline(always)]
+    fn weight_bound(&mut self, faults: &mut Faults) {
+        let w_max = self.config.w_max;
+        let norm = T::sqrt_fast(self.w_norm2);
+        if norm > w_max * (T::one() - T::of(4.0) * T::EPS) {
+            // Scale a hair below w_max so that round-off never leaves ||W|| above it.
+            let k = w_max / norm * (T::one() - T::of(8.0) * T::EPS);
+            network::scale_weights(&mut self.net.weights, k);
+            self.w_norm2 = network::frobenius2(&self.net.weights);
+            self.pool.asleep_n2 = self.sleeping_norm2();
+            *faults |= Faults::WEIGHT_BOUND;
+        }
+    }
+
+    /// Adds `dt` to the operation clock, a compensated (Kahan) sum: `elapsed_c` holds what
+    /// the last additions rounded off.
+    #[inline(always)]
+    fn tick(&mut self, dt: T) {
         let y = dt - self.elapsed_c;
         let t = self.elapsed + y;
         if t.is_finite() && (t - self.elapsed).is_finite() {
@@ -545,29 +588,26 @@ impl<T: Real, const K: usize> Controller<T, K> {
             self.elapsed = T::MAX;
             self.elapsed_c = T::zero();
         }
-        let mut w_norm = w_norm;
-        let (dormancy, divergence) = (cfg.dormancy, cfg.divergence);
-        if let Some(d) = dormancy {
-            if self.dormancy_step(&d, &x, ns) {
-                w_norm = self.weight_norm();
+    }
+
+    /// The divergence monitor ([`Divergence`](crate::Divergence)): true when it resets the
+    /// online network to the prior in this step (acting from the next step on: this step's
+    /// wrench is already computed).
+    #[inline(always)]
+    fn divergence_monitor(&mut self, ns: T, dt: T) -> bool {
+        let Some(d) = self.config.divergence else { return false };
+        if ns > d.s_bound {
+            self.diverging += dt;
+            // Trips at the step whose end is nearest the window: a plain `>=` on the
+            // running sum of dt trips a step late whenever round-off leaves it just short.
+            if self.diverging + dt * T::of(0.5) >= d.window {
+                self.reset_to_prior();
+                return true;
             }
+        } else {
+            self.diverging = T::zero();
         }
-        if let Some(d) = divergence {
-            if ns > d.s_bound {
-                self.diverging += dt;
-                // Trips at the step whose end is nearest the window: a plain `>=` on the
-                // running sum of dt trips a step late whenever round-off leaves it just short.
-                if self.diverging + dt * T::of(0.5) >= d.window {
-                    // Acts from the next step on: this step's wrench is already computed.
-                    self.reset_to_prior();
-                    w_norm = self.weight_norm();
-                    faults |= Faults::PRIOR_RESET;
-                }
-            } else {
-                self.diverging = T::zero();
-            }
-        }
-        Output { tau, network, feedback, robust, pd, e, de, s, s_b, w_norm, dt_used: dt, awake: self.awake, faults }
+        false
     }
 }
 
@@ -600,256 +640,6 @@ impl<T: Real, const K: usize> Controller<T, K> {
     }
 }
 
-/// Dormancy bookkeeping (see [`Dormancy`] for the rules).
-impl<T: Real, const K: usize> Controller<T, K> {
-    /// Sum of squares of the sleeping rows' weights.
-    fn sleeping_norm2(&self) -> T {
-        let mut n2 = T::zero();
-        for col in &self.net.weights.data.0 {
-            for &w in col.get(self.awake..).unwrap_or(&[]) {
-                n2 += w * w;
-            }
-        }
-        n2
-    }
-
-    /// Exchanges rows `i` and `j` of everything kept per neuron. Rows outside `0..K`
-    /// (which no caller passes) change nothing.
-    fn swap_slots(&mut self, i: usize, j: usize) {
-        if i == j || i >= K || j >= K {
-            return;
-        }
-        self.net.swap_rows(i, j);
-        self.prior.swap_rows(i, j);
-        network::swap_rows(&mut self.leak, i, j);
-        network::swap_rows(&mut self.phi, i, j);
-        network::swap_rows(&mut self.stamp, i, j);
-        self.used.swap(i, j);
-        self.ids.swap(i, j);
-        for r in [i, j] {
-            if let Some(slot) = self.rows.get_mut(self.ids[r] as usize) {
-                *slot = r as u32;
-            }
-        }
-    }
-
-    /// The first sleeping neuron among the `budget` ids from `from` on (cyclically), and
-    /// how many awake ones were passed over before it (`rows[id] >= awake` is asleep).
-    /// The first few ids one by one (usually most neurons sleep), then sixteen at a time
-    /// without branches, so that passing over many awake ones costs little too.
-    fn next_asleep(&self, from: usize, budget: usize) -> Option<(usize, usize)> {
-        const FIRST: usize = 4;
-        const CHUNK: usize = 16;
-        let awake = self.awake as u32;
-        let (mut id, mut skipped) = (from, 0);
-        while skipped < budget.min(FIRST) {
-            if self.rows.get(id).is_some_and(|&r| r >= awake) {
-                return Some((id, skipped));
-            }
-            id = if id + 1 == K { 0 } else { id + 1 };
-            skipped += 1;
-        }
-        while skipped < budget {
-            let end = (id + (budget - skipped)).min(K);
-            let start = id;
-            while id < end {
-                let n = (end - id).min(CHUNK);
-                let rows = self.rows.get(id..id + n).unwrap_or(&[]);
-                let mask = rows.iter().enumerate().fold(0u32, |m, (l, &r)| m | (((r >= awake) as u32) << l));
-                if mask != 0 {
-                    let l = mask.trailing_zeros() as usize;
-                    return Some((id + l, skipped + (id - start) + l));
-                }
-                id += n;
-            }
-            skipped += end - start;
-            id = 0;
-        }
-        None
-    }
-
-    /// Rebuilds `rows` from `ids`, and the count of never-used slots from `used`.
-    fn rebuild_pool_maps(&mut self) {
-        for (r, &id) in self.ids.iter().enumerate() {
-            if let Some(slot) = self.rows.get_mut(id as usize) {
-                *slot = r as u32;
-            }
-        }
-        self.never_used = self.used.iter().filter(|&&u| !u).count();
-    }
-
-    /// `d^2 / (2 sigma^2)` of row `i` from the scaled input `x`; infinite (never near) for
-    /// a row outside `0..K`, which no caller passes.
-    fn z(&self, i: usize, x: &[T; INPUTS]) -> T {
-        if i >= K {
-            return T::of(f64::INFINITY);
-        }
-        let mut d2 = T::zero();
-        for (col, &xk) in self.net.centres.data.0.iter().zip(x) {
-            let d = xk - col[i];
-            d2 += d * d;
-        }
-        d2 * self.net.inv_two_sigma2.data.0[0][i]
-    }
-
-    /// Moves sleeping row `i` to the end of the awake prefix. Nothing when all are awake
-    /// or `i` is not a row (no caller does either).
-    fn wake(&mut self, i: usize) {
-        let a = self.awake;
-        if a >= K || i >= K {
-            return;
-        }
-        self.swap_slots(i, a);
-        self.stamp.data.0[0][a] = self.elapsed;
-        self.awake += 1;
-    }
-
-    /// Moves awake row `i` past the end of the awake prefix. Nothing when none is awake or
-    /// `i` is not a row (no caller does either).
-    fn sleep(&mut self, i: usize) {
-        let Some(a) = self.awake.checked_sub(1) else { return };
-        if a >= K || i >= K {
-            return;
-        }
-        self.awake = a;
-        self.swap_slots(i, a);
-        self.phi.data.0[0][a] = T::zero();
-        self.stamp.data.0[0][a] = self.elapsed;
-    }
-
-    /// Rules 2-4 of [`Dormancy`] after an accepted step. Returns whether any neuron moved
-    /// or was placed (the cached norms are then refreshed).
-    fn dormancy_step(&mut self, d: &Dormancy<T>, x: &[T; INPUTS], ns: T) -> bool {
-        let thr = d.activation_threshold;
-        let now = self.elapsed;
-        let near = |p: T| p > T::zero() && p >= thr;
-        // Rule 1's bookkeeping in one branch-free pass over the awake rows: stamps of the
-        // near ones and `used` (which only matters while some slot is unused), whether a
-        // far one is due to sleep, whether any responds above the novelty threshold.
-        let track = self.never_used > 0;
-        let limits = [thr, now, d.sleep_after, d.novelty_threshold];
-        let scan = network::scan(&self.phi, &mut self.stamp, &mut self.used, self.awake, limits, track);
-        self.never_used = self.never_used.saturating_sub(scan.fresh);
-        let mut moved = false;
-        // Rule 2, from the end so that a swap never skips a row; only when some far row
-        // is due. A zero threshold means nothing is ever far, so nothing sleeps.
-        if thr > T::zero() && scan.due && self.awake > self.pinned {
-            if self.awake == K {
-                self.rebuild_pool_maps();
-            }
-            let mut i = self.awake;
-            while i > self.pinned {
-                i -= 1;
-                let (Some(&p), Some(&stamp)) = (self.phi.as_slice().get(i), self.stamp.as_slice().get(i)) else {
-                    continue;
-                };
-                if !near(p) && now - stamp >= d.sleep_after {
-                    self.sleep(i);
-                    moved = true;
-                }
-            }
-        }
-        // Rule 3: the next `wake_checks` sleeping neurons in the cyclic order of their ids
-        // (an order that waking and sleeping do not disturb, unlike the rows'), passing
-        // over at most `K` ids.
-        if self.awake < K && d.wake_checks > 0 {
-            let mut id = self.wake_cursor % K;
-            let (mut tested, mut budget) = (0, K);
-            while tested < d.wake_checks && budget > 0 {
-                let Some((found, skipped)) = self.next_asleep(id, budget) else {
-                    id = (id + budget) % K;
-                    break;
-                };
-                budget -= skipped + 1;
-                tested += 1;
-                let r = self.rows.get(found).map_or(K, |&r| r as usize);
-                if self.z(r, x) <= self.cutoff {
-                    self.wake(r);
-                    moved = true;
-                }
-                id = if found + 1 == K { 0 } else { found + 1 };
-            }
-            self.wake_cursor = id;
-        }
-        // Rule 4.
-        if d.novelty_threshold > T::zero() && !scan.responds && ns >= d.s_floor {
-            moved |= self.novelty(d, x);
-        }
-        if moved {
-            self.asleep_n2 = self.sleeping_norm2();
-            self.w_norm2 = network::frobenius2(&self.net.weights);
-        }
-        moved
-    }
-
-    /// Wakes the nearest sleeping neuron within reach, or places a slot at `x`.
-    fn novelty(&mut self, d: &Dormancy<T>, x: &[T; INPUTS]) -> bool {
-        let mut best: Option<(T, usize)> = None;
-        for i in self.awake..K {
-            let z = self.z(i, x);
-            if z <= self.cutoff && best.is_none_or(|(bz, _)| z < bz) {
-                best = Some((z, i));
-            }
-        }
-        if let Some((_, i)) = best {
-            self.wake(i);
-            return true;
-        }
-        // A never-used slot first (asleep before awake), else the longest-idle sleeping one.
-        let mut slot = None;
-        if self.never_used > 0 {
-            let never = |c: &Self, lo: usize, hi: usize| (lo..hi).find(|&i| c.used.get(i) == Some(&false));
-            slot = never(self, self.awake, K).or_else(|| never(self, self.pinned, self.awake));
-            if slot.is_none() {
-                self.never_used = 0;
-            }
-        }
-        if slot.is_none() {
-            let stamp = self.stamp.as_slice();
-            for (i, &si) in stamp.iter().enumerate().skip(self.awake) {
-                if slot.is_none_or(|j: usize| stamp.get(j).is_some_and(|&sj| si < sj)) {
-                    slot = Some(i);
-                }
-            }
-        }
-        let Some(slot) = slot.filter(|&s| s < K) else {
-            return false;
-        };
-        // Width from the distance to the nearest other centre (scaled input units).
-        let mut nearest = T::MAX;
-        for i in (0..K).filter(|&i| i != slot) {
-            let mut d2 = T::zero();
-            for (k, &xk) in x.iter().enumerate() {
-                let dd = xk - self.net.centres[(i, k)];
-                d2 += dd * dd;
-            }
-            nearest = nearest.min(d2);
-        }
-        let sigma = if nearest < T::MAX { d.width_factor * T::sqrt_fast(nearest) } else { d.max_width };
-        let sigma = sigma.max(d.min_width).min(d.max_width);
-        let Ok(inv) = network::check_width(sigma) else { return false };
-        for (k, &xk) in x.iter().enumerate() {
-            self.net.centres[(slot, k)] = xk;
-        }
-        self.net.widths[slot] = sigma;
-        self.net.inv_two_sigma2[slot] = inv;
-        for j in 0..3 {
-            self.net.weights[(slot, j)] = T::zero();
-            self.leak[(slot, j)] = T::zero();
-        }
-        if !self.used[slot] {
-            self.never_used = self.never_used.saturating_sub(1);
-        }
-        self.used[slot] = true;
-        if slot >= self.awake {
-            self.wake(slot);
-        } else {
-            self.stamp[slot] = self.elapsed;
-        }
-        true
-    }
-}
-
 #[inline(always)]
 fn step_body<T: Real, const K: usize>(c: &mut Controller<T, K>, input: &Input<T>, dt: T) -> Output<T> {
     c.step_body(input, dt)
@@ -859,37 +649,6 @@ network::dispatched! {
     /// The whole step on the best instruction set of this CPU (one dispatch per step; the
     /// copies perform the same IEEE operations in the same order, so they agree bit for bit).
     fn step_dispatched / step_on(c: &mut Controller<T, K>, input: &Input<T>, dt: T) -> Output<T> = step_body
-}
-
-/// Euclidean norm of a 3-vector that neither underflows nor overflows: the plain sum of
-/// squares when it is comfortably normal, a rescaled one otherwise (tiny `s_b` must still
-/// give a unit direction for the robust term).
-#[inline]
-fn norm3<T: Real>(v: &Vector3<T>) -> T {
-    let n2 = v.norm_squared();
-    if n2 >= T::MIN_POSITIVE / T::EPS && n2 <= T::MAX {
-        return T::sqrt_fast(n2);
-    }
-    let m = v.amax();
-    if m == T::zero() || !m.is_finite() {
-        return m;
-    }
-    m * T::sqrt_fast((v / m).norm_squared())
-}
-
-/// Wraps an angle to (-pi, pi]: `atan2(sin a, cos a)`. Inside the interval that is `a`
-/// itself up to round-off, so `a` is returned unchanged there (and no transcendental runs).
-#[inline]
-pub fn wrap_angle<T: Real>(a: T) -> T {
-    let pi = T::pi();
-    if a > -pi && a <= pi {
-        a
-    } else {
-        let (s, c) = a.sin_cos_libm();
-        let r = s.atan2_libm(c);
-        // atan2 returns -pi for sin = -0: the interval is closed at +pi.
-        if r <= -pi { pi } else { r }
-    }
 }
 
 #[cfg(test)]

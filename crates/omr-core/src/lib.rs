@@ -10,15 +10,17 @@ mod controller;
 mod faults;
 pub mod fit;
 pub mod kinematics;
+mod law;
 pub mod network;
 mod real;
 pub mod wheels;
 
 pub use config::{Config, ConfigError, Divergence, Dormancy, DtPolicy, GAIN_MAX, PdAssist};
 pub use controller::persist::{self, PersistError};
-pub use controller::{Controller, Input, Output, PaperController, wrap_angle};
+pub use controller::{Controller, Input, Output, PaperController};
 pub use faults::Faults;
 pub use kinematics::Rotation;
+pub use law::{Tracking, norm3, wrap_angle};
 pub use network::{INPUTS, Network, NetworkError};
 pub use real::Real;
 pub use wheels::{Allocation, WheelError, WheelLayout, integrate_pose};

@@ -39,7 +39,7 @@
 //! - the last step's activations `phi` ([`Controller::phi`]), which read zero after a
 //!   load, as after [`Controller::reset`].
 //!
-//! # Format, version 2
+//! # Format, version 3
 //!
 //! All integers and scalars little-endian. `B` is the scalar size (4 for `f32`, 8 for
 //! `f64`), `K` the neuron count. Matrices are stored column-major (as nalgebra holds
@@ -50,7 +50,7 @@
 //! | offset | size | field | value |
 //! |---|---|---|---|
 //! | 0 | 4 | magic | `b"OMRS"` |
-//! | 4 | 2 | format version | `u16`, 2 |
+//! | 4 | 2 | format version | `u16`, 3 |
 //! | 6 | 1 | scalar tag | `u8`, 4 (`f32`) or 8 (`f64`): `B` |
 //! | 7 | 1 | reserved | `u8`, 0 |
 //! | 8 | 4 | neurons | `u32`, `K` |
@@ -66,21 +66,28 @@
 //! | | `B` | elapsed compensation | what the Kahan sum of `elapsed` last rounded off |
 //! | | `B` | diverging | seconds `\|\|s\|\|` has been above the divergence bound |
 //! | | `3 K B` | leak target | `K x 3`, column-major |
-//! | | `K B` | stamps | seconds of operation, per row |
 //! | | `B` | `\|\|W\|\|_F^2` | as held by the controller |
 //! | | `3 B` | saturated wrench | `[Fx, Fy, Mz]` of the last saturated allocation, zeros if none |
-//! | | `4 K` | ids | `u32` per row, a permutation of `0..K` |
-//! | | `4` | awake | `u32`, at most `K` |
-//! | | `4` | wake cursor | `u32`, below `K` (0 when `K = 0`) |
-//! | | `K` | used | `u8` per row, 0 or 1 |
 //! | | `1` | saturated | `u8`, 0 or 1 |
+//! | | `4` | pool: awake | `u32`, at most `K` |
+//! | | `4` | pool: wake cursor | `u32`, below `K` (0 when `K = 0`) |
+//! | | `4 K` | pool: ids | `u32` per row, a permutation of `0..K` |
+//! | | `K B` | pool: stamps | seconds of operation, per row |
+//! | | `K` | pool: used | `u8` per row, 0 or 1 |
 //! | `STATE_BYTES - 4` | 4 | CRC-32 | `u32`, IEEE (zlib, `CRC_32_ISO_HDLC`) of every byte before it |
 //!
-//! So `STATE_BYTES = 16 + (36 K + 7) B + 5 K + 9 + 4`: 3 782 bytes for `f32` and 7 410
-//! for `f64` at `K = 25`.
+//! The last five rows are the dormancy pool's section, written and read by the pool's
+//! own code (`controller/pool.rs`). So `STATE_BYTES = 16 + (36 K + 7) B + 5 K + 9 + 4`:
+//! 3 782 bytes for `f32` and 7 410 for `f64` at `K = 25`.
 //!
-//! **Version 1** (the same layout up to `diverging`, without the dormancy bookkeeping,
-//! the leak target, `||W||^2` and the anti-windup memory) **is refused** with
+//! **Version 2** (the same fields and size, the pool's in three places: the stamps after
+//! the leak target, then `||W||_F^2`, the saturated wrench, the ids, awake, the wake
+//! cursor, the used flags and the saturated flag) **still loads**, into exactly the state
+//! that saved it: a controller that loads a version-2 state steps on bit for bit as the
+//! one that saved it, and saves it back as version 3.
+//!
+//! **Version 1** (the version-2 layout up to `diverging`, without the dormancy
+//! bookkeeping, the leak target, `||W||^2` and the anti-windup memory) **is refused** with
 //! [`PersistError::UnsupportedVersion`]: it cannot resume bit-identically (after such a
 //! load every neuron was awake and counted as used, so a dormant controller behaved
 //! differently from the one that saved it), and no reading rule could make up what it
@@ -90,7 +97,7 @@
 //! # What a load refuses
 //!
 //! In this order, with the first failure reported ([`PersistError`]): a wrong magic, a
-//! version other than 2, another scalar type, a non-zero reserved byte, another `K`,
+//! version other than 2 or 3, another scalar type, a non-zero reserved byte, another `K`,
 //! input or output count; a buffer shorter than `STATE_BYTES` (truncated) or **longer**
 //! (trailing bytes: the format carries no length of its own, so a buffer that is not
 //! exactly what [`Controller::save`] wrote is refused rather than guessed at; pass
@@ -104,26 +111,30 @@
 //! - a non-finite or negative `elapsed` or `diverging`, a non-finite compensation term;
 //! - a non-finite leak target or one with `||.||_F` above `w_max` (the leak pulls the
 //!   weights toward it);
-//! - a non-finite or negative stamp;
 //! - a stored `||W||_F^2` that is not finite, is negative, has its square root above
 //!   `w_max`, or differs from the sum of squares of the stored weights by more than
 //!   summation order explains (`2 (3 K + 2) eps` relative, plus `3 K` times the smallest
 //!   normal number);
-//! - a non-finite saturated wrench;
-//! - ids that are not a permutation of `0..K` (the first row holding an id that is out of
-//!   range or repeated is named), `awake` above `K`, a wake cursor not below `K`;
-//! - a used flag or the saturated flag other than 0 or 1, a non-zero saturated wrench with
-//!   the flag at 0 (one state, one encoding: an accepted buffer saves back to the same
-//!   bytes);
+//! - a non-finite saturated wrench; the saturated flag other than 0 or 1, a non-zero
+//!   saturated wrench with the flag at 0 (one state, one encoding: an accepted buffer
+//!   saves back to the same bytes);
+//! - the pool: `awake` above `K`, a wake cursor not below `K`; ids that are not a
+//!   permutation of `0..K` (the first row holding an id that is out of range or repeated
+//!   is named); a non-finite or negative stamp; a used flag other than 0 or 1;
 //! - sleeping neurons (`awake < K`) when the loading controller has no dormancy: it would
 //!   step over every row while counting the sleeping ones' weights twice.
+//!
+//! A version-2 state is checked for the same things, section by section in its own order
+//! except the pool's fields, which are checked together after its saturated flag.
 //!
 //! # Adding a section
 //!
 //! (For maintainers.) A later version appends sections: one line in `save` (a `Writer`
 //! call), one parse line and one commit line in `load` (a `Reader` call, then the write
-//! into `self`), and its size in `payload_bytes`; bump [`VERSION`]. A unit test checks
-//! that save and load each consume exactly `STATE_BYTES`.
+//! into `self`), and its size in `payload_bytes`; bump [`VERSION`], and keep reading the
+//! previous version (a test loads states the previous code saved, kept as fixtures in
+//! `tests/it/fixtures/`). A unit test checks that save and load each consume exactly
+//! `STATE_BYTES`.
 //!
 //! # Resources
 //!
@@ -138,13 +149,16 @@ use core::marker::PhantomData;
 use nalgebra::{SMatrix, Vector3};
 
 use super::Controller;
+use super::pool::{self, Pool, PoolBytes};
 use crate::Real;
 use crate::network::{self, INPUTS, Network};
 
 /// The first four bytes of every saved state.
 pub const MAGIC: [u8; 4] = *b"OMRS";
-/// The format version this code writes and reads.
-pub const VERSION: u16 = 2;
+/// The format version this code writes (it reads this one and [`PREVIOUS_VERSION`]).
+pub const VERSION: u16 = 3;
+/// The previous format version, which this code still reads.
+pub const PREVIOUS_VERSION: u16 = 2;
 /// Bytes before the payload.
 const HEADER: usize = 16;
 /// Bytes of the trailing CRC-32.
@@ -156,7 +170,8 @@ const OUTPUTS: usize = 3;
 /// A `static` so that its 1 KB table exists once and is never copied.
 static CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
-/// Payload bytes of format version 2 (between the header and the CRC). One term per section.
+/// Payload bytes (between the header and the CRC), the same in versions 2 and 3. One
+/// term per section, in the order of version 3.
 const fn payload_bytes(k: usize, b: usize) -> usize {
     let network = k * (INPUTS + 1 + OUTPUTS) * b;
     network // B
@@ -165,14 +180,10 @@ const fn payload_bytes(k: usize, b: usize) -> usize {
         + b // elapsed_c
         + b // diverging
         + k * OUTPUTS * b // leak target
-        + k * b // stamps
         + b // w_norm2
         + OUTPUTS * b // saturated wrench
-        + 4 * k // ids
-        + 4 // awake
-        + 4 // wake cursor
-        + k // used
         + 1 // saturated flag
+        + pool::section_bytes(k, b) // the pool: awake, wake cursor, ids, stamps, used
 }
 
 /// Why a [`Controller::save`] or [`Controller::load`] was refused. On a refused load the
@@ -306,7 +317,10 @@ impl fmt::Display for PersistError {
             Self::BufferTooSmall { needed } => write!(f, "buffer too small: the state needs {needed} bytes"),
             Self::BadMagic => write!(f, "not a saved controller state (bad magic)"),
             Self::UnsupportedVersion { found } => {
-                write!(f, "unsupported state format version {found} (this build reads {VERSION})")
+                write!(
+                    f,
+                    "unsupported state format version {found} (this build reads {PREVIOUS_VERSION} and {VERSION})"
+                )
             }
             Self::ScalarMismatch { found, expected } => {
                 write!(f, "state saved with {found}-byte scalars, this controller uses {expected}-byte scalars")
@@ -362,7 +376,7 @@ const PRIOR: Names = Names { centres: "prior.centres", widths: "prior.widths", w
 
 /// Appends to a buffer already known to hold the whole state (bounds-checked anyway, so
 /// that nothing can panic: a write past the end is dropped).
-struct Writer<'a> {
+pub(crate) struct Writer<'a> {
     buf: &'a mut [u8],
     pos: usize,
 }
@@ -372,7 +386,7 @@ impl<'a> Writer<'a> {
         Self { buf, pos: 0 }
     }
 
-    fn bytes(&mut self, b: &[u8]) {
+    pub(crate) fn bytes(&mut self, b: &[u8]) {
         if let Some(dst) = self.buf.get_mut(self.pos..) {
             for (d, s) in dst.iter_mut().zip(b) {
                 *d = *s;
@@ -381,7 +395,7 @@ impl<'a> Writer<'a> {
         self.pos += b.len();
     }
 
-    fn scalars<T: Real>(&mut self, xs: &[T]) {
+    pub(crate) fn scalars<T: Real>(&mut self, xs: &[T]) {
         for &x in xs {
             if let Some(dst) = self.buf.get_mut(self.pos..) {
                 x.write_le(dst);
@@ -394,7 +408,7 @@ impl<'a> Writer<'a> {
         self.scalars(core::slice::from_ref(&x));
     }
 
-    fn u32(&mut self, x: u32) {
+    pub(crate) fn u32(&mut self, x: u32) {
         self.bytes(&x.to_le_bytes());
     }
 
@@ -456,12 +470,12 @@ impl<T: Real> NetworkBytes<'_, T> {
 }
 
 /// Reads a payload whose length is already known to be right.
-struct Reader<'a> {
+pub(crate) struct Reader<'a> {
     rest: &'a [u8],
 }
 
 impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> &'a [u8] {
+    pub(crate) fn take(&mut self, n: usize) -> &'a [u8] {
         let (head, tail) = self.rest.split_at(n.min(self.rest.len()));
         self.rest = tail;
         head
@@ -469,21 +483,6 @@ impl<'a> Reader<'a> {
 
     fn scalars<T: Real>(&mut self, n: usize) -> Scalars<'a, T> {
         Scalars { bytes: self.take(n * T::BYTES), _t: PhantomData }
-    }
-
-    /// `n` finite scalars, not negative: times.
-    fn times<T: Real>(&mut self, n: usize, what: &'static str) -> Result<Scalars<'a, T>, PersistError> {
-        let t = self.scalars::<T>(n).check_finite(what)?;
-        if t.iter().any(|x| x < T::zero()) { Err(PersistError::Negative { what }) } else { Ok(t) }
-    }
-
-    /// `n` little-endian `u32`s.
-    fn u32s(&mut self, n: usize) -> impl Iterator<Item = u32> + 'a {
-        self.take(4 * n).chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-    }
-
-    fn u32(&mut self) -> u32 {
-        self.u32s(1).next().unwrap_or(0)
     }
 
     /// `n` flags, each 0 or 1.
@@ -602,20 +601,11 @@ impl<T: Real, const K: usize> Controller<T, K> {
         w.scalar(self.elapsed_c);
         w.scalar(self.diverging);
         w.scalars(self.leak.as_slice());
-        w.scalars(self.stamp.as_slice());
         w.scalar(self.w_norm2);
         // No saturation is stored as +0 wrenches: one encoding per state.
         w.scalars(self.saturated.unwrap_or_else(Vector3::zeros).as_slice());
-        for &id in &self.ids {
-            w.u32(id);
-        }
-        // Both at most K, which fits (a K beyond u32 is refused by the header anyway).
-        w.u32(self.awake as u32);
-        w.u32(self.wake_cursor as u32);
-        for &u in &self.used {
-            w.bytes(&[u8::from(u)]);
-        }
         w.bytes(&[u8::from(self.saturated.is_some())]);
+        self.pool.save(&mut w);
         Ok(w.finish())
     }
 
@@ -640,7 +630,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             return Err(PersistError::Truncated { found: buf.len(), expected: n });
         }
         let version = u16_at(buf, 4);
-        if version != VERSION {
+        if version != VERSION && version != PREVIOUS_VERSION {
             return Err(PersistError::UnsupportedVersion { found: version });
         }
         let tag = buf.get(6).copied().unwrap_or(0);
@@ -683,7 +673,8 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let elapsed_c = r.scalar::<T>("elapsed_c")?;
         let diverging = r.time::<T>("diverging")?;
         let leak = r.weights("leak", w_max, &mut scratch)?;
-        let stamps = r.times::<T>(K, "stamps")?;
+        // Version 2 has the stamps here; version 3 in the pool's section.
+        let v2_stamps = if version == PREVIOUS_VERSION { r.take(K * T::BYTES) } else { &[] };
         let w_norm2 = r.time::<T>("w_norm2")?;
         if T::sqrt_fast(w_norm2) > w_max {
             return Err(PersistError::AboveWeightBound { what: "w_norm2" });
@@ -699,31 +690,21 @@ impl<T: Real, const K: usize> Controller<T, K> {
             return Err(PersistError::Inconsistent { what: "w_norm2" });
         }
         let sat_tau = r.scalars::<T>(OUTPUTS).check_finite("saturated.tau")?;
-        let ids = r.take(4 * K);
-        let mut seen = [false; K];
-        for (index, c) in ids.chunks_exact(4).enumerate() {
-            let id = u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as usize;
-            match seen.get_mut(id) {
-                Some(s) if !*s => *s = true,
-                _ => return Err(PersistError::NotAPermutation { index }),
-            }
-        }
-        let awake = r.u32();
-        if awake as usize > K {
-            return Err(PersistError::OutOfRange { what: "awake", found: awake.into(), max: K as u64 });
-        }
-        let cursor = r.u32();
-        if cursor as usize >= K.max(1) {
-            let max = K.saturating_sub(1) as u64;
-            return Err(PersistError::OutOfRange { what: "wake_cursor", found: cursor.into(), max });
-        }
-        let used = r.flags(K, "used")?;
-        let saturated = r.flags(1, "saturated")?.first().copied().unwrap_or(0) == 1;
+        let (saturated, slots) = if version == PREVIOUS_VERSION {
+            let (ids, awake, cursor, used) = (r.take(4 * K), r.take(4), r.take(4), r.take(K));
+            let saturated = r.flags(1, "saturated")?;
+            (saturated, PoolBytes { awake, cursor, ids, stamps: v2_stamps, used }.check::<T, K>()?)
+        } else {
+            let saturated = r.flags(1, "saturated")?;
+            (saturated, Pool::<T, K>::parse(&mut r)?)
+        };
+        let saturated = saturated.first().copied().unwrap_or(0) == 1;
         if !saturated && sat_tau.iter().any(|x| x.to_f64().to_bits() != 0) {
             return Err(PersistError::Inconsistent { what: "saturated.tau" });
         }
-        if (awake as usize) < K && self.config.dormancy.is_none() {
-            return Err(PersistError::SleepingWithoutDormancy { awake: awake.into(), neurons: K as u64 });
+        let awake = slots.awake();
+        if awake < K && self.config.dormancy.is_none() {
+            return Err(PersistError::SleepingWithoutDormancy { awake: awake as u64, neurons: K as u64 });
         }
 
         // Nothing can fail from here on.
@@ -733,19 +714,11 @@ impl<T: Real, const K: usize> Controller<T, K> {
         self.elapsed_c = elapsed_c;
         self.diverging = diverging;
         leak.write_to(self.leak.as_mut_slice());
-        stamps.write_to(self.stamp.as_mut_slice());
         self.w_norm2 = w_norm2;
         let mut tau = Vector3::zeros();
         sat_tau.write_to(tau.as_mut_slice());
         self.saturated = saturated.then_some(tau);
-        for (id, c) in self.ids.iter_mut().zip(ids.chunks_exact(4)) {
-            *id = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-        }
-        self.awake = awake as usize;
-        self.wake_cursor = cursor as usize;
-        for (u, &b) in self.used.iter_mut().zip(used) {
-            *u = b == 1;
-        }
+        self.pool.commit(&slots);
         self.after_load();
         Ok(())
     }
@@ -760,15 +733,15 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // Pinned: the leading awake rows with non-zero prior weights (what `restart`
         // put first; a state saved before pinning existed pins only that prefix).
         let pin = self.config.dormancy.is_some();
-        self.pinned = if pin {
+        self.pool.pinned = if pin {
             let cols = &self.prior.weights.data.0;
             let has_weights = |r: usize| cols.iter().any(|col| col.get(r).is_some_and(|&w| w != T::zero()));
-            (0..self.awake).take_while(|&r| has_weights(r)).count()
+            (0..self.pool.awake).take_while(|&r| has_weights(r)).count()
         } else {
             0
         };
-        self.rebuild_pool_maps();
-        self.asleep_n2 = self.sleeping_norm2();
+        self.pool.rebuild_maps();
+        self.pool.asleep_n2 = self.sleeping_norm2();
         self.phi.fill(T::zero());
     }
 }
@@ -796,14 +769,13 @@ mod tests {
         r.scalar::<T>("elapsed_c").unwrap();
         r.time::<T>("diverging").unwrap();
         r.weights::<T, K>("leak", w_max, &mut scratch).ok().unwrap();
-        r.times::<T>(K, "stamps").ok().unwrap();
         r.time::<T>("w_norm2").unwrap();
         r.scalars::<T>(OUTPUTS).check_finite("saturated.tau").ok().unwrap();
-        assert_eq!(r.u32s(K).count(), K);
-        assert_eq!(r.u32(), K as u32, "awake");
-        r.u32();
-        r.flags(K, "used").unwrap();
         r.flags(1, "saturated").unwrap();
+        let before = r.rest.len();
+        let pool = Pool::<T, K>::parse(&mut r).unwrap();
+        assert_eq!(pool.awake(), K);
+        assert_eq!(before - r.rest.len(), pool::section_bytes(K, T::BYTES), "the pool's section");
         assert!(r.rest.is_empty(), "{} payload bytes left unread", r.rest.len());
     }
 

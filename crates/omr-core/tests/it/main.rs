@@ -12,6 +12,7 @@ mod fuzz_props;
 mod pd_assist;
 mod persistence;
 mod persistence_resume;
+mod persistence_v2;
 mod prior;
 mod properties;
 mod regression_clock_overflow;

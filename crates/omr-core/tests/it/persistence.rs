@@ -31,14 +31,14 @@ use omr_core::{
 // ---------------------------------------------------------------------------------------
 // Helpers.
 
-fn random_input<T: Real>(rng: &mut Rng, scale: f64) -> Input<T> {
+pub(crate) fn random_input<T: Real>(rng: &mut Rng, scale: f64) -> Input<T> {
     let r: common::Raw = [rng.vec3(scale), rng.vec3(scale), rng.vec3(scale), rng.vec3(scale), rng.vec3(scale)];
     common::input_of(&r)
 }
 
 /// A config that exercises every saved field: PD assist (the elapsed clock matters), a
 /// divergence monitor whose timer runs but never trips, the leak toward the prior.
-fn config<T: Real>(w_max: f64) -> Config<T> {
+pub(crate) fn config<T: Real>(w_max: f64) -> Config<T> {
     let t = T::of;
     Config {
         w_max: t(w_max),
@@ -52,7 +52,7 @@ fn config<T: Real>(w_max: f64) -> Config<T> {
 
 /// A controller built from a prior (itself adapted), with random widths, stepped `steps`
 /// times on random inputs, with an occasional refused step.
-fn adapted<T: Real, const K: usize>(cfg: Config<T>, seed: u64, steps: usize) -> Controller<T, K> {
+pub(crate) fn adapted<T: Real, const K: usize>(cfg: Config<T>, seed: u64, steps: usize) -> Controller<T, K> {
     let mut rng = Rng::new(seed);
     let mut a = Controller::<T, K>::new(Config { seed: seed ^ 0x55, ..cfg }).unwrap();
     a.set_widths(&SVector::from_fn(|_, _| T::of(rng.range(0.5, 2.0)))).unwrap();
@@ -68,7 +68,7 @@ fn adapted<T: Real, const K: usize>(cfg: Config<T>, seed: u64, steps: usize) -> 
     c
 }
 
-fn saved<T: Real, const K: usize>(c: &Controller<T, K>) -> Vec<u8> {
+pub(crate) fn saved<T: Real, const K: usize>(c: &Controller<T, K>) -> Vec<u8> {
     let mut buf = vec![0u8; Controller::<T, K>::STATE_BYTES];
     let n = c.save(&mut buf).unwrap();
     assert_eq!(n, buf.len());
@@ -77,7 +77,7 @@ fn saved<T: Real, const K: usize>(c: &Controller<T, K>) -> Vec<u8> {
 
 /// CRC-32 (IEEE 802.3, reflected, init and final xor all ones), bit by bit: an
 /// implementation independent of the crate's.
-fn crc32(bytes: &[u8]) -> u32 {
+pub(crate) fn crc32(bytes: &[u8]) -> u32 {
     let mut crc = !0u32;
     for &b in bytes {
         crc ^= u32::from(b);
@@ -89,38 +89,38 @@ fn crc32(bytes: &[u8]) -> u32 {
 }
 
 /// Rewrites the trailing CRC so that a crafted buffer passes the integrity check.
-fn fix_crc(buf: &mut [u8]) {
+pub(crate) fn fix_crc(buf: &mut [u8]) {
     let n = buf.len() - 4;
     let crc = crc32(&buf[..n]);
     buf[n..].copy_from_slice(&crc.to_le_bytes());
 }
 
-/// Byte offsets of the sections, from the format table.
+/// Byte offsets of the sections, from the format table (version 3).
 #[derive(Debug, Clone, Copy)]
-struct Layout {
-    b: usize,
-    net_centres: usize,
-    net_widths: usize,
-    net_weights: usize,
-    prior_centres: usize,
-    prior_widths: usize,
-    prior_weights: usize,
-    elapsed: usize,
-    elapsed_c: usize,
-    diverging: usize,
-    leak: usize,
-    stamps: usize,
-    w_norm2: usize,
-    sat_tau: usize,
-    ids: usize,
-    awake: usize,
-    cursor: usize,
-    used: usize,
-    saturated: usize,
-    crc: usize,
+pub(crate) struct Layout {
+    pub(crate) b: usize,
+    pub(crate) net_centres: usize,
+    pub(crate) net_widths: usize,
+    pub(crate) net_weights: usize,
+    pub(crate) prior_centres: usize,
+    pub(crate) prior_widths: usize,
+    pub(crate) prior_weights: usize,
+    pub(crate) elapsed: usize,
+    pub(crate) elapsed_c: usize,
+    pub(crate) diverging: usize,
+    pub(crate) leak: usize,
+    pub(crate) w_norm2: usize,
+    pub(crate) sat_tau: usize,
+    pub(crate) saturated: usize,
+    pub(crate) awake: usize,
+    pub(crate) cursor: usize,
+    pub(crate) ids: usize,
+    pub(crate) stamps: usize,
+    pub(crate) used: usize,
+    pub(crate) crc: usize,
 }
 
-fn layout<T: Real, const K: usize>() -> Layout {
+pub(crate) fn layout<T: Real, const K: usize>() -> Layout {
     let b = T::BYTES;
     let net_centres = 16;
     let net_widths = net_centres + 12 * K * b;
@@ -132,15 +132,16 @@ fn layout<T: Real, const K: usize>() -> Layout {
     let elapsed_c = elapsed + b;
     let diverging = elapsed_c + b;
     let leak = diverging + b;
-    let stamps = leak + 3 * K * b;
-    let w_norm2 = stamps + K * b;
+    let w_norm2 = leak + 3 * K * b;
     let sat_tau = w_norm2 + b;
-    let ids = sat_tau + 3 * b;
-    let awake = ids + 4 * K;
+    let saturated = sat_tau + 3 * b;
+    // The pool's section.
+    let awake = saturated + 1;
     let cursor = awake + 4;
-    let used = cursor + 4;
-    let saturated = used + K;
-    let crc = saturated + 1;
+    let ids = cursor + 4;
+    let stamps = ids + 4 * K;
+    let used = stamps + K * b;
+    let crc = used + K;
     assert_eq!(crc + 4, Controller::<T, K>::STATE_BYTES);
     Layout {
         b,
@@ -214,10 +215,12 @@ impl<T: Real, const K: usize> Snapshot<T, K> {
     }
 }
 
-/// The error a single-bit flip at `byte` should give, by the order of the checks.
-fn expected_flip_error(byte: usize, e: &PersistError) -> bool {
+/// The error a single-bit flip of `bit` at `byte` should give, by the order of the checks.
+fn expected_flip_error(byte: usize, bit: usize, e: &PersistError) -> bool {
     match byte {
         0..=3 => matches!(e, PersistError::BadMagic),
+        // Version 3 with its bit 0 flipped is version 2, which loads: the CRC refuses it.
+        4 if bit == 0 => matches!(e, PersistError::BadCrc { .. }),
         4..=5 => matches!(e, PersistError::UnsupportedVersion { .. }),
         6 => matches!(e, PersistError::ScalarMismatch { .. }),
         7 => matches!(e, PersistError::BadReserved { .. }),
@@ -296,25 +299,25 @@ fn round_trip_with_the_paper_config_and_no_prior() {
 }
 
 /// A mecanum layout whose 3 N m limit the random inputs below reach often.
-fn wheels<T: Real>() -> WheelLayout<T, 4> {
+pub(crate) fn wheels<T: Real>() -> WheelLayout<T, 4> {
     WheelLayout::mecanum(T::of(0.3), T::of(0.25), T::of(0.1), T::of(3.0)).unwrap()
 }
 
 /// The dormancy config of the tests: neurons fall asleep after 10 ms far.
-fn dormant_config<T: Real>(w_max: f64) -> Config<T> {
+pub(crate) fn dormant_config<T: Real>(w_max: f64) -> Config<T> {
     Config { dormancy: Some(Dormancy { sleep_after: T::of(0.01), ..Dormancy::default() }), ..config(w_max) }
 }
 
 /// Inputs that wander: each entry a random walk within +-`bound` (steps of 1 % of it),
 /// so that neurons are near the input long enough to learn, then fall behind.
-struct Walk([f64; 15], f64);
+pub(crate) struct Walk([f64; 15], f64);
 
 impl Walk {
-    fn new(bound: f64) -> Self {
+    pub(crate) fn new(bound: f64) -> Self {
         Self([0.0; 15], bound)
     }
 
-    fn next<T: Real>(&mut self, rng: &mut Rng) -> Input<T> {
+    pub(crate) fn next<T: Real>(&mut self, rng: &mut Rng) -> Input<T> {
         for x in &mut self.0 {
             *x = (*x + rng.sym(0.01 * self.1)).clamp(-self.1, self.1);
         }
@@ -326,7 +329,7 @@ impl Walk {
 /// A controller with dormancy, stepped through `step_with_wheels` on wandering inputs
 /// until (after `steps` at least) some neurons sleep, the weights are not zero and the
 /// last allocation saturated.
-fn dormant<T: Real, const K: usize>(seed: u64, steps: usize) -> Controller<T, K> {
+pub(crate) fn dormant<T: Real, const K: usize>(seed: u64, steps: usize) -> Controller<T, K> {
     let mut rng = Rng::new(seed);
     let mut walk = Walk::new(3.0);
     let w = wheels::<T>();
@@ -389,8 +392,9 @@ fn format_matches_the_table<T: Real, const K: usize>() {
     let l = layout::<T, K>();
     assert_eq!(&buf[0..4], b"OMRS");
     assert_eq!(&buf[0..4], &persist::MAGIC);
-    assert_eq!(u16::from_le_bytes([buf[4], buf[5]]), 2);
-    assert_eq!(persist::VERSION, 2);
+    assert_eq!(u16::from_le_bytes([buf[4], buf[5]]), 3);
+    assert_eq!(persist::VERSION, 3);
+    assert_eq!(persist::PREVIOUS_VERSION, 2);
     assert_eq!(usize::from(buf[6]), l.b);
     assert_eq!(buf[7], 0);
     assert_eq!(u32::from_le_bytes(buf[8..12].try_into().unwrap()) as usize, K);
@@ -425,7 +429,7 @@ fn format_matches_the_table<T: Real, const K: usize>() {
     assert_eq!(u32_at(&buf, l.awake), K as u32);
     assert_eq!(u32_at(&buf, l.cursor), 0);
     assert_eq!(buf[l.saturated], 0);
-    assert!(buf[l.sat_tau..l.ids].iter().all(|&x| x == 0), "no saturation: +0 wrenches");
+    assert!(buf[l.sat_tau..l.saturated].iter().all(|&x| x == 0), "no saturation: +0 wrenches");
     assert_eq!(T::sqrt_fast(get::<T>(&buf, l.w_norm2)).to_f64().to_bits(), c.weight_norm().to_f64().to_bits());
     let stored = u32::from_le_bytes(buf[l.crc..].try_into().unwrap());
     assert_eq!(stored, crc32(&buf[..l.crc]), "CRC-32/IEEE of everything before it");
@@ -504,7 +508,7 @@ fn every_bit_flip_is_refused<T: Real, const K: usize>() -> usize {
         for bit in 0..8 {
             buf[byte] ^= 1 << bit;
             let e = c.load(&buf).expect_err("a single-bit flip must be refused");
-            assert!(expected_flip_error(byte, &e), "flip of byte {byte} bit {bit}: {e:?}");
+            assert!(expected_flip_error(byte, bit, &e), "flip of byte {byte} bit {bit}: {e:?}");
             // The full comparison, saved bytes and a following step included, on a spread
             // of flips; everything the public API shows on every one.
             let step = (byte * 8 + bit) % 61 == 0;
@@ -572,7 +576,7 @@ fn truncated_and_oversized_buffers_are_refused() {
     truncated_and_oversized::<f64, 25>();
 }
 
-fn refuse<T: Real, const K: usize>(c: &mut Controller<T, K>, buf: &[u8], want: PersistError, what: &str) {
+pub(crate) fn refuse<T: Real, const K: usize>(c: &mut Controller<T, K>, buf: &[u8], want: PersistError, what: &str) {
     let snap = Snapshot::of(c);
     let mut scratch = vec![0u8; Controller::<T, K>::STATE_BYTES];
     let inp = random_input::<T>(&mut Rng::new(71), 1.0);
@@ -614,9 +618,10 @@ fn other_header_values_are_refused_even_with_a_valid_crc() {
     };
     refuse(&mut c, &edit(0, b"OMRT"), PersistError::BadMagic, "magic");
     refuse(&mut c, &edit(0, b"omrs"), PersistError::BadMagic, "magic, lower case");
-    refuse(&mut c, &edit(4, &3u16.to_le_bytes()), PersistError::UnsupportedVersion { found: 3 }, "version 3");
+    refuse(&mut c, &edit(4, &4u16.to_le_bytes()), PersistError::UnsupportedVersion { found: 4 }, "version 4");
     refuse(&mut c, &edit(4, &1u16.to_le_bytes()), PersistError::UnsupportedVersion { found: 1 }, "version 1");
-    // A whole version-1 state (its layout: the sections up to `diverging`, then the CRC).
+    // A whole version-1 state (its layout: the sections up to `diverging`, where versions 2
+    // and 3 have them too, then the CRC).
     let l = layout::<f64, 25>();
     let mut v1 = good[..l.leak].to_vec();
     v1[4..6].copy_from_slice(&1u16.to_le_bytes());

@@ -1,0 +1,459 @@
+//! The dormancy pool (control-law.md, "Dormant neurons"; the rules are documented on
+//! [`Dormancy`]): the [`Pool`] type holds the bookkeeping of which row holds which neuron
+//! and which neurons are awake; the `impl Controller` block below applies rules 1-4 after
+//! each accepted step, moving rows of the networks with the pool's.
+//!
+//! The pool's part of the saved state (format version 3) is one section,
+//! [`Pool::save`] / [`Pool::parse`]; see [the format](crate::persist).
+
+use nalgebra::SVector;
+
+use super::Controller;
+use super::persist::{PersistError, Reader, Writer};
+use crate::Real;
+use crate::config::Dormancy;
+use crate::network::{self, INPUTS};
+
+/// The bookkeeping of a pool of `K` neuron slots (rows).
+///
+/// Invariants, kept by every method and checked by a load: `ids` is a permutation of
+/// `0..K` and `rows` its inverse while some neuron sleeps; `pinned <= awake <= K`;
+/// `wake_cursor < K` (0 when `K = 0`).
+#[derive(Clone, Debug)]
+pub(crate) struct Pool<T: Real, const K: usize> {
+    /// The awake neurons are the rows `0..awake` (all `K` without dormancy).
+    pub(crate) awake: usize,
+    /// The rows `0..pinned` hold the prior's neurons (non-zero weights in the prior),
+    /// which are never masked, put to sleep or re-placed (see [`Dormancy`]).
+    pub(crate) pinned: usize,
+    /// Per row: the operation time at which it last reached the activation threshold
+    /// (awake), or went to sleep (asleep).
+    pub(crate) stamp: SVector<T, K>,
+    /// Per row: has its activation ever reached the threshold (or was it placed)?
+    pub(crate) used: [bool; K],
+    /// At least the number of rows not `used` (exact unless something outside the
+    /// dormancy code marked rows used): novelty skips its search for one when it is 0.
+    pub(crate) never_used: usize,
+    /// Per row: a permanent id (rows move when neurons sleep and wake).
+    pub(crate) ids: [u32; K],
+    /// Per id: its row, the inverse of `ids`, kept in step by every swap. Only used while
+    /// some neuron sleeps; rebuilt from `ids` when one falls asleep with all awake, and by
+    /// a load (which replaces `ids` wholesale).
+    pub(crate) rows: [u32; K],
+    /// The id the round-robin wake test (rule 3) looks at next.
+    pub(crate) wake_cursor: usize,
+    /// Sum of squares of the sleeping neurons' weights, which the passes do not see.
+    pub(crate) asleep_n2: T,
+    /// `-ln(activation_threshold)`: a sleeping neuron with `d^2 / (2 sigma^2)` at most
+    /// this is near enough to wake (infinite without dormancy).
+    pub(crate) cutoff: T,
+}
+
+impl<T: Real, const K: usize> Pool<T, K> {
+    /// Every neuron awake in its own row, nothing stamped or used.
+    pub(crate) fn new(dormancy: Option<&Dormancy<T>>) -> Self {
+        Self {
+            awake: K,
+            pinned: 0,
+            stamp: SVector::zeros(),
+            used: [false; K],
+            never_used: K,
+            ids: core::array::from_fn(|i| i as u32),
+            rows: core::array::from_fn(|i| i as u32),
+            wake_cursor: 0,
+            asleep_n2: T::zero(),
+            cutoff: match dormancy {
+                Some(d) if d.activation_threshold > T::zero() => -d.activation_threshold.ln_libm(),
+                _ => T::of(f64::INFINITY),
+            },
+        }
+    }
+
+    /// The as-constructed bookkeeping for rows holding the neurons `order` (row `r` holds
+    /// neuron `order[r]`, a permutation of `0..K`), the first `pinned` of them pinned:
+    /// every neuron awake, no stamps, only the pinned ones used, the wake cursor at 0.
+    pub(crate) fn restart(&mut self, order: &[u32; K], pinned: usize) {
+        self.ids = *order;
+        for (r, &id) in order.iter().enumerate() {
+            if let Some(slot) = self.rows.get_mut(id as usize) {
+                *slot = r as u32;
+            }
+        }
+        self.pinned = pinned;
+        self.awake = K;
+        self.stamp = SVector::zeros();
+        // Pinned neurons count as used: novelty never takes them for a new placement.
+        self.used = core::array::from_fn(|r| r < pinned);
+        self.never_used = K - pinned.min(K);
+        self.wake_cursor = 0;
+        self.asleep_n2 = T::zero();
+    }
+
+    /// Exchanges the bookkeeping of rows `i` and `j` (stamps, used flags, ids, and the
+    /// rows of their ids). Rows outside `0..K` (which no caller passes) change nothing.
+    pub(crate) fn swap(&mut self, i: usize, j: usize) {
+        if i == j || i >= K || j >= K {
+            return;
+        }
+        network::swap_rows(&mut self.stamp, i, j);
+        self.used.swap(i, j);
+        self.ids.swap(i, j);
+        for r in [i, j] {
+            if let Some(slot) = self.rows.get_mut(self.ids[r] as usize) {
+                *slot = r as u32;
+            }
+        }
+    }
+
+    /// Rebuilds `rows` from `ids`, and the count of never-used rows from `used`.
+    pub(crate) fn rebuild_maps(&mut self) {
+        for (r, &id) in self.ids.iter().enumerate() {
+            if let Some(slot) = self.rows.get_mut(id as usize) {
+                *slot = r as u32;
+            }
+        }
+        self.never_used = self.used.iter().filter(|&&u| !u).count();
+    }
+
+    /// The first sleeping neuron among the `budget` ids from `from` on (cyclically), and
+    /// how many awake ones were passed over before it (`rows[id] >= awake` is asleep).
+    /// The first few ids one by one (usually most neurons sleep), then sixteen at a time
+    /// without branches, so that passing over many awake ones costs little too.
+    fn next_asleep(&self, from: usize, budget: usize) -> Option<(usize, usize)> {
+        const FIRST: usize = 4;
+        const CHUNK: usize = 16;
+        let awake = self.awake as u32;
+        let (mut id, mut skipped) = (from, 0);
+        while skipped < budget.min(FIRST) {
+            if self.rows.get(id).is_some_and(|&r| r >= awake) {
+                return Some((id, skipped));
+            }
+            id = if id + 1 == K { 0 } else { id + 1 };
+            skipped += 1;
+        }
+        while skipped < budget {
+            let end = (id + (budget - skipped)).min(K);
+            let start = id;
+            while id < end {
+                let n = (end - id).min(CHUNK);
+                let rows = self.rows.get(id..id + n).unwrap_or(&[]);
+                let mask = rows.iter().enumerate().fold(0u32, |m, (l, &r)| m | (((r >= awake) as u32) << l));
+                if mask != 0 {
+                    let l = mask.trailing_zeros() as usize;
+                    return Some((id + l, skipped + (id - start) + l));
+                }
+                id += n;
+            }
+            skipped += end - start;
+            id = 0;
+        }
+        None
+    }
+
+    /// Writes the pool's section of the saved state (format version 3): `awake`, the wake
+    /// cursor, the ids, the stamps, the used flags.
+    pub(crate) fn save(&self, w: &mut Writer<'_>) {
+        // Both at most K, which fits (a K beyond u32 is refused by the header anyway).
+        w.u32(self.awake as u32);
+        w.u32(self.wake_cursor as u32);
+        for &id in &self.ids {
+            w.u32(id);
+        }
+        w.scalars(self.stamp.as_slice());
+        for &u in &self.used {
+            w.bytes(&[u8::from(u)]);
+        }
+    }
+
+    /// Reads and validates the pool's section (format version 3).
+    pub(crate) fn parse<'a>(r: &mut Reader<'a>) -> Result<PoolBytes<'a>, PersistError> {
+        let awake = r.take(4);
+        let cursor = r.take(4);
+        let ids = r.take(4 * K);
+        let stamps = r.take(K * T::BYTES);
+        let used = r.take(K);
+        PoolBytes::check::<T, K>(PoolBytes { awake, cursor, ids, stamps, used })
+    }
+
+    /// Writes a validated section into the pool. Derived fields (`rows`, `never_used`,
+    /// `pinned`, `asleep_n2`) are the caller's to rebuild ([`Controller::after_load`]).
+    pub(crate) fn commit(&mut self, p: &PoolBytes<'_>) {
+        for (id, c) in self.ids.iter_mut().zip(p.ids.chunks_exact(4)) {
+            *id = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        }
+        self.awake = u32_of(p.awake) as usize;
+        self.wake_cursor = u32_of(p.cursor) as usize;
+        for (s, c) in self.stamp.iter_mut().zip(p.stamps.chunks_exact(T::BYTES)) {
+            if let Some(x) = T::read_le(c) {
+                *s = x;
+            }
+        }
+        for (u, &b) in self.used.iter_mut().zip(p.used) {
+            *u = b == 1;
+        }
+    }
+}
+
+/// Bytes of the pool's section for `k` neurons and `b`-byte scalars: `(4 + b + 1) k + 8`.
+pub(crate) const fn section_bytes(k: usize, b: usize) -> usize {
+    4 + 4 + 4 * k + b * k + k
+}
+
+fn u32_of(b: &[u8]) -> u32 {
+    b.first_chunk::<4>().map_or(0, |c| u32::from_le_bytes(*c))
+}
+
+/// The pool's stored fields, still as bytes. Version 2 stored them in three places
+/// (stamps after the leak target, the rest after the saturated wrench); version 3 in one
+/// section. Both validate the same way ([`PoolBytes::check`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PoolBytes<'a> {
+    pub(crate) awake: &'a [u8],
+    pub(crate) cursor: &'a [u8],
+    pub(crate) ids: &'a [u8],
+    pub(crate) stamps: &'a [u8],
+    pub(crate) used: &'a [u8],
+}
+
+impl PoolBytes<'_> {
+    /// `awake <= K`, the wake cursor below `K`, ids a permutation of `0..K`, stamps finite
+    /// and not negative, used flags 0 or 1: in that order (the order of the section in
+    /// version 3), the first failure reported.
+    pub(crate) fn check<T: Real, const K: usize>(self) -> Result<Self, PersistError> {
+        let awake = u32_of(self.awake);
+        if awake as usize > K {
+            return Err(PersistError::OutOfRange { what: "awake", found: awake.into(), max: K as u64 });
+        }
+        let cursor = u32_of(self.cursor);
+        if cursor as usize >= K.max(1) {
+            let max = K.saturating_sub(1) as u64;
+            return Err(PersistError::OutOfRange { what: "wake_cursor", found: cursor.into(), max });
+        }
+        let mut seen = [false; K];
+        for (index, c) in self.ids.chunks_exact(4).enumerate() {
+            let id = u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as usize;
+            match seen.get_mut(id) {
+                Some(s) if !*s => *s = true,
+                _ => return Err(PersistError::NotAPermutation { index }),
+            }
+        }
+        let what = "stamps";
+        let mut stamps = self.stamps.chunks_exact(T::BYTES).filter_map(T::read_le);
+        if !stamps.clone().all(|x| x.is_finite()) {
+            return Err(PersistError::NotFinite { what });
+        }
+        if stamps.any(|x| x < T::zero()) {
+            return Err(PersistError::Negative { what });
+        }
+        if let Some(index) = self.used.iter().position(|&f| f > 1) {
+            return Err(PersistError::BadFlag { what: "used", index, found: self.used[index] });
+        }
+        Ok(self)
+    }
+
+    /// The stored awake count (validated: at most `K`).
+    pub(crate) fn awake(&self) -> usize {
+        u32_of(self.awake) as usize
+    }
+}
+
+/// Dormancy's rules 1-4 over the pool, moving the networks' rows with the pool's.
+impl<T: Real, const K: usize> Controller<T, K> {
+    /// Sum of squares of the sleeping rows' weights.
+    pub(super) fn sleeping_norm2(&self) -> T {
+        let mut n2 = T::zero();
+        for col in &self.net.weights.data.0 {
+            for &w in col.get(self.pool.awake..).unwrap_or(&[]) {
+                n2 += w * w;
+            }
+        }
+        n2
+    }
+
+    /// Exchanges rows `i` and `j` of everything kept per neuron. Rows outside `0..K`
+    /// (which no caller passes) change nothing.
+    fn swap_slots(&mut self, i: usize, j: usize) {
+        if i == j || i >= K || j >= K {
+            return;
+        }
+        self.net.swap_rows(i, j);
+        self.prior.swap_rows(i, j);
+        network::swap_rows(&mut self.leak, i, j);
+        network::swap_rows(&mut self.phi, i, j);
+        self.pool.swap(i, j);
+    }
+
+    /// `d^2 / (2 sigma^2)` of row `i` from the scaled input `x`; infinite (never near) for
+    /// a row outside `0..K`, which no caller passes.
+    fn z(&self, i: usize, x: &[T; INPUTS]) -> T {
+        if i >= K {
+            return T::of(f64::INFINITY);
+        }
+        let mut d2 = T::zero();
+        for (col, &xk) in self.net.centres.data.0.iter().zip(x) {
+            let d = xk - col[i];
+            d2 += d * d;
+        }
+        d2 * self.net.inv_two_sigma2.data.0[0][i]
+    }
+
+    /// Moves sleeping row `i` to the end of the awake prefix. Nothing when all are awake
+    /// or `i` is not a row (no caller does either).
+    fn wake(&mut self, i: usize) {
+        let a = self.pool.awake;
+        if a >= K || i >= K {
+            return;
+        }
+        self.swap_slots(i, a);
+        self.pool.stamp.data.0[0][a] = self.elapsed;
+        self.pool.awake += 1;
+    }
+
+    /// Moves awake row `i` past the end of the awake prefix. Nothing when none is awake or
+    /// `i` is not a row (no caller does either).
+    fn sleep(&mut self, i: usize) {
+        let Some(a) = self.pool.awake.checked_sub(1) else { return };
+        if a >= K || i >= K {
+            return;
+        }
+        self.pool.awake = a;
+        self.swap_slots(i, a);
+        self.phi.data.0[0][a] = T::zero();
+        self.pool.stamp.data.0[0][a] = self.elapsed;
+    }
+
+    /// Rules 1-4 of [`Dormancy`] after an accepted step. Returns whether any neuron moved
+    /// or was placed (the cached norms are then refreshed).
+    pub(super) fn dormancy_step(&mut self, d: &Dormancy<T>, x: &[T; INPUTS], ns: T) -> bool {
+        let thr = d.activation_threshold;
+        let now = self.elapsed;
+        let near = |p: T| p > T::zero() && p >= thr;
+        // Rule 1's bookkeeping in one branch-free pass over the awake rows: stamps of the
+        // near ones and `used` (which only matters while some slot is unused), whether a
+        // far one is due to sleep, whether any responds above the novelty threshold.
+        let pool = &mut self.pool;
+        let track = pool.never_used > 0;
+        let limits = [thr, now, d.sleep_after, d.novelty_threshold];
+        let scan = network::scan(&self.phi, &mut pool.stamp, &mut pool.used, pool.awake, limits, track);
+        pool.never_used = pool.never_used.saturating_sub(scan.fresh);
+        let mut moved = false;
+        // Rule 2, from the end so that a swap never skips a row; only when some far row
+        // is due. A zero threshold means nothing is ever far, so nothing sleeps.
+        if thr > T::zero() && scan.due && self.pool.awake > self.pool.pinned {
+            if self.pool.awake == K {
+                self.pool.rebuild_maps();
+            }
+            let mut i = self.pool.awake;
+            while i > self.pool.pinned {
+                i -= 1;
+                let (Some(&p), Some(&stamp)) = (self.phi.as_slice().get(i), self.pool.stamp.as_slice().get(i)) else {
+                    continue;
+                };
+                if !near(p) && now - stamp >= d.sleep_after {
+                    self.sleep(i);
+                    moved = true;
+                }
+            }
+        }
+        // Rule 3: the next `wake_checks` sleeping neurons in the cyclic order of their ids
+        // (an order that waking and sleeping do not disturb, unlike the rows'), passing
+        // over at most `K` ids.
+        if self.pool.awake < K && d.wake_checks > 0 {
+            let mut id = self.pool.wake_cursor % K;
+            let (mut tested, mut budget) = (0, K);
+            while tested < d.wake_checks && budget > 0 {
+                let Some((found, skipped)) = self.pool.next_asleep(id, budget) else {
+                    id = (id + budget) % K;
+                    break;
+                };
+                budget -= skipped + 1;
+                tested += 1;
+                let r = self.pool.rows.get(found).map_or(K, |&r| r as usize);
+                if self.z(r, x) <= self.pool.cutoff {
+                    self.wake(r);
+                    moved = true;
+                }
+                id = if found + 1 == K { 0 } else { found + 1 };
+            }
+            self.pool.wake_cursor = id;
+        }
+        // Rule 4.
+        if d.novelty_threshold > T::zero() && !scan.responds && ns >= d.s_floor {
+            moved |= self.novelty(d, x);
+        }
+        if moved {
+            self.pool.asleep_n2 = self.sleeping_norm2();
+            self.w_norm2 = network::frobenius2(&self.net.weights);
+        }
+        moved
+    }
+
+    /// Wakes the nearest sleeping neuron within reach, or places a slot at `x`.
+    fn novelty(&mut self, d: &Dormancy<T>, x: &[T; INPUTS]) -> bool {
+        let mut best: Option<(T, usize)> = None;
+        for i in self.pool.awake..K {
+            let z = self.z(i, x);
+            if z <= self.pool.cutoff && best.is_none_or(|(bz, _)| z < bz) {
+                best = Some((z, i));
+            }
+        }
+        if let Some((_, i)) = best {
+            self.wake(i);
+            return true;
+        }
+        // A never-used slot first (asleep before awake), else the longest-idle sleeping one.
+        let pool = &mut self.pool;
+        let mut slot = None;
+        if pool.never_used > 0 {
+            let never = |p: &Pool<T, K>, lo: usize, hi: usize| (lo..hi).find(|&i| p.used.get(i) == Some(&false));
+            slot = never(pool, pool.awake, K).or_else(|| never(pool, pool.pinned, pool.awake));
+            if slot.is_none() {
+                pool.never_used = 0;
+            }
+        }
+        if slot.is_none() {
+            let stamp = pool.stamp.as_slice();
+            for (i, &si) in stamp.iter().enumerate().skip(pool.awake) {
+                if slot.is_none_or(|j: usize| stamp.get(j).is_some_and(|&sj| si < sj)) {
+                    slot = Some(i);
+                }
+            }
+        }
+        let Some(slot) = slot.filter(|&s| s < K) else {
+            return false;
+        };
+        // Width from the distance to the nearest other centre (scaled input units).
+        let mut nearest = T::MAX;
+        for i in (0..K).filter(|&i| i != slot) {
+            let mut d2 = T::zero();
+            for (k, &xk) in x.iter().enumerate() {
+                let dd = xk - self.net.centres[(i, k)];
+                d2 += dd * dd;
+            }
+            nearest = nearest.min(d2);
+        }
+        let sigma = if nearest < T::MAX { d.width_factor * T::sqrt_fast(nearest) } else { d.max_width };
+        let sigma = sigma.max(d.min_width).min(d.max_width);
+        let Ok(inv) = network::check_width(sigma) else { return false };
+        for (k, &xk) in x.iter().enumerate() {
+            self.net.centres[(slot, k)] = xk;
+        }
+        self.net.widths[slot] = sigma;
+        self.net.inv_two_sigma2[slot] = inv;
+        for j in 0..3 {
+            self.net.weights[(slot, j)] = T::zero();
+            self.leak[(slot, j)] = T::zero();
+        }
+        let pool = &mut self.pool;
+        if !pool.used[slot] {
+            pool.never_used = pool.never_used.saturating_sub(1);
+        }
+        pool.used[slot] = true;
+        if slot >= pool.awake {
+            self.wake(slot);
+        } else {
+            pool.stamp[slot] = self.elapsed;
+        }
+        true
+    }
+}
