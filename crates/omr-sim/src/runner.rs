@@ -650,14 +650,11 @@ struct Accumulator {
     control_steps: u64,
 }
 
-/// `||s||` of the true state: `s = dq_d - J v + lambda e`, world frame.
+/// `||s||` of the true state: `s = dq_d - J v + lambda e`, world frame (control-law.md
+/// steps 1-3, omr-core's [`omr_core::Tracking`]).
 #[inline]
 fn s_norm(q: &Vector3<f64>, v: &Vector3<f64>, r: &ReferenceSample, lam: &Vector3<f64>) -> f64 {
-    let (sn, cs) = q[2].sin_cos();
-    let mut e = r.q - q;
-    e[2] = omr_core::wrap_angle(e[2]);
-    let jv = Vector3::new(cs * v[0] - sn * v[1], sn * v[0] + cs * v[1], v[2]);
-    (r.dq - jv + lam.component_mul(&e)).norm()
+    omr_core::norm3(&crate::controllers::tracking_unchecked(q, v, r, lam).0.s)
 }
 
 fn record(

@@ -11,8 +11,7 @@
 use omr_core::Config;
 use omr_core::nalgebra::Vector3;
 
-use super::pd::body;
-use super::{Command, Context, Controller, Terms, Tracking, configure, nominal};
+use super::{Command, Context, Controller, Terms, configure, nominal, tracking};
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
 use crate::scenario::ScenarioError;
@@ -42,12 +41,18 @@ impl Controller for ComputedTorque {
     fn reset(&mut self) {}
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, _dt: f64) -> Command {
-        let Some(tr) = Tracking::new(&meas.q, &meas.v, reference, &self.lam) else {
+        let Some((tr, rot)) = tracking(&meas.q, &meas.v, reference, &self.lam) else {
             return Command { tau: Vector3::zeros(), terms: Terms { rejected: true, ..Terms::default() } };
         };
+        // `dv_r` in closed form, `J^T ddq_r - w [-v_r,y, v_r,x, 0]` (`J^T dJ = w S`): the
+        // same quantity as step 5's `tr.dv_r`, rounded differently in the last bits. This
+        // baseline has always used it, and its seeded results (docs/results.md) stay
+        // bit for bit with it.
+        let w = meas.v[2];
+        let dv_r = rot.to_body(&tr.ddq_r) - Vector3::new(-w * tr.v_r[1], w * tr.v_r[0], 0.0);
         let m = &self.model;
-        let model = m.mass_matrix * tr.dv_r + m.coriolis(&meas.v, &tr.v_r) + m.friction(&tr.v_r);
-        let feedback = body(meas.q[2], &self.kd.component_mul(&tr.s));
+        let model = m.mass_matrix * dv_r + m.coriolis(&meas.v, &tr.v_r) + m.friction(&tr.v_r);
+        let feedback = rot.to_body(&self.kd.component_mul(&tr.s));
         Command {
             tau: model + feedback,
             terms: Terms { feedback: feedback.into(), model: model.into(), s: tr.s.into(), ..Terms::default() },

@@ -16,7 +16,7 @@
 //! state unchanged, [`Terms::rejected`] set.
 
 use omr_core::nalgebra::Vector3;
-use omr_core::{Config, Input, Output, PdAssist, Real, wrap_angle};
+use omr_core::{Config, Input, Output, PdAssist, Real, Rotation, Tracking};
 use serde::Serialize;
 
 use crate::model::RigidModel;
@@ -184,39 +184,33 @@ pub(crate) fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Resu
     Ok(config)
 }
 
-/// The errors and virtual reference of control-law.md steps 1-5, from a measurement.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Tracking {
-    /// `s = de + lambda e`, world frame.
-    pub s: Vector3<f64>,
-    /// `v_r = J^T dq_r`.
-    pub v_r: Vector3<f64>,
-    /// `dv_r = J^T (ddq_r - dJ v_r)`.
-    pub dv_r: Vector3<f64>,
+/// Steps 1-5 of control-law.md from a measurement: omr-core's [`Tracking`] (the errors
+/// `e`, `de`, `s` and the virtual reference), with the rotation `J(phi)` of the measured
+/// heading, whose `sin` and `cos` come from the host's math library. `None` for a
+/// non-finite measurement.
+pub(crate) fn tracking(
+    q: &Vector3<f64>,
+    v: &Vector3<f64>,
+    r: &ReferenceSample,
+    lam: &Vector3<f64>,
+) -> Option<(Tracking<f64>, Rotation<f64>)> {
+    if !(q.iter().chain(v.iter()).all(|x| x.is_finite())) {
+        return None;
+    }
+    Some(tracking_unchecked(q, v, r, lam))
 }
 
-impl Tracking {
-    /// `None` for a non-finite measurement.
-    pub fn new(q: &Vector3<f64>, v: &Vector3<f64>, r: &ReferenceSample, lam: &Vector3<f64>) -> Option<Self> {
-        if !(q.iter().chain(v.iter()).all(|x| x.is_finite())) {
-            return None;
-        }
-        let (sn, cs) = q[2].sin_cos();
-        let to_body = |x: &Vector3<f64>| Vector3::new(cs * x[0] + sn * x[1], -sn * x[0] + cs * x[1], x[2]);
-        let mut e = r.q - q;
-        e[2] = wrap_angle(e[2]);
-        let jv = Vector3::new(cs * v[0] - sn * v[1], sn * v[0] + cs * v[1], v[2]);
-        let de = r.dq - jv;
-        let le = lam.component_mul(&e);
-        let s = de + le;
-        let dq_r = r.dq + le;
-        let ddq_r = r.ddq + lam.component_mul(&de);
-        let v_r = to_body(&dq_r);
-        // J^T dJ v_r = omega [-v_r,y, v_r,x, 0] (dJ as in control-law.md, rotated back).
-        let w = v[2];
-        let dv_r = to_body(&ddq_r) - Vector3::new(-w * v_r[1], w * v_r[0], 0.0);
-        Some(Self { s, v_r, dv_r })
-    }
+/// [`tracking`] without the check: non-finite measurements give non-finite results.
+pub(crate) fn tracking_unchecked(
+    q: &Vector3<f64>,
+    v: &Vector3<f64>,
+    r: &ReferenceSample,
+    lam: &Vector3<f64>,
+) -> (Tracking<f64>, Rotation<f64>) {
+    let (sin, cos) = q[2].sin_cos();
+    let rot = Rotation { sin, cos };
+    let input = Input { q: *q, v: *v, q_d: r.q, dq_d: r.dq, ddq_d: r.ddq };
+    (Tracking::new(&rot, &input, lam), rot)
 }
 
 /// The nominal model the model-based parts use (see [`crate::model`]).

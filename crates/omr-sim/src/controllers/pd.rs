@@ -5,7 +5,7 @@
 use omr_core::Config;
 use omr_core::nalgebra::Vector3;
 
-use super::{Command, Context, Controller, Terms, Tracking, configure};
+use super::{Command, Context, Controller, Terms, configure, tracking};
 use crate::reference::ReferenceSample;
 use crate::scenario::ScenarioError;
 use crate::sensors::Measurement;
@@ -33,17 +33,10 @@ impl Controller for Pd {
     fn reset(&mut self) {}
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, _dt: f64) -> Command {
-        let Some(tr) = Tracking::new(&meas.q, &meas.v, reference, &self.lam) else {
+        let Some((tr, rot)) = tracking(&meas.q, &meas.v, reference, &self.lam) else {
             return Command { tau: Vector3::zeros(), terms: Terms { rejected: true, ..Terms::default() } };
         };
-        let feedback = body(meas.q[2], &self.kd.component_mul(&tr.s));
+        let feedback = rot.to_body(&self.kd.component_mul(&tr.s));
         Command { tau: feedback, terms: Terms { feedback: feedback.into(), s: tr.s.into(), ..Terms::default() } }
     }
-}
-
-/// `J(phi)^T x`.
-#[inline]
-pub(crate) fn body(phi: f64, x: &Vector3<f64>) -> Vector3<f64> {
-    let (s, c) = phi.sin_cos();
-    Vector3::new(c * x[0] + s * x[1], -s * x[0] + c * x[1], x[2])
 }
