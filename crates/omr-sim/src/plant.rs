@@ -13,7 +13,7 @@ use crate::error::{SimError, finite, positive, within};
 use crate::robot::{AnyLayout, GRAVITY, Ground, Layout, MAX_WHEELS, Mount, Payload, Robot};
 use crate::sensors::{Measurement, SensorOptions, Sensors, Truth};
 use crate::wheel_model::{
-    Piece, inverse_spd3, inverse3, invert_free, motor_envelope, normal_loads, pgs, rolling_secant,
+    Piece, inverse_spd3, inverse3, invert_free, motor_envelope, normal_loads, rolling_secant, solve_traction,
 };
 
 /// Largest magnitude accepted for a wheel torque (N m) or a wrench component (N, N m):
@@ -1050,23 +1050,7 @@ impl Plant {
         }
         if any_free {
             let limit = [f64::INFINITY; MAX_WHEELS];
-            let mut inside = false;
-            if let Some(inv) = &self.a_inv {
-                inside = true;
-                for i in 0..n {
-                    if !fixed[i] {
-                        let mut x = 0.0;
-                        for j in 0..n {
-                            x += inv[i][j] * rhs[j];
-                        }
-                        f[i] = x;
-                        inside &= x.abs() <= limit[i];
-                    }
-                }
-            }
-            if !inside {
-                pgs(n, &self.a_mat, &rhs, &limit, &fixed, &mut f);
-            }
+            solve_traction(n, self.a_inv.as_ref(), &self.a_mat, &rhs, &limit, &fixed, &mut f);
         }
         for i in 0..n {
             if self.faults[i] == WheelFault::Stuck {
@@ -1187,22 +1171,8 @@ impl Plant {
             }
             // Every wheel rolling: one solve. If some wheel would need more than friction
             // gives, projected Gauss-Seidel from that point.
-            let all = [true; MAX_WHEELS];
-            let mut inside = false;
-            if let Some(inv) = invert_free(n, &a, &all) {
-                inside = true;
-                for i in 0..n {
-                    let mut x = 0.0;
-                    for j in 0..n {
-                        x += inv[i][j] * rhs[j];
-                    }
-                    f[i] = x;
-                    inside &= x.abs() <= limit[i];
-                }
-            }
-            if !inside {
-                pgs(n, &a, &rhs, &limit, &fixed, &mut f);
-            }
+            let inv = invert_free(n, &a, &[true; MAX_WHEELS]);
+            solve_traction(n, inv.as_ref(), &a, &rhs, &limit, &fixed, &mut f);
             let mut settled = true;
             for i in 0..n {
                 if stuck[i] {

@@ -233,6 +233,38 @@ pub(crate) fn invert_free(
     Some(inv)
 }
 
+/// The traction solve `A f = b`, each `|f_i| <= limit[i]`, for the wheels without
+/// `fixed[i]`: one product with `inv` (the inverse of `A` on those wheels) when it is given
+/// and its solution is within every limit, projected Gauss-Seidel ([`pgs`]) from that point
+/// otherwise.
+pub(crate) fn solve_traction(
+    n: usize,
+    inv: Option<&[[f64; MAX_WHEELS]; MAX_WHEELS]>,
+    a: &[[f64; MAX_WHEELS]; MAX_WHEELS],
+    rhs: &[f64; MAX_WHEELS],
+    limit: &[f64; MAX_WHEELS],
+    fixed: &[bool; MAX_WHEELS],
+    f: &mut [f64; MAX_WHEELS],
+) {
+    let mut inside = false;
+    if let Some(inv) = inv {
+        inside = true;
+        for i in 0..n {
+            if !fixed[i] {
+                let mut x = 0.0;
+                for j in 0..n {
+                    x += inv[i][j] * rhs[j];
+                }
+                f[i] = x;
+                inside &= x.abs() <= limit[i];
+            }
+        }
+    }
+    if !inside {
+        pgs(n, a, rhs, limit, fixed, f);
+    }
+}
+
 /// The implicit, box-constrained traction solve of one step (see the crate docs).
 ///
 /// Finds rim forces `f` with `A f = b` for the wheels in contact, each within
