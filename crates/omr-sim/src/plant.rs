@@ -32,6 +32,18 @@ pub const SNAPSHOT_VERSION: u32 = 1;
 /// the step was solved on; after the last, the step keeps its last solution.
 pub const MOTOR_PIECE_TRIES: usize = 3;
 
+/// What one step's traction solve gives the chassis and the wheel state (per wheel).
+struct Traction {
+    /// Rim force along the drive direction, N.
+    force: [f64; MAX_WHEELS],
+    /// Whether the wheel is at its friction limit.
+    slipping: [bool; MAX_WHEELS],
+    /// Rolling and roller losses, chassis frame, N.
+    loss: [[f64; 2]; MAX_WHEELS],
+    /// Friction coefficient under the wheel.
+    mu: [f64; MAX_WHEELS],
+}
+
 /// A static wall: a rectangle in the world.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -631,13 +643,14 @@ impl Plant {
         self.refresh_solver();
     }
 
-    /// `A = dt (B^T M^-1 B + diag(r^2 / J))` over the wheels the traction solve is for
-    /// (all with friction; only the stuck ones with ideal wheels), without the wheel term
-    /// for stuck wheels, and the inverse of that block.
+    /// The ideal-wheel path's cached traction matrix: `A = dt B^T M^-1 B` over the stuck
+    /// wheels (the only ones it solves for; a stuck rim has no wheel term), and the inverse
+    /// of that block. The friction path builds its own `A` every step (it moves with the
+    /// losses and the motor taper), so with friction no wheel is in the block.
     fn refresh_solver(&mut self) {
-        let (n, dt, r, jw) = (self.layout.n, self.opts.dt, self.layout.radius, self.robot.wheel.inertia);
+        let (n, dt) = (self.layout.n, self.opts.dt);
         for i in 0..n {
-            self.free[i] = self.opts.friction || self.faults[i] == WheelFault::Stuck;
+            self.free[i] = !self.opts.friction && self.faults[i] == WheelFault::Stuck;
         }
         self.a_mat = [[0.0; MAX_WHEELS]; MAX_WHEELS];
         for i in 0..n {
@@ -645,9 +658,6 @@ impl Plant {
                 if self.free[i] && self.free[j] {
                     self.a_mat[i][j] = dt * self.btmb[i][j];
                 }
-            }
-            if self.free[i] && self.faults[i] != WheelFault::Stuck {
-                self.a_mat[i][i] += dt * r * r / jw;
             }
         }
         self.a_inv = invert_free(n, &self.a_mat, &self.free);
@@ -901,7 +911,7 @@ impl Plant {
             }
         };
 
-        let (f, slipping, loss, mu) = if self.opts.friction {
+        let Traction { force: f, slipping, loss, mu } = if self.opts.friction {
             self.traction_implicit(cmd, &v, &wd, pos, rot, &normal)
         } else {
             self.traction_ideal(cmd, &v, &wd, pos, rot)
@@ -996,7 +1006,6 @@ impl Plant {
     /// losses, no traction limit; only a stuck wheel's rim force is solved for (the others
     /// push with exactly `t / r`). Returns the rim forces, the slipping flags (none), the
     /// losses (none) and the friction coefficients.
-    #[allow(clippy::type_complexity)]
     fn traction_ideal(
         &mut self,
         cmd: &[f64; MAX_WHEELS],
@@ -1004,7 +1013,7 @@ impl Plant {
         wd: &Vector3<f64>,
         pos: Vector,
         rot: Rotation,
-    ) -> ([f64; MAX_WHEELS], [bool; MAX_WHEELS], [[f64; 2]; MAX_WHEELS], [f64; MAX_WHEELS]) {
+    ) -> Traction {
         let (n, dt, r, motor) = (self.layout.n, self.opts.dt, self.layout.radius, self.robot.motor);
         for i in 0..n {
             let target = match self.faults[i] {
@@ -1057,7 +1066,7 @@ impl Plant {
                 self.w[i] = 0.0;
             }
         }
-        (f, [false; MAX_WHEELS], [[0.0; 2]; MAX_WHEELS], mu)
+        Traction { force: f, slipping: [false; MAX_WHEELS], loss: [[0.0; 2]; MAX_WHEELS], mu }
     }
 
     /// Wheels with friction: the traction solve (rim forces such that every rolling wheel
@@ -1078,7 +1087,6 @@ impl Plant {
     ///
     /// Returns the rim forces, the slipping flags, the losses (chassis frame, per wheel) and
     /// the friction coefficients.
-    #[allow(clippy::type_complexity)]
     fn traction_implicit(
         &mut self,
         cmd: &[f64; MAX_WHEELS],
@@ -1087,7 +1095,7 @@ impl Plant {
         pos: Vector,
         rot: Rotation,
         normal: &[f64; MAX_WHEELS],
-    ) -> ([f64; MAX_WHEELS], [bool; MAX_WHEELS], [[f64; 2]; MAX_WHEELS], [f64; MAX_WHEELS]) {
+    ) -> Traction {
         let (n, dt, r, jw) = (self.layout.n, self.opts.dt, self.layout.radius, self.robot.wheel.inertia);
         let motor = self.robot.motor;
         let ground = self.ground;
@@ -1220,7 +1228,7 @@ impl Plant {
             self.torque[i] = torque[i];
             slipping[i] = limit[i].is_finite() && f[i].abs() >= limit[i] * (1.0 - 1e-9);
         }
-        (f, slipping, loss, mu)
+        Traction { force: f, slipping, loss, mu }
     }
 
     /// Fills `state` from rapier and the wheel arrays.
