@@ -35,12 +35,13 @@ section "omr-core builds without std and with std"
 run cargo build -p omr-core --no-default-features
 run cargo build -p omr-core --features std
 
-section "omr-sim builds without its cli feature (plots, clap, indicatif, rayon), as omr-py takes it"
-run cargo build -p omr-sim --no-default-features
+section "omr-sim is the simulator, the runner and the log: no plotting or command-line crate among its dependencies (omr-lab has them)"
+run bash -c '! cargo tree -p omr-sim -e normal --prefix none | grep -E "^(clap|plotters|indicatif|rayon) "'
 
 section "docs (rustdoc, warnings denied)"
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-core --no-deps
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-sim --no-deps
+run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-lab --no-deps
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-py --no-deps
 run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-ffi --no-deps
 

@@ -1,9 +1,6 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
-pub mod campaign;
-#[cfg(feature = "cli")]
-pub mod compare;
 pub mod controllers;
 pub mod disturbance;
 mod error;
@@ -11,13 +8,10 @@ pub mod logging;
 pub mod model;
 pub mod output;
 mod plant;
-#[cfg(feature = "cli")]
-pub mod plots;
 mod quiet_panic;
+pub mod random;
 pub mod recover;
 pub mod reference;
-#[cfg(feature = "cli")]
-pub mod report;
 pub mod robot;
 pub mod runner;
 pub mod scenario;
@@ -25,7 +19,6 @@ pub mod sensors;
 pub mod timing;
 pub mod wheel_model;
 
-pub use campaign::{Perturbation, Recovery, recovery, run_perturbed, trend};
 pub use controllers::{CONTROLLERS, Command, Controller, Terms};
 pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Frame, WheelFault};
 pub use error::SimError;

@@ -7,7 +7,7 @@
 //! set-point at rest. Nothing excites the network: its inputs stay near one point.
 //!
 //! `||W||_F` is sampled every 1 s; its trend is the least-squares slope over the second
-//! half (`omr_sim::trend`), reported as the rise it gives over that half relative to the
+//! half (`omr_lab::trend`), reported as the rise it gives over that half relative to the
 //! half's mean `||W||`:
 //!
 //! - with the e-modification (`zeta = 0.01`) the leak `zeta ||s|| W` balances the
@@ -16,7 +16,7 @@
 //!   (the test can see drift).
 //!
 //! Measured (seeds 1-3) and the full hour on omr-sim's plant
-//! (`cargo run --release -p omr-sim --example drift_soak`): `docs/results.md`, "Drift soak".
+//! (`cargo run --release -p omr-lab --example drift_soak`): `docs/results.md`, "Drift soak".
 
 use omr_core::{Config, PaperController};
 use omr_tests::{Disturbance, PlantParams, Reference, Scenario, run_closed_loop};
@@ -50,7 +50,7 @@ fn soak(zeta: f64, seed: u64, duration: f64) -> (f64, f64) {
     let t: Vec<f64> = half.iter().map(|x| x.0).collect();
     let w: Vec<f64> = half.iter().map(|x| x.1).collect();
     assert!(w.iter().all(|x| x.is_finite()));
-    let slope = omr_sim::trend(&t, &w).unwrap();
+    let slope = omr_lab::trend(&t, &w).unwrap();
     let mean = w.iter().sum::<f64>() / w.len() as f64;
     let rise = slope * 0.5 * duration / mean;
     eprintln!(

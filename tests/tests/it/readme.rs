@@ -43,7 +43,7 @@ fn readme_starts_with_the_main_job_and_the_test_command_that_ci_runs() {
     let commands: Vec<&str> = first.iter().map(|l| command(l)).filter(|c| !c.is_empty()).collect();
     assert_eq!(
         commands,
-        ["cargo run --release -p omr-sim -- run paper-fig4", "bash scripts/test-all.sh"],
+        ["cargo run --release -p omr-lab -- run paper-fig4", "bash scripts/test-all.sh"],
         "the README's first block must be the main job and the full test command"
     );
     // Nothing but the title comes before it.
@@ -60,7 +60,7 @@ fn readme_starts_with_the_main_job_and_the_test_command_that_ci_runs() {
         "cargo test --workspace",
         "cargo build -p omr-core --no-default-features",
         "cargo build -p omr-core --features std",
-        "cargo build -p omr-sim --no-default-features",
+        "cargo tree -p omr-sim -e normal",
         "cargo doc -p omr-core --no-deps",
         "RUSTDOCFLAGS=\"-D warnings\"",
     ] {
@@ -111,7 +111,7 @@ fn readme_main_command_outputs_picture_and_foxglove_paths_are_real() {
     // The scenario of the main command is built in.
     assert!(omr_sim::BUILTIN.contains(&"paper-fig4"));
     // What it says `run` writes is what `run` writes.
-    for f in omr_sim::plots::PLOTS.iter().chain(&["run.mcap", "metrics.json"]) {
+    for f in omr_lab::plots::PLOTS.iter().chain(&["run.mcap", "metrics.json"]) {
         assert!(readme.contains(&format!("out/paper-fig4/{f}")), "the README does not list out/paper-fig4/{f}");
     }
     // The picture is committed.

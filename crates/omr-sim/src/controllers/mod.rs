@@ -143,7 +143,7 @@ pub fn build(name: &str, ctx: &Context<'_>) -> Result<Box<dyn Controller>, Scena
 }
 
 /// `config` with the scenario's overrides applied, validated (errors name `controller.<field>`).
-pub(crate) fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Result<Config<f64>, ScenarioError> {
+pub fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Result<Config<f64>, ScenarioError> {
     let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
     if let Some(x) = s.kd {
         config.kd = v(x);

@@ -1,14 +1,11 @@
 //! omr-sim's integration tests in one binary, a module per behaviour: one link of rapier
 //! instead of one per file. Kept apart: `allocations.rs` (its counting `#[global_allocator]`
 //! is process-wide) and `regression_snapshot_panic.rs` (it swaps the process's panic hook).
+//! The studies' and the command line's tests are omr-lab's (`crates/omr-lab/tests/it/`).
 
 mod common;
 
 mod bad_input;
-#[cfg(feature = "cli")]
-mod cli;
-#[cfg(feature = "cli")]
-mod cli_hardening;
 mod closed_loop;
 mod coasting;
 mod controllers;
@@ -16,28 +13,20 @@ mod derate_and_ground;
 mod determinism;
 mod disturbances;
 mod energy;
-mod fault_campaign;
 mod fault_scenarios;
 mod faults;
 mod ideal_wheels;
-#[cfg(feature = "cli")]
-mod mcap_killed;
 mod mcap_log;
 mod mcap_writer_thread;
 mod metrics;
-mod monte_carlo;
 mod motor;
 mod normal_loads;
 mod output_files;
 mod physical_sanity;
-#[cfg(feature = "cli")]
-mod plots;
 mod presets;
 mod quiet_panic;
 mod recover;
 mod regression_wheel_fault_windup;
-#[cfg(feature = "cli")]
-mod report;
 mod run_determinism;
 mod scenario_errors;
 mod scenario_hardening;

@@ -13,10 +13,10 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use omr_sim::compare;
+use omr_lab::compare;
+use omr_lab::plots::{PlotOptions, write_plots};
+use omr_lab::report::{self, ReportError, ReportOptions};
 use omr_sim::output::{self, AtomicFile};
-use omr_sim::plots::{PlotOptions, write_plots};
-use omr_sim::report::{self, ReportError, ReportOptions};
 use omr_sim::scenario::builtin_source;
 use omr_sim::{
     BUILTIN, CONTROLLERS, LogOptions, McapLogger, Metrics, Observer, Run, RunError, RunOptions, Scenario,
@@ -343,7 +343,7 @@ fn cmd_run(
     let mcap = dir.join("run.mcap");
     // Every output checked before the run (a FIFO, a directory... is refused at once).
     let mut outputs = vec![mcap.clone(), dir.join("metrics.json")];
-    outputs.extend(omr_sim::plots::PLOTS.iter().map(|p| dir.join(p)));
+    outputs.extend(omr_lab::plots::PLOTS.iter().map(|p| dir.join(p)));
     if let Some(e) = outputs.iter().find_map(|p| output::resolve(p, "--out").err()) {
         remove_new_dir();
         return Err(out_failure(e));

@@ -3,7 +3,7 @@
 
 use crate::common;
 
-use omr_sim::plots::{PLOTS, PlotOptions, write_plots};
+use omr_lab::plots::{PLOTS, PlotOptions, write_plots};
 use omr_sim::{RunOptions, Scenario, run};
 
 #[test]

@@ -3,13 +3,13 @@
 //! e-modification and once with `zeta = 0` and no weight bound; the least-squares trend of
 //! `||W||_F` over the second half.
 //!
-//! `cargo run --release -p omr-sim --example drift_soak -- --duration 3600 --zeta 0.01,0`
+//! `cargo run --release -p omr-lab --example drift_soak -- --duration 3600 --zeta 0.01,0`
 
 use std::time::Instant;
 
 use clap::Parser;
 use indicatif::ProgressBar;
-use omr_sim::campaign::drift_soak;
+use omr_lab::campaign::drift_soak;
 
 #[derive(Parser, Debug)]
 #[command(about = "Drift soak: ||W|| trend of rbf-paper at a fixed set-point under a bounded disturbance")]

@@ -1,5 +1,5 @@
 //! PNG plots of a run in the style of the paper's figures, from the run's recorded
-//! [`Series`](crate::Series):
+//! [`Series`](omr_sim::Series):
 //!
 //! | file | what |
 //! |---|---|
@@ -19,7 +19,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::runner::{Run, RunError};
+use omr_sim::runner::{Run, RunError};
 
 /// The embedded font.
 static FONT: &[u8] = include_bytes!("../fonts/DejaVuSansMono.ttf");
@@ -84,7 +84,7 @@ pub fn write_plot(run: &Run, name: &str, file: &Path, opts: &PlotOptions) -> Res
         _ => return Err(RunError::output(file, format!("`{name}` is not one of the plots {PLOTS:?}"))),
     };
     register_font();
-    // Drawn in memory, encoded as PNG here, and written by the rule of `crate::output`
+    // Drawn in memory, encoded as PNG here, and written by the rule of `omr_sim::output`
     // (atomically; through a link; a FIFO or directory refused).
     let mut rgb = vec![0u8; opts.width as usize * opts.height as usize * 3];
     {
@@ -102,7 +102,7 @@ pub fn write_plot(run: &Run, name: &str, file: &Path, opts: &PlotOptions) -> Res
         image::ColorType::Rgb8,
     )
     .map_err(|e| RunError::output(file, e))?;
-    crate::output::write(file, "--out", &png)?;
+    omr_sim::output::write(file, "--out", &png)?;
     Ok(())
 }
 
@@ -247,7 +247,7 @@ fn wrench(run: &Run, root: &Area<'_>) -> Res {
     let areas = root.split_evenly((3, 1));
     let names = ["F_x [N]", "F_y [N]", "M_z [N m]"];
     for (k, area) in areas.iter().enumerate() {
-        let pick = |f: &dyn Fn(&crate::Terms) -> [f64; 3]| s.terms.iter().map(|t| f(t)[k]).collect::<Vec<_>>();
+        let pick = |f: &dyn Fn(&omr_sim::Terms) -> [f64; 3]| s.terms.iter().map(|t| f(t)[k]).collect::<Vec<_>>();
         let mut lines = vec![
             ("tau", COLORS[0], s.tau.iter().map(|t| t[k]).collect::<Vec<_>>()),
             ("network", COLORS[1], pick(&|t| t.network)),

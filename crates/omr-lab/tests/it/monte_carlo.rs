@@ -5,10 +5,11 @@
 //! transient stays below `campaign::MONTE_CARLO_BOUND` (its measurement and reason:
 //! `docs/results.md`, "Monte Carlo"). Short runs: the first 30 s of each (the reversal of
 //! eq. 35 at 25 s, where the error peaks, is inside); the full campaign is
-//! `cargo run --release -p omr-sim --example monte_carlo -- --runs 1000`.
+//! `cargo run --release -p omr-lab --example monte_carlo -- --runs 1000`.
 
-use omr_sim::campaign::{MONTE_CARLO_BOUND, MONTE_CARLO_TRANSIENT};
-use omr_sim::{Perturbation, RunOptions, Scenario, run_perturbed};
+use omr_lab::campaign::{MONTE_CARLO_BOUND, MONTE_CARLO_TRANSIENT};
+use omr_lab::{Perturbation, run_perturbed};
+use omr_sim::{RunOptions, Scenario};
 
 #[test]
 fn every_perturbed_run_stays_within_the_bound() {

@@ -1,17 +1,18 @@
 //! Monte Carlo of `paper-fig4` (docs/results.md, "Monte Carlo"): `--runs` runs, each with
 //! its own disturbance realization and mass, inertia and floor friction scaled by factors
-//! uniform in `1 +- spread` ([`omr_sim::Perturbation::sample`]), the controller built for
+//! uniform in `1 +- spread` ([`omr_lab::Perturbation::sample`]), the controller built for
 //! the nominal robot. Prints the distribution of the position error after the transient
 //! and checks every run against the bound; exit code 1 if one exceeds it.
 //!
-//! `cargo run --release -p omr-sim --example monte_carlo -- --runs 1000`
+//! `cargo run --release -p omr-lab --example monte_carlo -- --runs 1000`
 
 use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use omr_sim::{Perturbation, RunOptions, Scenario, run_perturbed};
+use omr_lab::{Perturbation, run_perturbed};
+use omr_sim::{RunOptions, Scenario};
 use rayon::prelude::*;
 
 #[derive(Parser, Debug)]
@@ -33,7 +34,7 @@ struct Args {
     #[arg(long, default_value_t = 100.0)]
     duration: f64,
     /// Bound on every run's max position error after the 10 s transient, m.
-    #[arg(long, default_value_t = omr_sim::campaign::MONTE_CARLO_BOUND)]
+    #[arg(long, default_value_t = omr_lab::campaign::MONTE_CARLO_BOUND)]
     bound: f64,
 }
 
@@ -67,7 +68,7 @@ fn main() -> ExitCode {
 
 fn campaign(a: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let mut sc = Scenario::builtin("paper-fig4")?;
-    sc.transient = Some(omr_sim::campaign::MONTE_CARLO_TRANSIENT);
+    sc.transient = Some(omr_lab::campaign::MONTE_CARLO_TRANSIENT);
     let opts = RunOptions { duration: Some(a.duration), sample_rate: 0.0, ..RunOptions::default() };
     let samples: Vec<Perturbation> =
         (a.first..a.first + a.runs).map(|i| Perturbation::sample(i, a.spread)).collect::<Result<_, _>>()?;
@@ -98,7 +99,7 @@ fn campaign(a: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         a.first + a.runs,
         a.spread * 100.0,
         a.duration,
-        omr_sim::campaign::MONTE_CARLO_TRANSIENT,
+        omr_lab::campaign::MONTE_CARLO_TRANSIENT,
         wall
     );
     println!("| quantity | mean | p50 | p90 | p99 | max |");

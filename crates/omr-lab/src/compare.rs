@@ -7,14 +7,14 @@
 
 use rayon::prelude::*;
 
-use crate::scenario::Scenario;
+use omr_sim::scenario::Scenario;
 
 /// One run of the grid.
 #[derive(Clone, Copy, Debug)]
 pub struct Cell<'a> {
     /// The scenario.
     pub scenario: &'a Scenario,
-    /// The controller's name (one of [`crate::CONTROLLERS`]).
+    /// The controller's name (one of [`omr_sim::CONTROLLERS`]).
     pub controller: &'a str,
     /// The run's seed: the scenario's seed plus the seed index.
     pub seed: u64,

@@ -1,10 +1,10 @@
 //! The fault campaign (docs/results.md, "Fault campaign"): every case of
-//! `omr_sim::campaign::FAULTS` on `paper-fig4`, the recovery of the position error after it.
+//! `omr_lab::campaign::FAULTS` on `paper-fig4`, the recovery of the position error after it.
 //!
-//! `cargo run --release -p omr-sim --example fault_campaign -- [controller] [seed,...]`
+//! `cargo run --release -p omr-lab --example fault_campaign -- [controller] [seed,...]`
 //! (default `rbf`, seed 1, the scenario's own).
 
-use omr_sim::campaign::{FAULTS, fault_case, recovery};
+use omr_lab::campaign::{FAULTS, fault_case, recovery};
 use omr_sim::{RunOptions, run};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -1,4 +1,4 @@
-//! The fault campaign (issue 7 part 2): each case of `omr_sim::campaign::FAULTS` on the
+//! The fault campaign (issue 7 part 2): each case of `omr_lab::campaign::FAULTS` on the
 //! `circle` scenario (1 m, 0.16 m/s, random bounded disturbance, seed 1) with the default
 //! `rbf` controller, the fault at 20 s, 30 s of run after it. Each run completes, every
 //! output stays finite, `||W||` stays bounded and the position error returns below its
@@ -6,7 +6,7 @@
 //!
 //! *Level*: RMS position error over a trailing 1 s window; *pre-fault level*: its largest
 //! value over the 10 s before the fault; *recovery time*: from the fault until the level is
-//! at or below the pre-fault level for the rest of the run ([`omr_sim::recovery`]).
+//! at or below the pre-fault level for the rest of the run ([`omr_lab::recovery`]).
 //!
 //! Two bounds on the recovery time, both asserted:
 //!
@@ -17,7 +17,7 @@
 //!   `ln(peak / before) / lambda` plus the 1 s window's lag. Asserted with a factor 1.5 for
 //!   the `s` transient and the disturbance's noise on the level.
 //! - **A stated time per case**, 1.5 x (rounded up) the largest measured over seeds 1-3
-//!   (`cargo run --release -p omr-sim --example fault_campaign -- rbf 1,2,3`, numbers in
+//!   (`cargo run --release -p omr-lab --example fault_campaign -- rbf 1,2,3`, numbers in
 //!   `docs/results.md`), written in each test's doc.
 //!
 //! `||W||_F`: the online network starts as the prior (`||W_A|| = 457`) and leaks toward it,
@@ -28,7 +28,7 @@
 use crate::common;
 
 use common::finite_run;
-use omr_sim::campaign::{FAULTS, FaultCase, fault_case, recovery};
+use omr_lab::campaign::{FAULTS, FaultCase, fault_case, recovery};
 use omr_sim::{Run, RunOptions, run};
 
 const LAMBDA: f64 = 0.5;

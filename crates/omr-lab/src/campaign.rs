@@ -7,11 +7,11 @@
 
 use rand_core::Rng;
 
-use crate::controllers::{self, Context};
-use crate::disturbance::{stream_rng, uniform};
-use crate::robot::Robot;
-use crate::runner::{Run, RunOptions, Series, run_with};
-use crate::scenario::{RobotSpec, Scenario, ScenarioError};
+use omr_sim::controllers::{self, Context};
+use omr_sim::random::{stream_rng, uniform};
+use omr_sim::robot::Robot;
+use omr_sim::runner::{Run, RunOptions, Series, run_with};
+use omr_sim::scenario::{RobotSpec, Scenario, ScenarioError};
 
 /// Factors on the plant's parameters, and the seed of the run's disturbance and noise.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -198,8 +198,8 @@ pub const SOAK_BOUND: [f64; 3] = [3.0, 3.0, 2.0];
 /// at rest. Nothing excites the network: the setting where an adaptive law without
 /// leakage drifts.
 pub fn soak_scenario(zeta: f64, duration: f64) -> Result<Scenario, ScenarioError> {
-    use crate::disturbance::{Disturbance, DisturbanceKind, Envelope, Frame};
-    use crate::reference::Reference;
+    use omr_sim::disturbance::{Disturbance, DisturbanceKind, Envelope, Frame};
+    use omr_sim::reference::Reference;
     let mut sc = Scenario::builtin("paper-fig4")?;
     sc.name = "drift-soak".into();
     sc.description = "a fixed set-point under a random bounded disturbance".into();
@@ -248,7 +248,7 @@ impl Soak {
 /// Runs the drift soak ([`soak_scenario`]) with `rbf-paper`, `||W||_F` sampled at 10 Hz.
 pub fn drift_soak(zeta: f64, duration: f64) -> Result<Soak, ScenarioError> {
     let sc = soak_scenario(zeta, duration)?;
-    let r = crate::runner::run(&sc, "rbf-paper", &RunOptions { sample_rate: 10.0, ..RunOptions::default() })?;
+    let r = omr_sim::runner::run(&sc, "rbf-paper", &RunOptions { sample_rate: 10.0, ..RunOptions::default() })?;
     let s = &r.series;
     let from = s.t.iter().position(|t| *t >= 0.5 * duration).unwrap_or(0);
     let (t, w) = (&s.t[from..], &s.w_norm[from..]);
@@ -313,9 +313,9 @@ pub struct FaultCase {
 /// The fault campaign's case `name` (see [`FAULTS`]), starting at [`FAULT_AT`], the run
 /// lasting 30 s beyond it.
 pub fn fault_case(name: &str) -> Result<FaultCase, ScenarioError> {
-    use crate::disturbance::{Action, Event, WheelFault};
-    use crate::robot::{Ground, Mount, Payload};
-    use crate::timing::{TimingFault, TimingFaultKind};
+    use omr_sim::disturbance::{Action, Event, WheelFault};
+    use omr_sim::robot::{Ground, Mount, Payload};
+    use omr_sim::timing::{TimingFault, TimingFaultKind};
     let mut sc = Scenario::builtin(BASE)?;
     let t0 = FAULT_AT;
     sc.duration = t0 + 30.0;
