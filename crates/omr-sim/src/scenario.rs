@@ -137,7 +137,9 @@ fn location(line: Option<usize>, column: Option<usize>) -> String {
 }
 
 impl ScenarioError {
-    pub(crate) fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+    /// A value out of its domain, named by its path (`controller.kd`), without a location:
+    /// the studies (omr-lab) refuse their own arguments with it.
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
         Self::Invalid { field: field.into(), reason: reason.into(), line: None, column: None }
     }
 

@@ -37,7 +37,8 @@ fn list_names_every_builtin_and_show_prints_its_toml() {
         assert!(out.contains(&format!("| {name} |")), "{name} missing from\n{out}");
     }
     let file =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-fig4.toml")).unwrap();
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../omr-sim/scenarios/paper-fig4.toml"))
+            .unwrap();
     let o = omr_sim(&["show", "paper-fig4"]);
     assert!(o.status.success());
     assert_eq!(text(&o.stdout), file);

@@ -16,7 +16,7 @@ fn a_killed_run_keeps_every_message_up_to_its_last_flush() {
     let dir = scratch("killed");
     // paper-fig4 lengthened to an hour: on a quiet machine the 100 s run itself takes about a
     // second, less than the test may need to see 2 s on disk, and would finish unkilled.
-    let toml = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper-fig4.toml"))
+    let toml = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../omr-sim/scenarios/paper-fig4.toml"))
         .expect("the built-in scenario file");
     assert!(toml.contains("\nduration = 100.0\n"), "paper-fig4.toml changed: adapt this test");
     let long = dir.join("long.toml");

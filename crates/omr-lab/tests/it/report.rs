@@ -141,7 +141,7 @@ fn report_on_a_tiny_grid() {
         .unwrap();
     assert!(o.status.success(), "report failed: {}", String::from_utf8_lossy(&o.stderr));
     let page = std::fs::read_to_string(out.join("results.md")).unwrap();
-    assert!(page.contains("cargo run --release -p omr-sim -- report"), "the command is at the top");
+    assert!(page.contains("cargo run --release -p omr-lab -- report"), "the command is at the top");
 
     // Sections, figures, included files.
     for title in ["The paper, reproduced", "Comparison", "Ablation", "The theorems, measured", "Scaling"] {
