@@ -238,7 +238,7 @@ fn trace_run(
     let half = tr.e.len() / 2;
     let envelope = tr.e[half..].iter().copied().fold(0.0, f64::max);
     let to_fraction = tr.e.iter().position(|&x| x <= INITIAL_FRACTION * tr.e0).map(|i| (i + 1) as f64 * dt);
-    let eps_n = controllers::configure(Config::paper(), &scenario.controller)?.eps_n;
+    let eps_n = controllers::configure(Config::paper(), &scenario.controller).map_err(ScenarioError::from)?.eps_n;
     let eq34 =
         run.metrics.theorem1.map(|t| (t.zeta * t.w_max * t.w_max / 4.0 + eps_n + tr.d_max) / (t.d_qmin + t.kd_min));
     let data = RunData {
@@ -521,7 +521,7 @@ pub fn generate(opts: &ReportOptions) -> Result<Vec<PathBuf>, ReportError> {
 /// The ablation variant `v` for `sc`.
 fn variant(sc: &Scenario, v: usize) -> Result<Rbf, ScenarioError> {
     let robot = sc.robot();
-    Rbf::variant(&Context::of(sc, &robot), VARIANTS[v].1, VARIANTS[v].2)
+    Ok(Rbf::variant(&Context::of(sc, &robot), VARIANTS[v].1, VARIANTS[v].2)?)
 }
 
 fn mm(x: f64) -> String {

@@ -16,17 +16,17 @@ pub mod robot;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;
+pub mod terrain;
 pub mod timing;
 pub mod wheel_model;
 
-pub use controllers::{CONTROLLERS, Command, Controller, Terms};
+pub use controllers::{BuildError, CONTROLLERS, Command, Controller, Terms};
 pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Frame, WheelFault};
 pub use error::SimError;
 pub use logging::{LogOptions, McapLogger, run_scenario};
 pub use model::RigidModel;
 pub use plant::{
-    FloorRegion, INPUT_LIMIT, MOTOR_PIECE_TRIES, PayloadState, Plant, PlantOptions, SNAPSHOT_VERSION, STATE_LIMIT,
-    State, Wall, WheelState,
+    INPUT_LIMIT, MOTOR_PIECE_TRIES, PayloadState, Plant, PlantOptions, SNAPSHOT_VERSION, STATE_LIMIT, State, WheelState,
 };
 pub use reference::{Facing, Reference, ReferenceSample};
 pub use robot::{GRAVITY, Ground, MAX_WHEELS, Motor, Mount, PRESETS, Payload, Robot, Wheel, WheelGeometry};
@@ -36,6 +36,7 @@ pub use runner::{
 };
 pub use scenario::{BUILTIN, ControllerSettings, Initial, RobotSpec, Scenario, ScenarioError};
 pub use sensors::{FrameStatus, Measurement, SensorOptions, VelocitySource};
+pub use terrain::{FloorRegion, Wall};
 pub use timing::{Timing, TimingFault, TimingFaultKind};
 
 /// Re-export of the physics engine, so users match its version.

@@ -171,7 +171,7 @@ pub fn run(scenario: &Scenario, controller: &str, opts: &RunOptions) -> Result<R
 /// control period).
 pub fn build_controller(scenario: &Scenario, controller: &str) -> Result<Box<dyn Controller>, ScenarioError> {
     let robot = scenario.robot();
-    controllers::build(controller, &Context::of(scenario, &robot))
+    Ok(controllers::build(controller, &Context::of(scenario, &robot))?)
 }
 
 /// Why a run with an [`Observer`] (a log, a progress bar) failed.

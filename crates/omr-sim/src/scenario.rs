@@ -40,12 +40,15 @@ use omr_core::nalgebra::Vector3;
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
+pub use crate::controllers::ControllerSettings;
+use crate::controllers::{BuildError, Context};
 use crate::disturbance::{Disturbance, Event};
 use crate::error::SimError;
-use crate::plant::{FloorRegion, PlantOptions, STATE_LIMIT, Wall};
+use crate::plant::{PlantOptions, STATE_LIMIT};
 use crate::reference::Reference;
 use crate::robot::{PRESETS, Payload, Robot};
 use crate::sensors::SensorOptions;
+use crate::terrain::{FloorRegion, Wall};
 use crate::timing::Timing;
 
 /// Names of the built-in scenarios.
@@ -136,6 +139,26 @@ fn location(line: Option<usize>, column: Option<usize>) -> String {
     }
 }
 
+impl From<BuildError> for ScenarioError {
+    /// A controller's build error as the scenario's: an unknown name, a setting out of its
+    /// domain (the field's path, `controller.kd`), the robot's model refused.
+    fn from(e: BuildError) -> Self {
+        match e {
+            BuildError::UnknownController(name) => Self::UnknownController(name),
+            BuildError::Invalid { field, reason } => Self::invalid(field, reason),
+            BuildError::Sim(e) => Self::Sim(e),
+        }
+    }
+}
+
+impl<'a> Context<'a> {
+    /// A controller's context for `scenario` (its friction, overrides and control period)
+    /// with `robot` as the nominal robot (the scenario's own, or a perturbed copy).
+    pub fn of(scenario: &'a Scenario, robot: &'a Robot) -> Self {
+        Self { robot, friction: scenario.friction, settings: &scenario.controller, dt: scenario.control_dt() }
+    }
+}
+
 impl ScenarioError {
     /// A value out of its domain, named by its path (`controller.kd`), without a location:
     /// the studies (omr-lab) refuse their own arguments with it.
@@ -204,44 +227,6 @@ pub struct Initial {
     pub offset: [f64; 3],
     /// Start body velocity, m/s, m/s, rad/s (default at rest).
     pub velocity: [f64; 3],
-}
-
-/// Controller overrides. Every field is optional; what is set replaces the controller's
-/// own default (`Config::paper()` or `Config::improved()` of omr-core). `kd` and `lam` apply
-/// to every controller (so `pd` and `ct` use the same feedback), the rest to the RBF ones.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControllerSettings {
-    /// Feedback gain `Kd`, per axis.
-    pub kd: Option<[f64; 3]>,
-    /// Filtered-error slope `lambda`, 1/s.
-    pub lam: Option<[f64; 3]>,
-    /// Adaptation gain `Gamma`, per output.
-    pub gamma: Option<[f64; 3]>,
-    /// e-modification leakage `zeta`.
-    pub zeta: Option<f64>,
-    /// Approximation-error bound `eps_N` of the robust term, N.
-    pub eps_n: Option<f64>,
-    /// Disturbance bound `d_B` of the robust term, N.
-    pub d_b: Option<f64>,
-    /// Boundary layer of the robust term, m/s (0: the paper's discontinuous term).
-    pub boundary_layer: Option<f64>,
-    /// Bound on `||W||_F`.
-    pub w_max: Option<f64>,
-    /// Neuron width `sigma` (scaled input units).
-    pub width: Option<f64>,
-    /// PD assist proportional gain (`rbf`).
-    pub pd_kp: Option<[f64; 3]>,
-    /// PD assist derivative gain (`rbf`).
-    pub pd_kv: Option<[f64; 3]>,
-    /// PD assist fade time, s (`rbf`).
-    pub pd_fade: Option<f64>,
-    /// Speed scale of the network inputs `[m/s, m/s, rad/s]` (`rbf`; see [`crate::controllers::rbf`]).
-    pub velocity_scale: Option<[f64; 3]>,
-    /// Acceleration scale of the network inputs `[m/s^2, m/s^2, rad/s^2]`.
-    pub acceleration_scale: Option<[f64; 3]>,
-    /// The whole 12-entry input scale `[dv_r, v_r, v, q]`, instead of the two above.
-    pub input_scale: Option<[f64; 12]>,
 }
 
 fn default_dt() -> f64 {
@@ -522,30 +507,6 @@ fn sim_to_field(e: SimError) -> ScenarioError {
     match e {
         SimError::InvalidParameter { field, reason } => ScenarioError::invalid(field, reason),
         e => ScenarioError::Sim(e),
-    }
-}
-
-impl ControllerSettings {
-    /// Checks the scales (the gains are checked by omr-core when a controller is built).
-    pub fn validate(&self) -> Result<(), ScenarioError> {
-        let pos3 = |f: &str, x: &Option<[f64; 3]>| match x {
-            Some(a) => match a.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
-                Some(k) => Err(ScenarioError::invalid(format!("controller.{f}[{k}]"), "must be positive and finite")),
-                None => Ok(()),
-            },
-            None => Ok(()),
-        };
-        pos3("velocity_scale", &self.velocity_scale)?;
-        pos3("acceleration_scale", &self.acceleration_scale)?;
-        if let Some(a) = &self.input_scale {
-            if let Some(k) = a.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
-                return Err(ScenarioError::invalid(format!("controller.input_scale[{k}]"), "must be finite, >= 0"));
-            }
-        }
-        // The gains through omr-core's own validation, on both base configs.
-        crate::controllers::configure(omr_core::Config::paper(), self)?;
-        crate::controllers::configure(omr_core::Config::improved(), self)?;
-        Ok(())
     }
 }
 

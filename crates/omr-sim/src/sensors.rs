@@ -2,11 +2,10 @@
 //! quantization, a delay of whole steps, and NaN or dropped frames on demand.
 
 use omr_core::nalgebra::Vector3;
-use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::disturbance::{gaussian, stream_rng};
 use crate::error::{SimError, non_negative};
+use crate::random::{Xoshiro256PlusPlus, gaussian, stream_rng};
 use crate::robot::{Layout, MAX_WHEELS};
 
 /// The most steps of sensor delay.

@@ -24,8 +24,8 @@
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::disturbance::{stream_rng, uniform};
 use crate::error::{SimError, non_negative};
+use crate::random::{stream_rng, uniform};
 
 /// Most periods one [`TimingFaultKind::Missed`] may skip (a 10 s stall at 1 kHz).
 pub const MAX_MISSED: u32 = 10_000;

@@ -1,6 +1,8 @@
 //! The wheel-ground model's pieces that need no physics engine: normal loads, the
 //! smoothed rolling resistance, the motor envelope and the implicit traction solve.
 
+use omr_core::nalgebra::Vector3;
+
 use crate::robot::MAX_WHEELS;
 
 /// Normal loads of `n` wheels at `pos` carrying the weight `weight` (N) whose centre of
@@ -309,6 +311,24 @@ pub(crate) fn pgs(
         }
     }
     SWEEPS
+}
+
+/// `b . v` for a row of `B` (chassis frame).
+#[inline]
+pub(crate) fn dot3(b: &[f64; 3], v: &Vector3<f64>) -> f64 {
+    b[0] * v[0] + b[1] * v[1] + b[2] * v[2]
+}
+
+/// `a . b`.
+#[inline]
+pub(crate) fn dot3a(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `m v`.
+#[inline]
+pub(crate) fn mat3_vec(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
+    [dot3a(&m[0], v), dot3a(&m[1], v), dot3a(&m[2], v)]
 }
 
 #[cfg(test)]

@@ -11,10 +11,10 @@
 use omr_core::Config;
 use omr_core::nalgebra::Vector3;
 
+use super::BuildError;
 use super::{Command, Context, Controller, Terms, configure, nominal, tracking};
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
-use crate::scenario::ScenarioError;
 use crate::sensors::Measurement;
 
 /// The computed-torque oracle.
@@ -27,7 +27,7 @@ pub struct ComputedTorque {
 
 impl ComputedTorque {
     /// The robot's model, `Kd` and `lambda` of `Config::paper()` with the scenario's overrides.
-    pub fn new(ctx: &Context<'_>) -> Result<Self, ScenarioError> {
+    pub fn new(ctx: &Context<'_>) -> Result<Self, BuildError> {
         let c = configure(Config::paper(), ctx.settings)?;
         Ok(Self { kd: c.kd, lam: c.lam, model: nominal(ctx)? })
     }

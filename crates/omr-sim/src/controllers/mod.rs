@@ -19,16 +19,19 @@ use omr_core::nalgebra::Vector3;
 use omr_core::{Config, Input, Output, PdAssist, Real, Rotation, Tracking};
 use serde::Serialize;
 
+use crate::error::SimError;
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
 use crate::robot::Robot;
-use crate::scenario::{ControllerSettings, Scenario, ScenarioError};
 use crate::sensors::Measurement;
 
 pub mod ct;
 pub mod pd;
 pub mod rbf;
 pub mod rbf_paper;
+mod settings;
+
+pub use settings::ControllerSettings;
 
 /// The controllers [`build`] knows, the default first.
 pub const CONTROLLERS: [&str; 4] = ["rbf", "rbf-paper", "pd", "ct"];
@@ -123,27 +126,47 @@ pub struct Context<'a> {
     pub dt: f64,
 }
 
-impl<'a> Context<'a> {
-    /// A controller's context for `scenario` (its friction, overrides and control period)
-    /// with `robot` as the nominal robot (the scenario's own, or a perturbed copy).
-    pub fn of(scenario: &'a Scenario, robot: &'a Robot) -> Self {
-        Self { robot, friction: scenario.friction, settings: &scenario.controller, dt: scenario.control_dt() }
+/// Why a controller could not be built. A scenario turns it into its own error
+/// ([`crate::BuildError`], with the line of the field in the file when it has one).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BuildError {
+    /// No controller has this name.
+    #[error("unknown controller `{0}` (known: {list})", list = CONTROLLERS.join(", "))]
+    UnknownController(String),
+    /// A setting is out of its domain.
+    #[error("invalid `{field}`: {reason}")]
+    Invalid {
+        /// Path of the setting, e.g. `controller.kd` (`controller` for the whole of it).
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The robot's nominal model was refused.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+impl BuildError {
+    /// A setting out of its domain, named by its path.
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self::Invalid { field: field.into(), reason: reason.into() }
     }
 }
 
 /// Builds the controller called `name` (see [`CONTROLLERS`]).
-pub fn build(name: &str, ctx: &Context<'_>) -> Result<Box<dyn Controller>, ScenarioError> {
+pub fn build(name: &str, ctx: &Context<'_>) -> Result<Box<dyn Controller>, BuildError> {
     Ok(match name {
         "rbf" => Box::new(rbf::Rbf::new(ctx)?),
         "rbf-paper" => Box::new(rbf_paper::RbfPaper::new(ctx)?),
         "pd" => Box::new(pd::Pd::new(ctx)?),
         "ct" => Box::new(ct::ComputedTorque::new(ctx)?),
-        _ => return Err(ScenarioError::UnknownController(name.to_string())),
+        _ => return Err(BuildError::UnknownController(name.to_string())),
     })
 }
 
 /// `config` with the scenario's overrides applied, validated (errors name `controller.<field>`).
-pub fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Result<Config<f64>, ScenarioError> {
+pub fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Result<Config<f64>, BuildError> {
     let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
     if let Some(x) = s.kd {
         config.kd = v(x);
@@ -180,7 +203,7 @@ pub fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Result<Conf
             fade: s.pd_fade.unwrap_or(d.fade),
         };
     }
-    config.validate().map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
+    config.validate().map_err(|e| BuildError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
     Ok(config)
 }
 
@@ -214,6 +237,6 @@ pub(crate) fn tracking_unchecked(
 }
 
 /// The nominal model the model-based parts use (see [`crate::model`]).
-pub(crate) fn nominal(ctx: &Context<'_>) -> Result<RigidModel, ScenarioError> {
-    RigidModel::new(ctx.robot, ctx.friction).map_err(ScenarioError::Sim)
+pub(crate) fn nominal(ctx: &Context<'_>) -> Result<RigidModel, BuildError> {
+    RigidModel::new(ctx.robot, ctx.friction).map_err(BuildError::Sim)
 }

@@ -5,9 +5,9 @@
 use omr_core::Config;
 use omr_core::nalgebra::Vector3;
 
+use super::BuildError;
 use super::{Command, Context, Controller, Terms, configure, tracking};
 use crate::reference::ReferenceSample;
-use crate::scenario::ScenarioError;
 use crate::sensors::Measurement;
 
 /// The PD baseline.
@@ -19,7 +19,7 @@ pub struct Pd {
 
 impl Pd {
     /// `Kd` and `lambda` of `Config::paper()` with the scenario's overrides.
-    pub fn new(ctx: &Context<'_>) -> Result<Self, ScenarioError> {
+    pub fn new(ctx: &Context<'_>) -> Result<Self, BuildError> {
         let c = configure(Config::paper(), ctx.settings)?;
         Ok(Self { kd: c.kd, lam: c.lam })
     }

@@ -50,12 +50,12 @@ use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_l
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::{INPUTS, Network};
 
+use super::{BuildError, ControllerSettings};
 use super::{Command, Context, Controller, configure, core_input, nominal};
-use crate::disturbance::{stream_rng, uniform};
 use crate::model::RigidModel;
+use crate::random::{stream_rng, uniform};
 use crate::reference::ReferenceSample;
 use crate::robot::{AnyLayout, Layout, MAX_WHEELS};
-use crate::scenario::{ControllerSettings, ScenarioError};
 use crate::sensors::{FrameStatus, Measurement};
 
 /// Neurons of the RBF controllers (the paper's 25).
@@ -100,7 +100,7 @@ pub struct Rbf {
 
 impl Rbf {
     /// Fits (or takes from the cache) the prior and builds the controller.
-    pub fn new(ctx: &Context<'_>) -> Result<Self, ScenarioError> {
+    pub fn new(ctx: &Context<'_>) -> Result<Self, BuildError> {
         Self::variant(ctx, |_| {}, true)
     }
 
@@ -113,16 +113,16 @@ impl Rbf {
         ctx: &Context<'_>,
         edit: impl FnOnce(&mut Config<f64>),
         pretrained: bool,
-    ) -> Result<Self, ScenarioError> {
+    ) -> Result<Self, BuildError> {
         let mut config = configure(Config::improved(), ctx.settings)?;
         config.input_scale = input_scale(ctx.settings, true);
         edit(&mut config);
-        config.validate().map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
+        config.validate().map_err(|e| BuildError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
         let model = nominal(ctx)?;
         let (prior, report) = prior(&model, &config.input_scale, config.width, config.seed)?;
         let ctrl = if pretrained { Net::from_prior(config, prior) } else { Net::new(config) }
-            .map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
-        let wheels = Layout::new(ctx.robot).map_err(ScenarioError::Sim)?.core;
+            .map_err(|e| BuildError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
+        let wheels = Layout::new(ctx.robot).map_err(BuildError::Sim)?.core;
         Ok(Self { initial: ctrl.clone(), ctrl, report, wheels, wheel_ok: [true; MAX_WHEELS], all_wheels: wheels })
     }
 
@@ -217,7 +217,7 @@ pub(crate) fn prior(
     scale: &SVector<f64, INPUTS>,
     width: f64,
     seed: u64,
-) -> Result<(Network<f64, NEURONS>, FitReport<f64>), ScenarioError> {
+) -> Result<(Network<f64, NEURONS>, FitReport<f64>), BuildError> {
     // Debug formatting of f64 round-trips exactly: equal keys mean equal inputs.
     let key = format!("{model:?} {scale:?} {width:?} {seed}");
     if let Ok(cache) = PRIORS.lock() {
@@ -254,7 +254,7 @@ pub(crate) fn prior(
     };
     let mut scratch = vec![0.0; scratch_len(NEURONS)];
     let (net, report) = fit::<f64, NEURONS>(&xs, &taus, &opts, &mut scratch, |_, _| {})
-        .map_err(|e| ScenarioError::invalid("controller", format!("offline fit of the prior failed: {e}")))?;
+        .map_err(|e| BuildError::invalid("controller", format!("offline fit of the prior failed: {e}")))?;
     if let Ok(mut cache) = PRIORS.lock() {
         if cache.len() >= PRIOR_CACHE {
             cache.remove(0);

@@ -5,10 +5,10 @@
 
 use omr_core::Config;
 
+use super::BuildError;
 use super::rbf::{NEURONS, input_scale, step_core};
 use super::{Command, Context, Controller, configure};
 use crate::reference::ReferenceSample;
-use crate::scenario::ScenarioError;
 use crate::sensors::Measurement;
 
 type Net = omr_core::Controller<f64, NEURONS>;
@@ -22,11 +22,11 @@ pub struct RbfPaper {
 
 impl RbfPaper {
     /// `Config::paper()` with the scenario's overrides.
-    pub fn new(ctx: &Context<'_>) -> Result<Self, ScenarioError> {
+    pub fn new(ctx: &Context<'_>) -> Result<Self, BuildError> {
         let mut config = configure(Config::paper(), ctx.settings)?;
         config.input_scale = input_scale(ctx.settings, false);
         let ctrl =
-            Net::new(config).map_err(|e| ScenarioError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
+            Net::new(config).map_err(|e| BuildError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
         Ok(Self { initial: ctrl.clone(), ctrl })
     }
 }

@@ -311,10 +311,10 @@ mod tests {
     /// Numbers of both signs spread over 64 decades (the crate's own generator).
     fn numbers(n: usize) -> impl Iterator<Item = f64> {
         use rand_core::Rng;
-        let mut rng = crate::disturbance::stream_rng(7, 0);
+        let mut rng = crate::random::stream_rng(7, 0);
         (0..n).map(move |_| {
             let z = rng.next_u64();
-            let mantissa = crate::disturbance::uniform(&mut rng);
+            let mantissa = crate::random::uniform(&mut rng);
             let decade = ((z & 0x3f) as i32) - 32;
             let sign = if z & 0x40 != 0 { -1.0 } else { 1.0 };
             sign * (1.0 + 9.0 * mantissa) * 10f64.powi(decade)
