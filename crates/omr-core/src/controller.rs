@@ -9,6 +9,7 @@ use crate::network::{self, Active, INPUTS, Network, NetworkError, Pass};
 use crate::wheels::{Allocation, WheelLayout};
 use crate::{Faults, Real};
 
+mod codec;
 pub mod persist;
 mod pool;
 

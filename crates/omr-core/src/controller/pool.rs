@@ -9,7 +9,7 @@
 use nalgebra::SVector;
 
 use super::Controller;
-use super::persist::{PersistError, Reader, Writer};
+use super::codec::{PersistError, Reader, Writer};
 use crate::Real;
 use crate::config::Dormancy;
 use crate::network::{self, INPUTS};
