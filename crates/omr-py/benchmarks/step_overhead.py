@@ -11,7 +11,10 @@ floors of both calling conventions (`_noop`, `_noop_sig`, `_noop_fast`) and the 
 `step` cut short after reading the vectors (`_read_fast`) and `dt`/`out` (`_read_dt_fast`),
 which decompose the call; the core's step timed alone inside a call from Python
 (`_timed_step`) and in a Rust loop (`_bench_step_each`). All these helpers are
-benchmark-only, not API.
+benchmark-only, not API, and exist only in a build with the `bench` cargo feature
+(src/bench.rs); build the package for this script with
+
+    cd crates/omr-py && maturin develop --release --features bench
 
 Each figure is the best of `--repeats` batches of 20 000 calls (NumPy: 500), the variants'
 batches taken in turn so that all see the same load (the machine is shared)."""
@@ -46,6 +49,9 @@ def interleaved(fns, n, rounds):
 
 
 def main(argv=None):
+    if not hasattr(omr._omr, "_bench_step"):
+        sys.exit("omr was built without the benchmark helpers: build it with "
+                 "`cd crates/omr-py && maturin develop --release --features bench`")
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--neurons", type=int, default=25)
     p.add_argument("--repeats", type=int, default=15, help="rounds of interleaved batches")

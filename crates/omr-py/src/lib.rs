@@ -14,21 +14,23 @@
 
 use pyo3::prelude::*;
 
-mod blob;
+#[cfg(feature = "bench")]
+mod bench;
 mod busy;
+mod config;
 mod controller;
 mod convert;
 mod core;
+mod error;
 mod fastcall;
+mod fit;
 mod interrupt;
+mod persist;
+mod results;
 mod sim;
+mod step;
 
-pyo3::create_exception!(
-    omr,
-    OmrError,
-    pyo3::exceptions::PyException,
-    "Base class of omr's errors other than ValueError and TypeError (a simulation that diverged, a fit that failed)."
-);
+use error::OmrError;
 
 /// The native module `omr._omr`; `omr` re-exports everything public.
 #[pymodule]
@@ -40,24 +42,24 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NEURONS", core::NEURONS.to_vec())?;
     m.add_class::<controller::Controller>()?;
     // The hot methods, with the fastcall convention pyo3 does not use for abi3-py39.
-    let ctrl = py.get_type::<controller::Controller>();
-    fastcall::install::<controller::Step>(&ctrl, "step", controller::STEP_DOC)?;
-    controller::install_bench_methods(&ctrl)?;
-    m.add_class::<controller::PdAssist>()?;
-    m.add_class::<controller::Dormancy>()?;
-    m.add_class::<controller::Network>()?;
-    m.add_class::<sim::Robot>()?;
-    m.add_class::<sim::Simulator>()?;
-    fastcall::install::<sim::SimStep>(&py.get_type::<sim::Simulator>(), "step", sim::SIM_STEP_DOC)?;
-    m.add_class::<sim::Scenario>()?;
-    m.add_class::<sim::Run>()?;
-    m.add_function(wrap_pyfunction!(controller::fit, m)?)?;
-    m.add_function(wrap_pyfunction!(controller::_rebuild, m)?)?;
-    m.add_function(wrap_pyfunction!(controller::_bench_step, m)?)?;
-    m.add_function(wrap_pyfunction!(controller::_bench_step_each, m)?)?;
-    m.add_function(wrap_pyfunction!(controller::_bench_timer, m)?)?;
-    m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(sim::_bench_run, m)?)?;
-    m.add_function(wrap_pyfunction!(sim::scenarios, m)?)?;
+    fastcall::install::<step::Step>(&py.get_type::<controller::Controller>(), "step", step::STEP_DOC)?;
+    m.add_class::<config::PdAssist>()?;
+    m.add_class::<config::Dormancy>()?;
+    m.add_class::<fit::Network>()?;
+    m.add_class::<sim::robot::Robot>()?;
+    m.add_class::<sim::simulator::Simulator>()?;
+    fastcall::install::<sim::simulator::SimStep>(
+        &py.get_type::<sim::simulator::Simulator>(),
+        "step",
+        sim::simulator::SIM_STEP_DOC,
+    )?;
+    m.add_class::<sim::scenario::Scenario>()?;
+    m.add_class::<sim::run::Run>()?;
+    m.add_function(wrap_pyfunction!(fit::fit, m)?)?;
+    m.add_function(wrap_pyfunction!(config::_rebuild, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::run::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::scenario::scenarios, m)?)?;
+    #[cfg(feature = "bench")]
+    bench::register(m)?;
     Ok(())
 }

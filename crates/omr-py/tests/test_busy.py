@@ -54,8 +54,9 @@ CONTROLLER_CALLS = {
     "__deepcopy__": lambda c: copy.deepcopy(c),
     "__repr__": lambda c: repr(c),
     "simulate": lambda c: omr.simulate("paper-fig4", controller=c, duration=0.01),
-    "_bench_step": lambda c: omr._omr._bench_step(c, Z3, Z3, Z3, Z3, Z3, 0.001, 1),
 }
+if hasattr(omr._omr, "_bench_step"):  # a build with the `bench` feature (src/bench.rs)
+    CONTROLLER_CALLS["_bench_step"] = lambda c: omr._omr._bench_step(c, Z3, Z3, Z3, Z3, Z3, 0.001, 1)
 c_neurons = 25
 
 

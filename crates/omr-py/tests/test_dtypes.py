@@ -4,7 +4,7 @@ reinterpret raises TypeError naming the argument, and nothing changes.
 What broke: arrays went through numpy's float64 conversion, so datetime64 arrays came in
 as days since the epoch, numeric strings as numbers, complex values without their
 imaginary part (a ComplexWarning at most), object arrays element by element, bools as
-0/1. The rule (src/convert.rs, one place): arrays must have an integer or floating dtype
+0/1. The rule (src/convert/, one place): arrays must have an integer or floating dtype
 (numpy arrays, or sequences numpy makes one of); scalars must be an int or float (or a
 numpy integer/floating scalar, or an object with `__float__` / `__index__`) -- never a
 bool, str, bytes, complex, datetime64 or timedelta64."""

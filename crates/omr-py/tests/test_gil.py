@@ -49,10 +49,16 @@ def ran_alongside(length, stamps):
 
 
 def test_a_call_holding_the_gil_is_detected():
-    """The probe itself: a Rust loop that keeps the GIL (the benchmark helper) shows one long pause."""
-    c = omr.Controller(neurons=400, pd=None, dormancy=None)
-    z = np.zeros(3)
-    pause, length, _, stamps = longest_pause(lambda: omr._omr._bench_step(c, z, z, np.ones(3), z, z, 0.001, 200_000))
+    """The probe itself: a native loop that keeps the GIL shows one long pause: the benchmark
+    helper (a Rust loop) in a build with the `bench` feature, else CPython's `sum` over a
+    range (a C loop that runs no bytecode, so it never offers the GIL)."""
+    if hasattr(omr._omr, "_bench_step"):
+        c = omr.Controller(neurons=400, pd=None, dormancy=None)
+        z = np.zeros(3)
+        work = lambda: omr._omr._bench_step(c, z, z, np.ones(3), z, z, 0.001, 200_000)  # noqa: E731
+    else:
+        work = lambda: sum(range(10_000_000))  # noqa: E731
+    pause, length, _, stamps = longest_pause(work)
     # Load can only lengthen the pause: this direction cannot flake.
     assert length > 0.05 and pause > 0.5 * length, (pause, length)
     assert not ran_alongside(length, stamps), (length, len(stamps))

@@ -50,6 +50,8 @@ def test_a_huge_kmeans_count_is_refused_up_front():
             omr.fit(X, TAU, centres="kmeans", **{arg: 10**12})
 
 
+@pytest.mark.skipif(not hasattr(omr._omr, "_bench_step"),
+                    reason="benchmark helpers: only in a build with the `bench` cargo feature")
 def test_the_benchmark_helpers_refuse_a_huge_count_naming_it():
     """`_bench_step` / `_bench_step_each` hold the GIL (Ctrl-C waits for them): a count above
     the same bound is refused before any step, and the controller is unchanged."""

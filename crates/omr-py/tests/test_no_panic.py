@@ -38,12 +38,12 @@ def code_lines(path):
 
 
 def test_sources_exist():
-    assert len(list(SRC.glob("*.rs"))) >= 8
+    assert len(list(SRC.rglob("*.rs"))) >= 8
 
 
 def test_no_panicking_call_on_any_path():
     found = []
-    for path in sorted(SRC.glob("*.rs")):
+    for path in sorted(SRC.rglob("*.rs")):
         for n, line in code_lines(path):
             if PANICKING.search(line) and not any(f == path.name and t in line for f, t in ALLOWED):
                 found.append(f"{path.name}:{n}: {line.strip()}")
@@ -61,7 +61,7 @@ INDEXING_ALLOWED: dict = {}
 
 def test_no_indexing_on_any_path():
     found = []
-    for path in sorted(SRC.glob("*.rs")):
+    for path in sorted(SRC.rglob("*.rs")):
         for n, line in code_lines(path):
             if line.lstrip().startswith("#"):
                 continue  # attributes: #[pyo3(...)], #[derive(...)]
@@ -80,7 +80,7 @@ def test_the_indexing_scan_finds_indexing():
 
 
 def test_catch_unwind_only_in_the_trampoline():
-    for path in SRC.glob("*.rs"):
+    for path in SRC.rglob("*.rs"):
         uses = [n for n, line in code_lines(path) if "catch_unwind" in line]
         if path.name not in CATCH_UNWIND_ALLOWED:
             assert not uses, f"{path.name}:{uses}"
@@ -97,9 +97,10 @@ def pymethods_blocks(text, cls):
 
 
 def test_mutable_classes_borrow_only_through_busy():
-    files = {"Controller": "controller.rs", "Simulator": "sim.rs"}
-    for cls, name in files.items():
-        text = "\n".join(line for _, line in code_lines(SRC / name))
+    # Every source file (the classes' methods are split over several: `step` in step.rs,
+    # the benchmark helpers in bench.rs).
+    text = "\n".join(line for path in sorted(SRC.rglob("*.rs")) for _, line in code_lines(path))
+    for cls in ("Controller", "Simulator"):
         blocks = list(pymethods_blocks(text, cls))
         assert blocks, cls
         for body in blocks:
@@ -110,7 +111,7 @@ def test_mutable_classes_borrow_only_through_busy():
         struct = re.search(r"pub\(crate\) struct " + cls + r" \{(.*?)\n\}", text, re.S)
         assert struct and "#[pyo3(get" not in struct.group(1), cls
     # Every borrow of a pyclass in the crate goes through busy.rs.
-    for path in SRC.glob("*.rs"):
+    for path in SRC.rglob("*.rs"):
         if path.name == "busy.rs":
             continue
         for n, line in code_lines(path):

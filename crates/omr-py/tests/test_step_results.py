@@ -1,5 +1,5 @@
 """Controller.step without `out` reuses a result array once nobody else holds it (src/
-controller.rs `Results`): every result a caller keeps -- bound to a name, in a list, through
+results.rs `Results`): every result a caller keeps -- bound to a name, in a list, through
 a view, altered in place and dropped -- keeps its own step's values, and every result is a
 writable (3,) float64 array with the value a twin controller stepping into its own `out`
 arrays computes."""

@@ -4,6 +4,7 @@
 mod closed_loop;
 mod drift_soak;
 mod firmware;
+mod module_cycles;
 mod pretrained;
 mod readme;
 mod regression_prior_dormancy;

@@ -44,10 +44,6 @@ __all__ = [
     "Run",
     "fit",
     "_rebuild",
-    "_bench_step",
-    "_bench_step_each",
-    "_bench_timer",
-    "_bench_run",
     "simulate",
     "scenarios",
 ]
@@ -192,10 +188,10 @@ class Controller:
         dt: float,
         out: Optional[_F64Array] = None,
     ) -> _F64Array: ...
-    def _noop(self, *_args: Any, **_kwargs: Any) -> None: ...
-    # Further benchmark-only methods with `step`'s signature (_noop_sig, _step_pyo3,
-    # _noop_fast, _read_fast, _read_dt_fast, _timed_step; see benchmarks/step_overhead.py)
-    # are private and left out; stubtest skips private names absent from the stub.
+    # The benchmark-only methods (_noop, _noop_sig, _step_pyo3, _noop_fast, _read_fast,
+    # _read_dt_fast, _timed_step) and functions (_bench_step, _bench_step_each,
+    # _bench_timer, _bench_run) exist only in a build with the `bench` cargo feature
+    # (benchmarks/step_overhead.py); the shipped module has none of them.
     @property
     def diagnostics(self) -> Dict[str, Any]: ...
     @property
@@ -394,11 +390,3 @@ def simulate(
 ) -> Run: ...
 def scenarios() -> List[str]: ...
 def _rebuild(cls: Type[_T], kwargs: Dict[str, Any]) -> _T: ...
-def _bench_step(
-    ctrl: Controller, q: _ArrayLike, v: _ArrayLike, q_d: _ArrayLike, dq_d: _ArrayLike, ddq_d: _ArrayLike, dt: float, n: int
-) -> float: ...
-def _bench_step_each(
-    ctrl: Controller, q: _ArrayLike, v: _ArrayLike, q_d: _ArrayLike, dq_d: _ArrayLike, ddq_d: _ArrayLike, dt: float, n: int
-) -> int: ...
-def _bench_timer() -> int: ...
-def _bench_run(name: str, controller: str, seed: int) -> float: ...

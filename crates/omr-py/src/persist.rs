@@ -1,8 +1,12 @@
-//! `Controller.to_bytes` / `from_bytes`: omr-core's persistence format wrapped with what it
-//! leaves out on purpose (the scalar type, `K` and the configuration), so that a blob
-//! alone rebuilds the controller.
+//! Persistence: the bytes of `to_bytes` / `from_bytes` and pickling.
 //!
-//! Layout, little endian: `b"OMRPY"`, envelope version (u16), scalar bytes (u8: 4 or 8),
+//! `Controller`: omr-core's persistence format wrapped with what it leaves out on purpose
+//! (the scalar type, `K` and the configuration), so that a blob alone rebuilds the
+//! controller. `Simulator`, `Robot` and `Scenario`: their bodies (omr-sim's plant snapshot,
+//! TOML text) in the CRC-checked envelopes of [`seal`] and [`seal_versioned`], each with its
+//! own magic.
+//!
+//! Controller layout, little endian: `b"OMRPY"`, envelope version (u16), scalar bytes (u8: 4 or 8),
 //! `K` (u32), the configuration (fields in [`write_config`]'s order, every real as f64),
 //! the length of omr-core's saved state (u32), that state (its own version, dimensions
 //! and CRC), and a CRC-32 of everything before it. omr-core's format can change version
@@ -11,7 +15,9 @@
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::INPUTS;
 use omr_core::{Config, Divergence, Dormancy, DtPolicy, PdAssist};
+use pyo3::PyResult;
 
+use crate::convert::value_error;
 use crate::core::Dtype;
 
 const MAGIC: &[u8; 5] = b"OMRPY";
@@ -263,4 +269,17 @@ pub(crate) fn unseal_versioned<'a>(magic: &[u8], b: &'a [u8], what: &str) -> Res
         return Err(format!("{} trailing bytes", body.len() - r.at));
     }
     Ok(text)
+}
+
+/// Magic of `Simulator.to_bytes` (version 1 of the envelope; the snapshot has its own).
+pub(crate) const SIM_MAGIC: &[u8] = b"OMRSIM1";
+/// Magic of `Robot.to_bytes` (the robot's TOML text in [`seal_versioned`]'s envelope).
+pub(crate) const ROBOT_MAGIC: &[u8] = b"OMRROBOT";
+/// Magic of `Scenario.to_bytes` (the scenario's TOML text, same envelope).
+pub(crate) const SCENARIO_MAGIC: &[u8] = b"OMRSCENE";
+
+/// The TOML text inside a [`seal_versioned`] blob (`ValueError` naming `data`).
+pub(crate) fn unseal_text<'a>(magic: &[u8], data: &'a [u8], what: &str) -> PyResult<&'a str> {
+    let body = unseal_versioned(magic, data, what).map_err(|e| value_error("data", e))?;
+    std::str::from_utf8(body).map_err(|e| value_error("data", format!("not UTF-8 text: {e}")))
 }

@@ -1,6 +1,9 @@
-//! Python values in and out: vectors and matrices checked for shape and finiteness with
-//! the argument named, and Python data <-> TOML values (scenarios, robots and metrics go
-//! through omr-sim's serde types, so its field checks and messages apply unchanged).
+//! Python values in and out, one rule for every entry point: numbers, vectors and matrices
+//! checked for kind, shape and finiteness with the argument named (here), the scalar
+//! arguments by name ([`arg`]), and Python data <-> TOML values ([`data`]).
+
+pub(crate) mod arg;
+pub(crate) mod data;
 
 use numpy::{
     AllowTypeChange, PyArray1, PyArrayDescr, PyArrayDescrMethods, PyArrayLikeDyn, PyArrayMethods, PyUntypedArray,
@@ -27,7 +30,7 @@ pub(crate) fn type_error(arg: &str, msg: impl std::fmt::Display) -> PyErr {
 const REAL_KINDS: &[u8] = b"iuf";
 
 /// What a numpy dtype kind is, for the error message.
-fn kind_name(kind: u8) -> &'static str {
+pub(crate) fn kind_name(kind: u8) -> &'static str {
     match kind {
         b'b' => "bool",
         b'c' => "complex",
@@ -462,206 +465,13 @@ pub(crate) fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
 }
 
-/// Deepest nesting of dicts and lists [`to_toml`] takes. A scenario is at most about five
-/// levels deep; the bound keeps a dict that contains itself (or a list nested a million
-/// deep) from recursing until the stack overflows, which would kill the interpreter.
-pub(crate) const MAX_DEPTH: usize = 32;
-
-/// Most entries of a numpy array [`to_toml`] takes (a scenario's longest arrays have a few
-/// dozen): `tolist()` of a larger one would make a Python object per entry, and a
-/// broadcast view of 10^12 entries costs numpy nothing but would exhaust the memory.
-pub(crate) const MAX_TOML_ENTRIES: usize = 1_000_000;
-
-/// Python data (dict, list, tuple, numpy array, str, int, float, bool) to a TOML value.
-/// `None` entries of a dict are left out (TOML has no null: the field takes its default).
-/// Nesting deeper than [`MAX_DEPTH`] is refused (`ValueError` naming the path).
-pub(crate) fn to_toml(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
-    to_toml_at(obj, path, 0)
+/// A (N,) float64 array of `d`.
+pub(crate) fn array1<'py>(py: Python<'py>, d: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, d)
 }
 
-fn to_toml_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<toml::Value> {
-    let nested = |path: &str| -> PyResult<usize> {
-        if depth >= MAX_DEPTH {
-            return Err(value_error(
-                if path.is_empty() { "value" } else { path },
-                format!("nested more than {MAX_DEPTH} levels deep (a dict or list that contains itself?)"),
-            ));
-        }
-        Ok(depth + 1)
-    };
-    if obj.is_instance_of::<PyBool>() {
-        return Ok(toml::Value::Boolean(obj.extract()?));
-    }
-    if obj.is_instance_of::<PyInt>() {
-        let i: i64 = obj.extract().map_err(|_| value_error(path, "integer out of the 64-bit range"))?;
-        return Ok(toml::Value::Integer(i));
-    }
-    if obj.is_instance_of::<PyFloat>() {
-        return Ok(toml::Value::Float(obj.extract()?));
-    }
-    if let Ok(s) = obj.cast::<PyString>() {
-        return Ok(toml::Value::String(s.to_cow()?.into_owned()));
-    }
-    if let Ok(d) = obj.cast::<PyDict>() {
-        let mut t = toml::Table::new();
-        for (k, v) in d.iter() {
-            let key: String = k.extract().map_err(|_| type_error(path, "dict keys must be strings"))?;
-            if v.is_none() {
-                continue;
-            }
-            let sub = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
-            t.insert(key, to_toml_at(&v, &sub, nested(&sub)?)?);
-        }
-        return Ok(toml::Value::Table(t));
-    }
-    // numpy arrays and scalars: through `tolist()` (nested lists of Python numbers), for
-    // the dtypes TOML has values for (bool, integer, floating, str); the others (complex,
-    // datetime64, timedelta64 -- whose `tolist` may give plain ints --, bytes, object) are
-    // refused rather than reinterpreted.
-    if let Ok(dtype) = obj.getattr("dtype").and_then(|d| d.cast_into::<PyArrayDescr>().map_err(PyErr::from))
-        && obj.hasattr("tolist")?
-    {
-        let kind = dtype.kind();
-        let size: usize = obj.getattr("size")?.extract().unwrap_or(usize::MAX);
-        if size > MAX_TOML_ENTRIES {
-            return Err(value_error(
-                if path.is_empty() { "value" } else { path },
-                format!("a numpy array of {size} entries; at most {MAX_TOML_ENTRIES} are taken here"),
-            ));
-        }
-        if !b"biufU".contains(&kind) {
-            return Err(type_error(
-                if path.is_empty() { "value" } else { path },
-                format!("cannot be given as a numpy {} value ({dtype}); use numbers", kind_name(kind)),
-            ));
-        }
-        return to_toml_at(&obj.call_method0("tolist")?, path, nested(path)?);
-    }
-    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
-        let mut a = Vec::new();
-        for (i, v) in obj.try_iter()?.enumerate() {
-            let sub = format!("{path}[{i}]");
-            a.push(to_toml_at(&v?, &sub, nested(&sub)?)?);
-        }
-        return Ok(toml::Value::Array(a));
-    }
-    Err(type_error(if path.is_empty() { "value" } else { path }, format!("cannot be given as {}", type_name(obj))))
-}
-
-/// A TOML value to Python data (tables become dicts).
-pub(crate) fn from_toml<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
-    Ok(match v {
-        toml::Value::String(s) => PyString::new(py, s).into_any(),
-        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
-        toml::Value::Float(f) => PyFloat::new(py, *f).into_any(),
-        toml::Value::Boolean(b) => PyBool::new(py, *b).to_owned().into_any(),
-        toml::Value::Datetime(d) => PyString::new(py, &d.to_string()).into_any(),
-        toml::Value::Array(a) => {
-            let l = PyList::empty(py);
-            for x in a {
-                l.append(from_toml(py, x)?)?;
-            }
-            l.into_any()
-        }
-        toml::Value::Table(t) => {
-            let d = PyDict::new(py);
-            for (k, x) in t {
-                d.set_item(k, from_toml(py, x)?)?;
-            }
-            d.into_any()
-        }
-    })
-}
-
-/// A scalar argument read by the rules of this module ([`real`], [`whole`]), naming the
-/// argument in every refusal.
-pub(crate) trait Arg: Sized {
-    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self>;
-}
-
-impl Arg for f64 {
-    #[inline]
-    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
-        real(o, name)
-    }
-}
-
-impl Arg for usize {
-    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
-        whole(o, name, "a non-negative")
-    }
-}
-
-impl Arg for u64 {
-    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
-        whole(o, name, "a non-negative 64-bit")
-    }
-}
-
-impl Arg for bool {
-    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
-        o.cast::<PyBool>()
-            .map(|b| b.is_true())
-            .map_err(|_| type_error(name, format!("expected a bool, got {}", type_name(o))))
-    }
-}
-
-impl Arg for String {
-    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
-        let s = o.cast::<PyString>().map_err(|_| type_error(name, format!("expected a str, got {}", type_name(o))))?;
-        Ok(s.to_cow()?.into_owned())
-    }
-}
-
-impl Arg for Vec<u8> {
-    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
-        if let Ok(b) = o.cast::<PyBytes>() {
-            return Ok(b.as_bytes().to_vec());
-        }
-        if let Ok(b) = o.cast::<PyByteArray>() {
-            return Ok(b.to_vec());
-        }
-        Err(type_error(name, format!("expected bytes or bytearray, got {}", type_name(o))))
-    }
-}
-
-impl<T: Arg> Arg for Option<T> {
-    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
-        if o.is_none() { Ok(None) } else { T::read(o, name).map(Some) }
-    }
-}
-
-/// Per-argument extractors for scalars (`#[pyo3(from_py_with = crate::convert::arg::dt)]`):
-/// pyo3 0.30 puts the argument's name only in an exception note, so a wrong type would not
-/// name it. `named_args! { T => a, b = "name"; ... }` makes `arg::a` reading a `T` by
-/// [`Arg`] and naming `a` (or `"name"`) in the error.
-macro_rules! named_args {
-    ($($t:ty => $($f:ident $(= $name:literal)?),+;)*) => { $( named_args!(@group $t; $($f $(= $name)?),+); )* };
-    (@group $t:ty; $($f:ident $(= $name:literal)?),+) => { $(
-        #[inline]
-        pub(crate) fn $f(o: &Bound<'_, PyAny>) -> PyResult<$t> {
-            <$t as super::Arg>::read(o, named_args!(@name $f $($name)?))
-        }
-    )+ };
-    (@name $f:ident $name:literal) => { $name };
-    (@name $f:ident) => { stringify!($f) };
-}
-
-/// The scalar arguments of the whole API, by Python name.
-pub(crate) mod arg {
-    use pyo3::prelude::*;
-
-    named_args! {
-        f64 => dt, t, zeta, eps_n, d_b, boundary_layer, w_max, centre_range, width, ridge, learning_rate,
-            target_error, sample_rate;
-        Option<f64> => fade, activation_threshold, sleep_after, novelty_threshold, s_floor, width_factor,
-            min_width, max_width, duration;
-        usize => neurons, kmeans_iterations, max_epochs, n;
-        Option<usize> => wake_checks;
-        u64 => seed;
-        Option<u64> => opt_seed = "seed";
-        bool => friction;
-        String => dtype, centres, name, text;
-        Vec<u8> => data;
-    }
+/// A (N, cols) float64 array of the row-major `d`.
+pub(crate) fn matrix<'py>(py: Python<'py>, d: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyAny>> {
+    let rows = d.len() / cols;
+    Ok(PyArray1::from_vec(py, d).reshape([rows, cols])?.into_any())
 }
