@@ -17,6 +17,12 @@ use crate::fit::MAX_ITERATIONS;
 use crate::sim::common::scenario_error;
 use crate::step::{STEP_SIGNATURE, step_args, step_input, step_params};
 
+/// The count `n` of the Rust-loop helpers, named in a wrong type's error (like the
+/// extractors of `src/convert/arg.rs`).
+fn n_arg(o: &Bound<'_, PyAny>) -> PyResult<usize> {
+    <usize as crate::convert::arg::Arg>::read(o, "n")
+}
+
 /// The wrench as `out` (filled) or a new (3,) array.
 #[inline]
 fn give<'py>(py: Python<'py>, out: Option<crate::convert::Out3<'py>>, tau: &[f64; 3]) -> Bound<'py, PyAny> {
@@ -118,7 +124,7 @@ pub(crate) fn _bench_step_each(
     dq_d: &Bound<'_, PyAny>,
     ddq_d: &Bound<'_, PyAny>,
     dt: &Bound<'_, PyAny>,
-    #[pyo3(from_py_with = crate::convert::arg::n)] n: usize,
+    #[pyo3(from_py_with = n_arg)] n: usize,
 ) -> PyResult<u64> {
     let n = bench_count(n)?;
     let (input, dt, _) = step_args([q, v, q_d, dq_d, ddq_d], dt, None)?;
@@ -200,7 +206,7 @@ pub(crate) fn _bench_step(
     dq_d: &Bound<'_, PyAny>,
     ddq_d: &Bound<'_, PyAny>,
     #[pyo3(from_py_with = crate::convert::arg::dt)] dt: f64,
-    #[pyo3(from_py_with = crate::convert::arg::n)] n: usize,
+    #[pyo3(from_py_with = n_arg)] n: usize,
 ) -> PyResult<f64> {
     let n = bench_count(n)?;
     let input = step_input([q, v, q_d, dq_d, ddq_d])?;

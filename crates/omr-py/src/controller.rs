@@ -156,8 +156,6 @@ impl Controller {
         Ok(Self::from_core(core))
     }
 
-    }
-
     /// Each term of the last step: `tau`, `e`, `de`, `s`, `s_b`, `phi` (K,), `f_hat`
     /// (network term), `feedback`, `robust`, `pd` (arrays), `awake` (int), `w_norm`,
     /// `dt_used` (floats), `flags` (list of fault-flag names).

@@ -6,10 +6,10 @@ use omr_core::nalgebra::SVector;
 use omr_core::network::INPUTS;
 use pyo3::prelude::*;
 
-use crate::error::OmrError;
 use crate::config::{check_neurons, choices, parse_dtype};
 use crate::convert::{array1, finite_array, matrix, value_error};
 use crate::core::{AnyNetwork, fit_network};
+use crate::error::OmrError;
 
 /// An RBF network fitted offline by `omr.fit` (the paper's RBF-NN-A), with the fit's report.
 /// Build a controller around it with `Controller.from_network(network, ...)`.

@@ -12,6 +12,12 @@
 //! (`Controller.step`, `Simulator.step`, see `src/fastcall.rs`) still catches a panic,
 //! because one must not unwind into C, but nothing reaches it.
 
+// The `bench` feature turns on pyo3's `multiple-pymethods` (bench.rs has a second
+// `#[pymethods]` block for `Controller`), whose registration through `inventory` 0.3.26
+// expands a `cfg(target_os = "qnx")` that rustc 1.95 no longer knows: in every
+// `#[pymethods]` block of the crate, so allowed here, for that build only.
+#![cfg_attr(feature = "bench", allow(unexpected_cfgs))]
+
 use pyo3::prelude::*;
 
 #[cfg(feature = "bench")]
@@ -30,7 +36,7 @@ mod results;
 mod sim;
 mod step;
 
-use error::OmrError;
+pub use error::OmrError;
 
 /// The native module `omr._omr`; `omr` re-exports everything public.
 #[pymodule]

@@ -103,7 +103,8 @@ pub(crate) static STEP_SIGNATURE: Signature = Signature {
 };
 
 /// `step`'s arguments: the five vectors, `dt`, `out`.
-pub(crate) type StepParams<'a, 'py> = ([&'a Bound<'py, PyAny>; 5], &'a Bound<'py, PyAny>, Option<&'a Bound<'py, PyAny>>);
+pub(crate) type StepParams<'a, 'py> =
+    ([&'a Bound<'py, PyAny>; 5], &'a Bound<'py, PyAny>, Option<&'a Bound<'py, PyAny>>);
 
 /// The arguments of a `step`-shaped call, bound by [`STEP_SIGNATURE`].
 pub(crate) fn step_params<'a, 'py>(a: &'a fastcall::Args<'_, 'py>) -> PyResult<StepParams<'a, 'py>> {

@@ -48,7 +48,8 @@ fn strip(text: &str) -> String {
                 }
             }
             out.push(' ');
-        } else if at(0) == 'r' && (at(1) == '"' || (at(1) == '#' && (at(2) == '"' || at(2) == '#')))
+        } else if at(0) == 'r'
+            && (at(1) == '"' || (at(1) == '#' && (at(2) == '"' || at(2) == '#')))
             && !i.checked_sub(1).and_then(|p| c.get(p)).is_some_and(|p| p.is_alphanumeric() || *p == '_')
         {
             // Raw string r"..." / r#"..."#.
@@ -251,7 +252,8 @@ fn module_graph(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
             .iter()
             .filter_map(|c| {
                 let parts: Vec<&str> = if c.is_empty() { Vec::new() } else { c.split("::").collect() };
-                (parts.len() == own.len() + 1 && parts[..own.len()] == own.iter().map(String::as_str).collect::<Vec<_>>()[..])
+                (parts.len() == own.len() + 1
+                    && parts[..own.len()] == own.iter().map(String::as_str).collect::<Vec<_>>()[..])
                     .then(|| parts[own.len()].to_string())
             })
             .collect();

@@ -86,7 +86,7 @@ named_args! {
         target_error, sample_rate;
     Option<f64> => fade, activation_threshold, sleep_after, novelty_threshold, s_floor, width_factor,
         min_width, max_width, duration;
-    usize => neurons, kmeans_iterations, max_epochs, n;
+    usize => neurons, kmeans_iterations, max_epochs;
     Option<usize> => wake_checks;
     u64 => seed;
     Option<u64> => opt_seed = "seed";

@@ -6,8 +6,8 @@ use omr_core::nalgebra::Vector3;
 use omr_sim::{ScenarioError, SimError};
 use pyo3::prelude::*;
 
-use crate::error::OmrError;
 use crate::convert::value_error;
+use crate::error::OmrError;
 
 pub(crate) fn toml_of<T: serde::Serialize>(x: &T) -> PyResult<toml::Value> {
     toml::Value::try_from(x).map_err(|e| OmrError::new_err(format!("serialization failed: {e}")))
@@ -69,4 +69,3 @@ pub(crate) type Pair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>
 pub(crate) fn arr3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v.as_slice())
 }
-

@@ -4,9 +4,9 @@ use omr_sim::SimError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use crate::error::OmrError;
 use crate::convert::data::{from_toml, to_toml};
 use crate::convert::value_error;
+use crate::error::OmrError;
 use crate::persist::{self, ROBOT_MAGIC, unseal_text};
 use crate::sim::common::{toml_of, unknown_key};
 
@@ -279,4 +279,3 @@ fn field_at(text: &str, at: usize) -> String {
         None => key.to_string(),
     }
 }
-

@@ -9,11 +9,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use std::path::{Path, PathBuf};
 
-use crate::error::OmrError;
 use crate::controller::Controller;
 use crate::convert::data::from_toml;
 use crate::convert::{positive, value_error};
 use crate::core::AnyController;
+use crate::error::OmrError;
 use crate::interrupt::Stoppable;
 use crate::sim::common::{scenario_error, toml_of};
 use crate::sim::scenario::parse_scenario;
@@ -366,4 +366,3 @@ fn run_logged(
     }
     result.map_err(os_error)
 }
-

@@ -5,9 +5,9 @@ use omr_sim::{Plant, ReferenceSample, Scenario as SimScenario};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyString, PyTuple};
 
-use crate::error::OmrError;
 use crate::convert::data::to_toml;
 use crate::convert::value_error;
+use crate::error::OmrError;
 use crate::persist::{self, SCENARIO_MAGIC, unseal_text};
 use crate::sim::common::{arr3, dict_error, scenario_error, sim_error};
 use crate::sim::robot::Robot;
@@ -173,4 +173,3 @@ impl Scenario {
 pub(crate) fn scenarios() -> Vec<&'static str> {
     omr_sim::BUILTIN.to_vec()
 }
-

@@ -1,14 +1,15 @@
 //! `omr.Simulator`: omr-sim's rapier2d plant stepped from Python (its `step` with the
 //! fastcall convention, `src/fastcall.rs`).
 
+use numpy::PyArray1;
 use omr_core::nalgebra::Vector3;
 use omr_sim::{Plant, PlantOptions, SimError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyBytes;
 
-use crate::error::OmrError;
 use crate::convert::{positive, value_error, vec3};
+use crate::error::OmrError;
 use crate::fastcall::{FastMethod, Signature};
 use crate::persist::{self, SIM_MAGIC};
 use crate::sim::common::{Pair, arr3, sim_error};
