@@ -393,11 +393,16 @@ fn the_reader_finds_the_cycles_it_should() {
     };
     // a -> b through a group, b -> a through a re-export at the root: a cycle.
     let g = write(&[
-        ("lib.rs", "mod a; mod b; pub use a::Thing;"),
+        ("lib.rs", "mod a; mod b; mod x; pub use a::Thing;"),
         ("a.rs", "use crate::{b::{self, Other}, x};\npub struct Thing;"),
         ("b.rs", "fn f() -> crate::Thing { todo!() }"),
+        ("x.rs", ""),
     ]);
     assert_eq!(cycles(&g), vec![vec!["a".to_string(), "b".to_string()]], "{g:?}");
+    assert_eq!(g["a"], BTreeSet::from(["b".to_string(), "x".to_string()]), "{g:?}");
+    // An item of the crate root named from a module the root names is a cycle too.
+    let g = write(&[("lib.rs", "mod a; fn f() { a::g() } struct R;"), ("a.rs", "pub fn g() -> crate::R { todo!() }")]);
+    assert_eq!(cycles(&g), vec![vec!["".to_string(), "a".to_string()]], "{g:?}");
     // Comments, strings, char literals and declarations are no edges; super:: in a child.
     let g = write(&[
         ("lib.rs", "mod a; mod b;"),
