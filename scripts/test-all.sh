@@ -17,6 +17,8 @@ run cargo fmt --manifest-path fuzz/Cargo.toml --check
 
 section "lint (clippy, warnings denied)"
 run cargo clippy --workspace --all-targets -- -D warnings
+# omr-py's benchmark helpers (src/bench.rs) are compiled only with its `bench` feature.
+run cargo clippy -p omr-py --all-targets --features bench -- -D warnings
 run cargo clippy --manifest-path tests/firmware/Cargo.toml --release --target-dir target/firmware -- -D warnings
 # The cargo-fuzz crate (its own workspace) type-checks and lints on stable; fuzzing itself
 # needs nightly and cargo-fuzz and is not part of CI (see fuzz/README.md).
