@@ -159,7 +159,7 @@ def main(argv=None):
     row("ctrl.step, numpy arrays, out= keyword", t["kwout"])
     row("ctrl.step, every argument by keyword", t["kwall"])
     row("ctrl.step, tuples in, new array out", t["tup"])
-    print("-- the same body through a pyo3-generated method (tuple + dict per call)")
+    print("-- the same body through a pyo3-generated method (abi3-py39: a tuple + dict per call)")
     row("_step_pyo3, numpy arrays, new array out", t["pyo3"])
     row("_step_pyo3, numpy arrays, out (7th positional)", t["pyo3_out"])
     print("-- decomposition (7 arguments, out given; the fastcall rows cumulative)")
