@@ -27,7 +27,11 @@ run cargo clippy --manifest-path fuzz/Cargo.toml --all-targets --target-dir targ
 section "tests (unit, integration, doc tests, the counting-allocator test and the firmware link check)"
 # omr-py is a Python extension module (pyo3): a test binary of it would need libpython to
 # link, so cargo leaves it out and pytest tests it below, through the built wheel.
-run cargo test --workspace --exclude omr-py
+mkdir -p target
+run cargo test --workspace --exclude omr-py 2>&1 | tee target/test-all-cargo.log
+# The count of tests run (unit, integration, doc), printed so that a change that drops
+# tests shows: compare it with the previous run's.
+awk '/^test result:/ { p += $4; f += $6; i += $8 } END { printf "cargo tests: %d passed, %d failed, %d ignored\n", p, f, i }' target/test-all-cargo.log
 
 section "omr-core instruction counts per input class (callgrind; each class checked to be what it names)"
 # The table of BENCHMARKS.md "omr-core instruction counts"; installs valgrind if missing.

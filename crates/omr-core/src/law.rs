@@ -5,8 +5,35 @@
 
 use nalgebra::Vector3;
 
+use crate::Real;
 use crate::kinematics::Rotation;
-use crate::{Input, Real};
+
+/// What the controller measures and is asked to follow at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Input<T: Real> {
+    /// Measured pose `[x, y, phi]` in the world frame. Units: m, m, rad.
+    pub q: Vector3<T>,
+    /// Measured velocity `[vx, vy, w]` in the body frame. Units: m/s, m/s, rad/s.
+    pub v: Vector3<T>,
+    /// Desired pose, world frame. Units: m, m, rad.
+    pub q_d: Vector3<T>,
+    /// Desired velocity `dq_d/dt`, world frame. Units: m/s, m/s, rad/s.
+    pub dq_d: Vector3<T>,
+    /// Desired acceleration `d^2 q_d/dt^2`, world frame. Units: m/s^2, m/s^2, rad/s^2.
+    pub ddq_d: Vector3<T>,
+}
+
+impl<T: Real> Input<T> {
+    /// All five vectors zero.
+    pub fn zeros() -> Self {
+        let z = Vector3::zeros();
+        Self { q: z, v: z, q_d: z, dq_d: z, ddq_d: z }
+    }
+
+    pub(crate) fn all_finite(&self) -> bool {
+        [&self.q, &self.v, &self.q_d, &self.dq_d, &self.ddq_d].iter().all(|v| v.iter().all(|x| x.is_finite()))
+    }
+}
 
 /// Steps 1-5 of control-law.md: the tracking errors and the virtual reference.
 ///

@@ -104,7 +104,7 @@ def test_a_cut_log_recovered_opens_with_the_indexed_reader(tmp_path):
     mcap_reader = pytest.importorskip("mcap.reader")
     exe = omr_sim_binary()
     if exe is None:
-        pytest.skip("no omr-sim binary (set OMR_SIM_BIN or cargo build -p omr-sim)")
+        pytest.skip("no omr-sim binary (set OMR_SIM_BIN or cargo build -p omr-lab)")
     path = tmp_path / "run.mcap"
     omr.simulate("paper-fig4", controller="pd", duration=4.5, log=path)
 

@@ -64,6 +64,9 @@ use crate::scenario::Scenario;
 
 mod json;
 
+pub use json::DIGITS;
+use json::{Num, Tick, Time, WheelRow, fault_str, nanos};
+
 /// How to log.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LogOptions {
@@ -269,48 +272,6 @@ enum Body {
     Log(LogMsg),
     /// foxglove.SceneUpdate: the scene of the last [`Job::Scene`], stamped with the message's time.
     Scene,
-}
-
-/// The numbers of one log tick's messages (`/tf`, the poses, `/controller/state`,
-/// `/wheels`, `/disturbance`), every one finite.
-#[derive(Clone, Copy, Debug, Default)]
-struct Tick {
-    t: f64,
-    q: [f64; 3],
-    q_d: [f64; 3],
-    e: [f64; 3],
-    position_error: f64,
-    s: [f64; 3],
-    s_norm: f64,
-    tau: [f64; 3],
-    network: [f64; 3],
-    feedback: [f64; 3],
-    robust: [f64; 3],
-    pd: [f64; 3],
-    model: [f64; 3],
-    allocation_scale: f64,
-    w_norm: f64,
-    awake: usize,
-    faults: u16,
-    rejected: bool,
-    wheels: [WheelRow; MAX_WHEELS],
-    wheel_count: usize,
-    disturbance: [f64; 3],
-    disturbance_norm: f64,
-}
-
-/// One wheel of `/wheels`.
-#[derive(Clone, Copy, Debug, Default)]
-struct WheelRow {
-    command: f64,
-    torque: f64,
-    speed: f64,
-    slip: f64,
-    slipping: bool,
-    normal: f64,
-    mu: f64,
-    force: f64,
-    fault: WheelFault,
 }
 
 /// The mcap writer with the channel ids and sequence numbers: serializes and writes jobs.
@@ -973,55 +934,6 @@ fn entity(ts: Time, frame: &str, id: &str, frame_locked: bool, cubes: Vec<serde_
     })
 }
 
-/// Significant digits of the logged numbers: relative error below 5e-9, far below anything
-/// a plot shows, and about half the JSON of full precision (17 digits), which compresses
-/// several times better: the log's cost is mostly zstd on those bytes.
-pub const DIGITS: i32 = 9;
-
-/// `x` rounded to [`DIGITS`] significant digits (the nearest double to that decimal, so
-/// serde_json prints at most [`DIGITS`] digits); left alone where that needs a power of ten
-/// beyond 10^22 (|x| from about 1e31 up or below about 1e-14: rare here).
-fn round_sig(x: f64) -> f64 {
-    if x == 0.0 || !x.is_finite() {
-        return x;
-    }
-    let Some((m, e)) = json::decimal(x.abs()) else {
-        return x;
-    };
-    // m and the power are exact: one rounding, to the double nearest the decimal. `decimal`
-    // found the scaling by 10^(DIGITS - 1 - e) in the table, so its inverse is there too.
-    json::scale(f64::from(m), e - (DIGITS - 1)).map_or(x, |r| r.copysign(x))
-}
-
-/// A logged number: serialized rounded to [`DIGITS`] significant digits ([`round_sig`]),
-/// so the rounding costs the writer thread, not the simulation's.
-#[derive(Clone, Copy, Debug)]
-struct Num(f64);
-
-impl Serialize for Num {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_f64(round_sig(self.0))
-    }
-}
-
-/// Simulated time in nanoseconds (negative and non-finite times are 0).
-fn nanos(t: f64) -> u64 {
-    if t.is_finite() && t > 0.0 { (t * 1e9).round() as u64 } else { 0 }
-}
-
-#[derive(Clone, Copy, Debug, Serialize)]
-struct Time {
-    sec: u64,
-    nsec: u32,
-}
-
-impl Time {
-    fn at(t: f64) -> Self {
-        let ns = nanos(t);
-        Self { sec: ns / 1_000_000_000, nsec: (ns % 1_000_000_000) as u32 }
-    }
-}
-
 #[derive(Clone, Copy, Debug, Serialize)]
 struct V3 {
     x: Num,
@@ -1088,15 +1000,6 @@ impl Every {
         }
         self.next += self.period;
         true
-    }
-}
-
-/// A wheel fault as `/wheels` names it (the schema's enum; serde's names).
-fn fault_str(f: WheelFault) -> &'static str {
-    match f {
-        WheelFault::None => "none",
-        WheelFault::ZeroTorque => "zero-torque",
-        WheelFault::Stuck => "stuck",
     }
 }
 

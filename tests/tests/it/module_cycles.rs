@@ -5,13 +5,15 @@
 //! string literals are ignored. The same graph `cargo modules dependencies` draws, read from
 //! the sources by this file, so it needs no tool installed.
 //!
-//! A crate joins [`ACYCLIC`] once it has no cycle; the test names the modules of a cycle.
+//! Every crate of the workspace is in [`ACYCLIC`] (a new crate joins it); the test names the
+//! modules of a cycle.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The crates (source folders, from the workspace root) that must have no module cycle.
-const ACYCLIC: &[&str] = &["crates/omr-py/src"];
+const ACYCLIC: &[&str] =
+    &["crates/omr-core/src", "crates/omr-sim/src", "crates/omr-lab/src", "crates/omr-py/src", "crates/omr-ffi/src"];
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()

@@ -25,12 +25,12 @@ pub(crate) const OUTPUTS: usize = 3;
 /// A `static` so that its 1 KB table exists once and is never copied.
 pub(crate) static CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
-/// Why a [`Controller::save`] or [`Controller::load`] was refused. On a refused load the
+/// Why a [`Controller::save`](crate::Controller::save) or [`Controller::load`](crate::Controller::load) was refused. On a refused load the
 /// controller keeps its state, bit for bit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum PersistError {
-    /// `save`: the buffer is shorter than [`Controller::STATE_BYTES`].
+    /// `save`: the buffer is shorter than [`Controller::STATE_BYTES`](crate::Controller::STATE_BYTES).
     BufferTooSmall {
         /// Bytes the state needs.
         needed: usize,
@@ -67,15 +67,15 @@ pub enum PersistError {
     Truncated {
         /// Length of the buffer.
         found: usize,
-        /// [`Controller::STATE_BYTES`].
+        /// [`Controller::STATE_BYTES`](crate::Controller::STATE_BYTES).
         expected: usize,
     },
     /// The buffer is longer than the state its header describes. Refused: pass exactly
-    /// the bytes [`Controller::save`] wrote.
+    /// the bytes [`Controller::save`](crate::Controller::save) wrote.
     TrailingBytes {
         /// Length of the buffer.
         found: usize,
-        /// [`Controller::STATE_BYTES`].
+        /// [`Controller::STATE_BYTES`](crate::Controller::STATE_BYTES).
         expected: usize,
     },
     /// The CRC-32 does not match the contents: the buffer is corrupt.

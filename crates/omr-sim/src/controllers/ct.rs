@@ -11,8 +11,9 @@
 use omr_core::Config;
 use omr_core::nalgebra::Vector3;
 
-use super::BuildError;
-use super::{Command, Context, Controller, Terms, configure, nominal, tracking};
+use super::common::{Command, Context, Controller, Terms, nominal, tracking};
+use super::error::BuildError;
+use super::settings::configure;
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
 use crate::sensors::Measurement;

@@ -5,8 +5,9 @@
 use omr_core::Config;
 use omr_core::nalgebra::Vector3;
 
-use super::BuildError;
-use super::{Command, Context, Controller, Terms, configure, tracking};
+use super::common::{Command, Context, Controller, Terms, tracking};
+use super::error::BuildError;
+use super::settings::configure;
 use crate::reference::ReferenceSample;
 use crate::sensors::Measurement;
 

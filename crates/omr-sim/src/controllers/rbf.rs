@@ -50,8 +50,9 @@ use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_l
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::{INPUTS, Network};
 
-use super::{BuildError, ControllerSettings};
-use super::{Command, Context, Controller, configure, core_input, nominal};
+use super::common::{Command, Context, Controller, core_input, nominal};
+use super::error::BuildError;
+use super::settings::{ControllerSettings, configure};
 use crate::model::RigidModel;
 use crate::random::{stream_rng, uniform};
 use crate::reference::ReferenceSample;

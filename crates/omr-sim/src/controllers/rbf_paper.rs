@@ -5,9 +5,10 @@
 
 use omr_core::Config;
 
-use super::BuildError;
+use super::common::{Command, Context, Controller};
+use super::error::BuildError;
 use super::rbf::{NEURONS, input_scale, step_core};
-use super::{Command, Context, Controller, configure};
+use super::settings::configure;
 use crate::reference::ReferenceSample;
 use crate::sensors::Measurement;
 

@@ -3,7 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{BuildError, configure};
+use omr_core::nalgebra::Vector3;
+use omr_core::{Config, PdAssist};
+
+use super::error::BuildError;
 
 /// Controller overrides. Every field is optional; what is set replaces the controller's
 /// own default (`Config::paper()` or `Config::improved()` of omr-core). `kd` and `lam` apply
@@ -65,4 +68,46 @@ impl ControllerSettings {
         configure(omr_core::Config::improved(), self)?;
         Ok(())
     }
+}
+
+/// `config` with the scenario's overrides applied, validated (errors name `controller.<field>`).
+pub fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Result<Config<f64>, BuildError> {
+    let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
+    if let Some(x) = s.kd {
+        config.kd = v(x);
+    }
+    if let Some(x) = s.lam {
+        config.lam = v(x);
+    }
+    if let Some(x) = s.gamma {
+        config.gamma = v(x);
+    }
+    if let Some(x) = s.zeta {
+        config.zeta = x;
+    }
+    if let Some(x) = s.eps_n {
+        config.eps_n = x;
+    }
+    if let Some(x) = s.d_b {
+        config.d_b = x;
+    }
+    if let Some(x) = s.boundary_layer {
+        config.boundary_layer = x;
+    }
+    if let Some(x) = s.w_max {
+        config.w_max = x;
+    }
+    if let Some(x) = s.width {
+        config.width = x;
+    }
+    if let Some(pd) = &mut config.pd {
+        let d = PdAssist::<f64>::default();
+        *pd = PdAssist {
+            kp: s.pd_kp.map(v).unwrap_or(d.kp),
+            kv: s.pd_kv.map(v).unwrap_or(d.kv),
+            fade: s.pd_fade.unwrap_or(d.fade),
+        };
+    }
+    config.validate().map_err(|e| BuildError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
+    Ok(config)
 }

@@ -4,11 +4,114 @@
 //! `log10`, a power and a division per number for the rounding, then a shortest-digits
 //! search for the rounded double, and an escape scan of every key. Here the keys are byte
 //! literals and a number's nine digits come from one scaling by an exact power of ten
-//! ([`decimal`]), the same scaling [`super::round_sig`] uses, so a number reads back as
+//! ([`decimal`]), the same scaling [`round_sig`] uses, so a number reads back as
 //! the double `round_sig` gives. The readers (the tests, Foxglove) see the same JSON
 //! values serde wrote; the schemas check the shapes.
 
-use super::{DIGITS, Tick, Time, fault_str};
+use serde::Serialize;
+
+use crate::disturbance::WheelFault;
+use crate::robot::MAX_WHEELS;
+
+/// Significant digits of the logged numbers: relative error below 5e-9, far below anything
+/// a plot shows, and about half the JSON of full precision (17 digits), which compresses
+/// several times better: the log's cost is mostly zstd on those bytes.
+pub const DIGITS: i32 = 9;
+
+/// `x` rounded to [`DIGITS`] significant digits (the nearest double to that decimal, so
+/// serde_json prints at most [`DIGITS`] digits); left alone where that needs a power of ten
+/// beyond 10^22 (|x| from about 1e31 up or below about 1e-14: rare here).
+pub(super) fn round_sig(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let Some((m, e)) = decimal(x.abs()) else {
+        return x;
+    };
+    // m and the power are exact: one rounding, to the double nearest the decimal. `decimal`
+    // found the scaling by 10^(DIGITS - 1 - e) in the table, so its inverse is there too.
+    scale(f64::from(m), e - (DIGITS - 1)).map_or(x, |r| r.copysign(x))
+}
+
+/// A logged number: serialized rounded to [`DIGITS`] significant digits ([`round_sig`]),
+/// so the rounding costs the writer thread, not the simulation's.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Num(pub(super) f64);
+
+impl Serialize for Num {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(round_sig(self.0))
+    }
+}
+
+/// Simulated time in nanoseconds (negative and non-finite times are 0).
+pub(super) fn nanos(t: f64) -> u64 {
+    if t.is_finite() && t > 0.0 { (t * 1e9).round() as u64 } else { 0 }
+}
+
+#[derive(Clone, Copy, Debug, Serialize)]
+pub(super) struct Time {
+    sec: u64,
+    nsec: u32,
+}
+
+impl Time {
+    pub(super) fn at(t: f64) -> Self {
+        let ns = nanos(t);
+        Self { sec: ns / 1_000_000_000, nsec: (ns % 1_000_000_000) as u32 }
+    }
+}
+
+/// One wheel of `/wheels`.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct WheelRow {
+    pub(super) command: f64,
+    pub(super) torque: f64,
+    pub(super) speed: f64,
+    pub(super) slip: f64,
+    pub(super) slipping: bool,
+    pub(super) normal: f64,
+    pub(super) mu: f64,
+    pub(super) force: f64,
+    pub(super) fault: WheelFault,
+}
+
+/// The numbers of one log tick's messages (`/tf`, the poses, `/controller/state`,
+/// `/wheels`, `/disturbance`), every one finite.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Tick {
+    pub(super) t: f64,
+    pub(super) q: [f64; 3],
+    pub(super) q_d: [f64; 3],
+    pub(super) e: [f64; 3],
+    pub(super) position_error: f64,
+    pub(super) s: [f64; 3],
+    pub(super) s_norm: f64,
+    pub(super) tau: [f64; 3],
+    pub(super) network: [f64; 3],
+    pub(super) feedback: [f64; 3],
+    pub(super) robust: [f64; 3],
+    pub(super) pd: [f64; 3],
+    pub(super) model: [f64; 3],
+    pub(super) allocation_scale: f64,
+    pub(super) w_norm: f64,
+    pub(super) awake: usize,
+    pub(super) faults: u16,
+    pub(super) rejected: bool,
+    pub(super) wheels: [WheelRow; MAX_WHEELS],
+    pub(super) wheel_count: usize,
+    pub(super) disturbance: [f64; 3],
+    pub(super) disturbance_norm: f64,
+}
+
+/// A wheel fault as `/wheels` names it (the schema's enum; serde's names).
+pub(super) fn fault_str(f: WheelFault) -> &'static str {
+    match f {
+        WheelFault::None => "none",
+        WheelFault::ZeroTorque => "zero-torque",
+        WheelFault::Stuck => "stuck",
+    }
+}
 
 /// Exact powers of ten as doubles (10^22 is the last one a double holds exactly).
 const POW10: [f64; 23] = [
@@ -355,7 +458,7 @@ mod tests {
     fn the_text_reads_back_as_the_rounded_double() {
         for x in numbers(50_000) {
             let back: f64 = text(x).parse().unwrap();
-            assert_eq!(back.to_bits(), super::super::round_sig(x).to_bits(), "{x} -> {}", text(x));
+            assert_eq!(back.to_bits(), super::round_sig(x).to_bits(), "{x} -> {}", text(x));
         }
     }
 

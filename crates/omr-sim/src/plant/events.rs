@@ -2,33 +2,11 @@
 //! sensor faults, derating, a new floor), the motor drivers' fault reports, and the setters
 //! a user calls for the same changes between steps.
 
-use serde::{Deserialize, Serialize};
-
 use super::Plant;
-use crate::disturbance::{Action, Event, WheelFault, derate_scale};
+use crate::disturbance::{Action, WheelFault, derate_scale};
 use crate::error::SimError;
 use crate::robot::{Ground, Payload};
 use crate::terrain::FloorRegion;
-
-/// The timed events of a run and the fault reports still to come.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub(crate) struct Events {
-    /// The events, sorted by time.
-    pub list: Vec<Event>,
-    /// Index of the next one due.
-    pub next: usize,
-    /// Fault reports still to come: (time, wheel).
-    pub pending_reports: Vec<(f64, usize)>,
-}
-
-impl Events {
-    /// `events` sorted by time, none applied yet.
-    pub(crate) fn new(events: &[Event]) -> Self {
-        let mut list = events.to_vec();
-        list.sort_by(|a, b| a.at.total_cmp(&b.at));
-        Self { list, next: 0, pending_reports: Vec::new() }
-    }
-}
 
 impl Plant {
     /// Sets a wheel's fault (`WheelFault::None` repairs it). Refused for a wheel that does not exist.

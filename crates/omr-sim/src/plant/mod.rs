@@ -9,10 +9,12 @@
 //! | `options.rs` | [`PlantOptions`] and its validation |
 //! | `state.rs` | [`State`], [`WheelState`], [`PayloadState`]: what a step reports |
 //! | `wheels.rs` | the wheels' own state between steps (speeds, angles, torques, rim forces, faults, reports) |
-//! | `world.rs` | the rapier world (chassis, payload joint, walls), the mass matrix, the loads, `mu` under each wheel |
+//! | `world.rs` | the plant's reads and writes of its world: the payload on its joint, the loads, `mu` under each wheel |
 //! | `traction.rs` | traction and wheel dynamics: pure functions over fixed arrays ([`MOTOR_PIECE_TRIES`]) |
 //! | `cache.rs` | the solver caches (`M^-1`, `B^T M^-1 B`, the ideal path's traction matrix, the loads, the lag factor) |
-//! | `events.rs` | timed events, fault reports, and the setters for the same changes |
+//! | `body.rs` | the rapier world built from the robot and the options, the payload's body, the mass matrix |
+//! | `schedule.rs` | the timed events of a run and the fault reports still to come |
+//! | `events.rs` | applying them, and the setters for the same changes |
 //! | `snapshot.rs` | [`Plant::snapshot`] / [`Plant::from_snapshot`] ([`SNAPSHOT_VERSION`]) |
 
 use omr_core::nalgebra::Vector3;
@@ -26,9 +28,11 @@ use crate::sensors::{Measurement, Sensors, Truth};
 use crate::terrain::FloorRegion;
 use crate::wheel_model::normal_loads;
 
+mod body;
 mod cache;
 mod events;
 mod options;
+mod schedule;
 mod snapshot;
 mod state;
 mod traction;
@@ -36,15 +40,18 @@ mod wheels;
 mod world;
 
 use crate::wheel_model::dot3;
+use body::PayloadBody;
 use cache::SolverCache;
-use events::Events;
 pub use options::PlantOptions;
-pub use snapshot::SNAPSHOT_VERSION;
+use schedule::Events;
 pub use state::{PayloadState, State, WheelState};
 pub use traction::MOTOR_PIECE_TRIES;
 use traction::{Setup, Traction};
 use wheels::Wheels;
-use world::PayloadBody;
+
+/// Version of [`Plant::snapshot`]'s format (the plant's fields and rapier's world). Version 2: the plant's
+/// fields grouped by room (wheels, events, solver caches); version 1 snapshots are refused.
+pub const SNAPSHOT_VERSION: u32 = 2;
 
 /// Largest magnitude accepted for a wheel torque (N m) or a wrench component (N, N m):
 /// beyond it the input is refused as [`SimError::OutOfRange`]. Torques within it are then
@@ -206,7 +213,7 @@ impl Plant {
     }
 
     fn rebuild(&mut self, q: &Vector3<f64>, v: &Vector3<f64>) {
-        let (world, chassis) = world::build(&self.robot, &self.opts, q, v);
+        let (world, chassis) = body::build(&self.robot, &self.opts, q, v);
         self.world = world;
         self.chassis = chassis;
         self.payload = None;
@@ -258,7 +265,7 @@ impl Plant {
 
     /// Caches the inverse of the mass matrix and the traction solve's matrices.
     fn update_mass_matrix(&mut self) {
-        let mm = world::mass_matrix(&self.robot, self.payload.as_ref());
+        let mm = body::mass_matrix(&self.robot, self.payload.as_ref());
         self.cache.update_mass(&self.robot, &self.layout, &mm, self.opts.friction, self.opts.dt, &self.wheels.faults);
     }
 
@@ -358,7 +365,7 @@ impl Plant {
             cache: &self.cache,
         };
         let Traction { force: f, slipping, loss, mu } = if self.opts.friction {
-            let mm = world::mass_matrix(&self.robot, self.payload.as_ref());
+            let mm = body::mass_matrix(&self.robot, self.payload.as_ref());
             traction::implicit(&setup, mm, &mut self.wheels, cmd, &v, &wd, &normal, &mu)
         } else {
             traction::ideal(&setup, &mut self.wheels, cmd, &v, &wd, &mu)

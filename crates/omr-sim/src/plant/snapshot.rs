@@ -1,13 +1,9 @@
 //! A plant as bytes and back: [`Plant::snapshot`] and [`Plant::from_snapshot`], CBOR of
 //! every field (rapier's world included), checked on the way in.
 
-use super::Plant;
+use super::{Plant, SNAPSHOT_VERSION};
 use crate::error::SimError;
 use crate::robot::{Layout, MAX_WHEELS};
-
-/// Version of [`Plant::snapshot`]'s format (the plant's fields and rapier's world). Version 2: the plant's
-/// fields grouped by room (wheels, events, solver caches); version 1 snapshots are refused.
-pub const SNAPSHOT_VERSION: u32 = 2;
 
 impl Plant {
     /// The whole plant as bytes (CBOR of every field, rapier's world included):

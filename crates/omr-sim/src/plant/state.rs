@@ -65,7 +65,7 @@ pub struct State {
     /// Wrench the wheel-ground contacts exerted during the last step (traction, rolling and
     /// roller losses), chassis frame.
     pub wheel_wrench: Vector3<f64>,
-    /// Scale of the last wrench allocation (1: none; see [`Plant::step_wrench`]).
+    /// Scale of the last wrench allocation (1: none; see [`Plant::step_wrench`](crate::Plant::step_wrench)).
     pub allocation_scale: f64,
     /// The centre of mass is outside what the wheels can carry (some normal load clamped to 0).
     pub tipping: bool,
