@@ -5,7 +5,7 @@
 //! (starting at t = 30, 50, 70 and 90 s) of the paper's eq. 35 closed loop on the
 //! independent plant of `omr_tests` (1 kHz, the random bounded disturbance,
 //! `Config::paper()`, K = 400), evenly spread over the run after its transient so that
-//! the replay sees the ends of the segment (few random centres near) and its middle (many).
+//! the replay sees the ends of the segment (few random centers near) and its middle (many).
 //! Regenerate with `cargo run --release -p omr-tests --example record_bench_inputs`.
 //!
 //! Each benchmark replays them in a loop through one controller whose state evolves

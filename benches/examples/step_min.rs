@@ -74,7 +74,7 @@ fn main() {
     for _ in 0..rounds {
         for p in &mut probes {
             // Untimed calls first: the probe before this one has evicted its data from L1
-            // (K = 400 f64 alone is 38 KB of centres) and retrained the branch predictors.
+            // (K = 400 f64 alone is 38 KB of centers) and retrained the branch predictors.
             (p.run)(WARM);
             let t0 = Instant::now();
             (p.run)(BATCH);

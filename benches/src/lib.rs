@@ -73,7 +73,7 @@ pub fn bare_world() -> (PhysicsWorld, RigidBodyHandle) {
 }
 
 /// Step `k` of the world of [`bare_world`]: a force varying with `k` (so nothing is
-/// constant-folded) applied off the centre, then one rapier step; returns the body's velocity.
+/// constant-folded) applied off the center, then one rapier step; returns the body's velocity.
 pub fn bare_step(w: &mut PhysicsWorld, h: RigidBodyHandle, k: u32) -> Vector {
     let s = (k % 1000) as f64 * 1e-3;
     let body = &mut w.bodies[h];

@@ -138,7 +138,7 @@ fn run_on<T: Real>(tpl: &Template<T>, mode: u8, rest: &[u8]) {
         Ok(()) => {
             assert!(snapshot(&c).0 == buf, "an accepted state must save back to the same bytes");
             let finite = |xs: &[T]| xs.iter().all(|x| x.is_finite());
-            assert!(finite(c.weights().as_slice()) && finite(c.centres().as_slice()) && finite(c.widths().as_slice()));
+            assert!(finite(c.weights().as_slice()) && finite(c.centers().as_slice()) && finite(c.widths().as_slice()));
             assert!(c.widths().iter().all(|&s| s > T::zero()));
             assert!(c.elapsed().is_finite() && c.elapsed() >= T::zero());
             for w in [c.weights(), c.prior().weights()] {

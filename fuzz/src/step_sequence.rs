@@ -90,7 +90,7 @@ pub struct Tweak {
     pub w_max: Option<Val>,
     pub input_scale: Option<[Val; 12]>,
     pub width: Option<Val>,
-    pub centre_range: Option<Val>,
+    pub center_range: Option<Val>,
     pub seed: u64,
     pub dt_max: Option<Val>,
     pub refuse: bool,
@@ -133,7 +133,7 @@ impl Tweak {
             c.input_scale = SVector::from_fn(|i, _| self.x(s[i]));
         }
         set(&mut c.width, &self.width);
-        set(&mut c.centre_range, &self.centre_range);
+        set(&mut c.center_range, &self.center_range);
         c.seed = self.seed;
         set(&mut c.dt_max, &self.dt_max);
         c.dt_policy = if self.refuse { DtPolicy::Refuse } else { DtPolicy::Clamp };

@@ -4,7 +4,7 @@
 //! f64, K = 400 (or `OMR_K` = 25 or 100). For each configuration: the position RMS error
 //! after the 20 s transient (our own, from the plant), awake neurons (mean over t >= 20 s
 //! and the maximum there), steps per second at which the number awake changed, neurons
-//! placed per second (a centre that moved), and the controller's cost per step, timed by
+//! placed per second (a center that moved), and the controller's cost per step, timed by
 //! replaying the recorded inputs through a fresh controller of the same configuration
 //! (the replay repeats the closed loop's steps exactly; best of three passes).
 //!
@@ -19,7 +19,7 @@
 //! Run: `cargo run --release -p omr-tests --features omr-core/std --example dormancy_tuning
 //! -- [SEED [eight|line [specs SPEC...]]]` (`omr-core/std` for the AVX kernels, as the
 //! benches use). Environment: `OMR_K` (25, 100, 400), `OMR_CFG_SEED` (use SEED for the
-//! centres too, not only the disturbance), `OMR_WIDTH` (the initial width of every
+//! centers too, not only the disturbance), `OMR_WIDTH` (the initial width of every
 //! neuron, `Config::width`, in every row), `OMR_NO_TIMING` (skip the replay),
 //! `OMR_TRACE` (awake count every 2.5 s and every placement on stderr). The tuning of `Dormancy::default()`
 //! ran this over seeds 1-4, both references and K = 25, 100 and 400 (BENCHMARKS.md,
@@ -51,7 +51,7 @@ fn closed_loop<const K: usize>(cfg: Config<f64>, seed: u64, reference: Reference
     let (mut pos2, mut n_after, mut awake_sum, mut awake_max, mut events) = (0.0, 0usize, 0usize, 0usize, 0usize);
     let mut last_awake = K;
     let mut placements = 0usize;
-    let mut before = *ctrl.centres();
+    let mut before = *ctrl.centers();
     let mut rows_before = [0usize; K];
     for k in 0..steps {
         let t = k as f64 * sc.dt;
@@ -63,9 +63,9 @@ fn closed_loop<const K: usize>(cfg: Config<f64>, seed: u64, reference: Reference
             rows_before[id as usize] = r;
         }
         let out = ctrl.step(&input, sc.dt);
-        // A placement: some neuron's centre moved (rows only permute otherwise).
+        // A placement: some neuron's center moved (rows only permute otherwise).
         if cfg.dormancy.is_some() {
-            let c = ctrl.centres();
+            let c = ctrl.centers();
             for (r, &id) in ctrl.neuron_ids().iter().enumerate() {
                 let r0 = rows_before[id as usize];
                 if (0..INPUTS).any(|i| before[(r0, i)] != c[(r, i)]) {

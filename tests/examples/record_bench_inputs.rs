@@ -6,7 +6,7 @@
 //! `Config::paper()` with K = 400, f64, all neurons awake. Recorded: four windows of
 //! 1024 steps starting at t = 30, 50, 70 and 90 s, evenly spaced over the run after its
 //! 20 s transient, so that the replay sees the whole range of the reference (the ends of
-//! the segment, where few random centres are near, and its middle, where many are),
+//! the segment, where few random centers are near, and its middle, where many are),
 //! each step as the 15 input numbers `q, v, q_d, dq_d, ddq_d` and `dt`.
 //!
 //! Format (little-endian): the 8 bytes `OMRIN1\0\0`, a u32 step count, a u32 number of

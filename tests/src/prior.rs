@@ -6,14 +6,14 @@
 //! within 0.15 m / 0.06 rad of `q_d(t)`, `v` within (0.1, 0.1, 0.05) of the reference
 //! velocity in the body frame, `dv` within (0.08, 0.08, 0.05) of the reference acceleration
 //! (margins that cover the start-up transient); `tau = M dv + C(v) v + D v` written here
-//! from the plant's parameters. The fit: 25 neurons, k-means++ centres (10 Lloyd steps),
-//! widths 3x the nearest-centre distance, the q inputs dropped (`input_scale` 0 on them, 1
+//! from the plant's parameters. The fit: 25 neurons, k-means++ centers (10 Lloyd steps),
+//! widths 3x the nearest-center distance, the q inputs dropped (`input_scale` 0 on them, 1
 //! elsewhere: the dynamics do not depend on the pose), the paper's refinement (rate 0.3,
 //! 300 epochs, target 0.01).
 
 use std::sync::OnceLock;
 
-use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
+use omr_core::fit::{CenterInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
 use omr_core::{INPUTS, Network};
 
 use crate::{PlantParams, Reference, Rng, to_body};
@@ -56,7 +56,7 @@ pub fn relative_error(net: &Network<f64, K>, scale: &[f64; INPUTS], xs: &[[f64; 
     for (x, t) in xs.iter().zip(ts) {
         let phi: Vec<f64> = (0..K)
             .map(|i| {
-                let d2: f64 = (0..INPUTS).map(|j| (x[j] * scale[j] - net.centres()[(i, j)]).powi(2)).sum();
+                let d2: f64 = (0..INPUTS).map(|j| (x[j] * scale[j] - net.centers()[(i, j)]).powi(2)).sum();
                 (-d2 / (2.0 * net.widths()[i].powi(2))).exp()
             })
             .collect();
@@ -93,8 +93,8 @@ pub fn fitted() -> &'static Fitted {
         scale[9..].fill(0.0);
         let opts = FitOptions {
             input_scale: scale.into(),
-            centres: CentreInit::KMeansPlusPlus { seed: 7, iterations: 10 },
-            widths: WidthInit::NearestCentre { factor: 3.0 },
+            centers: CenterInit::KMeansPlusPlus { seed: 7, iterations: 10 },
+            widths: WidthInit::NearestCenter { factor: 3.0 },
             ..FitOptions::default()
         };
         let mut scratch = vec![0.0; scratch_len(K)];

@@ -89,7 +89,7 @@ impl<T: Real> Default for Divergence<T> {
 ///    nearest one within reach wakes; if none is, a slot is placed at the input `x` —
 ///    a never-used slot first (one whose activation never reached the threshold), else the
 ///    sleeping slot idle the longest. Its width is `width_factor` times the distance to
-///    the nearest other centre, clamped to `[min_width, max_width]`; its weights and its
+///    the nearest other center, clamped to `[min_width, max_width]`; its weights and its
 ///    leak target start at 0.
 ///
 /// With `activation_threshold = 0` and `novelty_threshold = 0` nothing is ever far,
@@ -117,7 +117,7 @@ impl<T: Real> Default for Divergence<T> {
 /// only change a sleeping neuron's weights ever see).
 ///
 /// The pool is kept ordered with the awake neurons first, so the hot loops run over a
-/// prefix: moving neurons permutes the rows of `centres`, `widths`, `weights` and of the
+/// prefix: moving neurons permutes the rows of `centers`, `widths`, `weights` and of the
 /// prior alike. [`Controller::neuron_ids`](crate::Controller::neuron_ids) gives each row's
 /// permanent id.
 ///
@@ -169,7 +169,7 @@ pub struct Dormancy<T: Real> {
     pub novelty_threshold: T,
     /// Smallest `||s||` at which novelty places a neuron. Units: m/s. Default `0.01`.
     pub s_floor: T,
-    /// New width = `width_factor` x distance to the nearest centre. Default `3`. `> 0`.
+    /// New width = `width_factor` x distance to the nearest center. Default `3`. `> 0`.
     pub width_factor: T,
     /// Smallest width of a placed neuron, scaled input units. Default `0.3`. `> 0`.
     pub min_width: T,
@@ -233,10 +233,10 @@ pub struct Config<T: Real> {
     /// Initial width `sigma` of every Gaussian neuron, in scaled input units.
     /// Default `1` (the paper). Must be finite and `> 0`.
     pub width: T,
-    /// Initial centres are drawn uniformly from `[-centre_range, centre_range]` in every
+    /// Initial centers are drawn uniformly from `[-center_range, center_range]` in every
     /// scaled input coordinate. Default `1`. Must be finite and `>= 0`.
-    pub centre_range: T,
-    /// Seed of the generator that places the initial centres (xoshiro256++).
+    pub center_range: T,
+    /// Seed of the generator that places the initial centers (xoshiro256++).
     /// Default `0`. Any value is valid; equal seeds give bit-identical networks.
     pub seed: u64,
     /// Largest `dt` a step accepts unchanged. Units: s. Default `0.05`.
@@ -259,7 +259,7 @@ pub struct Config<T: Real> {
 
 impl<T: Real> Config<T> {
     /// The gains of the paper's simulation (section V.A): `Kd = [200, 200, 100]`,
-    /// `lambda = 0.5`, `Gamma = diag(200, 200, 100)`, widths 1, random centres,
+    /// `lambda = 0.5`, `Gamma = diag(200, 200, 100)`, widths 1, random centers,
     /// with `zeta = 0.01`, `eps_N = 0.5`, `d_B = 5`, a 0.05 boundary layer and no weight bound
     /// (values the paper does not state). Use it with 25 neurons:
     /// [`PaperController`](crate::PaperController).
@@ -276,7 +276,7 @@ impl<T: Real> Config<T> {
             w_max: t(f64::INFINITY),
             input_scale: SVector::repeat(T::one()),
             width: T::one(),
-            centre_range: T::one(),
+            center_range: T::one(),
             seed: 0,
             dt_max: t(0.05),
             dt_policy: DtPolicy::Clamp,
@@ -337,7 +337,7 @@ impl<T: Real> Config<T> {
         }
         positive("width", self.width)?;
         crate::network::check_width(self.width).map_err(|_| ConfigError::OutOfRange { field: "width" })?;
-        nonneg("centre_range", self.centre_range)?;
+        nonneg("center_range", self.center_range)?;
         positive("dt_max", self.dt_max)?;
         if let Some(pd) = &self.pd {
             for (field, v) in [("pd.kp", &pd.kp), ("pd.kv", &pd.kv)] {

@@ -134,12 +134,12 @@ struct Terms<T: Real> {
 }
 
 impl<T: Real, const K: usize> Controller<T, K> {
-    /// Validates `config` and builds the controller: seeded random centres, widths from
+    /// Validates `config` and builds the controller: seeded random centers, widths from
     /// the config, zero weights.
     pub fn new(config: Config<T>) -> Result<Self, ConfigError> {
         config.validate()?;
         let inv = network::check_width(config.width).map_err(|_| ConfigError::OutOfRange { field: "width" })?;
-        let net = Network::seeded(config.seed, config.centre_range, config.width, inv);
+        let net = Network::seeded(config.seed, config.center_range, config.width, inv);
         Ok(Self::with_networks(config, net))
     }
 
@@ -237,14 +237,14 @@ impl<T: Real, const K: usize> Controller<T, K> {
         &self.config
     }
 
-    /// The network: centres, widths and weights.
+    /// The network: centers, widths and weights.
     pub fn network(&self) -> &Network<T, K> {
         &self.net
     }
 
-    /// Centres (K x 12), in scaled input units.
-    pub fn centres(&self) -> &SMatrix<T, K, INPUTS> {
-        self.net.centres()
+    /// Centers (K x 12), in scaled input units.
+    pub fn centers(&self) -> &SMatrix<T, K, INPUTS> {
+        self.net.centers()
     }
 
     /// Widths `sigma_i` (K).
@@ -278,9 +278,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
         T::sqrt_fast(self.w_norm2)
     }
 
-    /// Replaces the centres. Refused (state unchanged) if any entry is not finite.
-    pub fn set_centres(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
-        self.net.set_centres(c)
+    /// Replaces the centers. Refused (state unchanged) if any entry is not finite.
+    pub fn set_centers(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
+        self.net.set_centers(c)
     }
 
     /// Replaces the widths. Refused (state unchanged) if any is not finite, not positive,
@@ -299,7 +299,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
 
     /// Back to the start: the whole adaptive state as constructed. The online network
     /// becomes a copy of the prior (for a controller from [`Controller::new`], zero
-    /// weights on the initial centres); the dormancy bookkeeping (rows in their
+    /// weights on the initial centers); the dormancy bookkeeping (rows in their
     /// constructed order, every neuron awake, stamps, used flags, placements undone, the
     /// wake cursor), the operation clock, the divergence monitor and the anti-windup
     /// memory restart. The next steps are bit-identical to a fresh controller's.

@@ -6,13 +6,13 @@
 //! [`scratch_len`]`(K)` entries (a `static` buffer on firmware, a `Vec` on a host).
 //!
 //! The procedure, in order:
-//! 1. **Centres**: seeded uniform in `[-range, range]^12` (the paper), or k-means++ seeding
+//! 1. **Centers**: seeded uniform in `[-range, range]^12` (the paper), or k-means++ seeding
 //!    followed by Lloyd iterations on the scaled samples.
 //! 2. **Widths**: one fixed value (the paper: 1), or `factor` times the distance to the
-//!    nearest other centre.
+//!    nearest other center.
 //! 3. **Weights** by ridge least squares, `(Phi^T Phi + ridge n I) W = Phi^T tau`
 //!    (Cholesky, in the scratch slice).
-//! 4. **Gradient refinement** of centres, widths and weights on the normalized error
+//! 4. **Gradient refinement** of centers, widths and weights on the normalized error
 //!    `E = mean_j sum_k ((f_hat_k(X_j) - tau_jk) / scale_k)^2 / 3`, `scale_k` the RMS of
 //!    output `k` over the samples: full-batch gradient descent with the learning rate (the
 //!    paper: 0.3), until `E <= target_error` (the paper: 0.01) or `max_epochs` (300). An
@@ -26,9 +26,9 @@ use nalgebra::{SMatrix, SVector};
 use crate::Real;
 use crate::network::{INPUTS, Network, check_width};
 
-/// How the centres are placed.
+/// How the centers are placed.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum CentreInit<T: Real> {
+pub enum CenterInit<T: Real> {
     /// Uniform in `[-range, range]` per scaled input, from xoshiro256++ with `seed` (the paper).
     Random {
         /// Generator seed.
@@ -50,9 +50,9 @@ pub enum CentreInit<T: Real> {
 pub enum WidthInit<T: Real> {
     /// Every width equal to this value (the paper: 1).
     Fixed(T),
-    /// `factor` times the distance from each centre to its nearest other centre.
-    NearestCentre {
-        /// Multiplier of the nearest-centre distance.
+    /// `factor` times the distance from each center to its nearest other center.
+    NearestCenter {
+        /// Multiplier of the nearest-center distance.
         factor: T,
     },
 }
@@ -60,8 +60,8 @@ pub enum WidthInit<T: Real> {
 /// Options of [`fit`]. Defaults are the paper's where it gives them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitOptions<T: Real> {
-    /// Centre placement. Default `Random { seed: 0, range: 1 }`.
-    pub centres: CentreInit<T>,
+    /// Center placement. Default `Random { seed: 0, range: 1 }`.
+    pub centers: CenterInit<T>,
     /// Widths. Default `Fixed(1)`.
     pub widths: WidthInit<T>,
     /// Element-wise input scale; must equal the controller's `input_scale`. Default ones.
@@ -80,7 +80,7 @@ pub struct FitOptions<T: Real> {
 impl<T: Real> Default for FitOptions<T> {
     fn default() -> Self {
         Self {
-            centres: CentreInit::Random { seed: 0, range: T::one() },
+            centers: CenterInit::Random { seed: 0, range: T::one() },
             widths: WidthInit::Fixed(T::one()),
             input_scale: SVector::repeat(T::one()),
             ridge: T::of(1e-6),
@@ -128,7 +128,7 @@ pub enum FitError {
     /// The least-squares system could not be solved (it is not positive definite).
     Singular,
     /// The fitted network would not be finite: the samples are finite but so large that a
-    /// centre (`what = "x"`: the scaled inputs, e.g. k-means sums beyond the float range) or
+    /// center (`what = "x"`: the scaled inputs, e.g. k-means sums beyond the float range) or
     /// a weight in physical units (`what = "tau"`: targets near the largest float) overflows.
     /// A fit never returns a non-finite network.
     Overflow {
@@ -205,18 +205,18 @@ pub fn fit_with<T: Real, const K: usize>(
 
     let scale = output_scales(tau);
 
-    // 1-2. Centres and widths.
-    let mut net = match opts.centres {
-        CentreInit::Random { seed, range } => Network::<T, K>::seeded(seed, range, T::one(), T::of(0.5)),
-        CentreInit::KMeansPlusPlus { seed, iterations } => {
+    // 1-2. Centers and widths.
+    let mut net = match opts.centers {
+        CenterInit::Random { seed, range } => Network::<T, K>::seeded(seed, range, T::one(), T::of(0.5)),
+        CenterInit::KMeansPlusPlus { seed, iterations } => {
             let mut net = Network::<T, K>::seeded(seed, T::zero(), T::one(), T::of(0.5));
-            kmeans(&mut net.centres, n, &scaled, seed, iterations, scratch, &mut keep_going)?;
+            kmeans(&mut net.centers, n, &scaled, seed, iterations, scratch, &mut keep_going)?;
             net
         }
     };
     let widths = match opts.widths {
         WidthInit::Fixed(w) => SVector::repeat(w),
-        WidthInit::NearestCentre { factor } => nearest_widths(&net.centres, factor),
+        WidthInit::NearestCenter { factor } => nearest_widths(&net.centers, factor),
     };
     net.set_widths(&widths).map_err(|_| FitError::BadOption { field: "widths" })?;
 
@@ -258,7 +258,7 @@ pub fn fit_with<T: Real, const K: usize>(
         return Err(FitError::Interrupted);
     }
 
-    // 4. Gradient refinement of centres, widths and weights.
+    // 4. Gradient refinement of centers, widths and weights.
     let mut err = ls_error;
     let mut rate = opts.learning_rate;
     let mut epochs = 0;
@@ -266,7 +266,7 @@ pub fn fit_with<T: Real, const K: usize>(
         epochs += 1;
         let (gc, gs, gw) = gradients(&net, n, &scaled, tau, &scale, &mut phi);
         let mut trial = net.clone();
-        trial.centres -= gc * rate;
+        trial.centers -= gc * rate;
         trial.weights -= gw * rate;
         let mut widths = trial.widths - gs * rate;
         // A width must stay positive: never shrink one by more than half in an epoch.
@@ -278,7 +278,7 @@ pub fn fit_with<T: Real, const K: usize>(
             }
         }
         let ok = trial.set_widths(&widths).is_ok()
-            && trial.centres.iter().chain(trial.weights.iter()).all(|v| v.is_finite());
+            && trial.centers.iter().chain(trial.weights.iter()).all(|v| v.is_finite());
         let trial_err = if ok { error(&trial, n, &scaled, tau, &scale, &mut phi) } else { T::MAX };
         if trial_err <= err {
             net = trial;
@@ -300,7 +300,7 @@ pub fn fit_with<T: Real, const K: usize>(
     }
     // Never a non-finite network: finite samples can still overflow (k-means sums of inputs
     // near the float range, or weights times an RMS near it).
-    if !(net.centres.iter().chain(net.widths.iter()).all(|v| v.is_finite())) {
+    if !(net.centers.iter().chain(net.widths.iter()).all(|v| v.is_finite())) {
         return Err(FitError::Overflow { what: "x" });
     }
     if !(net.weights.iter().all(|v| v.is_finite()) && ls_error.is_finite() && err.is_finite()) {
@@ -360,13 +360,13 @@ fn check_inputs<T: Real>(x: &[[T; INPUTS]], tau: &[[T; 3]], o: &FitOptions<T>) -
     if !o.input_scale.iter().all(|v| v.is_finite() && *v >= T::zero()) {
         return bad("input_scale");
     }
-    match o.centres {
-        CentreInit::Random { range, .. } if !(range.is_finite() && range >= T::zero()) => return bad("centres"),
+    match o.centers {
+        CenterInit::Random { range, .. } if !(range.is_finite() && range >= T::zero()) => return bad("centers"),
         _ => {}
     }
     match o.widths {
         WidthInit::Fixed(w) if check_width(w).is_err() => bad("widths"),
-        WidthInit::NearestCentre { factor } if !pos(factor) => bad("widths"),
+        WidthInit::NearestCenter { factor } if !pos(factor) => bad("widths"),
         _ => Ok(()),
     }
 }
@@ -376,7 +376,7 @@ fn activations<T: Real, const K: usize>(net: &Network<T, K>, x: &[T; INPUTS], ph
     for i in 0..K {
         let mut d2 = T::zero();
         for k in 0..INPUTS {
-            let d = x[k] - net.centres[(i, k)];
+            let d = x[k] - net.centers[(i, k)];
             d2 += d * d;
         }
         phi[i] = T::exp_nonpos(-(d2 * net.inv_two_sigma2[i]));
@@ -403,7 +403,7 @@ fn error<T: Real, const K: usize>(
     e / T::of((3 * n) as f64)
 }
 
-/// Gradients of the normalized error with respect to centres, widths and weights.
+/// Gradients of the normalized error with respect to centers, widths and weights.
 #[allow(clippy::type_complexity)]
 fn gradients<T: Real, const K: usize>(
     net: &Network<T, K>,
@@ -436,7 +436,7 @@ fn gradients<T: Real, const K: usize>(
             let inv_s2 = T::one() / (sigma * sigma);
             let mut d2 = T::zero();
             for k in 0..INPUTS {
-                let d = x[k] - net.centres[(i, k)];
+                let d = x[k] - net.centers[(i, k)];
                 d2 += d * d;
                 // dphi/dc = phi (x - c) / sigma^2.
                 gc[(i, k)] += g * p * d * inv_s2;
@@ -449,9 +449,9 @@ fn gradients<T: Real, const K: usize>(
 }
 
 /// k-means++ seeding (squared-distance sampling without storing the distances: each draw
-/// makes two passes) and Lloyd iterations. Uses `scratch` for the per-centre sums.
+/// makes two passes) and Lloyd iterations. Uses `scratch` for the per-center sums.
 fn kmeans<T: Real, const K: usize>(
-    centres: &mut SMatrix<T, K, INPUTS>,
+    centers: &mut SMatrix<T, K, INPUTS>,
     n: usize,
     scaled: &impl Fn(usize) -> [T; INPUTS],
     seed: u64,
@@ -477,14 +477,14 @@ fn kmeans<T: Real, const K: usize>(
     let first = ((uniform().to_f64() * n as f64) as usize).min(n - 1);
     let x0 = scaled(first);
     for k in 0..INPUTS {
-        centres[(0, k)] = x0[k];
+        centers[(0, k)] = x0[k];
     }
     for placed in 1..K {
-        let total = (0..n).fold(T::zero(), |a, j| a + nearest(centres, placed, &scaled(j)).0);
+        let total = (0..n).fold(T::zero(), |a, j| a + nearest(centers, placed, &scaled(j)).0);
         let mut target = uniform() * total;
         let mut pick = n - 1;
         for j in 0..n {
-            let d = nearest(centres, placed, &scaled(j)).0;
+            let d = nearest(centers, placed, &scaled(j)).0;
             if target < d {
                 pick = j;
                 break;
@@ -493,7 +493,7 @@ fn kmeans<T: Real, const K: usize>(
         }
         let xp = scaled(pick);
         for k in 0..INPUTS {
-            centres[(placed, k)] = xp[k];
+            centers[(placed, k)] = xp[k];
         }
         if !keep_going() {
             return Err(FitError::Interrupted);
@@ -506,18 +506,18 @@ fn kmeans<T: Real, const K: usize>(
         counts.fill(T::zero());
         for j in 0..n {
             let x = scaled(j);
-            let (_, i) = nearest(centres, K, &x);
+            let (_, i) = nearest(centers, K, &x);
             add_at(counts, i, T::one());
             for k in 0..INPUTS {
                 add_at(sums, i * INPUTS + k, x[k]);
             }
         }
         for i in 0..K {
-            // An empty cluster keeps its centre.
+            // An empty cluster keeps its center.
             let count = at(counts, i);
             if count > T::zero() {
                 for k in 0..INPUTS {
-                    centres[(i, k)] = at(sums, i * INPUTS + k) / count;
+                    centers[(i, k)] = at(sums, i * INPUTS + k) / count;
                 }
             }
         }
@@ -543,7 +543,7 @@ fn nearest_widths<T: Real, const K: usize>(c: &SMatrix<T, K, INPUTS>, factor: T)
                 }
             }
         }
-        // Coincident centres (or K = 1) fall back to width 1.
+        // Coincident centers (or K = 1) fall back to width 1.
         if best > T::zero() && best < T::MAX {
             w[i] = factor * T::sqrt_fast(best);
         }

@@ -1,6 +1,6 @@
 //! The Gaussian RBF network (eqs. 3-5) and the two hot loops of the step.
 //!
-//! Layout: nalgebra matrices are column-major, so `centres: K x 12` stores each input
+//! Layout: nalgebra matrices are column-major, so `centers: K x 12` stores each input
 //! coordinate contiguously across neurons and `weights: K x 3` each output across
 //! neurons. Both loops walk neurons in blocks of `LANES` with lane-wise accumulators,
 //! which is what lets the compiler keep whole blocks in vector registers without
@@ -47,7 +47,7 @@ pub(crate) fn check_width<T: Real>(sigma: T) -> Result<T, ()> {
 pub enum NetworkError {
     /// An entry is NaN or infinite. `index` is the flat column-major index.
     NotFinite {
-        /// `"centres"`, `"widths"` or `"weights"`.
+        /// `"centers"`, `"widths"` or `"weights"`.
         what: &'static str,
         /// Column-major index of the first bad entry.
         index: usize,
@@ -75,10 +75,10 @@ impl fmt::Display for NetworkError {
 
 impl core::error::Error for NetworkError {}
 
-/// The RBF network: centres, widths and output weights of `K` Gaussian neurons.
+/// The RBF network: centers, widths and output weights of `K` Gaussian neurons.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Network<T: Real, const K: usize> {
-    pub(crate) centres: SMatrix<T, K, INPUTS>,
+    pub(crate) centers: SMatrix<T, K, INPUTS>,
     pub(crate) widths: SVector<T, K>,
     /// `1 / (2 sigma_i^2)`, kept in step with `widths`.
     pub(crate) inv_two_sigma2: SVector<T, K>,
@@ -86,28 +86,28 @@ pub struct Network<T: Real, const K: usize> {
 }
 
 impl<T: Real, const K: usize> Network<T, K> {
-    /// Centres uniform in `[-range, range]^12` from xoshiro256++ seeded with `seed`,
+    /// Centers uniform in `[-range, range]^12` from xoshiro256++ seeded with `seed`,
     /// every width `width` (already validated), zero weights.
     pub(crate) fn seeded(seed: u64, range: T, width: T, inv: T) -> Self {
         use rand_core::{Rng, SeedableRng};
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
-        let mut centres = SMatrix::<T, K, INPUTS>::zeros();
-        for c in centres.iter_mut() {
+        let mut centers = SMatrix::<T, K, INPUTS>::zeros();
+        for c in centers.iter_mut() {
             // 53 random bits -> uniform in [0, 1).
             let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
             *c = T::of(2.0 * u - 1.0) * range;
         }
         Self {
-            centres,
+            centers,
             widths: SVector::repeat(width),
             inv_two_sigma2: SVector::repeat(inv),
             weights: SMatrix::zeros(),
         }
     }
 
-    /// Centres, one row per neuron, one column per (scaled) input.
-    pub fn centres(&self) -> &SMatrix<T, K, INPUTS> {
-        &self.centres
+    /// Centers, one row per neuron, one column per (scaled) input.
+    pub fn centers(&self) -> &SMatrix<T, K, INPUTS> {
+        &self.centers
     }
 
     /// Widths `sigma_i`.
@@ -127,20 +127,20 @@ impl<T: Real, const K: usize> Network<T, K> {
         hidden(x, self, phi);
     }
 
-    /// Exchanges neurons `i` and `j` (centres, widths, weights).
+    /// Exchanges neurons `i` and `j` (centers, widths, weights).
     /// Rows outside `0..K` (which no caller passes) change nothing.
     pub(crate) fn swap_rows(&mut self, i: usize, j: usize) {
-        swap_rows(&mut self.centres, i, j);
+        swap_rows(&mut self.centers, i, j);
         swap_rows(&mut self.widths, i, j);
         swap_rows(&mut self.inv_two_sigma2, i, j);
         swap_rows(&mut self.weights, i, j);
     }
 
-    pub(crate) fn set_centres(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
+    pub(crate) fn set_centers(&mut self, c: &SMatrix<T, K, INPUTS>) -> Result<(), NetworkError> {
         if let Some(index) = c.iter().position(|x| !x.is_finite()) {
-            return Err(NetworkError::NotFinite { what: "centres", index });
+            return Err(NetworkError::NotFinite { what: "centers", index });
         }
-        self.centres = *c;
+        self.centers = *c;
         Ok(())
     }
 
@@ -241,12 +241,12 @@ const GROUP: usize = 4;
 #[inline(always)]
 fn hidden_body<T: Real, const K: usize, const MASKED: bool>(
     x: &[T; INPUTS],
-    centres: &SMatrix<T, K, INPUTS>,
+    centers: &SMatrix<T, K, INPUTS>,
     inv_two_sigma2: &SVector<T, K>,
     phi: &mut SVector<T, K>,
     act: &Active<T>,
 ) {
-    let c = &centres.data.0;
+    let c = &centers.data.0;
     let [inv] = &inv_two_sigma2.data.0;
     let [phi] = &mut phi.data.0;
     // Unmasked (every neuron, no threshold), `n` is the constant `K`.
@@ -556,17 +556,17 @@ pub(crate) fn pass_body<T: Real, const K: usize>(
     // Every neuron and no threshold (the plain law): every mask would be true, so the
     // unmasked copy runs, with `K` a constant for the loops (bit-identical results).
     if act.active >= K && act.threshold <= T::zero() {
-        hidden_body::<T, K, false>(x, &net.centres, &net.inv_two_sigma2, phi, act);
+        hidden_body::<T, K, false>(x, &net.centers, &net.inv_two_sigma2, phi, act);
         weights_body::<T, K, false>(&mut net.weights, phi, pass, prior, act)
     } else {
-        hidden_body::<T, K, true>(x, &net.centres, &net.inv_two_sigma2, phi, act);
+        hidden_body::<T, K, true>(x, &net.centers, &net.inv_two_sigma2, phi, act);
         weights_body::<T, K, true>(&mut net.weights, phi, pass, prior, act)
     }
 }
 
 #[inline(always)]
 fn hidden_only<T: Real, const K: usize>(x: &[T; INPUTS], net: &Network<T, K>, phi: &mut SVector<T, K>) {
-    hidden_body::<T, K, false>(x, &net.centres, &net.inv_two_sigma2, phi, &Active::all(K));
+    hidden_body::<T, K, false>(x, &net.centers, &net.inv_two_sigma2, phi, &Active::all(K));
 }
 
 /// An instruction set the kernels have a copy for.
@@ -721,7 +721,7 @@ mod tests {
 
     /// The kernels compiled for every instruction set this CPU has give bit-identical
     /// `phi`, `f_hat`, `||W||^2` and weights to the baseline copy, on random networks and
-    /// inputs near and far from the centres (far ones underflow to exactly 0).
+    /// inputs near and far from the centers (far ones underflow to exactly 0).
     fn dispatched_match_baseline<T: Real, const K: usize>(seed: u64) -> usize {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let base = Kernel::get(Isa::Baseline).unwrap();
@@ -815,7 +815,7 @@ mod tests {
             let mut f_want = [0.0; 3];
             let mut n2_want = 0.0;
             for i in 0..K {
-                let d2: f64 = (0..INPUTS).map(|j| (x[j] - net0.centres[(i, j)]).powi(2)).sum();
+                let d2: f64 = (0..INPUTS).map(|j| (x[j] - net0.centers[(i, j)]).powi(2)).sum();
                 let arg = d2 / (2.0 * net0.widths[i].powi(2));
                 let p = (-arg).exp();
                 // exp amplifies the argument's round-off by |arg|.

@@ -33,7 +33,7 @@
 //! `w_RL = (vx + vy - (lx+ly) omega) / r`, `w_RR = (vx - vy + (lx+ly) omega) / r`.
 //!
 //! `N` omni wheels at mounting angles `theta_i` (counter-clockwise from `x`) and distance
-//! `L` from the centre: `p_i = L (cos theta_i, sin theta_i)`, drive direction tangent to the
+//! `L` from the center: `p_i = L (cos theta_i, sin theta_i)`, drive direction tangent to the
 //! circle, `d_i = (-sin theta_i, cos theta_i)`, so `r w_i = -sin theta_i vx + cos theta_i vy + L omega`.
 //!
 //! # A failed wheel

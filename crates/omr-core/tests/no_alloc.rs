@@ -1,7 +1,7 @@
 //! Heap-free, proven on the host: a counting global allocator sees zero allocations,
 //! reallocations and deallocations over more than 100 000 controller steps, every fault
 //! path included (non-finite inputs and `dt`, `dt <= 0`, `dt > dt_max` under both
-//! policies, finite inputs near overflow, refused and accepted writes of centres, widths
+//! policies, finite inputs near overflow, refused and accepted writes of centers, widths
 //! and weights, resets), plus wheel allocation and odometry on each step's wrench, and
 //! offline fits of NN-A ([`omr_core::fit`]) on borrowed samples and a borrowed scratch
 //! slice, accepted and refused, and persistence ([`Controller::save`] / [`Controller::load`]
@@ -21,7 +21,7 @@ use std::cell::Cell;
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
-use omr_core::fit::{CentreInit, FitOptions, WidthInit, fit, scratch_len};
+use omr_core::fit::{CenterInit, FitOptions, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::{Config, Controller, Dormancy, DtPolicy, Faults, INPUTS, Input, Real, WheelLayout, integrate_pose};
 
@@ -177,8 +177,8 @@ struct Tally {
 
 /// Prepared before counting: valid and invalid replacements for the network.
 struct Writes<T: Real, const K: usize> {
-    centres: SMatrix<T, K, INPUTS>,
-    centres_nan: SMatrix<T, K, INPUTS>,
+    centers: SMatrix<T, K, INPUTS>,
+    centers_nan: SMatrix<T, K, INPUTS>,
     widths: SVector<T, K>,
     widths_bad: [SVector<T, K>; 4],
     weights: SMatrix<T, K, 3>,
@@ -189,9 +189,9 @@ struct Writes<T: Real, const K: usize> {
 impl<T: Real, const K: usize> Writes<T, K> {
     fn new(rng: &mut Rng) -> Self {
         let t = T::of;
-        let centres = SMatrix::from_fn(|_, _| t(rng.unit()));
-        let mut centres_nan = centres;
-        centres_nan[(K / 2, 7)] = t(f64::NAN);
+        let centers = SMatrix::from_fn(|_, _| t(rng.unit()));
+        let mut centers_nan = centers;
+        centers_nan[(K / 2, 7)] = t(f64::NAN);
         let widths = SVector::from_fn(|_, _| t(0.5 + rng.unit().abs()));
         let mut widths_bad = [widths; 4];
         widths_bad[0][K - 1] = T::zero();
@@ -203,7 +203,7 @@ impl<T: Real, const K: usize> Writes<T, K> {
         let mut weights_inf = weights;
         weights_inf[(1, 2)] = t(f64::INFINITY);
         let weights_huge = SMatrix::repeat(t(1e6));
-        Self { centres, centres_nan, widths, widths_bad, weights, weights_inf, weights_huge }
+        Self { centers, centers_nan, widths, widths_bad, weights, weights_inf, weights_huge }
     }
 }
 
@@ -240,7 +240,7 @@ fn bits<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>, i: usize)
 
 fn same_state<T: Real, const K: usize>(a: &Controller<T, K>, b: &Controller<T, K>) -> bool {
     let w = (0..K * 3).all(|i| bits(a.weights(), i) == bits(b.weights(), i));
-    let c = (0..K * INPUTS).all(|i| bits(a.centres(), i) == bits(b.centres(), i));
+    let c = (0..K * INPUTS).all(|i| bits(a.centers(), i) == bits(b.centers(), i));
     let s = (0..K).all(|i| a.widths()[i].to_f64().to_bits() == b.widths()[i].to_f64().to_bits());
     w && c && s && a.weight_norm().to_f64().to_bits() == b.weight_norm().to_f64().to_bits()
 }
@@ -344,8 +344,8 @@ fn exercise<T: Real, const K: usize>(
                 0 => ctrl.set_weights(&writes.weights),
                 1 => ctrl.set_weights(&writes.weights_inf),
                 2 => ctrl.set_weights(&writes.weights_huge),
-                3 => ctrl.set_centres(&writes.centres),
-                4 => ctrl.set_centres(&writes.centres_nan),
+                3 => ctrl.set_centers(&writes.centers),
+                4 => ctrl.set_centers(&writes.centers_nan),
                 5 => ctrl.set_widths(&writes.widths),
                 6..=9 => ctrl.set_widths(&writes.widths_bad[k - 6]),
                 _ => unreachable!(),
@@ -469,15 +469,15 @@ fn fit_samples(rng: &mut Rng, n: usize) -> (Vec<[f64; INPUTS]>, Vec<[f64; 3]>) {
     (xs, ts)
 }
 
-/// Fits with every centre and width option, and refused fits (no samples, mismatched
+/// Fits with every center and width option, and refused fits (no samples, mismatched
 /// lengths, a short scratch slice, a NaN sample). Returns (fits that ran, fits refused).
 fn fits(xs: &[[f64; INPUTS]], ts: &[[f64; 3]], bad: &[[f64; INPUTS]], scratch: &mut [f64]) -> (usize, usize) {
     let (mut ok, mut refused) = (0, 0);
     let base = FitOptions::<f64> { max_epochs: 20, ..FitOptions::default() };
     let options = [
         base,
-        FitOptions { centres: CentreInit::KMeansPlusPlus { seed: 3, iterations: 5 }, ..base },
-        FitOptions { widths: WidthInit::NearestCentre { factor: 1.5 }, ..base },
+        FitOptions { centers: CenterInit::KMeansPlusPlus { seed: 3, iterations: 5 }, ..base },
+        FitOptions { widths: WidthInit::NearestCenter { factor: 1.5 }, ..base },
     ];
     let mut last = 0.0;
     for opts in &options {

@@ -248,7 +248,7 @@ typedef struct omr_dormancy_f32 {
     float s_floor;
     /**
      * A placed neuron's width is `width_factor` times the distance to the nearest
-     * centre. Unitless. Default `3`. `> 0`.
+     * center. Unitless. Default `3`. `> 0`.
      */
     float width_factor;
     /**
@@ -324,12 +324,12 @@ typedef struct omr_config_f32 {
      */
     float width;
     /**
-     * Initial centres are uniform in `[-centre_range, centre_range]` per scaled input
+     * Initial centers are uniform in `[-center_range, center_range]` per scaled input
      * coordinate. Units: scaled input units. Default `1`. Finite, `>= 0`.
      */
-    float centre_range;
+    float center_range;
     /**
-     * Seed of the generator that places the initial centres. Unitless. Default `0`.
+     * Seed of the generator that places the initial centers. Unitless. Default `0`.
      * Any value.
      */
     uint64_t seed;
@@ -439,7 +439,7 @@ typedef struct omr_dormancy_f64 {
     double s_floor;
     /**
      * A placed neuron's width is `width_factor` times the distance to the nearest
-     * centre. Unitless. Default `3`. `> 0`.
+     * center. Unitless. Default `3`. `> 0`.
      */
     double width_factor;
     /**
@@ -515,12 +515,12 @@ typedef struct omr_config_f64 {
      */
     double width;
     /**
-     * Initial centres are uniform in `[-centre_range, centre_range]` per scaled input
+     * Initial centers are uniform in `[-center_range, center_range]` per scaled input
      * coordinate. Units: scaled input units. Default `1`. Finite, `>= 0`.
      */
-    double centre_range;
+    double center_range;
     /**
-     * Seed of the generator that places the initial centres. Unitless. Default `0`.
+     * Seed of the generator that places the initial centers. Unitless. Default `0`.
      * Any value.
      */
     uint64_t seed;
@@ -1152,7 +1152,7 @@ enum omr_status omr_wheels4_f32_mecanum(float lx,
 
 /**
  * Four omni wheels at mounting angles `angles[0..4]` (rad, counter-clockwise from the
- * body's `x` axis), each at `distance` (m) from the centre, drive direction tangent to
+ * body's `x` axis), each at `distance` (m) from the center, drive direction tangent to
  * the circle; `radius` (m), `torque_max` (N m; `INFINITY` for none). Writes `*layout` or
  * refuses naming the parameter in `*field` (`field` may be `NULL`).
  *

@@ -65,7 +65,7 @@ pub struct omr_dormancy<T> {
     /// Smallest `||s||` at which novelty places a neuron. Units: m/s. Default `0.01`.
     pub s_floor: T,
     /// A placed neuron's width is `width_factor` times the distance to the nearest
-    /// centre. Unitless. Default `3`. `> 0`.
+    /// center. Unitless. Default `3`. `> 0`.
     pub width_factor: T,
     /// Smallest width of a placed neuron. Units: scaled input units. Default `0.3`. `> 0`.
     pub min_width: T,
@@ -115,10 +115,10 @@ pub struct omr_config<T> {
     /// Initial width `sigma` of every neuron. Units: scaled input units. Default `1`.
     /// Finite, `> 0`.
     pub width: T,
-    /// Initial centres are uniform in `[-centre_range, centre_range]` per scaled input
+    /// Initial centers are uniform in `[-center_range, center_range]` per scaled input
     /// coordinate. Units: scaled input units. Default `1`. Finite, `>= 0`.
-    pub centre_range: T,
-    /// Seed of the generator that places the initial centres. Unitless. Default `0`.
+    pub center_range: T,
+    /// Seed of the generator that places the initial centers. Unitless. Default `0`.
     /// Any value.
     pub seed: u64,
     /// Largest `dt` a step accepts unchanged. Units: s. Default `0.05`. Finite, `> 0`.
@@ -180,7 +180,7 @@ impl<T: Real> omr_config<T> {
             w_max: c.w_max,
             input_scale: c.input_scale.into(),
             width: c.width,
-            centre_range: c.centre_range,
+            center_range: c.center_range,
             seed: c.seed,
             dt_max: c.dt_max,
             dt_policy: match c.dt_policy {
@@ -246,7 +246,7 @@ impl<T: Real> omr_config<T> {
             w_max: self.w_max,
             input_scale: SVector::from(self.input_scale),
             width: self.width,
-            centre_range: self.centre_range,
+            center_range: self.center_range,
             seed: self.seed,
             dt_max: self.dt_max,
             dt_policy,

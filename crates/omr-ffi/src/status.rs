@@ -126,7 +126,7 @@ const FIELDS: &[&CStr] = &[
     c"w_max",
     c"input_scale",
     c"width",
-    c"centre_range",
+    c"center_range",
     c"seed",
     c"dt_max",
     c"dt_policy",

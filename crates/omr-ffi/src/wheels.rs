@@ -102,7 +102,7 @@ pub unsafe extern "C" fn omr_wheels4_f32_mecanum(
 }
 
 /// Four omni wheels at mounting angles `angles[0..4]` (rad, counter-clockwise from the
-/// body's `x` axis), each at `distance` (m) from the centre, drive direction tangent to
+/// body's `x` axis), each at `distance` (m) from the center, drive direction tangent to
 /// the circle; `radius` (m), `torque_max` (N m; `INFINITY` for none). Writes `*layout` or
 /// refuses naming the parameter in `*field` (`field` may be `NULL`).
 ///

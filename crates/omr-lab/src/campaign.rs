@@ -400,7 +400,7 @@ pub fn fault_case(name: &str) -> Result<FaultCase, ScenarioError> {
                 mount: Mount::Fixed,
             };
             sc.events.push(event(t0, Action::AddPayload { payload }));
-            ("payload-step", "+50 % mass and inertia (a 45 kg load) put on at the centre, for good", None)
+            ("payload-step", "+50 % mass and inertia (a 45 kg load) put on at the center, for good", None)
         }
         "friction-drop" => {
             let g = sc.robot().ground;

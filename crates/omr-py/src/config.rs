@@ -133,7 +133,7 @@ pub(crate) struct Dormancy {
     /// Smallest ||s|| at which novelty places a neuron, m/s. Default 0.01.
     #[pyo3(get)]
     s_floor: f64,
-    /// A placed neuron's width over the distance to the nearest centre. Default 3.
+    /// A placed neuron's width over the distance to the nearest center. Default 3.
     #[pyo3(get)]
     width_factor: f64,
     /// Smallest width of a placed neuron (scaled input units). Default 0.3.

@@ -36,7 +36,7 @@ use crate::results::Results;
 /// - `w_max`: bound on ||W||_F, N (inf: none).
 /// - `input_scale`: (12,) multipliers of the network input `[dv_r, v_r, v, q]` (None: ones).
 /// - `pd`: `PdAssist` or None (`PdAssist()`). `dormancy`: `Dormancy` or None (`Dormancy()`).
-/// - `seed`: seed of the random initial centres (0). `dtype`: "float64" or "float32" ("float64").
+/// - `seed`: seed of the random initial centers (0). `dtype`: "float64" or "float32" ("float64").
 ///
 /// Gains `kd`, `lam` (and `PdAssist`'s `kp`, `kv`) are at most 1e9 per axis (omr-core's
 /// `GAIN_MAX`). While `simulate(controller=c)`
@@ -58,7 +58,7 @@ impl crate::busy::Busy for Controller {}
 
 impl Controller {
     pub(crate) fn from_core(core: Box<dyn AnyController>) -> Self {
-        let last = Out { w_norm: frobenius(&core.weights()), awake: core.awake(), ..Out::default() };
+        let last = Out { w_norm: core.weight_norm(), awake: core.awake(), ..Out::default() };
         let (neurons, dtype) = (core.neurons(), core.dtype().name());
         Self { core, last, results: Results::default(), neurons, dtype }
     }
@@ -67,10 +67,6 @@ impl Controller {
 /// K of a controller (borrowed for reading, [`crate::busy`]).
 fn slf_neurons(slf: &Bound<'_, Controller>) -> PyResult<usize> {
     Ok(crate::busy::read(slf)?.neurons)
-}
-
-fn frobenius(w: &[f64]) -> f64 {
-    w.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
 #[pymethods]
@@ -190,18 +186,18 @@ impl Controller {
         Ok(d)
     }
 
-    /// Centres, (K, 12) float64, in scaled input units. Assigning checks shape and
+    /// Centers, (K, 12) float64, in scaled input units. Assigning checks shape and
     /// finiteness (`ValueError`, state unchanged).
     #[getter]
     fn get_centers<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
-        matrix(slf.py(), crate::busy::read(slf)?.core.centres(), INPUTS)
+        matrix(slf.py(), crate::busy::read(slf)?.core.centers(), INPUTS)
     }
 
     #[setter]
     fn set_centers(slf: &Bound<'_, Self>, value: &Bound<'_, PyAny>) -> PyResult<()> {
         let k = slf_neurons(slf)?;
         let d = finite_array(value, "centers", &[k, INPUTS])?;
-        crate::busy::write(slf)?.core.set_centres(&d).map_err(|e| value_error("centers", e))
+        crate::busy::write(slf)?.core.set_centers(&d).map_err(|e| value_error("centers", e))
     }
 
     /// Widths sigma_i, (K,) float64, each > 0. Assigning checks them (`ValueError`, state
@@ -257,11 +253,11 @@ impl Controller {
     }
 
     /// Back to the start: the online network becomes the prior again (zero weights on the
-    /// initial centres for a controller built with `Controller(...)`), clocks restart.
+    /// initial centers for a controller built with `Controller(...)`), clocks restart.
     fn reset(slf: &Bound<'_, Self>) -> PyResult<()> {
         let mut c = crate::busy::write(slf)?;
         c.core.reset();
-        c.last = Out { w_norm: frobenius(&c.core.weights()), awake: c.core.awake(), ..Out::default() };
+        c.last = Out { w_norm: c.core.weight_norm(), awake: c.core.awake(), ..Out::default() };
         Ok(())
     }
 
@@ -283,7 +279,7 @@ impl Controller {
             .map_err(|e| value_error("data", format!("stored configuration refused: {e}")))?;
         let mut c = Self::from_core(core);
         c.core.load(p.state).map_err(|e| value_error("data", format!("stored state refused: {e:?}")))?;
-        c.last.w_norm = frobenius(&c.core.weights());
+        c.last.w_norm = c.core.weight_norm();
         c.last.awake = c.core.awake();
         Ok(c)
     }

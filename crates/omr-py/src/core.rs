@@ -54,14 +54,16 @@ pub(crate) trait AnyController: Send + Sync + Debug {
     fn step(&mut self, input: &Input<f64>, dt: f64) -> Out;
     /// A step inside omr-sim's runner.
     fn sim_step(&mut self, meas: &Measurement, r: &ReferenceSample, dt: f64) -> Command;
-    fn centres(&self) -> Vec<f64>;
+    fn centers(&self) -> Vec<f64>;
     fn widths(&self) -> Vec<f64>;
     fn weights(&self) -> Vec<f64>;
     fn phi(&self) -> Vec<f64>;
-    fn set_centres(&mut self, rows: &[f64]) -> Result<(), NetworkError>;
+    fn set_centers(&mut self, rows: &[f64]) -> Result<(), NetworkError>;
     fn set_widths(&mut self, w: &[f64]) -> Result<(), NetworkError>;
     fn set_weights(&mut self, rows: &[f64]) -> Result<(), NetworkError>;
     fn awake(&self) -> usize;
+    /// `||W||_F` as the controller holds it (omr-core's `weight_norm`, what a step reports).
+    fn weight_norm(&self) -> f64;
     fn elapsed(&self) -> f64;
     fn reset(&mut self);
     fn save(&self) -> Vec<u8>;
@@ -73,7 +75,7 @@ pub(crate) trait AnyController: Send + Sync + Debug {
 pub(crate) trait AnyNetwork: Send + Sync + Debug {
     fn neurons(&self) -> usize;
     fn dtype(&self) -> Dtype;
-    fn centres(&self) -> Vec<f64>;
+    fn centers(&self) -> Vec<f64>;
     fn widths(&self) -> Vec<f64>;
     fn weights(&self) -> Vec<f64>;
     /// A controller whose prior (NN-A) and starting online network (NN-B) are this one.
@@ -102,7 +104,7 @@ pub(crate) fn convert_config<T: Real, U: Real>(c: &Config<T>) -> Config<U> {
         w_max: s(c.w_max),
         input_scale: c.input_scale.map(s),
         width: s(c.width),
-        centre_range: s(c.centre_range),
+        center_range: s(c.center_range),
         seed: c.seed,
         dt_max: s(c.dt_max),
         dt_policy: c.dt_policy,
@@ -209,8 +211,8 @@ where
         };
         widen(&omr_core::Controller::step(self, &input, T::of(dt)))
     }
-    fn centres(&self) -> Vec<f64> {
-        rows(omr_core::Controller::centres(self))
+    fn centers(&self) -> Vec<f64> {
+        rows(omr_core::Controller::centers(self))
     }
     fn widths(&self) -> Vec<f64> {
         omr_core::Controller::widths(self).iter().map(|x| x.to_f64()).collect()
@@ -221,8 +223,8 @@ where
     fn phi(&self) -> Vec<f64> {
         omr_core::Controller::phi(self).iter().map(|x| x.to_f64()).collect()
     }
-    fn set_centres(&mut self, d: &[f64]) -> Result<(), NetworkError> {
-        omr_core::Controller::set_centres(self, &from_rows(d)).map_err(|e| row_major_index(e, K))
+    fn set_centers(&mut self, d: &[f64]) -> Result<(), NetworkError> {
+        omr_core::Controller::set_centers(self, &from_rows(d)).map_err(|e| row_major_index(e, K))
     }
     fn set_widths(&mut self, d: &[f64]) -> Result<(), NetworkError> {
         let w = SVector::<T, K>::from_fn(|i, _| T::of(d.get(i).copied().unwrap_or(f64::NAN)));
@@ -233,6 +235,9 @@ where
     }
     fn awake(&self) -> usize {
         omr_core::Controller::awake(self)
+    }
+    fn weight_norm(&self) -> f64 {
+        omr_core::Controller::weight_norm(self).to_f64()
     }
     fn elapsed(&self) -> f64 {
         omr_core::Controller::elapsed(self).to_f64()
@@ -266,8 +271,8 @@ where
     fn dtype(&self) -> Dtype {
         dtype_of::<T>()
     }
-    fn centres(&self) -> Vec<f64> {
-        rows(Network::centres(self))
+    fn centers(&self) -> Vec<f64> {
+        rows(Network::centers(self))
     }
     fn widths(&self) -> Vec<f64> {
         Network::widths(self).iter().map(|x| x.to_f64()).collect()
@@ -350,18 +355,18 @@ where
     let xs: Vec<[T; INPUTS]> = x.iter().map(|r| r.map(T::of)).collect();
     let ts: Vec<[T; 3]> = tau.iter().map(|r| r.map(T::of)).collect();
     let o = FitOptions::<T> {
-        centres: match opts.centres {
-            omr_core::fit::CentreInit::Random { seed, range } => {
-                omr_core::fit::CentreInit::Random { seed, range: T::of(range) }
+        centers: match opts.centers {
+            omr_core::fit::CenterInit::Random { seed, range } => {
+                omr_core::fit::CenterInit::Random { seed, range: T::of(range) }
             }
-            omr_core::fit::CentreInit::KMeansPlusPlus { seed, iterations } => {
-                omr_core::fit::CentreInit::KMeansPlusPlus { seed, iterations }
+            omr_core::fit::CenterInit::KMeansPlusPlus { seed, iterations } => {
+                omr_core::fit::CenterInit::KMeansPlusPlus { seed, iterations }
             }
         },
         widths: match opts.widths {
             omr_core::fit::WidthInit::Fixed(w) => omr_core::fit::WidthInit::Fixed(T::of(w)),
-            omr_core::fit::WidthInit::NearestCentre { factor } => {
-                omr_core::fit::WidthInit::NearestCentre { factor: T::of(factor) }
+            omr_core::fit::WidthInit::NearestCenter { factor } => {
+                omr_core::fit::WidthInit::NearestCenter { factor: T::of(factor) }
             }
         },
         input_scale: opts.input_scale.map(T::of),

@@ -1,7 +1,7 @@
 //! `omr.fit` (omr-core's offline fit of the network) and its result `omr.Network`.
 
 use numpy::PyArray1;
-use omr_core::fit::{CentreInit, FitOptions, WidthInit};
+use omr_core::fit::{CenterInit, FitOptions, WidthInit};
 use omr_core::nalgebra::SVector;
 use omr_core::network::INPUTS;
 use pyo3::prelude::*;
@@ -43,10 +43,10 @@ pub(crate) struct Network {
 
 #[pymethods]
 impl Network {
-    /// Centres, (K, 12) float64, scaled input units.
+    /// Centers, (K, 12) float64, scaled input units.
     #[getter]
     fn centers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        matrix(py, self.net.centres(), INPUTS)
+        matrix(py, self.net.centers(), INPUTS)
     }
 
     /// Widths, (K,) float64.
@@ -73,17 +73,17 @@ impl Network {
 }
 
 /// Fits a network to inverse-dynamics samples offline (omr-core's `fit`): `X` (N, 12) raw
-/// network inputs `[dv_r, v_r, v, q]` per sample, `tau` (N, 3) the wrenches. Centres:
-/// `centres="random"` (uniform in `[-centre_range, centre_range]`, the paper) or
+/// network inputs `[dv_r, v_r, v, q]` per sample, `tau` (N, 3) the wrenches. Centers:
+/// `centers="random"` (uniform in `[-center_range, center_range]`, the paper) or
 /// `"kmeans"` (k-means++ and `kmeans_iterations` Lloyd steps); widths: `width` for all
-/// (the paper: 1), or `width_factor` times the distance to the nearest other centre; then
+/// (the paper: 1), or `width_factor` times the distance to the nearest other center; then
 /// ridge least squares and gradient refinement (`learning_rate`, `max_epochs`,
 /// `target_error`: the paper's 0.3, 300, 0.01). `kmeans_iterations` and `max_epochs` are
 /// at most 1 000 000. Runs without the GIL; Ctrl-C (on the main thread) stops it between
 /// iterations with `KeyboardInterrupt`. Huge or tiny targets are scaled internally; data
 /// so large that the network would overflow raises `ValueError` naming `X` or `tau`.
 #[pyfunction]
-#[pyo3(signature = (X, tau, *, neurons=25, dtype="float64".to_string(), centres="random".to_string(), seed=0, centre_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-6, learning_rate=0.3, max_epochs=300, target_error=0.01), text_signature = "(X, tau, *, neurons=25, dtype='float64', centres='random', seed=0, centre_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-06, learning_rate=0.3, max_epochs=300, target_error=0.01)")]
+#[pyo3(signature = (X, tau, *, neurons=25, dtype="float64".to_string(), centers="random".to_string(), seed=0, center_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-6, learning_rate=0.3, max_epochs=300, target_error=0.01), text_signature = "(X, tau, *, neurons=25, dtype='float64', centers='random', seed=0, center_range=1.0, kmeans_iterations=10, width=1.0, width_factor=None, input_scale=None, ridge=1e-06, learning_rate=0.3, max_epochs=300, target_error=0.01)")]
 #[allow(non_snake_case)]
 pub(crate) fn fit(
     py: Python<'_>,
@@ -91,9 +91,9 @@ pub(crate) fn fit(
     tau: &Bound<'_, PyAny>,
     #[pyo3(from_py_with = crate::convert::arg::neurons)] neurons: usize,
     #[pyo3(from_py_with = crate::convert::arg::dtype)] dtype: String,
-    #[pyo3(from_py_with = crate::convert::arg::centres)] centres: String,
+    #[pyo3(from_py_with = crate::convert::arg::centers)] centers: String,
     #[pyo3(from_py_with = crate::convert::arg::seed)] seed: u64,
-    #[pyo3(from_py_with = crate::convert::arg::centre_range)] centre_range: f64,
+    #[pyo3(from_py_with = crate::convert::arg::center_range)] center_range: f64,
     #[pyo3(from_py_with = crate::convert::arg::kmeans_iterations)] kmeans_iterations: usize,
     #[pyo3(from_py_with = crate::convert::arg::width)] width: f64,
     #[pyo3(from_py_with = crate::convert::arg::width_factor)] width_factor: Option<f64>,
@@ -138,17 +138,17 @@ pub(crate) fn fit(
         Some(o) => finite_array(o, "input_scale", &[INPUTS])?,
         None => vec![1.0; INPUTS],
     };
-    let centres = match &*centres {
-        "random" => CentreInit::Random { seed, range: centre_range },
-        "kmeans" => CentreInit::KMeansPlusPlus { seed, iterations: kmeans_iterations },
-        other => return Err(value_error("centres", format!("{other:?}: use \"random\" or \"kmeans\""))),
+    let centers = match &*centers {
+        "random" => CenterInit::Random { seed, range: center_range },
+        "kmeans" => CenterInit::KMeansPlusPlus { seed, iterations: kmeans_iterations },
+        other => return Err(value_error("centers", format!("{other:?}: use \"random\" or \"kmeans\""))),
     };
     let widths = match width_factor {
-        Some(factor) => WidthInit::NearestCentre { factor },
+        Some(factor) => WidthInit::NearestCenter { factor },
         None => WidthInit::Fixed(width),
     };
     let opts = FitOptions {
-        centres,
+        centers,
         widths,
         input_scale: SVector::from_column_slice(&scale),
         ridge,
@@ -180,7 +180,7 @@ pub(crate) fn fit(
         None => return Err(value_error("neurons", choices())),
         Some(Err(omr_core::fit::FitError::BadOption { field })) => {
             let arg = match field {
-                "centres" => "centre_range",
+                "centers" => "center_range",
                 "widths" => {
                     if width_factor.is_some() {
                         "width_factor"
@@ -193,7 +193,7 @@ pub(crate) fn fit(
             let accepted = match arg {
                 "ridge" | "width_factor" => "must be finite and > 0",
                 "width" => "must be finite and > 0, with 1 / (2 width^2) finite and > 0 (about 5e-155 to 9e153)",
-                "centre_range" | "learning_rate" | "target_error" => "must be finite and >= 0",
+                "center_range" | "learning_rate" | "target_error" => "must be finite and >= 0",
                 "input_scale" => "every entry must be finite and >= 0",
                 _ => "out of range",
             };
@@ -201,7 +201,7 @@ pub(crate) fn fit(
                 "ridge" => format!(", got {ridge}"),
                 "width_factor" => format!(", got {}", width_factor.unwrap_or(f64::NAN)),
                 "width" => format!(", got {width}"),
-                "centre_range" => format!(", got {centre_range}"),
+                "center_range" => format!(", got {center_range}"),
                 "learning_rate" => format!(", got {learning_rate}"),
                 "target_error" => format!(", got {target_error}"),
                 _ => String::new(),

@@ -94,7 +94,7 @@ fn write_config(b: &mut Vec<u8>, c: &Config<f64>) {
     }
     c.input_scale.iter().for_each(|&x| put(b, x));
     put(b, c.width);
-    put(b, c.centre_range);
+    put(b, c.center_range);
     b.extend_from_slice(&c.seed.to_le_bytes());
     put(b, c.dt_max);
     b.push(matches!(c.dt_policy, DtPolicy::Refuse) as u8);
@@ -170,7 +170,7 @@ fn read_config(r: &mut Reader<'_>) -> Result<Config<f64>, BlobError> {
         *x = r.f64()?;
     }
     let width = r.f64()?;
-    let centre_range = r.f64()?;
+    let center_range = r.f64()?;
     let seed = r.u64()?;
     let dt_max = r.f64()?;
     let dt_policy = if r.flag()? { DtPolicy::Refuse } else { DtPolicy::Clamp };
@@ -204,7 +204,7 @@ fn read_config(r: &mut Reader<'_>) -> Result<Config<f64>, BlobError> {
         w_max,
         input_scale,
         width,
-        centre_range,
+        center_range,
         seed,
         dt_max,
         dt_policy,

@@ -11,7 +11,7 @@ def rot(phi):
 
 
 class NumpyLaw:
-    """One controller's state (centres C (K, 12), widths (K,), weights W (K, 3)) and the
+    """One controller's state (centers C (K, 12), widths (K,), weights W (K, 3)) and the
     13 steps of control-law.md."""
 
     def __init__(self, centers, widths, weights, *, kd, lam, gamma, zeta, eps_n, d_b,

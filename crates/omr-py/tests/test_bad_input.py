@@ -285,7 +285,7 @@ def test_simulate_refuses_a_controller_in_use_and_keeps_it():
     (dict(X=np.full((10, 12), math.nan), tau=np.zeros((10, 3))), "X"),
     (dict(X=np.zeros((10, 12)), tau=np.zeros((9, 3))), "tau"),
     (dict(X=np.zeros((10, 12)), tau=np.zeros((10, 3)), neurons=7), "neurons"),
-    (dict(X=np.zeros((10, 12)), tau=np.zeros((10, 3)), centres="grid"), "centres"),
+    (dict(X=np.zeros((10, 12)), tau=np.zeros((10, 3)), centers="grid"), "centers"),
     (dict(X=np.zeros((10, 12)), tau=np.zeros((10, 3)), ridge=-1.0), "ridge"),
 ])
 def test_fit_refuses(kwargs, name):

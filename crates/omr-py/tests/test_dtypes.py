@@ -101,7 +101,7 @@ REAL_ENTRIES = [
               "min_width", "max_width")
 ] + [
     (f"fit {a}", a, (lambda a: lambda b: omr.fit(X, TAU, max_epochs=1, **{a: b}))(a))
-    for a in ("centre_range", "width", "width_factor", "ridge", "learning_rate", "target_error")
+    for a in ("center_range", "width", "width_factor", "ridge", "learning_rate", "target_error")
 ]
 
 INT_ENTRIES = [

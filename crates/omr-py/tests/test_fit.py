@@ -26,8 +26,8 @@ def normalized_error(net, X, tau):
     return np.mean(np.sum(((phi @ net.weights - tau) / scale) ** 2, axis=1)) / 3
 
 
-@pytest.mark.parametrize("kw", [dict(), dict(centres="kmeans", width=0.8, neurons=50),
-                                dict(width_factor=2.0, centres="kmeans"), dict(dtype="float32")])
+@pytest.mark.parametrize("kw", [dict(), dict(centers="kmeans", width=0.8, neurons=50),
+                                dict(width_factor=2.0, centers="kmeans"), dict(dtype="float32")])
 def test_reported_errors_are_the_networks(kw):
     X, tau = samples(300, 1)
     net = omr.fit(X, tau, max_epochs=15, **kw)

@@ -47,7 +47,7 @@ def interrupted_after(delay, work):
 def test_a_huge_kmeans_count_is_refused_up_front():
     for arg in ("kmeans_iterations", "max_epochs"):
         with pytest.raises(ValueError, match=f"^{arg}: .*1000000"):
-            omr.fit(X, TAU, centres="kmeans", **{arg: 10**12})
+            omr.fit(X, TAU, centers="kmeans", **{arg: 10**12})
 
 
 @pytest.mark.skipif(not hasattr(omr._omr, "_bench_step"),
@@ -67,7 +67,7 @@ def test_the_benchmark_helpers_refuse_a_huge_count_naming_it():
 
 
 def test_ctrl_c_stops_a_long_kmeans_fit():
-    took = interrupted_after(0.3, lambda: omr.fit(X, TAU, neurons=100, centres="kmeans",
+    took = interrupted_after(0.3, lambda: omr.fit(X, TAU, neurons=100, centers="kmeans",
                                                   kmeans_iterations=1_000_000))
     assert took < 1.0, took
 

@@ -105,9 +105,9 @@ def test_wrong_types_name_the_argument(fn, arg):
     (dict(width_factor=0.0), "width_factor", "> 0"),
     (dict(learning_rate=-0.3), "learning_rate", ">= 0"),
     (dict(target_error=math.nan), "target_error", ">= 0"),
-    (dict(centre_range=-1.0), "centre_range", ">= 0"),
+    (dict(center_range=-1.0), "center_range", ">= 0"),
     (dict(input_scale=-np.ones(12)), "input_scale", ">= 0"),
-    (dict(kmeans_iterations=10**7, centres="kmeans"), "kmeans_iterations", "1000000"),
+    (dict(kmeans_iterations=10**7, centers="kmeans"), "kmeans_iterations", "1000000"),
 ])
 def test_fit_refusals_say_what_is_accepted(kwargs, arg, accepted):
     X = np.random.default_rng(1).uniform(-1, 1, (20, 12))
@@ -137,16 +137,16 @@ def test_fit_never_returns_a_non_finite_network():
         assert np.all(np.isfinite(net.weights))
 
 
-def test_fit_inputs_that_would_overflow_the_centres_name_x():
+def test_fit_inputs_that_would_overflow_the_centers_name_x():
     """k-means sums of inputs near the float range overflow: refused naming `X` (and never
-    a network with non-finite centres); random centres do not sum the inputs, so the same
+    a network with non-finite centers); random centers do not sum the inputs, so the same
     data fits to a finite network."""
     rng = np.random.default_rng(3)
     X = np.where(rng.uniform(-1, 1, (50, 12)) > 0, 1.7e308, -1.7e308)
     tau = np.ones((50, 3))
-    msg = refusal(ValueError, lambda: omr.fit(X, tau, centres="kmeans", max_epochs=2))
+    msg = refusal(ValueError, lambda: omr.fit(X, tau, centers="kmeans", max_epochs=2))
     assert msg.startswith("X: ") and "scale the data down" in msg, msg
-    net = omr.fit(X, tau, centres="random", max_epochs=2)
+    net = omr.fit(X, tau, centers="random", max_epochs=2)
     for a in (net.centers, net.widths, net.weights):
         assert np.all(np.isfinite(a))
 

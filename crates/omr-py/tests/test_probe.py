@@ -122,7 +122,7 @@ def entries():
     # An X with another row count than tau is refused naming tau ("has 20 rows but X has 25").
     out.append(("fit(X)", ("X", "tau"), lambda b, _: omr.fit(b, TAU, max_epochs=1), None))
     out.append(("fit(tau)", "tau", lambda b, _: omr.fit(X, b, max_epochs=1), None))
-    for kw in ("neurons", "dtype", "centres", "seed", "centre_range", "kmeans_iterations", "width", "width_factor",
+    for kw in ("neurons", "dtype", "centers", "seed", "center_range", "kmeans_iterations", "width", "width_factor",
                "input_scale", "ridge", "learning_rate", "max_epochs", "target_error"):
         out.append((f"fit({kw})", kw, (lambda kw: lambda b, _: omr.fit(X, TAU, **{"max_epochs": 1, kw: b}))(kw), None))
     for kw in ("name", "mass", "inertia", "footprint", "wheels", "wheel", "motor", "ground", "payload"):

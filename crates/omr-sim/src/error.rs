@@ -65,8 +65,43 @@ pub enum SimError {
     },
     /// [`crate::Plant::from_snapshot`] refused the bytes (not a snapshot of this version,
     /// truncated, or inconsistent).
-    #[error("plant snapshot refused: {0}")]
-    Snapshot(String),
+    #[error("plant snapshot refused: {reason}")]
+    Snapshot {
+        /// What is wrong with the bytes.
+        reason: String,
+        /// The decoder's own error, when the bytes did not decode.
+        #[source]
+        source: Option<DecodeError>,
+    },
+}
+
+/// The CBOR decoder's error under a refused snapshot ([`SimError::Snapshot`]), shared so
+/// that [`SimError`] stays `Clone`; two are equal when they say the same.
+#[derive(Clone, Debug)]
+pub struct DecodeError(std::sync::Arc<ciborium::de::Error<std::io::Error>>);
+
+impl DecodeError {
+    pub(crate) fn new(e: ciborium::de::Error<std::io::Error>) -> Self {
+        Self(std::sync::Arc::new(e))
+    }
+}
+
+impl core::fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for DecodeError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&*self.0)
+    }
+}
+
+impl PartialEq for DecodeError {
+    fn eq(&self, other: &Self) -> bool {
+        self.to_string() == other.to_string()
+    }
 }
 
 impl SimError {

@@ -22,7 +22,7 @@ pub mod wheel_model;
 
 pub use controllers::{BuildError, CONTROLLERS, Command, Controller, Terms};
 pub use disturbance::{Action, Disturbance, DisturbanceKind, Envelope, Event, Frame, WheelFault};
-pub use error::SimError;
+pub use error::{DecodeError, SimError};
 pub use logging::{LogOptions, McapLogger, run_scenario};
 pub use model::RigidModel;
 pub use plant::{

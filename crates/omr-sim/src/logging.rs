@@ -287,7 +287,7 @@ struct Encoder {
 impl Encoder {
     /// The error with its causes (mcap's I/O error says only "I/O error from writing"; the
     /// cause says which).
-    fn err(&self, e: impl std::error::Error) -> RunError {
+    fn err(&self, e: impl std::error::Error + Send + Sync + 'static) -> RunError {
         let mut reason = e.to_string();
         let mut cause = e.source();
         while let Some(c) = cause {
@@ -295,7 +295,7 @@ impl Encoder {
             reason.push_str(&c.to_string());
             cause = c.source();
         }
-        RunError::output(&self.path, reason)
+        RunError::Output { path: self.path.clone(), reason, source: Some(Box::new(e)) }
     }
 
     /// Writes the batch's records and empties it.
@@ -377,7 +377,7 @@ impl Encoder {
         res.map_err(|e| self.err(e))?;
         let path = core::mem::take(&mut self.path);
         let mut inner = self.writer.into_inner();
-        inner.flush().map_err(|e| RunError::output(&path, e))
+        inner.flush().map_err(|e| RunError::io(&path, e))
     }
 }
 
@@ -428,17 +428,17 @@ impl McapLogger {
             // Chunks are closed by the flushes (at least every simulated second).
             .chunk_size(None)
             .create(out)
-            .map_err(|e| RunError::output(&path, e))?;
+            .map_err(|e| RunError::io(&path, e))?;
         let mut schema_ids = BTreeMap::new();
         for (name, data) in SCHEMAS {
-            let id = writer.add_schema(name, "jsonschema", data).map_err(|e| RunError::output(&path, e))?;
+            let id = writer.add_schema(name, "jsonschema", data).map_err(|e| RunError::io(&path, e))?;
             schema_ids.insert(name, id);
         }
         let mut channels = [0; 10];
         let no_meta = BTreeMap::new();
         for (slot, (topic, schema)) in TOPICS.iter().enumerate() {
             let id = writer.add_channel(schema_ids[schema], topic, "json", &no_meta);
-            channels[slot] = id.map_err(|e| RunError::output(&path, e))?;
+            channels[slot] = id.map_err(|e| RunError::io(&path, e))?;
         }
         let encoder = Box::new(Encoder {
             path: path.clone(),
@@ -908,7 +908,7 @@ fn fault_name(f: WheelFault) -> &'static str {
     }
 }
 
-/// Wheel centres and rolling-plane headings in the chassis frame (the conventions of
+/// Wheel centers and rolling-plane headings in the chassis frame (the conventions of
 /// [`WheelGeometry`]: mecanum front-left, front-right, rear-left, rear-right, rolling along
 /// x; omni wheels rolling tangentially).
 fn wheel_poses(robot: &Robot) -> Vec<(f64, f64, f64)> {

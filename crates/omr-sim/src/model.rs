@@ -2,7 +2,7 @@
 //! oracle (`ct`) cancels, what the offline fit of the RBF prior (NN-A) learns from, and
 //! where the theorem-1 bound takes `D_qmin` from.
 //!
-//! Body frame, generalized velocity `v = [vx, vy, omega]` of the chassis origin (the centre
+//! Body frame, generalized velocity `v = [vx, vy, omega]` of the chassis origin (the center
 //! of the wheel layout):
 //!
 //! `tau = M dv + C(v) v + F(v)`
@@ -13,7 +13,7 @@
 //!   must also spin wheel `i` up, `J dw_i = t_i - r f_i` with `r w_i = b_i . v`.
 //! - `C(v) = m omega [[0, -1, -c_x], [1, 0, -c_y], [c_x, c_y, 0]]`: skew-symmetric (so
 //!   `x^T C x = 0`), and `C(v) v` is the exact centripetal and Coriolis wrench of a rigid
-//!   body whose centre of mass sits at `c` (for `c = 0`: `[-m omega vy, m omega vx, 0]`).
+//!   body whose center of mass sits at `c` (for `c = 0`: `[-m omega vy, m omega vx, 0]`).
 //! - `F(v) = D v + F_c(v)`: the wheel-ground losses of the plant in closed form, summed over
 //!   the wheels. `D = sum_i (c_v b_i b_i^T + c_roll g_i g_i^T)` is the viscous part (rolling
 //!   loss along the drive vector `b_i`, roller friction across it, `g_i` the unit vector
@@ -37,7 +37,7 @@ pub struct RigidModel {
     pub mass_matrix: Matrix3<f64>,
     /// Total mass moving with the chassis, kg.
     pub mass: f64,
-    /// Centre of mass in the chassis frame, m.
+    /// Center of mass in the chassis frame, m.
     pub com: [f64; 2],
     /// The viscous part `D` of the losses, body frame.
     pub viscous: Matrix3<f64>,
@@ -62,7 +62,7 @@ impl RigidModel {
             iz += p.inertia + p.mass * (p.offset[0] * p.offset[0] + p.offset[1] * p.offset[1]);
             m = mt;
         }
-        // About the chassis origin, with the centre of mass at `com`.
+        // About the chassis origin, with the center of mass at `com`.
         let mut mm = Matrix3::new(m, 0.0, -m * com[1], 0.0, m, m * com[0], -m * com[1], m * com[0], iz);
         let mut d = Matrix3::zeros();
         let mut b = [Vector3::zeros(); MAX_WHEELS];

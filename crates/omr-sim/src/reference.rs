@@ -76,7 +76,7 @@ pub enum Reference {
         radius: f64,
         /// Time for one lap, s.
         period: f64,
-        /// Centre, m. Default the origin.
+        /// Center, m. Default the origin.
         #[serde(default)]
         center: [f64; 2],
         /// Heading mode. Default fixed.

@@ -23,7 +23,7 @@ pub struct Robot {
     pub name: String,
     /// Chassis mass (everything that moves rigidly with the chassis, the wheels included), kg.
     pub mass: f64,
-    /// Chassis yaw inertia about its centre (the origin of the wheel layout), kg m^2.
+    /// Chassis yaw inertia about its center (the origin of the wheel layout), kg m^2.
     pub inertia: f64,
     /// Half length and half width of the chassis footprint (its collider against walls), m.
     pub footprint: [f64; 2],
@@ -47,9 +47,9 @@ pub enum WheelGeometry {
     /// Four mecanum wheels (rollers at 45 degrees, "X" seen from above) at `(±lx, ±ly)`,
     /// in the order front-left, front-right, rear-left, rear-right.
     Mecanum {
-        /// Half the wheelbase (centre to axle, along x), m.
+        /// Half the wheelbase (center to axle, along x), m.
         lx: f64,
-        /// Half the track (centre to wheel, along y), m.
+        /// Half the track (center to wheel, along y), m.
         ly: f64,
     },
     /// Omni wheels on a circle, driving tangentially.
@@ -110,9 +110,9 @@ pub struct Ground {
 pub struct Payload {
     /// Mass, kg.
     pub mass: f64,
-    /// Yaw inertia about its own centre of mass, kg m^2.
+    /// Yaw inertia about its own center of mass, kg m^2.
     pub inertia: f64,
-    /// Position of its centre of mass in the chassis frame, m.
+    /// Position of its center of mass in the chassis frame, m.
     pub offset: [f64; 2],
     /// How it is held.
     #[serde(default)]

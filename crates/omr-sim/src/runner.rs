@@ -9,7 +9,7 @@
 //! the controller is always handed the time since its previous step.
 //!
 //! Determinism: everything random is seeded (disturbances and sensor noise from the run's
-//! seed, the networks' centres from their config seed), nothing depends on wall time or
+//! seed, the networks' centers from their config seed), nothing depends on wall time or
 //! thread scheduling, so a rerun with the same seed is bit-identical.
 //!
 //! Metrics ([`Metrics`]) are taken every physics step from the plant's *true* state
@@ -188,28 +188,37 @@ pub enum RunError {
         path: PathBuf,
         /// What went wrong.
         reason: String,
+        /// The underlying error (the file system's, the MCAP writer's), when there is one.
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync + 'static>>,
     },
 }
 
 impl From<crate::output::OutputError> for RunError {
     fn from(e: crate::output::OutputError) -> Self {
         use crate::output::OutputError as E;
-        let reason = match &e {
-            E::Io { source, .. } => source.to_string(),
-            _ => {
+        let path = e.path().to_path_buf();
+        match e {
+            E::Io { source, .. } => Self::Output { path, reason: source.to_string(), source: Some(Box::new(source)) },
+            e => {
                 let text = e.to_string();
-                let cut = format!("cannot write `{}`: ", e.path().display());
-                text.split_once(&cut).map_or(text.clone(), |(_, r)| r.to_string())
+                let cut = format!("cannot write `{}`: ", path.display());
+                let reason = text.split_once(&cut).map_or(text.clone(), |(_, r)| r.to_string());
+                Self::Output { path, reason, source: Some(Box::new(e)) }
             }
-        };
-        Self::Output { path: e.path().to_path_buf(), reason }
+        }
     }
 }
 
 impl RunError {
-    /// An [`RunError::Output`] error for `path`.
+    /// An [`RunError::Output`] error for `path`, with no underlying error.
     pub fn output(path: impl Into<PathBuf>, reason: impl core::fmt::Display) -> Self {
-        Self::Output { path: path.into(), reason: reason.to_string() }
+        Self::Output { path: path.into(), reason: reason.to_string(), source: None }
+    }
+
+    /// An [`RunError::Output`] error for `path` caused by `source` (its message is the reason).
+    pub fn io(path: impl Into<PathBuf>, source: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self::Output { path: path.into(), reason: source.to_string(), source: Some(Box::new(source)) }
     }
 }
 

@@ -10,7 +10,7 @@ use crate::error::{SimError, finite, positive};
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Wall {
-    /// Centre, m.
+    /// Center, m.
     pub center: [f64; 2],
     /// Half length and half width, m.
     pub half_extents: [f64; 2],

@@ -5,14 +5,14 @@ use omr_core::nalgebra::Vector3;
 
 use crate::robot::MAX_WHEELS;
 
-/// Normal loads of `n` wheels at `pos` carrying the weight `weight` (N) whose centre of
+/// Normal loads of `n` wheels at `pos` carrying the weight `weight` (N) whose center of
 /// mass is at `com` (chassis frame), from the planar rigid-plate solution.
 ///
 /// A rigid plate on `n` equally stiff supports deflects as a plane, `N_i = a + b x_i + c y_i`;
 /// the three equilibrium equations `sum N_i = W`, `sum N_i x_i = W com_x`,
 /// `sum N_i y_i = W com_y` then fix `a, b, c`. For three wheels this is the exact
 /// (determinate) statics; for four or more it is the standard resolution of the
-/// indeterminacy (equal suspension stiffness). A negative load means the centre of mass
+/// indeterminacy (equal suspension stiffness). A negative load means the center of mass
 /// lies outside what the wheels can carry (the robot would tip): it is clamped to zero and
 /// the return value is `true`.
 pub fn normal_loads(pos: &[[f64; 2]], weight: f64, com: [f64; 2], out: &mut [f64]) -> bool {
@@ -336,7 +336,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn centred_load_is_shared_equally_and_offsets_shift_it() {
+    fn centered_load_is_shared_equally_and_offsets_shift_it() {
         let p = [[0.2, 0.1], [0.2, -0.1], [-0.2, 0.1], [-0.2, -0.1]];
         let mut n = [0.0; 4];
         assert!(!normal_loads(&p, 400.0, [0.0, 0.0], &mut n));

@@ -21,7 +21,9 @@ fn no_single_byte_corruption_panics_on_load_or_step() {
             v[i] = v[i].wrapping_add(delta);
             match catch_unwind(AssertUnwindSafe(|| Plant::from_snapshot(&v))) {
                 Err(_) => panics += 1,
-                Ok(Err(SimError::Snapshot(m))) => trial_refusals += usize::from(m.contains("trial step")),
+                Ok(Err(SimError::Snapshot { reason: m, .. })) => {
+                    trial_refusals += usize::from(m.contains("trial step"))
+                }
                 // The robot or options validated again and refused: a clean error too.
                 Ok(Err(_)) => {}
                 Ok(Ok(mut q)) => {

@@ -7,7 +7,7 @@ use omr_core::nalgebra::{SMatrix, Vector3};
 use omr_core::{Config, Controller, Input, Output, Real};
 
 /// SplitMix64 (Steele, Lea, Flood 2014): tiny, seeded, and unrelated to the xoshiro
-/// generator the crate uses for its own centres.
+/// generator the crate uses for its own centers.
 #[derive(Clone, Debug)]
 pub struct Rng(u64);
 

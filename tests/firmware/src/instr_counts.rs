@@ -26,11 +26,11 @@
 //! - `dt-clamped`: the ring with `dt = 10 dt_max`: run with `dt_max`;
 //! - `projection`: `w_max` at half the warmed-up norm, the large errors all of one sign
 //!   (after 1000 steps of them): every step scales the weights back to `w_max`;
-//! - `dormancy-asleep`: a reference far from every centre followed exactly for 0.6 s, so
+//! - `dormancy-asleep`: a reference far from every center followed exactly for 0.6 s, so
 //!   every neuron sleeps; then 64 more such steps (4 wake tests each, none wakes);
 //! - `dormancy-awake`: dormancy on, 400 steps of the ring (before anything may sleep),
 //!   then 64 more: every neuron awake;
-//! - `wake-burst`: from the all-asleep state, one step back in the middle of the centres
+//! - `wake-burst`: from the all-asleep state, one step back in the middle of the centers
 //!   with a large error (wake tests, novelty's nearest-sleeper search over all `K`, a
 //!   wake-up or a placement), 8 times from different inputs;
 //! - `sleep-burst`: every neuron awake and far, then the 24 steps around `sleep_after`:
@@ -217,7 +217,7 @@ fn instantiation<T: Real, const K: usize>(inst: &str, out: &mut Out) -> i32 {
         Err(_) => code |= MISLABELLED,
     }
 
-    // Dormancy. Far from every centre (the centres lie in [-1, 1]^12, the pose 10 m away)
+    // Dormancy. Far from every center (the centers lie in [-1, 1]^12, the pose 10 m away)
     // with the reference followed exactly: nothing near, `||s|| = 0` below `s_floor`, so
     // no placement either.
     let far = ring::<T>(0.0, false, 10.0);
@@ -233,7 +233,7 @@ fn instantiation<T: Real, const K: usize>(inst: &str, out: &mut Out) -> i32 {
     let all = |_: &Controller<T, K>, o: &Output<T>| o.faults.is_empty() && o.awake == K;
     code |= steps(&mut c, &nominal, dt, (inst, "dormancy-awake"), out, &all);
 
-    // Wake-up bursts: from all asleep, back near the centres with a large error.
+    // Wake-up bursts: from all asleep, back near the centers with a large error.
     let burst = ring::<T>(1.0, true, 0.0);
     let mut woke = true;
     for input in burst.iter().step_by(RING / 8) {

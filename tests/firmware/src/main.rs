@@ -13,11 +13,11 @@
 //!   step (refused, weights bit-identical), a `dt` above `dt_max` (clamped);
 //! - `save` into a `static` buffer and `load` into a fresh controller (stepping
 //!   identically after), a corrupt copy refused with the state kept;
-//! - the setters (`set_centres`, `set_widths`, `set_weights`, each once accepted and once
+//! - the setters (`set_centers`, `set_widths`, `set_weights`, each once accepted and once
 //!   refused), `reset` (stepping bit-identically to a fresh controller after) and
 //!   `reset_to_prior`;
-//! - [`omr_core::fit`] with random centres and fixed widths, and with k-means++ and
-//!   nearest-centre widths, on a `static` scratch buffer;
+//! - [`omr_core::fit`] with random centers and fixed widths, and with k-means++ and
+//!   nearest-center widths, on a `static` scratch buffer;
 //! - per scalar type, the wheel layouts (`mecanum`, `omni`, `new`, `with_available`) and
 //!   their maps (`allocate`, `wrench`, `wheel_speeds`, `body_velocity`), and
 //!   [`integrate_pose`].
@@ -47,7 +47,7 @@ mod rt;
 
 use core::hint::black_box;
 
-use omr_core::fit::{CentreInit, FitOptions, WidthInit, fit, scratch_len};
+use omr_core::fit::{CenterInit, FitOptions, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::{
     Config, Controller, Dormancy, Faults, INPUTS, Input, PdAssist, PersistError, Real, WheelLayout, integrate_pose,
@@ -335,11 +335,11 @@ fn setters_and_reset<T: Real, const K: usize>(c: &mut Controller<T, K>) -> i32 {
     let nan = T::of(f64::NAN);
     let before = *c.weights();
 
-    let mut centres: SMatrix<T, K, INPUTS> = *c.centres();
-    centres[(K / 2, 7)] = nan;
-    let refused = c.set_centres(&black_box(centres)).is_err();
-    let kept = c.centres().iter().all(|x| x.is_finite());
-    let accepted = c.set_centres(&black_box(*c.centres())).is_ok();
+    let mut centers: SMatrix<T, K, INPUTS> = *c.centers();
+    centers[(K / 2, 7)] = nan;
+    let refused = c.set_centers(&black_box(centers)).is_err();
+    let kept = c.centers().iter().all(|x| x.is_finite());
+    let accepted = c.set_centers(&black_box(*c.centers())).is_ok();
     code |= if refused && kept && accepted { 0 } else { fail::STATE_CHANGED };
 
     let mut widths: SVector<T, K> = *c.widths();
@@ -371,7 +371,7 @@ fn setters_and_reset<T: Real, const K: usize>(c: &mut Controller<T, K>) -> i32 {
 }
 
 /// Fits a `K`-neuron network offline to a linear inverse-dynamics model on 64 samples,
-/// twice: random centres with fixed widths, then k-means++ with nearest-centre widths.
+/// twice: random centers with fixed widths, then k-means++ with nearest-center widths.
 fn offline_fit<T: Real, const K: usize>(scratch: &mut [T], out: &mut Stdout) -> i32 {
     const N: usize = 64;
     let t = T::of;
@@ -389,8 +389,8 @@ fn offline_fit<T: Real, const K: usize>(scratch: &mut [T], out: &mut Stdout) -> 
     }
     let plain = FitOptions { max_epochs: 5, ..FitOptions::default() };
     let kmeans = FitOptions {
-        centres: CentreInit::KMeansPlusPlus { seed: 7, iterations: 3 },
-        widths: WidthInit::NearestCentre { factor: t(2.0) },
+        centers: CenterInit::KMeansPlusPlus { seed: 7, iterations: 3 },
+        widths: WidthInit::NearestCenter { factor: t(2.0) },
         ..plain
     };
     let mut code = 0;

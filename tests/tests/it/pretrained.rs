@@ -10,8 +10,8 @@
 //! regime of eq. 35: a time `t` uniform over the 100 s period, `q` within 0.15 m / 0.06 rad
 //! of `q_d(t)`, `v` within (0.1, 0.1, 0.05) of the reference velocity in the body frame,
 //! `dv` within (0.08, 0.08, 0.05) of the reference acceleration (margins that cover the
-//! start-up transient). 25 neurons, k-means++ centres (10 Lloyd steps), widths 3x the
-//! nearest-centre distance, the q inputs dropped (`input_scale` 0 on them, 1 elsewhere:
+//! start-up transient). 25 neurons, k-means++ centers (10 Lloyd steps), widths 3x the
+//! nearest-center distance, the q inputs dropped (`input_scale` 0 on them, 1 elsewhere:
 //! the dynamics do not depend on the pose), the paper's refinement (rate 0.3, 300 epochs,
 //! target 0.01). The controllers use the same `input_scale`.
 //!
@@ -80,7 +80,7 @@ fn run(mut c: Controller<f64, K>, sc: &Scenario, name: &str) -> Run {
 
 /// The fit reproduces the plant's inverse dynamics on held-out samples, and a controller
 /// started from it tracks better in the first 5 s than one started from zero weights, with
-/// the same config (paper gains, the fit's input_scale) and centre seed, on four
+/// the same config (paper gains, the fit's input_scale) and center seed, on four
 /// disturbance seeds.
 #[test]
 fn pretrained_prior_beats_zero_weights_in_the_first_5_seconds() {

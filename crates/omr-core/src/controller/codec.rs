@@ -87,7 +87,7 @@ pub enum PersistError {
     },
     /// A stored value is NaN or infinite.
     NotFinite {
-        /// `"net.centres"`, `"net.widths"`, `"net.weights"`, the same with `"prior."`,
+        /// `"net.centers"`, `"net.widths"`, `"net.weights"`, the same with `"prior."`,
         /// `"elapsed"`, `"elapsed_c"` or `"diverging"`.
         what: &'static str,
     },
@@ -205,13 +205,13 @@ impl core::error::Error for PersistError {}
 
 /// Field names of one network's sections, for errors.
 pub(crate) struct Names {
-    centres: &'static str,
+    centers: &'static str,
     widths: &'static str,
     weights: &'static str,
 }
 
-pub(crate) const NET: Names = Names { centres: "net.centres", widths: "net.widths", weights: "net.weights" };
-pub(crate) const PRIOR: Names = Names { centres: "prior.centres", widths: "prior.widths", weights: "prior.weights" };
+pub(crate) const NET: Names = Names { centers: "net.centers", widths: "net.widths", weights: "net.weights" };
+pub(crate) const PRIOR: Names = Names { centers: "prior.centers", widths: "prior.widths", weights: "prior.weights" };
 
 /// Appends to a buffer already known to hold the whole state (bounds-checked anyway, so
 /// that nothing can panic: a write past the end is dropped).
@@ -252,7 +252,7 @@ impl<'a> Writer<'a> {
     }
 
     pub(crate) fn network<T: Real, const K: usize>(&mut self, net: &Network<T, K>) {
-        self.scalars(net.centres.as_slice());
+        self.scalars(net.centers.as_slice());
         self.scalars(net.widths.as_slice());
         self.scalars(net.weights.as_slice());
     }
@@ -290,7 +290,7 @@ impl<'a, T: Real> Scalars<'a, T> {
 
 /// One network's sections, validated, still as bytes.
 pub(crate) struct NetworkBytes<'a, T> {
-    pub(crate) centres: Scalars<'a, T>,
+    pub(crate) centers: Scalars<'a, T>,
     pub(crate) widths: Scalars<'a, T>,
     pub(crate) weights: Scalars<'a, T>,
 }
@@ -298,7 +298,7 @@ pub(crate) struct NetworkBytes<'a, T> {
 impl<T: Real> NetworkBytes<'_, T> {
     /// Writes the validated sections into `net`, recomputing `1 / (2 sigma^2)`.
     pub(crate) fn write_to<const K: usize>(self, net: &mut Network<T, K>) {
-        self.centres.write_to(net.centres.as_mut_slice());
+        self.centers.write_to(net.centers.as_mut_slice());
         self.widths.write_to(net.widths.as_mut_slice());
         self.weights.write_to(net.weights.as_mut_slice());
         for (inv, sigma) in net.inv_two_sigma2.iter_mut().zip(net.widths.iter()) {
@@ -344,7 +344,7 @@ impl<'a> Reader<'a> {
         if t < T::zero() { Err(PersistError::Negative { what }) } else { Ok(t) }
     }
 
-    /// One network: finite centres, valid widths, finite weights within `w_max`.
+    /// One network: finite centers, valid widths, finite weights within `w_max`.
     /// `scratch` receives the weights, to compute their norm exactly as the step does.
     pub(crate) fn network<T: Real, const K: usize>(
         &mut self,
@@ -352,13 +352,13 @@ impl<'a> Reader<'a> {
         w_max: T,
         scratch: &mut SMatrix<T, K, 3>,
     ) -> Result<NetworkBytes<'a, T>, PersistError> {
-        let centres = self.scalars::<T>(K * INPUTS).check_finite(names.centres)?;
+        let centers = self.scalars::<T>(K * INPUTS).check_finite(names.centers)?;
         let widths = self.scalars::<T>(K).check_finite(names.widths)?;
         if let Some(index) = widths.iter().position(|s| network::check_width(s).is_err()) {
             return Err(PersistError::BadWidth { what: names.widths, index });
         }
         let weights = self.weights(names.weights, w_max, scratch)?;
-        Ok(NetworkBytes { centres, widths, weights })
+        Ok(NetworkBytes { centers, widths, weights })
     }
 
     /// A `K x 3` weight matrix: finite, `||.||_F` within `w_max`, computed in `scratch`

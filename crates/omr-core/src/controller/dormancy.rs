@@ -41,7 +41,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             return T::of(f64::INFINITY);
         }
         let mut d2 = T::zero();
-        for (col, &xk) in self.net.centres.data.0.iter().zip(x) {
+        for (col, &xk) in self.net.centers.data.0.iter().zip(x) {
             let d = xk - col[i];
             d2 += d * d;
         }
@@ -173,12 +173,12 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let Some(slot) = slot.filter(|&s| s < K) else {
             return false;
         };
-        // Width from the distance to the nearest other centre (scaled input units).
+        // Width from the distance to the nearest other center (scaled input units).
         let mut nearest = T::MAX;
         for i in (0..K).filter(|&i| i != slot) {
             let mut d2 = T::zero();
             for (k, &xk) in x.iter().enumerate() {
-                let dd = xk - self.net.centres[(i, k)];
+                let dd = xk - self.net.centers[(i, k)];
                 d2 += dd * dd;
             }
             nearest = nearest.min(d2);
@@ -187,7 +187,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
         let sigma = sigma.max(d.min_width).min(d.max_width);
         let Ok(inv) = network::check_width(sigma) else { return false };
         for (k, &xk) in x.iter().enumerate() {
-            self.net.centres[(slot, k)] = xk;
+            self.net.centers[(slot, k)] = xk;
         }
         self.net.widths[slot] = sigma;
         self.net.inv_two_sigma2[slot] = inv;

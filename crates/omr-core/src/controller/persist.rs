@@ -12,7 +12,7 @@
 //! bytes again), given the same config and inputs, with or without dormancy, with
 //! [`Controller::step`] or [`Controller::step_with_wheels`]:
 //!
-//! - the online network B and the prior A (centres, widths, weights of each) and the leak
+//! - the online network B and the prior A (centers, widths, weights of each) and the leak
 //!   target of `leak_to_prior` (the prior's weights with the rows that novelty re-placed
 //!   zeroed);
 //! - the operation clock (`elapsed`, the PD fade clock, with the compensation term of its
@@ -43,7 +43,7 @@
 //!
 //! All integers and scalars little-endian. `B` is the scalar size (4 for `f32`, 8 for
 //! `f64`), `K` the neuron count. Matrices are stored column-major (as nalgebra holds
-//! them): the `K` entries of column 0 (input 0 of every centre, or output `Fx` of every
+//! them): the `K` entries of column 0 (input 0 of every center, or output `Fx` of every
 //! weight row), then column 1, and so on. Per-neuron sections are in row order (rows move
 //! when neurons sleep and wake; the ids say which neuron each row holds).
 //!
@@ -56,10 +56,10 @@
 //! | 8 | 4 | neurons | `u32`, `K` |
 //! | 12 | 2 | inputs | `u16`, 12 |
 //! | 14 | 2 | outputs | `u16`, 3 |
-//! | 16 | `12 K B` | B: centres | `K x 12`, column-major |
+//! | 16 | `12 K B` | B: centers | `K x 12`, column-major |
 //! | | `K B` | B: widths | `sigma_i` |
 //! | | `3 K B` | B: weights | `K x 3`, column-major |
-//! | | `12 K B` | A: centres | as above |
+//! | | `12 K B` | A: centers | as above |
 //! | | `K B` | A: widths | |
 //! | | `3 K B` | A: weights | |
 //! | | `B` | elapsed | seconds of operation |
@@ -104,7 +104,7 @@
 //! `&buf[..n]` with the `n` that `save` returned); a CRC mismatch; then the contents,
 //! section by section in the order of the table:
 //!
-//! - a non-finite centre, width or weight, a width whose `1 / (2 sigma^2)` is not a
+//! - a non-finite center, width or weight, a width whose `1 / (2 sigma^2)` is not a
 //!   finite positive number, weights of either network with `||W||_F` above the loading
 //!   controller's `w_max` (the prior is what a reset copies into B, so it must meet the
 //!   bound too);

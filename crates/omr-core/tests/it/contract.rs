@@ -324,7 +324,7 @@ fn run<const K: usize>(sc: &Scenario) -> Worst {
     let mut rng = Rng::new(sc.seed);
     let rc = cfg_of(sc, &mut rng);
     let mut ctrl = Controller::<f64, K>::new(config_of(&rc)).expect("valid config");
-    // Random network in scaled input units: centres where the scaled inputs live, widths
+    // Random network in scaled input units: centers where the scaled inputs live, widths
     // from narrow to wide, initial weights inside w_max.
     let mut net = RawNet::random(&mut rng, K, 1.5, (1.0, 4.0), 1.0);
     let n0 = norm(&net.w.iter().flatten().copied().collect::<Vec<_>>());
@@ -570,7 +570,7 @@ fn f32_free_run_drifts_only_by_round_off() {
 fn the_reference_itself_matches_a_hand_computed_step() {
     // Guard against a reference that agrees with the implementation by sharing a
     // mistake: one step worked by hand. Heading 0 (J = I), v = 0, lam = 0.5, K = 1 with
-    // the centre on the input, so phi = 1; w = [1, 2, 3].
+    // the center on the input, so phi = 1; w = [1, 2, 3].
     // e = [1, 0, 0], de = dq_d = [0, 0.2, 0], s = [0.5, 0.2, 0], ||s|| = sqrt(0.29),
     // dq_r = [0.5, 0.2, 0], ddq_r = [0, 0.1, 0], v_r = dq_r, dv_r = ddq_r (dJ = 0).
     let rc = RefCfg {

@@ -4,7 +4,7 @@
 //! exact), never read back from the controller's bookkeeping.
 //!
 //! - Zero thresholds: `activation_threshold = 0` and `novelty_threshold = 0` give outputs,
-//!   weights, centres, widths and `phi` bit-identical to `Config::paper()` without
+//!   weights, centers, widths and `phi` bit-identical to `Config::paper()` without
 //!   dormancy over thousands of random steps (f32 and f64, K = 25 and 100), whatever the
 //!   other dormancy fields.
 //! - A life cycle: the input sits in a region A, moves to a far region B, and comes back.
@@ -22,7 +22,7 @@
 //!   alone would have changed them; the near ones are updated by the plain law's formula.
 //! - Novelty: a slot is placed at the scaled input exactly (inputs built so that the
 //!   scaled input is exact in binary), with the width `width_factor` times the distance
-//!   to the nearest other centre clamped to `[min_width, max_width]` (computed here, and
+//!   to the nearest other center clamped to `[min_width, max_width]` (computed here, and
 //!   each clamp exercised), zero weights; a never-used slot is always taken before a used
 //!   one, and once every slot is used, the sleeping one idle the longest (our clock); an
 //!   input that comes back to a sleeping neuron wakes it in the same step.
@@ -72,15 +72,15 @@ fn weight_bits<T: Real, const K: usize>(c: &Controller<T, K>, id: usize) -> [u64
 /// `exp(-||x - c||^2 / (2 sigma^2))` of neuron `id`, in f64 with std's `exp`.
 fn activation<T: Real, const K: usize>(c: &Controller<T, K>, id: usize, x: &[f64; INPUTS]) -> f64 {
     let r = row_of(c.neuron_ids(), id);
-    let d2: f64 = (0..INPUTS).map(|k| (x[k] - c.centres()[(r, k)].to_f64()).powi(2)).sum();
+    let d2: f64 = (0..INPUTS).map(|k| (x[k] - c.centers()[(r, k)].to_f64()).powi(2)).sum();
     let s = c.widths()[r].to_f64();
     (-d2 / (2.0 * s * s)).exp()
 }
 
-/// Squared distance from `x` to the centre of neuron `id`.
+/// Squared distance from `x` to the center of neuron `id`.
 fn dist2<T: Real, const K: usize>(c: &Controller<T, K>, id: usize, x: &[f64; INPUTS]) -> f64 {
     let r = row_of(c.neuron_ids(), id);
-    (0..INPUTS).map(|k| (x[k] - c.centres()[(r, k)].to_f64()).powi(2)).sum()
+    (0..INPUTS).map(|k| (x[k] - c.centers()[(r, k)].to_f64()).powi(2)).sum()
 }
 
 /// An input whose scaled network input `X = [dv_r, v_r, v, q]` is exactly `x` (with
@@ -274,7 +274,7 @@ fn life_cycle<T: Real, const K: usize>(seed: u64, wake_checks: usize) {
     let mut c = boxed::<T, K>(cfg);
     let mut m = Model::<T, K>::new(&d);
     let dt = t(DT);
-    // Near the centres' cube (so some neurons respond), with s = v_r - v = (1/4, 0, 0).
+    // Near the centers' cube (so some neurons respond), with s = v_r - v = (1/4, 0, 0).
     let mut x_a = [0.0; INPUTS];
     x_a[3] = 0.25;
     // Far from everything, with s = (1/2, -1/2, 4) so that the leak is at work.
@@ -509,7 +509,7 @@ fn far_mask<T: Real, const K: usize>(seed: u64) {
     c.set_weights(&wm).unwrap();
     let (mut near, mut far) = (0, 0);
     for k in 0..50 {
-        // Each step somewhere else near the cube of centres.
+        // Each step somewhere else near the cube of centers.
         let mut x = [0.0; INPUTS];
         for (i, xi) in x.iter_mut().enumerate() {
             if i != 8 && i != 11 {
@@ -567,8 +567,8 @@ fn far_neurons_output_zero_and_keep_their_weights_even_the_leak() {
 // ---------------------------------------------------------------------------------------
 // Novelty: placement, width, which slot.
 
-/// Point `j` of a grid far from the initial centres (every free coordinate >= 4, the
-/// centres are in [-1, 1]) with grid points at least 6 apart, and `||s|| >= 4`.
+/// Point `j` of a grid far from the initial centers (every free coordinate >= 4, the
+/// centers are in [-1, 1]) with grid points at least 6 apart, and `||s|| >= 4`.
 fn far_point(j: usize) -> [f64; INPUTS] {
     let mut x = [4.0; INPUTS];
     x[8] = 0.0;
@@ -599,17 +599,17 @@ fn novelty<T: Real, const K: usize>(seed: u64, d: Dormancy<T>, phases: usize, cl
         for k in 0..30 {
             let p = activations(&*c, &x);
             let ids_before = *c.neuron_ids();
-            let centres_before = *c.centres();
+            let centers_before = *c.centers();
             let slept = m.far_and_sleep(&p, dt);
             let never: Vec<usize> = (0..K).filter(|&id| !m.used[id]).collect();
             let out = c.step(&inp, dt);
             assert!(out.faults.is_empty());
             let what = format!("phase {phase}, step {k}, K = {K}");
-            // Which neurons changed centre: the placed one, if any.
+            // Which neurons changed center: the placed one, if any.
             let moved: Vec<usize> = (0..K)
                 .filter(|&id| {
                     let (r0, r1) = (row_of(&ids_before, id), row_of(c.neuron_ids(), id));
-                    (0..INPUTS).any(|i| centres_before[(r0, i)] != c.centres()[(r1, i)])
+                    (0..INPUTS).any(|i| centers_before[(r0, i)] != c.centers()[(r1, i)])
                 })
                 .collect();
             if k > 0 {
@@ -634,12 +634,12 @@ fn novelty<T: Real, const K: usize>(seed: u64, d: Dormancy<T>, phases: usize, cl
             assert!(!slept.contains(&id) || !m.awake[id]);
             let r = row_of(c.neuron_ids(), id);
             for i in 0..INPUTS {
-                assert_eq!(c.centres()[(r, i)].to_f64().to_bits(), t(x[i]).to_f64().to_bits(), "{what}: centre");
+                assert_eq!(c.centers()[(r, i)].to_f64().to_bits(), t(x[i]).to_f64().to_bits(), "{what}: center");
             }
             for j in 0..3 {
                 assert_eq!(c.weights()[(r, j)], T::zero(), "{what}: placed weights start at 0");
             }
-            // Width: width_factor times the distance to the nearest other centre, clamped.
+            // Width: width_factor times the distance to the nearest other center, clamped.
             let nearest = (0..K).filter(|&i| i != id).map(|i| dist2(&*c, i, &x)).fold(f64::INFINITY, f64::min);
             let raw = d.width_factor.to_f64() * nearest.sqrt();
             let want = raw.clamp(d.min_width.to_f64(), d.max_width.to_f64());
@@ -717,12 +717,12 @@ fn novelty_width_is_clamped_at_both_ends() {
 fn no_placement_below_the_s_floor() {
     let d = Dormancy { s_floor: 5.0, ..novelty_dormancy::<f64>(0.1, 0.05, 5.0) };
     let mut c = boxed::<f64, 25>(Config { dormancy: Some(d), ..Config::paper() });
-    let centres = *c.centres();
+    let centers = *c.centers();
     for j in 0..5 {
         // ||s|| = ||v_r - v|| is 4 at these points, below the floor.
         c.step(&input_at::<f64>(&far_point(27 * j), 0.5), DT);
     }
-    assert_eq!(c.centres(), &centres);
+    assert_eq!(c.centers(), &centers);
 }
 
 /// `||W||_F <= w_max` counts the sleeping neurons' weights too: train the neurons near A
@@ -743,12 +743,12 @@ fn weight_bound_with_sleepers<T: Real, const K: usize>(seed: u64) {
     let mut x_b = [4.0; INPUTS];
     x_b[8] = 0.0;
     x_b[11] = 0.0;
-    // C: at the centre of a neuron far from A (heading and yaw rate 0), s = (1/2, 0, 0).
+    // C: at the center of a neuron far from A (heading and yaw rate 0), s = (1/2, 0, 0).
     let p_a = activations(&*c, &x_a);
     let j = (0..K).min_by(|&a, &b| p_a[a].total_cmp(&p_a[b])).unwrap();
     assert!(p_a[j] < 0.2);
     let r = row_of(c.neuron_ids(), j);
-    let mut x_c: [f64; INPUTS] = core::array::from_fn(|k| c.centres()[(r, k)].to_f64());
+    let mut x_c: [f64; INPUTS] = core::array::from_fn(|k| c.centers()[(r, k)].to_f64());
     x_c[8] = 0.0;
     x_c[11] = 0.0;
     x_c[6] = x_c[3] - 0.5;
@@ -801,7 +801,7 @@ fn pool_property<T: Real>(cfg: Config<T>, steps: &[([T; 15], T)]) -> Result<(), 
         prop_assert!(c.weights().iter().all(|x| x.is_finite()), "{what}: weights");
         let n = frobenius(c.weights());
         prop_assert!(n <= w_max, "{what}: ||W||_F = {n:e} > w_max = {w_max:e}");
-        prop_assert!(c.centres().iter().all(|x| x.is_finite()) && c.widths().iter().all(|&s| s > T::zero()));
+        prop_assert!(c.centers().iter().all(|x| x.is_finite()) && c.widths().iter().all(|&s| s > T::zero()));
         let ids = c.neuron_ids();
         let mut seen = [false; PK];
         for &id in ids {

@@ -1,7 +1,7 @@
 //! Every bad-input path of the step, config validation, and the network setters.
 //!
 //! For a refused step the contract is: a zero wrench and zero terms (exactly +0.0),
-//! `dt_used = 0`, the right flags, the controller state bit-identical (centres, widths,
+//! `dt_used = 0`, the right flags, the controller state bit-identical (centers, widths,
 //! weights, `phi`, `||W||`), and a following good step bit-identical, output and state,
 //! to that of a clone that never saw the refused step.
 //!
@@ -370,7 +370,7 @@ fn config_validation<T: Real>() {
         ("eps_n", |c, v| c.eps_n = v),
         ("d_b", |c, v| c.d_b = v),
         ("boundary_layer", |c, v| c.boundary_layer = v),
-        ("centre_range", |c, v| c.centre_range = v),
+        ("center_range", |c, v| c.center_range = v),
     ];
     for (field, set) in nonneg {
         for (v, k) in bad_nonneg {
@@ -478,23 +478,23 @@ fn setters<T: Real>() {
     let nan = t(f64::NAN);
     let inf = t(f64::INFINITY);
 
-    // Centres: any non-finite entry, reported by its column-major index.
+    // Centers: any non-finite entry, reported by its column-major index.
     for (i, j) in [(0, 0), (K - 1, INPUTS - 1), (5, 7)] {
         for v in [nan, inf, -inf] {
-            let mut c = *ctrl.centres();
+            let mut c = *ctrl.centers();
             c[(i, j)] = v;
             let mut seen = ctrl.clone();
-            let e = seen.set_centres(&c).unwrap_err();
-            assert_eq!(e, NetworkError::NotFinite { what: "centres", index: j * K + i });
-            assert!(e.to_string().contains("centres"));
-            after_refusal(&mut seen, &ctrl, &format!("centres[({i}, {j})] = {v:?}"));
+            let e = seen.set_centers(&c).unwrap_err();
+            assert_eq!(e, NetworkError::NotFinite { what: "centers", index: j * K + i });
+            assert!(e.to_string().contains("centers"));
+            after_refusal(&mut seen, &ctrl, &format!("centers[({i}, {j})] = {v:?}"));
         }
     }
-    // Huge finite centres are fine (phi is then 0 for that neuron).
+    // Huge finite centers are fine (phi is then 0 for that neuron).
     let mut seen = ctrl.clone();
-    let mut c = *ctrl.centres();
+    let mut c = *ctrl.centers();
     c[(3, 3)] = T::MAX;
-    seen.set_centres(&c).unwrap();
+    seen.set_centers(&c).unwrap();
     let out = seen.step(&good_input(&mut Rng::new(13)), t(1e-3));
     assert!(out.faults.is_empty() && seen.phi()[3] == T::zero());
 

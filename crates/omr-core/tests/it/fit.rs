@@ -1,7 +1,7 @@
 //! Offline fitting of NN-A reproduces a known inverse-dynamics model on held-out samples.
 
 use omr_core::INPUTS;
-use omr_core::fit::{CentreInit, FitOptions, WidthInit, fit, scratch_len};
+use omr_core::fit::{CenterInit, FitOptions, WidthInit, fit, scratch_len};
 
 /// Inverse dynamics of a planar rigid body (paper eq. 1, body frame), written here
 /// independently: `tau = M dv + C(v) v + D v`.
@@ -45,7 +45,7 @@ fn heldout_error<const K: usize>(net: &omr_core::Network<f64, K>, xs: &[[f64; IN
         for k in 0..3 {
             let mut y = 0.0;
             for i in 0..K {
-                let d2: f64 = (0..INPUTS).map(|j| (x[j] - net.centres()[(i, j)]).powi(2)).sum();
+                let d2: f64 = (0..INPUTS).map(|j| (x[j] - net.centers()[(i, j)]).powi(2)).sum();
                 y += net.weights()[(i, k)] * (-d2 / (2.0 * net.widths()[i].powi(2))).exp();
             }
             e += (y - t[k]).powi(2);
@@ -59,7 +59,7 @@ fn scaled(xs: &[[f64; INPUTS]], scale: &[f64; INPUTS]) -> Vec<[f64; INPUTS]> {
     xs.iter().map(|x| core::array::from_fn(|j| x[j] * scale[j])).collect()
 }
 
-/// The paper's options (random centres in [-1, 1]^12, widths 1, 25 neurons, rate 0.3,
+/// The paper's options (random centers in [-1, 1]^12, widths 1, 25 neurons, rate 0.3,
 /// 300 epochs, target 0.01) on all 12 inputs: the fit is coarse (measured: 0.21 of the
 /// targets' energy left on held-out samples, release build) but the refinement never
 /// raises the error and the fit explains most of the torque.
@@ -83,7 +83,7 @@ fn paper_options_fit_and_refinement_never_raises_the_error() {
     assert!(h < 0.35, "held-out relative error {h}");
 }
 
-/// k-means++ centres, widths twice the nearest-centre distance, and only the inputs the
+/// k-means++ centers, widths twice the nearest-center distance, and only the inputs the
 /// dynamics depend on (dv_r, v_r): measured 0.013 held-out relative error at K = 25.
 #[test]
 fn kmeans_and_nearest_widths_fit_the_inverse_dynamics() {
@@ -94,8 +94,8 @@ fn kmeans_and_nearest_widths_fit_the_inverse_dynamics() {
     let mut scratch = vec![0.0; scratch_len(25)];
     let opts = FitOptions {
         input_scale: scale.into(),
-        centres: CentreInit::KMeansPlusPlus { seed: 7, iterations: 10 },
-        widths: WidthInit::NearestCentre { factor: 2.0 },
+        centers: CenterInit::KMeansPlusPlus { seed: 7, iterations: 10 },
+        widths: WidthInit::NearestCenter { factor: 2.0 },
         ..FitOptions::default()
     };
     let (net, report) = fit::<f64, 25>(&xs, &ts, &opts, &mut scratch, |_, _| {}).unwrap();

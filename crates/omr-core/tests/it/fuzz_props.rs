@@ -164,7 +164,7 @@ fn check_load<T: Real>(tpl: &(Controller<T, K>, Vec<u8>), buf: &[u8]) -> Result<
         Ok(()) => {
             prop_assert!(snapshot(&c).0 == buf, "an accepted state must save back to the same bytes");
             let finite = |xs: &[T]| xs.iter().all(|x| x.is_finite());
-            prop_assert!(finite(c.weights().as_slice()) && finite(c.centres().as_slice()));
+            prop_assert!(finite(c.weights().as_slice()) && finite(c.centers().as_slice()));
             prop_assert!(c.widths().iter().all(|&s| s.is_finite() && s > T::zero()));
             prop_assert!(frobenius(c.weights()) <= W_MAX && frobenius(c.prior().weights()) <= W_MAX);
             for _ in 0..3 {

@@ -4,7 +4,7 @@
 //! and `tau = network + feedback + robust + pd`.
 //!
 //! Every expected value is computed here in plain f64 (our own `J`, `std`'s `exp`, `cos`,
-//! `sin`, `atan2`) from the inputs, the gains and the network's public centres, widths and
+//! `sin`, `atan2`) from the inputs, the gains and the network's public centers, widths and
 //! weights, before the step runs; the fade clock `t` is summed here too.
 //!
 //! Metric: `|got - want| <= tol * scale`, `scale` the sum of the magnitudes of what was
@@ -67,7 +67,7 @@ fn want<T: Real, const K: usize>(c: &Controller<T, K>, inp: &Input<T>, t: f64) -
     }
     let (mut network, mut net_mag) = ([0.0; 3], 0.0);
     for i in 0..K {
-        let d2: f64 = (0..INPUTS).map(|j| (x[j] - c.centres()[(i, j)].to_f64()).powi(2)).sum();
+        let d2: f64 = (0..INPUTS).map(|j| (x[j] - c.centers()[(i, j)].to_f64()).powi(2)).sum();
         let sigma = c.widths()[i].to_f64();
         let phi = (-d2 / (2.0 * sigma * sigma)).exp();
         for k in 0..3 {
@@ -104,7 +104,7 @@ fn close(got: [f64; 3], want: [f64; 3], tol: f64, what: &str) {
     }
 }
 
-/// A random input near the network's centres, with a visible tracking error.
+/// A random input near the network's centers, with a visible tracking error.
 fn random_input<T: Real>(rng: &mut Rng) -> Input<T> {
     let q = [rng.sym(1.0), rng.sym(1.0), rng.sym(3.0)];
     let q_d = [q[0] + rng.sym(0.3), q[1] + rng.sym(0.3), q[2] + rng.sym(0.5)];

@@ -99,10 +99,10 @@ pub(crate) fn fix_crc(buf: &mut [u8]) {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Layout {
     pub(crate) b: usize,
-    pub(crate) net_centres: usize,
+    pub(crate) net_centers: usize,
     pub(crate) net_widths: usize,
     pub(crate) net_weights: usize,
-    pub(crate) prior_centres: usize,
+    pub(crate) prior_centers: usize,
     pub(crate) prior_widths: usize,
     pub(crate) prior_weights: usize,
     pub(crate) elapsed: usize,
@@ -122,11 +122,11 @@ pub(crate) struct Layout {
 
 pub(crate) fn layout<T: Real, const K: usize>() -> Layout {
     let b = T::BYTES;
-    let net_centres = 16;
-    let net_widths = net_centres + 12 * K * b;
+    let net_centers = 16;
+    let net_widths = net_centers + 12 * K * b;
     let net_weights = net_widths + K * b;
-    let prior_centres = net_weights + 3 * K * b;
-    let prior_widths = prior_centres + 12 * K * b;
+    let prior_centers = net_weights + 3 * K * b;
+    let prior_widths = prior_centers + 12 * K * b;
     let prior_weights = prior_widths + K * b;
     let elapsed = prior_weights + 3 * K * b;
     let elapsed_c = elapsed + b;
@@ -145,10 +145,10 @@ pub(crate) fn layout<T: Real, const K: usize>() -> Layout {
     assert_eq!(crc + 4, Controller::<T, K>::STATE_BYTES);
     Layout {
         b,
-        net_centres,
+        net_centers,
         net_widths,
         net_weights,
-        prior_centres,
+        prior_centers,
         prior_widths,
         prior_weights,
         elapsed,
@@ -175,13 +175,13 @@ fn get<T: Real>(buf: &[u8], at: usize) -> T {
     T::read_le(&buf[at..]).unwrap()
 }
 
-/// Everything readable through the public API, as bits: centres, widths, weights,
-/// `phi` and `||W||` (`state_bits`), the prior's centres, widths and weights, `elapsed`,
+/// Everything readable through the public API, as bits: centers, widths, weights,
+/// `phi` and `||W||` (`state_bits`), the prior's centers, widths and weights, `elapsed`,
 /// the awake count and the neuron ids.
 fn public_bits<T: Real, const K: usize>(c: &Controller<T, K>) -> Vec<u64> {
     let mut v = state_bits(c);
     let p = c.prior();
-    let all = p.centres().iter().chain(p.widths().iter()).chain(p.weights().iter());
+    let all = p.centers().iter().chain(p.widths().iter()).chain(p.weights().iter());
     v.extend(all.chain(core::iter::once(&c.elapsed())).map(|x| x.to_f64().to_bits()));
     v.push(c.awake() as u64);
     v.extend(c.neuron_ids().iter().map(|&i| u64::from(i)));
@@ -248,7 +248,7 @@ fn round_trip<T: Real, const K: usize>(seed: u64) {
     assert_eq!(saved(&b), bytes, "a loaded state saves the same bytes");
     let bits = |m: &[T]| m.iter().map(|x| x.to_f64().to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(b.weights().as_slice()), bits(a.weights().as_slice()));
-    assert_eq!(bits(b.centres().as_slice()), bits(a.centres().as_slice()));
+    assert_eq!(bits(b.centers().as_slice()), bits(a.centers().as_slice()));
     assert_eq!(bits(b.widths().as_slice()), bits(a.widths().as_slice()));
     assert_eq!(bits(b.prior().weights().as_slice()), bits(a.prior().weights().as_slice()));
     assert_eq!(b.elapsed().to_f64().to_bits(), a.elapsed().to_f64().to_bits());
@@ -404,8 +404,8 @@ fn format_matches_the_table<T: Real, const K: usize>() {
     let same = |at: usize, want: T| get::<T>(&buf, at).to_f64().to_bits() == want.to_f64().to_bits();
     // Column-major: entry (i, j) of a K-row matrix is at index j K + i.
     for (i, j) in [(0, 0), (K - 1, 0), (0, 11), (K / 2, 5), (K - 1, 11)] {
-        assert!(same(l.net_centres + (j * K + i) * b, c.centres()[(i, j)]));
-        assert!(same(l.prior_centres + (j * K + i) * b, c.prior().centres()[(i, j)]));
+        assert!(same(l.net_centers + (j * K + i) * b, c.centers()[(i, j)]));
+        assert!(same(l.prior_centers + (j * K + i) * b, c.prior().centers()[(i, j)]));
     }
     for i in [0, K / 2, K - 1] {
         assert!(same(l.net_widths + i * b, c.widths()[i]));
@@ -660,10 +660,10 @@ fn crafted_contents<T: Real, const K: usize>() {
     };
     let t = T::of;
     let sections = [
-        ("net.centres", l.net_centres, 12 * K),
+        ("net.centers", l.net_centers, 12 * K),
         ("net.widths", l.net_widths, K),
         ("net.weights", l.net_weights, 3 * K),
-        ("prior.centres", l.prior_centres, 12 * K),
+        ("prior.centers", l.prior_centers, 12 * K),
         ("prior.widths", l.prior_widths, K),
         ("prior.weights", l.prior_weights, 3 * K),
         ("elapsed", l.elapsed, 1),

@@ -175,7 +175,7 @@ fn resumes_bit_identically<T: Real, const K: usize>() {
         assert!(rises > 0, "save at {k}: no neuron wakes or is placed in the window");
         (sleeps, wakes) = (sleeps + falls, wakes + rises);
 
-        // A fresh controller: zero weights on its own random centres until the load.
+        // A fresh controller: zero weights on its own random centers until the load.
         let mut b = Controller::<T, K>::new(Config::improved()).expect("valid config");
         b.load(bytes).unwrap_or_else(|e| panic!("save at {k}: {e}"));
         let resaved = saved(&b);

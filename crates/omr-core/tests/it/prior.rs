@@ -3,7 +3,7 @@
 //! `reset`, and the divergence monitor.
 //!
 //! Expected values are computed here in plain f64 from the inputs, the config and the
-//! public centres, widths and weights: our own `J`, `std`'s `exp`, and step 12 written
+//! public centers, widths and weights: our own `J`, `std`'s `exp`, and step 12 written
 //! as the document writes it, `W + dt (phi s_b^T - zeta ||s|| (W - W_prior)) diag(gamma)`,
 //! from the weights the controller held before the step. Step counts of the divergence
 //! monitor are counted here, not derived from the controller's clock.
@@ -58,7 +58,7 @@ fn law<T: Real, const K: usize>(cfg: &Config<T>, net: &Network<T, K>, inp: &Inpu
     }
     let phi = (0..K)
         .map(|i| {
-            let d2: f64 = (0..INPUTS).map(|j| (x[j] - net.centres()[(i, j)].to_f64()).powi(2)).sum();
+            let d2: f64 = (0..INPUTS).map(|j| (x[j] - net.centers()[(i, j)].to_f64()).powi(2)).sum();
             let sigma = net.widths()[i].to_f64();
             (-d2 / (2.0 * sigma * sigma)).exp()
         })
@@ -94,7 +94,7 @@ fn bits<T: Real>(x: impl IntoIterator<Item = T>) -> Vec<u64> {
 }
 
 fn net_bits<T: Real, const K: usize>(n: &Network<T, K>) -> Vec<u64> {
-    let mut v = bits(n.centres().iter().copied());
+    let mut v = bits(n.centers().iter().copied());
     v.extend(bits(n.widths().iter().copied()));
     v.extend(bits(n.weights().iter().copied()));
     v
@@ -211,11 +211,11 @@ fn without_leak_to_prior_it_leaks_toward_zero() {
     update_is_step_12::<f32, 25>(6, false, 2e-5);
 }
 
-/// Far from every centre `phi` is exactly 0 and step 12 is pure leak: per output column
+/// Far from every center `phi` is exactly 0 and step 12 is pure leak: per output column
 /// `W_n - W_prior = (1 - c_j)^n (W_0 - W_prior)` with `c_j = dt gamma_j zeta ||s||`, so B
 /// relaxes geometrically to A with `leak_to_prior` and to zero without, in closed form.
 #[test]
-fn far_from_the_centres_b_relaxes_to_a_or_to_zero() {
+fn far_from_the_centers_b_relaxes_to_a_or_to_zero() {
     for leak_to_prior in [true, false] {
         let mut rng = Rng::new(7);
         let cfg = Config { zeta: 0.5, gamma: Vector3::new(100.0, 150.0, 200.0), ..config(&mut rng, leak_to_prior) };
@@ -331,7 +331,7 @@ fn from_prior_refuses_a_prior_above_w_max_and_an_invalid_config() {
 // Resets.
 // ---------------------------------------------------------------------------------
 
-/// Held inputs: `||s||` well above 1, and well below it (near the centres, so the
+/// Held inputs: `||s||` well above 1, and well below it (near the centers, so the
 /// weights keep moving).
 fn high<T: Real>() -> Input<T> {
     input_of(&[[0.2, -0.1, 0.3], [0.3, -0.2, 0.1], [0.5, -0.3, 0.4], [-1.2, 0.8, 0.3], [0.1, 0.0, 0.0]])
@@ -341,7 +341,7 @@ fn low<T: Real>() -> Input<T> {
     input_of(&[[0.2, -0.1, 0.3], [0.1, 0.0, 0.05], [0.25, -0.08, 0.31], [0.1, 0.05, 0.0], [0.0; 3]])
 }
 
-/// `reset_to_prior` makes B bit-identical to A (centres, widths, weights), zeroes `phi`,
+/// `reset_to_prior` makes B bit-identical to A (centers, widths, weights), zeroes `phi`,
 /// restores `||W||`, keeps the clock, restarts the monitor; from then on the adaptation is
 /// bit-identical to a fresh `from_prior` controller's (the PD term differs: its clock
 /// kept running).
@@ -390,7 +390,7 @@ fn reset_to_prior_restores_b_bit_identically() {
 
 /// `reset` is `reset_to_prior` plus a zero clock: afterwards the controller is
 /// indistinguishable, bit for bit and output for output, from a fresh one; for a
-/// controller from `new` that means zero weights on the initial centres.
+/// controller from `new` that means zero weights on the initial centers.
 #[test]
 fn reset_also_zeroes_elapsed() {
     let mut rng = Rng::new(10);
@@ -430,7 +430,7 @@ fn reset_also_zeroes_elapsed() {
     assert!(c.weight_norm() > 0.0);
     c.reset();
     assert!(c.weights().iter().all(|w| w.to_bits() == 0));
-    assert_eq!(c.centres(), Controller::<f64, 13>::new(cfg).unwrap().centres());
+    assert_eq!(c.centers(), Controller::<f64, 13>::new(cfg).unwrap().centers());
 }
 
 // ---------------------------------------------------------------------------------
@@ -457,7 +457,7 @@ fn monitor_trips_on_time<T: Real, const K: usize>(dt: f64, window: f64, tol: f64
     let l_hi = law(&cfg, &a, &hi);
     assert!(l_hi.ns > 1.5, "held above the bound: {}", l_hi.ns);
     assert!(law(&cfg, &a, &lo).ns < 0.5);
-    assert!(l_hi.phi.iter().cloned().fold(0.0, f64::max) > 0.1, "near the centres: the weights move");
+    assert!(l_hi.phi.iter().cloned().fold(0.0, f64::max) > 0.1, "near the centers: the weights move");
     let tripped = |c: &mut Controller<T, K>, inp: &Input<T>| c.step(inp, dt_t).faults.contains(Faults::PRIOR_RESET);
     for _ in 0..10 {
         assert!(!tripped(&mut c, &lo));

@@ -36,13 +36,13 @@ fn check_finite<T: Real>(o: &omr_core::Output<T>, what: &str) -> Result<(), Test
 /// Runs `steps` on a controller with the given network and checks every property.
 fn run_steps<T: Real>(
     cfg: Config<T>,
-    centres: &[T],
+    centers: &[T],
     widths: &[T],
     weights: &[T],
     steps: &[([T; 15], T)],
 ) -> Result<(), TestCaseError> {
     let mut ctrl = Controller::<T, K>::new(cfg).expect("valid config");
-    ctrl.set_centres(&SMatrix::<T, K, INPUTS>::from_column_slice(centres)).expect("finite centres");
+    ctrl.set_centers(&SMatrix::<T, K, INPUTS>::from_column_slice(centers)).expect("finite centers");
     ctrl.set_widths(&SVector::<T, K>::from_column_slice(widths)).expect("valid widths");
     let mut w = SMatrix::<T, K, 3>::from_column_slice(weights);
     let n = frobenius(&w);
@@ -189,7 +189,7 @@ macro_rules! props {
                 fn any_finite_input_gives_finite_output_and_bounded_weights(
                     w_max in w_max(),
                     delta in prop_oneof![Just(0.0 as $t), 0.0..1.0 as $t],
-                    centres in proptest::collection::vec(prop_oneof![4 => -2.0..2.0 as $t, 1 => finite()], K * INPUTS),
+                    centers in proptest::collection::vec(prop_oneof![4 => -2.0..2.0 as $t, 1 => finite()], K * INPUTS),
                     widths in proptest::collection::vec(0.05..20.0 as $t, K),
                     weights in proptest::collection::vec(-50.0..50.0 as $t, K * 3),
                     steps in proptest::collection::vec(step(), 1..16),
@@ -197,7 +197,7 @@ macro_rules! props {
                     let mut cfg = Config::<$t>::paper();
                     cfg.w_max = w_max;
                     cfg.boundary_layer = delta;
-                    run_steps(cfg, &centres, &widths, &weights, &steps)?;
+                    run_steps(cfg, &centers, &widths, &weights, &steps)?;
                 }
 
                 /// Moderate inputs (so that steps are not refused as out of range) with
@@ -206,14 +206,14 @@ macro_rules! props {
                 fn weight_bound_holds_while_adapting_hard(
                     w_max in 0.01..10.0 as $t,
                     gamma in 1.0..1e4 as $t,
-                    centres in proptest::collection::vec(-1.0..1.0 as $t, K * INPUTS),
+                    centers in proptest::collection::vec(-1.0..1.0 as $t, K * INPUTS),
                     steps in proptest::collection::vec(
                         (proptest::array::uniform::<_, 15>(-3.0..3.0 as $t), 1e-4..0.05 as $t), 1..40),
                 ) {
                     let mut cfg = Config::<$t>::paper();
                     cfg.w_max = w_max;
                     cfg.gamma = Vector3::repeat(gamma);
-                    run_steps(cfg, &centres, &[1.0; K], &[0.0; K * 3], &steps)?;
+                    run_steps(cfg, &centers, &[1.0; K], &[0.0; K * 3], &steps)?;
                 }
 
                 /// Every gain anywhere in [0, 1e6] (including subnormal and zero values),

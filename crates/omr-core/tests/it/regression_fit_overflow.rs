@@ -3,7 +3,7 @@
 //! underflowed to 0 below about 1e-162). Also: `fit_with` stops when asked (Ctrl-C in hosts).
 
 use omr_core::INPUTS;
-use omr_core::fit::{CentreInit, FitError, FitOptions, fit, fit_with, scratch_len};
+use omr_core::fit::{CenterInit, FitError, FitOptions, fit, fit_with, scratch_len};
 
 /// Smooth targets of the inputs (independent of the crate), magnitude about 1.
 fn samples(n: usize) -> (Vec<[f64; INPUTS]>, Vec<[f64; 3]>) {
@@ -21,7 +21,7 @@ fn samples(n: usize) -> (Vec<[f64; INPUTS]>, Vec<[f64; 3]>) {
 fn predict<const K: usize>(net: &omr_core::Network<f64, K>, x: &[f64; INPUTS]) -> [f64; 3] {
     let mut y = [0.0; 3];
     for i in 0..K {
-        let d2: f64 = (0..INPUTS).map(|j| (x[j] - net.centres()[(i, j)]).powi(2)).sum();
+        let d2: f64 = (0..INPUTS).map(|j| (x[j] - net.centers()[(i, j)]).powi(2)).sum();
         let phi = (-d2 / (2.0 * net.widths()[i].powi(2))).exp();
         for (k, yk) in y.iter_mut().enumerate() {
             *yk += net.weights()[(i, k)] * phi;
@@ -89,7 +89,7 @@ fn targets_near_the_float_range_never_give_a_non_finite_network() {
         // Max |t| is about 2.3 in `samples`: 5e307 puts them at about 1.2e308.
         match fit::<f64, 25>(&xs, &scaled(&ts, c), &o, &mut scratch, |_, _| {}) {
             Ok((net, report)) => {
-                let all = net.centres().iter().chain(net.widths().iter()).chain(net.weights().iter());
+                let all = net.centers().iter().chain(net.widths().iter()).chain(net.weights().iter());
                 assert!(all.into_iter().all(|v| v.is_finite()), "{c:e}: non-finite network");
                 assert!(report.final_error.is_finite() && report.least_squares_error.is_finite(), "{c:e}: {report:?}");
             }
@@ -112,11 +112,11 @@ fn targets_near_the_float_range_never_give_a_non_finite_network() {
 
 /// Inputs so large that k-means' sums overflow: refused naming the inputs.
 #[test]
-fn inputs_whose_centres_overflow_are_refused() {
+fn inputs_whose_centers_overflow_are_refused() {
     let (xs, ts) = samples(50);
     let huge: Vec<[f64; INPUTS]> = xs.iter().map(|x| x.map(|v| if v > 0.0 { f64::MAX } else { -f64::MAX })).collect();
     let o = FitOptions {
-        centres: CentreInit::KMeansPlusPlus { seed: 1, iterations: 3 },
+        centers: CenterInit::KMeansPlusPlus { seed: 1, iterations: 3 },
         max_epochs: 2,
         ..FitOptions::default()
     };
@@ -124,7 +124,7 @@ fn inputs_whose_centres_overflow_are_refused() {
     match fit::<f64, 25>(&huge, &ts, &o, &mut scratch, |_, _| {}) {
         Err(FitError::Overflow { what: "x" }) => {}
         Ok((net, _)) => {
-            let all = net.centres().iter().chain(net.widths().iter()).chain(net.weights().iter());
+            let all = net.centers().iter().chain(net.widths().iter()).chain(net.weights().iter());
             assert!(all.into_iter().all(|v| v.is_finite()));
         }
         Err(e) => panic!("unexpected {e:?}"),
@@ -137,7 +137,7 @@ fn inputs_whose_centres_overflow_are_refused() {
 fn fit_with_stops_when_asked() {
     let (xs, ts) = samples(100);
     let o = FitOptions {
-        centres: CentreInit::KMeansPlusPlus { seed: 3, iterations: 1_000_000_000_000 },
+        centers: CenterInit::KMeansPlusPlus { seed: 3, iterations: 1_000_000_000_000 },
         ..FitOptions::default()
     };
     let mut scratch = vec![0.0; scratch_len(25)];

@@ -1,9 +1,9 @@
 //! Regression: `reset()` set the clock back to 0 but left the dormancy bookkeeping as it
-//! was (the awake set and the row order, stamps, used flags, placed centres, the wake
+//! was (the awake set and the row order, stamps, used flags, placed centers, the wake
 //! cursor), so the steps after a reset differed from a fresh controller's.
 //!
 //! After N steps that make neurons sleep, wake and get placed, `reset()`, then M steps:
-//! every output field, `phi`, the weights, centres, widths, ids and the whole saved state
+//! every output field, `phi`, the weights, centers, widths, ids and the whole saved state
 //! (`save`, which holds every piece of bookkeeping) are bit-identical to those of a freshly
 //! constructed controller given the same M steps. Dormancy on, f32 and f64, from `new`
 //! and from a prior (one with zero rows, so pinning reorders it), with the PD assist, the
@@ -40,7 +40,7 @@ fn config<T: Real>() -> Config<T> {
 }
 
 /// A prior with random weights on every third row and zero rows elsewhere, from a fresh
-/// controller's centres.
+/// controller's centers.
 fn prior<T: Real, const K: usize>(cfg: Config<T>, rng: &mut Rng) -> Network<T, K> {
     let mut c = Controller::<T, K>::new(cfg).unwrap();
     let w = omr_core::nalgebra::SMatrix::<T, K, 3>::from_fn(|i, _| T::of(if i % 3 == 0 { rng.sym(5.0) } else { 0.0 }));
@@ -55,10 +55,10 @@ fn check<T: Real, const K: usize>(fresh: Controller<T, K>, seed: u64) {
     let (mut moved, mut placed, mut saturated) = (0, 0, 0);
     for k in 0..3000 {
         let inp = sweep::<T>(k, &mut rng);
-        let before = (*c.centres(), c.awake());
+        let before = (*c.centers(), c.awake());
         let (o, _) = c.step_with_wheels(&inp, T::of(1e-3), &wheels);
         moved += usize::from(o.awake != before.1);
-        placed += usize::from(c.centres().row_iter().any(|r| !before.0.row_iter().any(|b| b == r)));
+        placed += usize::from(c.centers().row_iter().any(|r| !before.0.row_iter().any(|b| b == r)));
         saturated += usize::from(o.faults.contains(omr_core::Faults::SATURATED));
     }
     assert!(moved > 5 && placed > 0, "the history exercised dormancy: {moved} awake changes, {placed} placements");
@@ -75,7 +75,7 @@ fn check<T: Real, const K: usize>(fresh: Controller<T, K>, seed: u64) {
         assert_eq!(output_bits(&oc), output_bits(&of), "step {k}: outputs");
         assert_eq!(format!("{:?} {:?}", oc.pd, oc.awake), format!("{:?} {:?}", of.pd, of.awake), "step {k}: pd, awake");
         assert_eq!(format!("{ac:?}"), format!("{af:?}"), "step {k}: wheel allocation");
-        assert_eq!(state_bits(&c), state_bits(&f), "step {k}: centres, widths, weights, phi, ||W||");
+        assert_eq!(state_bits(&c), state_bits(&f), "step {k}: centers, widths, weights, phi, ||W||");
         assert_eq!(c.neuron_ids(), f.neuron_ids(), "step {k}: ids");
         if k % 100 == 0 {
             assert!(saved(&c) == saved(&f), "step {k}: saved state");

@@ -70,7 +70,7 @@ fn every_refused_config_field_is_named_with_its_kind() {
         ("w_max", OMR_CONFIG_OUT_OF_RANGE, |c| c.w_max = f32::EPSILON / 2.0),
         ("input_scale", OMR_CONFIG_NEGATIVE, |c| c.input_scale[11] = -1.0),
         ("width", OMR_CONFIG_NOT_POSITIVE, |c| c.width = 0.0),
-        ("centre_range", OMR_CONFIG_NEGATIVE, |c| c.centre_range = -1.0),
+        ("center_range", OMR_CONFIG_NEGATIVE, |c| c.center_range = -1.0),
         ("dt_max", OMR_CONFIG_NOT_POSITIVE, |c| c.dt_max = 0.0),
         ("dt_policy", OMR_CONFIG_BAD_FLAG, |c| c.dt_policy = 2),
         ("leak_to_prior", OMR_CONFIG_BAD_FLAG, |c| c.leak_to_prior = 2),

@@ -82,7 +82,7 @@ macro_rules! named_args {
 }
 
 named_args! {
-    f64 => dt, t, zeta, eps_n, d_b, boundary_layer, w_max, centre_range, width, ridge, learning_rate,
+    f64 => dt, t, zeta, eps_n, d_b, boundary_layer, w_max, center_range, width, ridge, learning_rate,
         target_error, sample_rate;
     Option<f64> => fade, activation_threshold, sleep_after, novelty_threshold, s_floor, width_factor,
         min_width, max_width, duration;
@@ -91,6 +91,6 @@ named_args! {
     u64 => seed;
     Option<u64> => opt_seed = "seed";
     bool => friction;
-    String => dtype, centres, name, text;
+    String => dtype, centers, name, text;
     Vec<u8> => data;
 }

@@ -345,7 +345,7 @@ fn run_logged(
         return omr_sim::run_with(sc, ctrl, opts).map_err(|e| scenario_error("scenario", e));
     };
     let os_error = |e: RunError| match e {
-        RunError::Output { path: p, reason } => {
+        RunError::Output { path: p, reason, .. } => {
             PyOSError::new_err(format!("log: cannot write `{}`: {reason}", p.display()))
         }
         RunError::Scenario(e) => scenario_error("scenario", e),

@@ -28,7 +28,7 @@
 //! (floor, events, disturbances): what a designer knows from a datasheet. The online
 //! network B starts as a copy of it and learns the rest. The samples are
 //! `X = [dv, v, v, q]` with `tau = M dv + C(v) v + D v`, drawn uniformly within
-//! [`PRIOR_SPEED`] and [`PRIOR_ACCELERATION`] (`q = 0`: its scale is 0); centres by k-means++
+//! [`PRIOR_SPEED`] and [`PRIOR_ACCELERATION`] (`q = 0`: its scale is 0); centers by k-means++
 //! on the scaled samples and [`PRIOR_LLOYD`] Lloyd iterations, widths `Config::width` (1, the
 //! paper), ridge least squares and [`PRIOR_EPOCHS`] gradient epochs on [`PRIOR_SAMPLES`]
 //! samples. It takes 15-20 ms and is cached per robot and input scale within the process,
@@ -40,13 +40,13 @@
 //! ([`ControllerSettings::velocity_scale`], [`ControllerSettings::acceleration_scale`]) and
 //! the pose dropped (scale 0): the dynamics of a robot on a flat floor do not depend on
 //! where it is, a run 20 m from the origin would otherwise put every neuron out of reach,
-//! and a centre coordinate for an input that is always 0 only scales every activation down.
-//! See the crate docs ("Controllers") for what the scaling and the centres do to tracking.
+//! and a center coordinate for an input that is always 0 only scales every activation down.
+//! See the crate docs ("Controllers") for what the scaling and the centers do to tracking.
 
 use std::sync::Mutex;
 
 use omr_core::Config;
-use omr_core::fit::{CentreInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
+use omr_core::fit::{CenterInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::{INPUTS, Network};
 
@@ -68,7 +68,7 @@ pub const PRIOR_SAMPLES: usize = 400;
 /// Gradient epochs of the offline fit after the least-squares weights.
 pub const PRIOR_EPOCHS: usize = 20;
 
-/// Lloyd iterations after the k-means++ seeding of the prior's centres.
+/// Lloyd iterations after the k-means++ seeding of the prior's centers.
 pub const PRIOR_LLOYD: usize = 10;
 
 /// Default speed scale `[m/s, m/s, rad/s]` of the network inputs.
@@ -107,7 +107,7 @@ impl Rbf {
 
     /// The controller with its config edited after the scenario's overrides (`edit`) and,
     /// with `pretrained = false`, without the offline prior: the network then starts from
-    /// omr-core's random centres and zero weights, as `rbf-paper` does, and the leak (if
+    /// omr-core's random centers and zero weights, as `rbf-paper` does, and the leak (if
     /// kept) pulls toward zero. This is what the ablation of `omr-sim report` switches the
     /// improvements off with, one at a time; [`Rbf::new`] is `variant(ctx, |_| {}, true)`.
     pub fn variant(
@@ -247,7 +247,7 @@ pub(crate) fn prior(
         taus.push([tau[0], tau[1], tau[2]]);
     }
     let opts = FitOptions {
-        centres: CentreInit::KMeansPlusPlus { seed, iterations: PRIOR_LLOYD },
+        centers: CenterInit::KMeansPlusPlus { seed, iterations: PRIOR_LLOYD },
         widths: WidthInit::Fixed(width),
         input_scale: *scale,
         max_epochs: PRIOR_EPOCHS,

@@ -1,5 +1,5 @@
 //! `rbf-paper`: the paper's plain law, omr-core's `Config::paper()` with 25 neurons: fixed
-//! neurons (no dormancy), no pre-training (seeded random centres in `[-1, 1]^12`, widths 1,
+//! neurons (no dormancy), no pre-training (seeded random centers in `[-1, 1]^12`, widths 1,
 //! zero weights), no PD assist, no leak toward a prior, raw inputs (scale 1, the paper's
 //! `f(dv_r, v_r, v, q)`) unless the scenario sets a scale.
 

@@ -18,6 +18,7 @@
 //! | `snapshot.rs` | [`Plant::snapshot`] / [`Plant::from_snapshot`] ([`SNAPSHOT_VERSION`]) |
 
 use omr_core::nalgebra::Vector3;
+use omr_core::wrap_angle;
 use rapier2d_f64::prelude::{PhysicsWorld, RigidBodyHandle, Vector};
 use serde::{Deserialize, Serialize};
 
@@ -396,13 +397,7 @@ impl Plant {
         self.state.allocation_scale = scale;
         self.state.tipping = tipping;
         let angle_now = self.world.bodies[self.chassis].rotation().angle();
-        let mut dphi = angle_now - self.last_angle;
-        if dphi > core::f64::consts::PI {
-            dphi -= 2.0 * core::f64::consts::PI;
-        } else if dphi < -core::f64::consts::PI {
-            dphi += 2.0 * core::f64::consts::PI;
-        }
-        self.phi += dphi;
+        self.phi += heading_step(self.last_angle, angle_now);
         self.last_angle = angle_now;
         self.refresh_state(cmd, &normal, &mu, &slipping);
         if !self.opts.friction {
@@ -483,7 +478,7 @@ impl Plant {
             let t = pb.translation();
             let dphi = pb.rotation().angle() - rot.angle();
             PayloadState {
-                q: Vector3::new(t.x, t.y, self.phi + wrap(dphi)),
+                q: Vector3::new(t.x, t.y, self.phi + wrap_angle(dphi)),
                 offset: self.payload_offset(p.body),
                 mass: p.params.mass,
             }
@@ -491,7 +486,18 @@ impl Plant {
     }
 }
 
-fn wrap(a: f64) -> f64 {
-    let two_pi = 2.0 * core::f64::consts::PI;
-    a - two_pi * ((a + core::f64::consts::PI) / two_pi).floor()
+/// The change of rapier's heading (wrapped to (-pi, pi]) from `before` to `now` over one
+/// step, the short way round: their difference is within (-2 pi, 2 pi), and one subtraction
+/// of 2 pi brings it into (-pi, pi]. Not omr-core's `wrap_angle` (the law's wrap of any
+/// angle, by `atan2`): that rounds differently here and would move the seeded results of
+/// every run whose heading crosses +-pi (`circle`, in the 13th digit).
+fn heading_step(before: f64, now: f64) -> f64 {
+    let d = now - before;
+    if d > core::f64::consts::PI {
+        d - 2.0 * core::f64::consts::PI
+    } else if d < -core::f64::consts::PI {
+        d + 2.0 * core::f64::consts::PI
+    } else {
+        d
+    }
 }

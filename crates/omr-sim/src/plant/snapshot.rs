@@ -2,7 +2,7 @@
 //! every field (rapier's world included), checked on the way in.
 
 use super::{Plant, SNAPSHOT_VERSION};
-use crate::error::SimError;
+use crate::error::{DecodeError, SimError};
 use crate::robot::{Layout, MAX_WHEELS};
 
 impl Plant {
@@ -28,13 +28,17 @@ impl Plant {
     /// step (a trial step of a second copy, rapier's panics caught). A panic inside rapier
     /// in a later step becomes [`SimError::Diverged`] rather than unwinding.
     pub fn from_snapshot(bytes: &[u8]) -> Result<Self, SimError> {
-        let bad = |m: String| SimError::Snapshot(m);
+        let bad = |m: String| SimError::Snapshot { reason: m, source: None };
+        let undecodable = |e: ciborium::de::Error<std::io::Error>| SimError::Snapshot {
+            reason: e.to_string(),
+            source: Some(DecodeError::new(e)),
+        };
         let (version, body) = bytes.split_at_checked(4).ok_or_else(|| bad("truncated".into()))?;
         let version = u32::from_le_bytes([version[0], version[1], version[2], version[3]]);
         if version != SNAPSHOT_VERSION {
             return Err(bad(format!("version {version}, this build reads {SNAPSHOT_VERSION}")));
         }
-        let mut p: Self = ciborium::from_reader(body).map_err(|e| bad(e.to_string()))?;
+        let mut p: Self = ciborium::from_reader(body).map_err(undecodable)?;
         // The allocation in use is the nominal one less the reported wheels (what
         // `reset` and `report_wheel_fault` make it), not the stored geometry's full layout.
         if p.wheels.reported.iter().any(|&r| r) {
@@ -62,7 +66,7 @@ impl Plant {
         // outside, so a second copy takes one trial step, panics caught: a world that
         // cannot step is refused. A diverged plant is not stepped (it refuses to step).
         if !p.diverged {
-            let mut probe: Self = ciborium::from_reader(body).map_err(|e| bad(e.to_string()))?;
+            let mut probe: Self = ciborium::from_reader(body).map_err(undecodable)?;
             probe.layout.core = p.layout.core;
             let trial = crate::quiet_panic::catch(|| probe.advance_unguarded(&[0.0; MAX_WHEELS], 1.0));
             if trial.is_err() {

@@ -37,9 +37,9 @@ pub struct WheelState {
 /// The payload's state.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PayloadState {
-    /// Pose of its centre of mass, world frame.
+    /// Pose of its center of mass, world frame.
     pub q: Vector3<f64>,
-    /// Position of its centre of mass in the chassis frame, m.
+    /// Position of its center of mass in the chassis frame, m.
     pub offset: [f64; 2],
     /// Mass, kg.
     pub mass: f64,
@@ -54,7 +54,7 @@ pub struct State {
     pub step: u64,
     /// Pose `[x, y, phi]`, world frame, heading unwrapped (continuous).
     pub q: Vector3<f64>,
-    /// Body velocity `[vx, vy, omega]` of the chassis centre, chassis frame.
+    /// Body velocity `[vx, vy, omega]` of the chassis center, chassis frame.
     pub v: Vector3<f64>,
     /// Wheel states (first `wheel_count`).
     pub wheels: [WheelState; MAX_WHEELS],
@@ -67,7 +67,7 @@ pub struct State {
     pub wheel_wrench: Vector3<f64>,
     /// Scale of the last wrench allocation (1: none; see [`Plant::step_wrench`](crate::Plant::step_wrench)).
     pub allocation_scale: f64,
-    /// The centre of mass is outside what the wheels can carry (some normal load clamped to 0).
+    /// The center of mass is outside what the wheels can carry (some normal load clamped to 0).
     pub tipping: bool,
     /// The payload, if one rides.
     pub payload: Option<PayloadState>,

@@ -44,7 +44,7 @@ impl Plant {
         self.payload = Some(PayloadBody { body: h, params: p });
     }
 
-    /// Weight and centre of mass (chassis frame) carried by the wheels, and the payload's
+    /// Weight and center of mass (chassis frame) carried by the wheels, and the payload's
     /// current offset.
     pub(super) fn load(&self) -> (f64, [f64; 2]) {
         let m = self.robot.mass;

@@ -79,7 +79,7 @@ fn a_write_error_of_the_writer_is_the_runs_error() {
         let opts = LogOptions { writer_thread, ..LogOptions::default() };
         let mut log = McapLogger::with_writer(failing(false), "/test/sink.mcap", &opts).unwrap();
         let err = run_observed(&sc, "pd", &short(10.0), &mut log).unwrap_err();
-        let RunError::Output { path, reason } = &err else { panic!("writer_thread {writer_thread}: {err:?}") };
+        let RunError::Output { path, reason, .. } = &err else { panic!("writer_thread {writer_thread}: {err:?}") };
         assert_eq!(path, std::path::Path::new("/test/sink.mcap"), "{err}");
         assert!(reason.contains("disk full (test)"), "writer_thread {writer_thread}: {err}");
     }

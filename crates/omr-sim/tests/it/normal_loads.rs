@@ -1,4 +1,4 @@
-//! An off-centre payload shifts the normal loads as statics predicts.
+//! An off-center payload shifts the normal loads as statics predicts.
 
 use omr_sim::{GRAVITY, Mount, Payload, Plant, PlantOptions, Robot, WheelGeometry};
 
@@ -15,7 +15,7 @@ fn loads(robot: Robot) -> (Vec<f64>, Vec<[f64; 2]>) {
     (n, pos)
 }
 
-/// Force balance and the two moment balances about the chassis centre.
+/// Force balance and the two moment balances about the chassis center.
 fn assert_statics(n: &[f64], pos: &[[f64; 2]], weight: f64, com: [f64; 2]) {
     let sum: f64 = n.iter().sum();
     let mx: f64 = n.iter().zip(pos).map(|(n, p)| n * p[0]).sum();
@@ -27,7 +27,7 @@ fn assert_statics(n: &[f64], pos: &[[f64; 2]], weight: f64, com: [f64; 2]) {
 }
 
 #[test]
-fn off_centre_payload_on_four_mecanum_wheels() {
+fn off_center_payload_on_four_mecanum_wheels() {
     let mut r = Robot::walker();
     let (mp, c) = (40.0, [0.15, -0.08]);
     r.payload = Some(Payload { mass: mp, inertia: 0.4, offset: c, mount: Mount::Fixed });
@@ -61,7 +61,7 @@ fn three_omni_wheels_are_statically_determinate() {
 }
 
 #[test]
-fn centred_robot_shares_its_weight_equally() {
+fn centered_robot_shares_its_weight_equally() {
     let (n, _) = loads(Robot::youbot());
     for x in &n {
         assert!((x - 22.0 * GRAVITY / 4.0).abs() < 1e-9);

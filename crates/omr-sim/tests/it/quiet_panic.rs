@@ -36,7 +36,7 @@ fn restore_corrupted(want: usize) -> usize {
         for delta in [0x01u8, 0x80, 0x5b] {
             let mut v = good.clone();
             v[i] = v[i].wrapping_add(delta);
-            if let Err(SimError::Snapshot(m)) = Plant::from_snapshot(&v) {
+            if let Err(SimError::Snapshot { reason: m, .. }) = Plant::from_snapshot(&v) {
                 if m.contains("trial step") {
                     caught += 1;
                     if caught == want {

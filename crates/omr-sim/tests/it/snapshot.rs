@@ -98,7 +98,7 @@ fn a_fresh_plant_restored_runs_like_a_new_one() {
 #[test]
 fn bad_bytes_are_refused() {
     let good = busy_plant().snapshot();
-    let refused = |b: &[u8]| matches!(Plant::from_snapshot(b), Err(SimError::Snapshot(_)));
+    let refused = |b: &[u8]| matches!(Plant::from_snapshot(b), Err(SimError::Snapshot { .. }));
     assert!(refused(&[]));
     assert!(refused(&good[..3]));
     assert!(refused(&good[..good.len() / 2]), "truncated");

@@ -34,7 +34,7 @@ pub fn set_entry<T: Real>(inp: &mut Input<T>, idx: usize, x: T) {
     v[idx % 3] = x;
 }
 
-/// A random network in plain arrays: centres (K x 12), widths (K), weights (K x 3).
+/// A random network in plain arrays: centers (K x 12), widths (K), weights (K x 3).
 #[derive(Clone, Debug)]
 pub struct RawNet {
     pub c: Vec<[f64; INPUTS]>,
@@ -43,11 +43,11 @@ pub struct RawNet {
 }
 
 impl RawNet {
-    pub fn random(rng: &mut Rng, k: usize, centre: f64, sigma: (f64, f64), weight: f64) -> Self {
+    pub fn random(rng: &mut Rng, k: usize, center: f64, sigma: (f64, f64), weight: f64) -> Self {
         let mut c = vec![[0.0; INPUTS]; k];
         for row in c.iter_mut() {
             for x in row.iter_mut() {
-                *x = rng.sym(centre);
+                *x = rng.sym(center);
             }
         }
         let sigma = (0..k).map(|_| rng.range(sigma.0, sigma.1)).collect();
@@ -61,7 +61,7 @@ impl RawNet {
         let c = SMatrix::<T, K, INPUTS>::from_fn(|i, j| T::of(self.c[i][j]));
         let s = SVector::<T, K>::from_fn(|i, _| T::of(self.sigma[i]));
         let w = SMatrix::<T, K, 3>::from_fn(|i, j| T::of(self.w[i][j]));
-        ctrl.set_centres(&c).expect("finite centres");
+        ctrl.set_centers(&c).expect("finite centers");
         ctrl.set_widths(&s).expect("valid widths");
         ctrl.set_weights(&w).expect("weights within w_max");
     }
@@ -74,7 +74,7 @@ fn bits<T: Real>(x: T) -> u64 {
 /// Every scalar of the controller's observable state, as bits, for exact comparison.
 pub fn state_bits<T: Real, const K: usize>(c: &Controller<T, K>) -> Vec<u64> {
     let mut v = Vec::new();
-    v.extend(c.centres().iter().map(|&x| bits(x)));
+    v.extend(c.centers().iter().map(|&x| bits(x)));
     v.extend(c.widths().iter().map(|&x| bits(x)));
     v.extend(c.weights().iter().map(|&x| bits(x)));
     v.extend(c.phi().iter().map(|&x| bits(x)));
