@@ -513,7 +513,9 @@ pub fn generate(opts: &ReportOptions) -> Result<Vec<PathBuf>, ReportError> {
     write(&csv_path, &csv)?;
     written.push(csv_path);
 
-    let page = page(opts, &paper, &runs, &abl, &costs, &load_start, &load_timing, runs_wall, &included);
+    // The page: the template filled with the values.
+    let values = page_values(opts, &paper, &runs, &abl, &costs, &load_start, &load_timing, runs_wall, &included);
+    let page = fill(TEMPLATE, &values);
     write(&written[0], &page)?;
     Ok(written)
 }
@@ -537,8 +539,9 @@ fn max(v: impl IntoIterator<Item = f64>) -> f64 {
     v.into_iter().fold(f64::NEG_INFINITY, f64::max)
 }
 
-/// The page's prose: Markdown with named placeholders (`{seeds}`, `{paper_rows}`, ...) that
-/// [`page`] fills; the numbers and table rows are formatted here, the words are there.
+/// The page's prose: Markdown with named placeholders (`{seeds}`, `{paper_rows}`, ...),
+/// valued by [`page_values`] and filled in by [`fill`]; the numbers and table rows are
+/// formatted here, the words are there.
 const TEMPLATE: &str = include_str!("../templates/report.md");
 
 /// `template` with every `{name}` of `values` replaced by its value, in one pass (a value
@@ -566,22 +569,6 @@ fn fill(template: &str, values: &[(&str, String)]) -> String {
     }
     out.push_str(rest);
     out
-}
-
-/// The page: [`TEMPLATE`] filled with [`page_values`].
-#[allow(clippy::too_many_arguments)]
-fn page(
-    opts: &ReportOptions,
-    paper: &[RunData],
-    runs: &[RunData],
-    abl: &[RunData],
-    costs: &[(f64, f64)],
-    load_start: &str,
-    load_timing: &str,
-    runs_wall: f64,
-    included: &[String],
-) -> String {
-    fill(TEMPLATE, &page_values(opts, paper, runs, abl, costs, load_start, load_timing, runs_wall, included))
 }
 
 /// The value of every placeholder of [`TEMPLATE`]: the numbers, the table rows (one line
@@ -822,7 +809,7 @@ mod tests {
         for (name, _) in &values {
             assert!(TEMPLATE.contains(&format!("{{{name}}}")), "the template does not use `{{{name}}}`");
         }
-        let page = page(&opts, &paper, &runs, &abl, &costs, "1.0 2.0 3.0", "4.0 5.0 6.0", 42.0, &included);
+        let page = fill(TEMPLATE, &values);
         // Every `{name}` left is the included section's own text, written as it is.
         let left: Vec<&str> =
             page.match_indices('{').map(|(i, _)| &page[i..page[i..].find('}').unwrap() + i + 1]).collect();
