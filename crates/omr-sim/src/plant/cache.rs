@@ -21,7 +21,9 @@ pub(crate) struct SolverCache {
     pub free: [bool; MAX_WHEELS],
     /// Normal loads and the tipping flag, while they cannot change (no swaying payload).
     pub loads: Option<([f64; MAX_WHEELS], bool)>,
-    /// Inverse of the mass matrix the traction solve predicts with.
+    /// The mass matrix the traction solve predicts with (chassis frame: the chassis plus a
+    /// rigidly mounted payload), and its inverse.
+    pub mass: [[f64; 3]; 3],
     pub minv: [[f64; 3]; 3],
     /// `|d_i|`.
     pub dnorm: [f64; MAX_WHEELS],
@@ -44,13 +46,14 @@ impl SolverCache {
             a_inv: None,
             free: [false; MAX_WHEELS],
             loads: None,
+            mass: [[0.0; 3]; 3],
             minv: [[0.0; 3]; 3],
             dnorm,
             lag_alpha,
         }
     }
 
-    /// After the mass matrix became `mm` (a reset, a payload on or off): its inverse,
+    /// After the mass matrix became `mm` (a reset, a payload on or off): it, its inverse,
     /// `B^T M^-1 B` and the traction matrix; the cached loads are dropped.
     pub(crate) fn update_mass(
         &mut self,
@@ -62,6 +65,7 @@ impl SolverCache {
         faults: &[WheelFault; MAX_WHEELS],
     ) {
         self.loads = None;
+        self.mass = *mm;
         let (m, i) = (robot.mass, robot.inertia);
         // Positive definite by construction (masses and inertias are validated positive).
         self.minv = inverse3(mm).unwrap_or([[1.0 / m, 0.0, 0.0], [0.0, 1.0 / m, 0.0], [0.0, 0.0, 1.0 / i]]);

@@ -264,7 +264,7 @@ impl Plant {
         self.sensors.prime(&truth, &self.layout, self.opts.dt);
     }
 
-    /// Caches the inverse of the mass matrix and the traction solve's matrices.
+    /// Caches the mass matrix, its inverse and the traction solve's matrices.
     fn update_mass_matrix(&mut self) {
         let mm = body::mass_matrix(&self.robot, self.payload.as_ref());
         self.cache.update_mass(&self.robot, &self.layout, &mm, self.opts.friction, self.opts.dt, &self.wheels.faults);
@@ -366,8 +366,7 @@ impl Plant {
             cache: &self.cache,
         };
         let Traction { force: f, slipping, loss, mu } = if self.opts.friction {
-            let mm = body::mass_matrix(&self.robot, self.payload.as_ref());
-            traction::implicit(&setup, mm, &mut self.wheels, cmd, &v, &wd, &normal, &mu)
+            traction::implicit(&setup, &mut self.wheels, cmd, &v, &wd, &normal, &mu)
         } else {
             traction::ideal(&setup, &mut self.wheels, cmd, &v, &wd, &mu)
         };

@@ -78,9 +78,7 @@ impl State {
     pub fn wheels(&self) -> &[WheelState] {
         &self.wheels[..self.wheel_count]
     }
-}
 
-impl State {
     /// At rest at the origin, no wheels yet: what a plant holds before its first reset.
     pub(crate) fn zero() -> Self {
         Self {

@@ -133,7 +133,6 @@ pub(super) fn ideal(
 /// the friction coefficients.
 pub(super) fn implicit(
     s: &Setup<'_>,
-    mm: [[f64; 3]; 3],
     wh: &mut Wheels,
     cmd: &[f64; MAX_WHEELS],
     v: &Vector3<f64>,
@@ -147,7 +146,8 @@ pub(super) fn implicit(
     let t_max = motor.torque_max * s.torque_scale;
 
     // Loss matrix C and the chassis' effective mass M + dt C.
-    let mut meff = mm;
+    let mm = &s.cache.mass;
+    let mut meff = *mm;
     let mut secant = [0.0; MAX_WHEELS];
     let mut gv = [[0.0; 3]; MAX_WHEELS];
     for i in 0..n {
@@ -164,7 +164,7 @@ pub(super) fn implicit(
     let meff_inv = inverse_spd3(&meff).unwrap_or(s.cache.minv);
     // The end-of-step velocity without rim forces, and the rim forces' effect on it.
     let vfree = [v[0] + dt * v[2] * v[1], v[1] - dt * v[2] * v[0], v[2]];
-    let mv = mat3_vec(&mm, &vfree);
+    let mv = mat3_vec(mm, &vfree);
     let vpred = mat3_vec(&meff_inv, &[mv[0] + dt * wd[0], mv[1] + dt * wd[1], mv[2] + dt * wd[2]]);
     let mut mb = [[0.0; 3]; MAX_WHEELS];
     for j in 0..n {
