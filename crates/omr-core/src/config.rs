@@ -8,6 +8,8 @@ use nalgebra::{SVector, Vector3};
 use crate::Real;
 use crate::network::INPUTS;
 
+pub(crate) mod fields;
+
 /// What [`Controller::step`](crate::Controller::step) does with a `dt` above
 /// [`Config::dt_max`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

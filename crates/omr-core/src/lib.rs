@@ -15,6 +15,7 @@ pub mod network;
 mod real;
 pub mod wheels;
 
+pub use config::fields::FieldValue;
 pub use config::{Config, ConfigError, Divergence, Dormancy, DtPolicy, GAIN_MAX, PdAssist};
 pub use controller::persist::{self, PersistError};
 pub use controller::{Controller, Input, Output, PaperController};

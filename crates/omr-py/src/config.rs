@@ -5,7 +5,8 @@
 
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::INPUTS;
-use omr_core::{Config, ConfigError, Dormancy as CoreDormancy, PdAssist as CorePd};
+use omr_core::{Config, ConfigError, Dormancy as CoreDormancy, DtPolicy, FieldValue, PdAssist as CorePd};
+use pyo3::IntoPyObjectExt;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
@@ -313,4 +314,46 @@ pub(crate) fn parse_config(
     };
     config.validate().map_err(config_error)?;
     Ok((k, dtype, config))
+}
+
+/// `Controller.config`: `c` as a dict, one entry per field of omr-core's list
+/// (`Config::for_each_field`), an option's fields in a dict of their own (None when off).
+pub(crate) fn config_dict<'py>(py: Python<'py>, c: &Config<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let top = PyDict::new(py);
+    let mut err = None;
+    c.for_each_field(|path, value| {
+        if err.is_some() {
+            return;
+        }
+        let r = (|| -> PyResult<()> {
+            let (dict, key) = match path.split_once('.') {
+                // An option's field: into its dict, if the option is on.
+                Some((option, key)) => match top.get_item(option)? {
+                    Some(d) if !d.is_none() => (d.cast_into::<PyDict>()?, key),
+                    _ => return Ok(()),
+                },
+                None => (top.clone(), path),
+            };
+            let v = match value {
+                FieldValue::Reals(&mut [x]) => x.into_bound_py_any(py)?,
+                FieldValue::Reals(r) => PyTuple::new(py, r.iter())?.into_any(),
+                FieldValue::Seed(s) => s.into_bound_py_any(py)?,
+                FieldValue::Count(n) => n.into_bound_py_any(py)?,
+                // The presence of an option: its dict, filled by the fields that follow.
+                FieldValue::Flag(on) => on.into_bound_py_any(py)?,
+                FieldValue::Present(true) => PyDict::new(py).into_any(),
+                FieldValue::Present(false) => py.None().into_bound(py),
+                FieldValue::Policy(p) => match p {
+                    DtPolicy::Clamp => "clamp",
+                    DtPolicy::Refuse => "refuse",
+                }
+                .into_bound_py_any(py)?,
+            };
+            dict.set_item(key, v)
+        })();
+        if let Err(e) = r {
+            err = Some(e);
+        }
+    });
+    err.map_or(Ok(top), Err)
 }

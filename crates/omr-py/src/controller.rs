@@ -186,6 +186,18 @@ impl Controller {
         Ok(d)
     }
 
+    /// The whole configuration, as a new dict keyed by omr-core's field names (its own list
+    /// of them, `Config::for_each_field`): per-axis gains and `input_scale` as tuples,
+    /// scalars as floats, `seed` and `dormancy.wake_checks` as ints, `dt_policy` as
+    /// `"clamp"` or `"refuse"`, `leak_to_prior` as a bool, and `pd`, `divergence`,
+    /// `dormancy` as dicts of their fields, or None when off. Values of a float32
+    /// controller are its own, widened exactly.
+    #[getter]
+    fn config<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        crate::config::config_dict(py, &crate::busy::read(slf)?.core.config())
+    }
+
     /// Centers, (K, 12) float64, in scaled input units. Assigning checks shape and
     /// finiteness (`ValueError`, state unchanged).
     #[getter]

@@ -7,7 +7,7 @@ use std::fmt::Debug;
 use omr_core::fit::{FitError, FitOptions, FitReport, fit_with, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::network::{INPUTS, Network, NetworkError};
-use omr_core::{Config, ConfigError, Divergence, Dormancy, Faults, Input, Output, PdAssist, PersistError, Real};
+use omr_core::{Config, ConfigError, Faults, Input, Output, PersistError, Real};
 use omr_sim::controllers::{Command, core_input};
 use omr_sim::{Measurement, ReferenceSample};
 
@@ -90,40 +90,6 @@ fn vec3_of<T: Real, U: Real>(v: &Vector3<T>) -> Vector3<U> {
     v.map(|x| U::of(x.to_f64()))
 }
 
-/// The same configuration in another scalar type (f64 -> f32 rounds once; f32 -> f64 is exact).
-pub(crate) fn convert_config<T: Real, U: Real>(c: &Config<T>) -> Config<U> {
-    let s = |x: T| U::of(x.to_f64());
-    Config {
-        kd: vec3_of(&c.kd),
-        lam: vec3_of(&c.lam),
-        gamma: vec3_of(&c.gamma),
-        zeta: s(c.zeta),
-        eps_n: s(c.eps_n),
-        d_b: s(c.d_b),
-        boundary_layer: s(c.boundary_layer),
-        w_max: s(c.w_max),
-        input_scale: c.input_scale.map(s),
-        width: s(c.width),
-        center_range: s(c.center_range),
-        seed: c.seed,
-        dt_max: s(c.dt_max),
-        dt_policy: c.dt_policy,
-        leak_to_prior: c.leak_to_prior,
-        pd: c.pd.map(|p| PdAssist { kp: vec3_of(&p.kp), kv: vec3_of(&p.kv), fade: s(p.fade) }),
-        divergence: c.divergence.map(|d| Divergence { s_bound: s(d.s_bound), window: s(d.window) }),
-        dormancy: c.dormancy.map(|d| Dormancy {
-            activation_threshold: s(d.activation_threshold),
-            sleep_after: s(d.sleep_after),
-            wake_checks: d.wake_checks,
-            novelty_threshold: s(d.novelty_threshold),
-            s_floor: s(d.s_floor),
-            width_factor: s(d.width_factor),
-            min_width: s(d.min_width),
-            max_width: s(d.max_width),
-        }),
-    }
-}
-
 /// One step's output in f64 (omr-core's `Output` is `non_exhaustive`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct Out {
@@ -196,7 +162,7 @@ where
         dtype_of::<T>()
     }
     fn config(&self) -> Config<f64> {
-        convert_config(omr_core::Controller::config(self))
+        omr_core::Controller::config(self).cast()
     }
     fn sim_step(&mut self, meas: &Measurement, r: &ReferenceSample, dt: f64) -> Command {
         Command::from_output(&omr_core::Controller::step(self, &core_input::<T>(meas, r), T::of(dt)))
@@ -281,7 +247,7 @@ where
         rows(Network::weights(self))
     }
     fn controller(&self, config: &Config<f64>) -> Result<Box<dyn AnyController>, ConfigError> {
-        let c = omr_core::Controller::<T, K>::from_prior(convert_config(config), self.clone())?;
+        let c = omr_core::Controller::<T, K>::from_prior(config.cast(), self.clone())?;
         Ok(Box::new(c))
     }
 }
@@ -319,7 +285,7 @@ pub(crate) fn new_controller(
     k: usize,
     config: &Config<f64>,
 ) -> Option<Result<Box<dyn AnyController>, ConfigError>> {
-    dispatch!(dtype, k, |T, K| omr_core::Controller::<T, K>::new(convert_config(config))
+    dispatch!(dtype, k, |T, K| omr_core::Controller::<T, K>::new(config.cast())
         .map(|c| Box::new(c) as Box<dyn AnyController>))
 }
 

@@ -7,14 +7,12 @@
 //! own magic.
 //!
 //! Controller layout, little endian: `b"OMRPY"`, envelope version (u16), scalar bytes (u8: 4 or 8),
-//! `K` (u32), the configuration (fields in [`write_config`]'s order, every real as f64),
+//! `K` (u32), the configuration (omr-core's fields in their order, [`write_config`]),
 //! the length of omr-core's saved state (u32), that state (its own version, dimensions
 //! and CRC), and a CRC-32 of everything before it. omr-core's format can change version
 //! (it does when state is added): this envelope just carries its bytes.
 
-use omr_core::nalgebra::{SVector, Vector3};
-use omr_core::network::INPUTS;
-use omr_core::{Config, Divergence, Dormancy, DtPolicy, PdAssist};
+use omr_core::{Config, DtPolicy, FieldValue};
 use pyo3::PyResult;
 
 use crate::convert::value_error;
@@ -77,45 +75,17 @@ pub(crate) fn decode(b: &[u8]) -> Result<Parts<'_>, BlobError> {
     Ok(Parts { dtype, neurons, config, state })
 }
 
-fn put(b: &mut Vec<u8>, x: f64) {
-    b.extend_from_slice(&x.to_le_bytes());
-}
-
-fn put3(b: &mut Vec<u8>, v: &Vector3<f64>) {
-    v.iter().for_each(|&x| put(b, x));
-}
-
+/// The configuration, field by field in omr-core's own order
+/// ([`Config::try_for_each_field_mut`]): reals as f64, the seed and counts as u64, flags and
+/// the dt policy as one byte (an absent option's fields as their defaults).
 fn write_config(b: &mut Vec<u8>, c: &Config<f64>) {
-    put3(b, &c.kd);
-    put3(b, &c.lam);
-    put3(b, &c.gamma);
-    for x in [c.zeta, c.eps_n, c.d_b, c.boundary_layer, c.w_max] {
-        put(b, x);
-    }
-    c.input_scale.iter().for_each(|&x| put(b, x));
-    put(b, c.width);
-    put(b, c.center_range);
-    b.extend_from_slice(&c.seed.to_le_bytes());
-    put(b, c.dt_max);
-    b.push(matches!(c.dt_policy, DtPolicy::Refuse) as u8);
-    b.push(c.leak_to_prior as u8);
-    b.push(c.pd.is_some() as u8);
-    let pd = c.pd.unwrap_or_default();
-    put3(b, &pd.kp);
-    put3(b, &pd.kv);
-    put(b, pd.fade);
-    b.push(c.divergence.is_some() as u8);
-    let dv = c.divergence.unwrap_or_default();
-    put(b, dv.s_bound);
-    put(b, dv.window);
-    b.push(c.dormancy.is_some() as u8);
-    let d = c.dormancy.unwrap_or_default();
-    put(b, d.activation_threshold);
-    put(b, d.sleep_after);
-    b.extend_from_slice(&(d.wake_checks as u64).to_le_bytes());
-    for x in [d.novelty_threshold, d.s_floor, d.width_factor, d.min_width, d.max_width] {
-        put(b, x);
-    }
+    c.for_each_field(|_, value| match value {
+        FieldValue::Reals(r) => r.iter().for_each(|x| b.extend_from_slice(&x.to_le_bytes())),
+        FieldValue::Seed(s) => b.extend_from_slice(&s.to_le_bytes()),
+        FieldValue::Count(n) => b.extend_from_slice(&(*n as u64).to_le_bytes()),
+        FieldValue::Flag(f) | FieldValue::Present(f) => b.push(*f as u8),
+        FieldValue::Policy(p) => b.push(matches!(p, DtPolicy::Refuse) as u8),
+    });
 }
 
 struct Reader<'a> {
@@ -155,64 +125,26 @@ impl<'a> Reader<'a> {
     fn f64(&mut self) -> Result<f64, BlobError> {
         Ok(f64::from_bits(self.u64()?))
     }
-    fn v3(&mut self) -> Result<Vector3<f64>, BlobError> {
-        Ok(Vector3::new(self.f64()?, self.f64()?, self.f64()?))
-    }
 }
 
+/// The configuration [`write_config`] wrote.
 fn read_config(r: &mut Reader<'_>) -> Result<Config<f64>, BlobError> {
-    let kd = r.v3()?;
-    let lam = r.v3()?;
-    let gamma = r.v3()?;
-    let (zeta, eps_n, d_b, boundary_layer, w_max) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?);
-    let mut input_scale = SVector::<f64, INPUTS>::zeros();
-    for x in input_scale.iter_mut() {
-        *x = r.f64()?;
-    }
-    let width = r.f64()?;
-    let center_range = r.f64()?;
-    let seed = r.u64()?;
-    let dt_max = r.f64()?;
-    let dt_policy = if r.flag()? { DtPolicy::Refuse } else { DtPolicy::Clamp };
-    let leak_to_prior = r.flag()?;
-    let has_pd = r.flag()?;
-    let pd = PdAssist { kp: r.v3()?, kv: r.v3()?, fade: r.f64()? };
-    let has_div = r.flag()?;
-    let div = Divergence { s_bound: r.f64()?, window: r.f64()? };
-    let has_dorm = r.flag()?;
-    let activation_threshold = r.f64()?;
-    let sleep_after = r.f64()?;
-    let wake_checks = usize::try_from(r.u64()?).map_err(|_| "wake_checks out of range")?;
-    let dorm = Dormancy {
-        activation_threshold,
-        sleep_after,
-        wake_checks,
-        novelty_threshold: r.f64()?,
-        s_floor: r.f64()?,
-        width_factor: r.f64()?,
-        min_width: r.f64()?,
-        max_width: r.f64()?,
-    };
-    Ok(Config {
-        kd,
-        lam,
-        gamma,
-        zeta,
-        eps_n,
-        d_b,
-        boundary_layer,
-        w_max,
-        input_scale,
-        width,
-        center_range,
-        seed,
-        dt_max,
-        dt_policy,
-        leak_to_prior,
-        pd: has_pd.then_some(pd),
-        divergence: has_div.then_some(div),
-        dormancy: has_dorm.then_some(dorm),
-    })
+    let mut c = Config::<f64>::paper();
+    c.try_for_each_field_mut(|path, value| -> Result<(), BlobError> {
+        match value {
+            FieldValue::Reals(v) => {
+                for x in v {
+                    *x = r.f64()?;
+                }
+            }
+            FieldValue::Seed(s) => *s = r.u64()?,
+            FieldValue::Count(n) => *n = usize::try_from(r.u64()?).map_err(|_| format!("{path} out of range"))?,
+            FieldValue::Flag(f) | FieldValue::Present(f) => *f = r.flag()?,
+            FieldValue::Policy(p) => *p = if r.flag()? { DtPolicy::Refuse } else { DtPolicy::Clamp },
+        }
+        Ok(())
+    })?;
+    Ok(c)
 }
 
 /// `magic`, `body`, and a CRC-32 of both: the envelope of `Simulator.to_bytes` (whose body is

@@ -35,6 +35,7 @@ def public(cls):
 CONTROLLER_CALLS = {
     "step": lambda c: c.step(**GOOD),
     "diagnostics": lambda c: c.diagnostics,
+    "config": lambda c: c.config,
     "centers": lambda c: c.centers,
     "widths": lambda c: c.widths,
     "weights": lambda c: c.weights,

@@ -4,6 +4,7 @@
 
 mod common;
 
+mod config_fields;
 mod contract;
 mod dormancy;
 mod faults;

@@ -291,3 +291,53 @@ fn version_is_the_crate_s() {
     let v = unsafe { CStr::from_ptr(omr_version()) };
     assert_eq!(v.to_str().expect("ASCII"), env!("CARGO_PKG_VERSION"));
 }
+
+/// The C config against omr-core's own list of fields (`Config::try_for_each_field_mut`):
+/// a config with a distinct value in every field crosses `from_config` / `to_config`
+/// unchanged, and NaN in any real makes `init` name that field's path.
+#[test]
+fn the_c_config_carries_every_field_of_omr_cores_list() {
+    use omr_core::FieldValue;
+    let mut c = Config::<f32>::improved();
+    let mut x = 0.0f32;
+    c.try_for_each_field_mut::<()>(|_, v| {
+        match v {
+            FieldValue::Reals(r) => r.iter_mut().for_each(|e| {
+                x += 0.25;
+                *e = x;
+            }),
+            FieldValue::Seed(s) => *s = 0x0123_4567_89ab_cdef,
+            FieldValue::Count(n) => *n = 9,
+            FieldValue::Flag(b) => *b = !*b,
+            FieldValue::Policy(p) => *p = omr_core::DtPolicy::Refuse,
+            FieldValue::Present(_) => {}
+        }
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(omr_config::from_config(&c).to_config(), Ok(c));
+    for off in [Config::<f32>::paper(), Config { pd: None, ..c }, Config { dormancy: None, ..c }] {
+        assert_eq!(omr_config::from_config(&off).to_config(), Ok(off));
+    }
+
+    let mut paths = Vec::new();
+    Config::<f32>::improved().for_each_field(|p, v| {
+        if let FieldValue::Reals(r) = v {
+            paths.push((p, r.len()));
+        }
+    });
+    for (path, n) in paths {
+        for k in 0..n {
+            let mut c = Config::<f32>::improved();
+            c.try_for_each_field_mut::<()>(|p, v| {
+                if let (true, FieldValue::Reals(r)) = (p == path, v) {
+                    r[k] = f32::NAN;
+                }
+                Ok(())
+            })
+            .unwrap();
+            let got = refusal(&omr_config::from_config(&c));
+            assert_eq!(got, (omr_status::OMR_CONFIG_NOT_FINITE, Some(path.to_owned())), "{path}[{k}]");
+        }
+    }
+}

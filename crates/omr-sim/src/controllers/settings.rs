@@ -3,8 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use omr_core::nalgebra::Vector3;
-use omr_core::{Config, PdAssist};
+use omr_core::{Config, DtPolicy, FieldValue};
 
 use super::error::BuildError;
 
@@ -70,44 +69,72 @@ impl ControllerSettings {
     }
 }
 
+/// The settings that are the simulator's own (the input scaling of [`crate::controllers::rbf`]),
+/// not fields of omr-core's `Config`.
+const SIM_ONLY: [&str; 2] = ["velocity_scale", "acceleration_scale"];
+
+/// The settings key of a `Config` field: its path with `_` for `.` (`pd.kp` is `pd_kp`).
+fn settings_key(path: &str) -> String {
+    path.replace('.', "_")
+}
+
 /// `config` with the scenario's overrides applied, validated (errors name `controller.<field>`).
+///
+/// Each set field of `s` is written into the `Config` field of the same name through
+/// omr-core's list of fields (`Config::try_for_each_field_mut`), so nothing here names a
+/// field; an option's fields (`pd_kp`, ...) apply only when the base has that option on.
 pub fn configure(mut config: Config<f64>, s: &ControllerSettings) -> Result<Config<f64>, BuildError> {
-    let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
-    if let Some(x) = s.kd {
-        config.kd = v(x);
-    }
-    if let Some(x) = s.lam {
-        config.lam = v(x);
-    }
-    if let Some(x) = s.gamma {
-        config.gamma = v(x);
-    }
-    if let Some(x) = s.zeta {
-        config.zeta = x;
-    }
-    if let Some(x) = s.eps_n {
-        config.eps_n = x;
-    }
-    if let Some(x) = s.d_b {
-        config.d_b = x;
-    }
-    if let Some(x) = s.boundary_layer {
-        config.boundary_layer = x;
-    }
-    if let Some(x) = s.w_max {
-        config.w_max = x;
-    }
-    if let Some(x) = s.width {
-        config.width = x;
-    }
-    if let Some(pd) = &mut config.pd {
-        let d = PdAssist::<f64>::default();
-        *pd = PdAssist {
-            kp: s.pd_kp.map(v).unwrap_or(d.kp),
-            kv: s.pd_kv.map(v).unwrap_or(d.kv),
-            fade: s.pd_fade.unwrap_or(d.fade),
-        };
+    // The set fields only (toml leaves out `None`).
+    let mut given = toml::Table::try_from(s)
+        .map_err(|e| BuildError::invalid("controller", format!("cannot be read as a table: {e}")))?;
+    config.try_for_each_field_mut(|path, value| {
+        let key = settings_key(path);
+        match given.remove(&key) {
+            Some(v) => write_field(value, &v).map_err(|why| BuildError::invalid(format!("controller.{key}"), why)),
+            None => Ok(()),
+        }
+    })?;
+    if let Some(key) = given.keys().find(|k| !SIM_ONLY.contains(&k.as_str())) {
+        return Err(BuildError::invalid(format!("controller.{key}"), "is not a field of the controller's Config"));
     }
     config.validate().map_err(|e| BuildError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
     Ok(config)
+}
+
+/// Writes a TOML value into one field of a `Config`, or says why it does not fit.
+fn write_field(field: FieldValue<'_, f64>, v: &toml::Value) -> Result<(), String> {
+    use toml::Value as V;
+    let real = |v: &V| match v {
+        V::Float(x) => Ok(*x),
+        V::Integer(n) => Ok(*n as f64),
+        other => Err(format!("expected a number, got {}", other.type_str())),
+    };
+    let count = |v: &V| match v {
+        V::Integer(n) if *n >= 0 => Ok(*n as u64),
+        other => Err(format!("expected a non-negative integer, got {other}")),
+    };
+    let flag = |v: &V| v.as_bool().ok_or_else(|| format!("expected true or false, got {}", v.type_str()));
+    match field {
+        FieldValue::Reals(r) => match v {
+            V::Array(a) if a.len() == r.len() => {
+                for (x, e) in r.iter_mut().zip(a) {
+                    *x = real(e)?;
+                }
+            }
+            V::Array(a) => return Err(format!("expected {} numbers, got {}", r.len(), a.len())),
+            one if r.len() == 1 => r[0] = real(one)?,
+            other => return Err(format!("expected an array of {} numbers, got {}", r.len(), other.type_str())),
+        },
+        FieldValue::Count(n) => *n = usize::try_from(count(v)?).map_err(|_| "out of range".to_string())?,
+        FieldValue::Seed(s) => *s = count(v)?,
+        FieldValue::Flag(b) | FieldValue::Present(b) => *b = flag(v)?,
+        FieldValue::Policy(p) => {
+            *p = match v.as_str() {
+                Some("clamp") => DtPolicy::Clamp,
+                Some("refuse") => DtPolicy::Refuse,
+                _ => return Err(format!("expected \"clamp\" or \"refuse\", got {v}")),
+            }
+        }
+    }
+    Ok(())
 }

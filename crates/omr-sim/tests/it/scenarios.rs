@@ -53,3 +53,46 @@ fn a_lower_control_rate_holds_the_wrench() {
     sc.control_rate = Some(300.0);
     assert_eq!(sc.validate().unwrap_err().field(), Some("control_rate"));
 }
+
+/// Every setting of `[controller]` lands in the `Config` field of its name (through
+/// omr-core's list of fields): each value below is distinct, so a setting written to the
+/// wrong field, or to none, fails here.
+#[test]
+fn every_controller_setting_reaches_its_config_field() {
+    use omr_core::nalgebra::Vector3;
+    use omr_sim::controllers::configure;
+    let s = omr_sim::ControllerSettings {
+        kd: Some([201.0, 202.0, 103.0]),
+        lam: Some([0.51, 0.52, 0.53]),
+        gamma: Some([11.0, 12.0, 13.0]),
+        zeta: Some(0.021),
+        eps_n: Some(0.31),
+        d_b: Some(4.1),
+        boundary_layer: Some(0.061),
+        w_max: Some(77.0),
+        width: Some(1.7),
+        pd_kp: Some([301.0, 302.0, 303.0]),
+        pd_kv: Some([31.0, 32.0, 33.0]),
+        pd_fade: Some(7.5),
+        velocity_scale: Some([1.0, 1.0, 2.0]),
+        acceleration_scale: Some([3.0, 3.0, 4.0]),
+        input_scale: Some([0.5; 12]),
+    };
+    let c = configure(omr_core::Config::improved(), &s).unwrap();
+    assert_eq!(
+        (c.kd, c.lam, c.gamma),
+        (Vector3::new(201.0, 202.0, 103.0), Vector3::new(0.51, 0.52, 0.53), Vector3::new(11.0, 12.0, 13.0))
+    );
+    assert_eq!([c.zeta, c.eps_n, c.d_b, c.boundary_layer, c.w_max, c.width], [0.021, 0.31, 4.1, 0.061, 77.0, 1.7]);
+    let pd = c.pd.unwrap();
+    assert_eq!((pd.kp, pd.kv, pd.fade), (Vector3::new(301.0, 302.0, 303.0), Vector3::new(31.0, 32.0, 33.0), 7.5));
+    assert!(c.input_scale.iter().all(|&x| x == 0.5));
+    // The rest is the base's own.
+    let base = omr_core::Config::<f64>::improved();
+    assert_eq!(
+        (c.seed, c.center_range, c.dt_max, c.divergence, c.dormancy),
+        (base.seed, base.center_range, base.dt_max, base.divergence, base.dormancy)
+    );
+    // An option the base has off takes none of its settings.
+    assert_eq!(configure(omr_core::Config::paper(), &s).unwrap().pd, None);
+}
