@@ -4,7 +4,23 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-section() { printf '\n==== %s ====\n' "$*"; }
+# Each section's wall time is printed when the next starts, and all of them at the end, so
+# that a slow stage shows (BENCHMARKS.md, "Test suite").
+t0=$(date +%s)
+t_section=$t0
+name_section=""
+times=""
+section() {
+    local now
+    now=$(date +%s)
+    if [[ -n "$name_section" ]]; then
+        printf '(%s: %d s)\n' "$name_section" $((now - t_section))
+        times+="$(printf '%6d s  %s' $((now - t_section)) "$name_section")"$'\n'
+    fi
+    t_section=$now
+    name_section="$*"
+    printf '\n==== %s ====\n' "$*"
+}
 run() {
     printf '+ %s\n' "$*"
     "$@"
@@ -65,3 +81,4 @@ run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check ./crat
 )
 
 section "all checks passed"
+printf 'time per section:\n%s%6d s  total\n' "$times" $(($(date +%s) - t0))
