@@ -17,7 +17,7 @@ use omr_lab::compare;
 use omr_lab::plots::{PlotOptions, write_plots};
 use omr_lab::report::{self, ReportError, ReportOptions};
 use omr_sim::output::{self, AtomicFile};
-use omr_sim::scenario::builtin_source;
+use omr_sim::scenario::{Override, builtin_source};
 use omr_sim::{
     BUILTIN, CONTROLLERS, LogOptions, McapLogger, Metrics, Observer, Run, RunError, RunOptions, Scenario,
     ScenarioError, Simulation, run_observed,
@@ -51,6 +51,12 @@ enum Command {
         /// MCAP log rate in Hz, or `full` for every physics step.
         #[arg(long, default_value = "100", allow_hyphen_values = true, value_parser = parse_rate)]
         log_rate: f64,
+        /// Change one value of the scenario: `KEY=VALUE`, the key dotted
+        /// (`robot.ground.rolling_coulomb`, `controller.kd`), the value TOML (`0`,
+        /// `[300,300,150]`, `"ice"`); repeatable, applied in order. An unknown key is
+        /// refused (exit 2) with the keys it could have been.
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+        set: Vec<Override>,
     },
     /// Run every scenario x controller x seed in parallel: table of mean and spread, CSV and JSON.
     Compare {
@@ -69,6 +75,12 @@ enum Command {
         /// Output directory for compare.csv, compare-runs.csv and compare.json.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// Change one value of every scenario compared: `KEY=VALUE`, the key dotted
+        /// (`robot.ground.rolling_coulomb`, `controller.kd`), the value TOML (`0`,
+        /// `[300,300,150]`, `"ice"`); repeatable, applied in order. An unknown key is
+        /// refused (exit 2) with the keys it could have been.
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+        set: Vec<Override>,
     },
     /// Regenerate docs/results.md, its figures (docs/img/) and run data: the paper reproduced,
     /// the comparison, the ablation, the theorems measured, scaling (a few minutes on 2 cores).
@@ -102,11 +114,23 @@ enum Command {
     },
     /// List the built-in scenarios.
     List,
-    /// Print a built-in scenario's TOML.
+    /// Print a scenario's TOML: a built-in's own text, or with `--set` (or for a file) the
+    /// scenario as parsed, preset changes and overrides merged in.
     Show {
-        /// A built-in scenario name.
+        /// A built-in scenario (see `omr-sim list`) or a scenario file (`*.toml`).
         scenario: String,
+        /// Change one value of the scenario: `KEY=VALUE`, the key dotted
+        /// (`robot.ground.rolling_coulomb`, `controller.kd`), the value TOML (`0`,
+        /// `[300,300,150]`, `"ice"`); repeatable, applied in order. An unknown key is
+        /// refused (exit 2) with the keys it could have been.
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+        set: Vec<Override>,
     },
+}
+
+/// `--set KEY=VALUE` (clap names the flag in front of the message).
+fn parse_override(s: &str) -> Result<Override, String> {
+    Override::parse(s).map_err(|e| e.to_string())
 }
 
 fn parse_rate(s: &str) -> Result<f64, String> {
@@ -203,11 +227,11 @@ fn main() -> ExitCode {
         }
     });
     let res = match cli.command {
-        Command::Run { scenario, controller, seed, duration, out, log_rate } => {
-            cmd_run(&scenario, &controller, seed, duration, &out, log_rate)
+        Command::Run { scenario, controller, seed, duration, out, log_rate, set } => {
+            cmd_run(&scenario, &set, &controller, seed, duration, &out, log_rate)
         }
-        Command::Compare { scenarios, controllers, seeds, duration, out } => {
-            cmd_compare(&scenarios, &controllers, seeds, duration, &out)
+        Command::Compare { scenarios, controllers, seeds, duration, out, set } => {
+            cmd_compare(&scenarios, &set, &controllers, seeds, duration, &out)
         }
         Command::Report { seeds, ablation_seeds, duration, timing_rounds, out, sections } => {
             cmd_report(ReportOptions {
@@ -225,13 +249,7 @@ fn main() -> ExitCode {
             cmd_list();
             Ok(())
         }
-        Command::Show { scenario } => match builtin_source(&scenario) {
-            Some(text) => {
-                print!("{text}");
-                Ok(())
-            }
-            None => Err(usage(ScenarioError::UnknownScenario(scenario).to_string())),
-        },
+        Command::Show { scenario, set } => cmd_show(&scenario, &set),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,
@@ -242,16 +260,38 @@ fn main() -> ExitCode {
     }
 }
 
-/// A built-in name, or a path to a TOML file (anything ending in `.toml` or naming a file).
-fn load(arg: &str) -> Result<Scenario, Failure> {
+/// A built-in name, or a path to a TOML file (anything ending in `.toml` or naming a file),
+/// with the `--set` overrides applied.
+fn load(arg: &str, set: &[Override]) -> Result<Scenario, Failure> {
     let path = Path::new(arg);
     if arg.ends_with(".toml") || path.is_file() {
         let text = std::fs::read_to_string(path)
             .map_err(|e| usage(format!("cannot read scenario file `{}`: {e}", path.display())))?;
-        Scenario::from_toml(&text).map_err(|e| usage(format!("{}: {e}", path.display())))
+        Scenario::from_toml_with(&text, set).map_err(|e| usage(format!("{}: {}", path.display(), set_message(e))))
     } else {
-        Scenario::builtin(arg).map_err(|e| usage(e.to_string()))
+        let text = builtin_source(arg).ok_or_else(|| usage(ScenarioError::UnknownScenario(arg.into()).to_string()))?;
+        Scenario::from_toml_with(text, set).map_err(|e| usage(set_message(e)))
     }
+}
+
+/// A refused override, named as the flag the user typed.
+fn set_message(e: ScenarioError) -> String {
+    match e {
+        ScenarioError::Override { key, message } => format!("--set {key}: {message}"),
+        e => e.to_string(),
+    }
+}
+
+fn cmd_show(arg: &str, set: &[Override]) -> Result<(), Failure> {
+    match builtin_source(arg) {
+        // A built-in as written, comments and all.
+        Some(text) if set.is_empty() => print!("{text}"),
+        _ => {
+            let sc = load(arg, set)?;
+            print!("{}", sc.to_toml().map_err(|e| Failure { code: 1, message: e.to_string() })?);
+        }
+    }
+    Ok(())
 }
 
 fn check_controller(name: &str) -> Result<(), Failure> {
@@ -318,13 +358,14 @@ struct RunSummary<'a> {
 
 fn cmd_run(
     arg: &str,
+    set: &[Override],
     controller: &str,
     seed: Option<u64>,
     duration: Option<f64>,
     out: &Path,
     log_rate: f64,
 ) -> Result<(), Failure> {
-    let sc = load(arg)?;
+    let sc = load(arg, set)?;
     check_controller(controller)?;
     let log_opts = LogOptions { rate: log_rate, ..LogOptions::default() };
     log_opts.validate()?;
@@ -528,6 +569,7 @@ struct CompareRow {
 
 fn cmd_compare(
     scenarios: &[String],
+    set: &[Override],
     controllers: &[String],
     seeds: u64,
     duration: Option<f64>,
@@ -539,7 +581,7 @@ fn cmd_compare(
         if controllers.is_empty() { CONTROLLERS.iter().map(|s| s.to_string()).collect() } else { controllers.to_vec() };
     let mut loaded = Vec::new();
     for n in &names {
-        loaded.push(load(n)?);
+        loaded.push(load(n, set)?);
     }
     for c in &ctrls {
         check_controller(c)?;

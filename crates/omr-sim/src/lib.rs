@@ -7,6 +7,7 @@ mod error;
 pub mod logging;
 pub mod model;
 pub mod output;
+pub mod overrides;
 mod plant;
 mod quiet_panic;
 pub mod random;

@@ -172,13 +172,14 @@ pub mod limits {
 }
 
 /// The names [`Robot::preset`] knows.
-pub const PRESETS: [&str; 3] = ["walker", "youbot", "rosbot-xl"];
+pub const PRESETS: [&str; 4] = ["walker", "paper", "youbot", "rosbot-xl"];
 
 impl Robot {
-    /// A preset by name (see [`PRESETS`]); `paper` is an alias of `walker`.
+    /// A preset by name (see [`PRESETS`]).
     pub fn preset(name: &str) -> Option<Self> {
         match name {
-            "walker" | "paper" => Some(Self::walker()),
+            "walker" => Some(Self::walker()),
+            "paper" => Some(Self::paper()),
             "youbot" => Some(Self::youbot()),
             "rosbot-xl" => Some(Self::rosbot_xl()),
             _ => None,
@@ -199,6 +200,17 @@ impl Robot {
             ground: Ground::indoor(),
             payload: None,
         }
+    }
+
+    /// The plant of the paper's eq. 1: inertia, Coriolis and a viscous friction matrix
+    /// `D`, nothing else. The paper gives none of its numbers (mass, inertia, geometry,
+    /// motors, `D`); this is the [`walker`](Self::walker) with its Coulomb rolling
+    /// resistance (`ground.rolling_coulomb`, about 18 N at speed) set to zero, so that its
+    /// only wheel-ground losses are viscous (`rolling_viscous` 1 N s/m and `roller_viscous`
+    /// 2 N s/m per wheel, which make eq. 1's `D` positive definite). The wheels still slip
+    /// above `mu`, which the paper's speeds never reach.
+    pub fn paper() -> Self {
+        Self { name: "paper".into(), ground: Ground { rolling_coulomb: 0.0, ..Ground::indoor() }, ..Self::walker() }
     }
 
     /// The KUKA youBot base (mecanum).
@@ -229,6 +241,24 @@ impl Robot {
             ground: Ground::indoor(),
             payload: None,
         }
+    }
+
+    /// The preset `name` with some of its fields changed: `fields`, any subset of a robot
+    /// table (`{ ground = { rolling_coulomb = 0.0 } }`), merged into the preset's own table
+    /// (nested tables merge, arrays replace: [`crate::overrides::merge`]) and read as a robot.
+    /// Not validated (call [`Robot::validate`]); an unknown preset or a field a robot does not
+    /// have is an error naming it.
+    pub fn with_fields(name: &str, fields: toml::Table) -> Result<Self, toml::de::Error> {
+        let base = Self::preset(name).ok_or_else(|| {
+            <toml::de::Error as serde::de::Error>::custom(format!(
+                "unknown robot preset `{name}`, expected one of {}",
+                PRESETS.join(", ")
+            ))
+        })?;
+        let mut table =
+            toml::Table::try_from(&base).map_err(|e| <toml::de::Error as serde::de::Error>::custom(e.to_string()))?;
+        crate::overrides::merge(&mut table, fields);
+        toml::Value::Table(table).try_into()
     }
 
     /// Number of wheels.

@@ -4,7 +4,8 @@
 //!
 //! ```toml
 //! name = "example"
-//! robot = "walker"            # a preset (see omr_sim::PRESETS), or an inline [robot] table
+//! robot = "walker"            # a preset (see omr_sim::PRESETS), an inline [robot] table, or
+//!                             # { preset = "walker", ground = { rolling_coulomb = 0.0 } }
 //! duration = 60.0             # s
 //! dt = 0.001                  # physics step, s (default 1 ms)
 //! control_rate = 500.0        # Hz, physics rate / an integer (default: every step)
@@ -44,6 +45,7 @@ pub use crate::controllers::ControllerSettings;
 use crate::controllers::{BuildError, Context};
 use crate::disturbance::{Disturbance, Event};
 use crate::error::SimError;
+pub use crate::overrides::Override;
 use crate::plant::{PlantOptions, STATE_LIMIT};
 use crate::reference::Reference;
 use crate::robot::{PRESETS, Payload, Robot};
@@ -117,6 +119,16 @@ pub enum ScenarioError {
     /// The simulator refused something (not a field of the file).
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// An override ([`Scenario::from_toml_with`], the command line's `--set`) was refused:
+    /// not `key=value`, a key the scenario does not have (the message lists the keys it
+    /// could have been), or a value out of its domain.
+    #[error("override `{key}`: {message}")]
+    Override {
+        /// The override's key, as given.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 fn parse_message(field: &str, message: &str) -> String {
@@ -186,10 +198,14 @@ impl ScenarioError {
 }
 
 /// The robot of a scenario: a preset by name, or every parameter inline.
+///
+/// In a file, `robot = "walker"` is a preset; a `[robot]` table is inline, and with a
+/// `preset` key it is that preset with the table's other fields changed (any subset; nested
+/// tables merge, arrays replace: [`crate::overrides::merge`]), read as [`RobotSpec::Inline`].
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum RobotSpec {
-    /// A name from [`PRESETS`] (or `paper`, an alias of `walker`).
+    /// A name from [`PRESETS`].
     Preset(String),
     /// An inline robot table.
     Inline(Box<Robot>),
@@ -206,17 +222,60 @@ impl<'de> Deserialize<'de> for RobotSpec {
             fn visit_str<E: de::Error>(self, s: &str) -> Result<RobotSpec, E> {
                 match Robot::preset(s) {
                     Some(_) => Ok(RobotSpec::Preset(s.to_owned())),
-                    None => {
-                        Err(E::custom(format!("unknown robot preset `{s}`, expected one of {}", PRESETS.join(", "))))
-                    }
+                    None => Err(E::custom(unknown_preset(s))),
                 }
             }
             fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<RobotSpec, A::Error> {
-                Robot::deserialize(de::value::MapAccessDeserializer::new(map)).map(|r| RobotSpec::Inline(Box::new(r)))
+                let mut table = toml::Table::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                let robot = match table.remove("preset") {
+                    None => toml::Value::Table(table).try_into::<Robot>(),
+                    Some(toml::Value::String(name)) => {
+                        if Robot::preset(&name).is_none() {
+                            return Err(de::Error::custom(unknown_preset(&name)));
+                        }
+                        if table.is_empty() {
+                            return Ok(RobotSpec::Preset(name));
+                        }
+                        Robot::with_fields(&name, table)
+                    }
+                    Some(other) => {
+                        return Err(de::Error::custom(format!(
+                            "`preset` must be a preset name ({}), got {other}",
+                            PRESETS.join(", ")
+                        )));
+                    }
+                };
+                robot.map(|r| RobotSpec::Inline(Box::new(r))).map_err(|e| de::Error::custom(e.message().trim_end()))
             }
         }
         d.deserialize_any(V)
     }
+}
+
+/// What was wrong with an overridden scenario, without the line (of a text the user never
+/// saw), and for an unknown key the closest of the keys it could have been.
+fn override_message(e: ScenarioError, key: &str) -> String {
+    match e {
+        ScenarioError::Parse { field, message, .. } => {
+            let hint = message
+                .strip_prefix("unknown field `")
+                .and_then(|rest| rest.split_once('`'))
+                .and_then(|(word, rest)| {
+                    let expected = rest.split('`').skip(1).step_by(2);
+                    crate::overrides::closest(word, expected)
+                })
+                .map(|c| format!(" (did you mean `{c}`?)"))
+                .unwrap_or_default();
+            let at = if field.is_empty() || field == key { String::new() } else { format!("in `{field}`: ") };
+            format!("{at}{message}{hint}")
+        }
+        ScenarioError::Invalid { field, reason, .. } => format!("invalid `{field}`: {reason}"),
+        other => other.to_string(),
+    }
+}
+
+fn unknown_preset(name: &str) -> String {
+    format!("unknown robot preset `{name}`, expected one of {}", PRESETS.join(", "))
 }
 
 /// Where the robot starts.
@@ -359,6 +418,42 @@ impl Scenario {
         check_lengths(text, &sc)?;
         sc.validate().map_err(|e| locate(e, text))?;
         Ok(sc)
+    }
+
+    /// Parses `text`, then applies `overrides` in order (each to the scenario's table, as
+    /// [`Override::apply`] says) and parses and validates the result again after each, so an
+    /// override is checked exactly as the same change written in the file would be. An
+    /// error in the file itself carries its line; an override's error names its key
+    /// ([`ScenarioError::Override`]).
+    pub fn from_toml_with(text: &str, overrides: &[Override]) -> Result<Self, ScenarioError> {
+        let mut sc = Self::from_toml(text)?;
+        if overrides.is_empty() {
+            return Ok(sc);
+        }
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            line: None,
+            column: None,
+            field: String::new(),
+            message: e.to_string(),
+        })?;
+        for o in overrides {
+            let refused = |message: String| ScenarioError::Override { key: o.key.clone(), message };
+            o.apply(&mut table).map_err(|e| refused(e.to_string()))?;
+            let text = toml::to_string(&table).map_err(|e| refused(e.to_string()))?;
+            sc = Self::from_toml(&text).map_err(|e| refused(override_message(e, &o.key)))?;
+        }
+        Ok(sc)
+    }
+
+    /// The scenario as TOML text, every override and preset change applied (what
+    /// `omr-sim show` prints).
+    pub fn to_toml(&self) -> Result<String, ScenarioError> {
+        toml::to_string(self).map_err(|e| ScenarioError::Parse {
+            line: None,
+            column: None,
+            field: String::new(),
+            message: e.to_string(),
+        })
     }
 
     /// A built-in scenario by name (see [`BUILTIN`]).

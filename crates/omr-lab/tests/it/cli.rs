@@ -167,3 +167,67 @@ fn compare_prints_mean_and_spread_and_writes_csv_and_json() {
         assert!(stdout.contains(&format!(" | {:.4} ± {:.4} | ", mean * 1e3, sd * 1e3)), "{stdout}");
     }
 }
+
+/// `--set KEY=VALUE` on `run`, `show` and `compare`: the run is the library's run of the
+/// changed scenario written out by hand, `show` prints the merged scenario, and a bad key
+/// exits 2 naming it and the keys it could have been.
+#[test]
+fn set_changes_one_value_of_run_show_and_compare() {
+    let dir = common::scratch("cli-set");
+    let out = dir.to_str().unwrap();
+    let sets = ["--set", "robot.ground.rolling_coulomb=0", "--set", "controller.kd=[300,300,150]"];
+    // The same change written out by hand, through the library.
+    let by_hand = Scenario::from_toml(
+        &omr_sim::scenario::builtin_source("paper-fig4")
+            .unwrap()
+            .replace("robot = \"walker\"", "robot = { preset = \"walker\", ground = { rolling_coulomb = 0.0 } }")
+            .replace("kd = [200.0, 200.0, 100.0]", "kd = [300.0, 300.0, 150.0]"),
+    )
+    .unwrap();
+    assert_ne!(by_hand, Scenario::builtin("paper-fig4").unwrap());
+
+    let o =
+        omr_sim(&[&["run", "paper-fig4", "--duration", "1", "--controller", "ct", "--out", out][..], &sets].concat());
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let lib = run(&by_hand, "ct", &RunOptions { duration: Some(1.0), ..RunOptions::default() }).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("paper-fig4/metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["metrics"]["position_rms"].as_f64().unwrap(), lib.metrics.position_rms);
+
+    let o = omr_sim(&[&["show", "paper-fig4"][..], &sets].concat());
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(Scenario::from_toml(&text(&o.stdout)).unwrap(), by_hand, "{}", text(&o.stdout));
+
+    let o = omr_sim(
+        &[
+            &[
+                "compare",
+                "--scenarios",
+                "paper-fig4",
+                "--controllers",
+                "ct",
+                "--seeds",
+                "1",
+                "--duration",
+                "1",
+                "--out",
+                out,
+            ][..],
+            &sets,
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("compare.json")).unwrap()).unwrap();
+    assert_eq!(json["runs"][0]["metrics"]["position_rms"].as_f64().unwrap(), lib.metrics.position_rms);
+
+    fails_with(
+        &["run", "paper-fig4", "--set", "robot.ground.rolling_colomb=0", "--out", out],
+        2,
+        &["--set robot.ground.rolling_colomb", "`rolling_coulomb`", "`mu`", "did you mean"],
+    );
+    fails_with(&["show", "paper-fig4", "--set", "controller.kdd=1"], 2, &["controller.kdd", "`kd`"]);
+    fails_with(&["compare", "--set", "durration=1", "--out", out], 2, &["durration", "`duration`"]);
+    fails_with(&["run", "paper-fig4", "--set", "nokey", "--out", out], 2, &["--set", "nokey", "key=value"]);
+    assert!(!dir.join("paper-fig4/run.mcap.partial").exists());
+}

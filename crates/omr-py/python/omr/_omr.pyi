@@ -250,6 +250,7 @@ class Robot:
     def __new__(
         cls,
         *,
+        preset: Optional[str] = None,
         name: Optional[str] = None,
         mass: Optional[float] = None,
         inertia: Optional[float] = None,

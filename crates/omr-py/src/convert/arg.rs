@@ -92,5 +92,6 @@ named_args! {
     Option<u64> => opt_seed = "seed";
     bool => friction;
     String => dtype, centers, name, text;
+    Option<String> => preset;
     Vec<u8> => data;
 }

@@ -11,10 +11,13 @@ use crate::persist::{self, ROBOT_MAGIC, unseal_text};
 use crate::sim::common::{toml_of, unknown_key};
 
 /// A planar omni-directional robot (omr-sim's `Robot`): chassis, wheels, motors, ground.
-/// Keyword-only; anything left out is the `walker` preset's value. `wheels`, `wheel`,
-/// `motor`, `ground` and `payload` are dicts in the shape of the scenario file's `[robot]`
-/// table (e.g. `wheels={"kind": "mecanum", "lx": 0.25, "ly": 0.22}`). A bad value raises
-/// `ValueError` naming the field.
+/// Keyword-only; anything left out is the value of `preset` (default `"walker"`;
+/// `omr.Robot.presets()`). `wheels`, `wheel`, `motor`, `ground` and `payload` are dicts in
+/// the shape of the scenario file's `[robot]` table, any subset of their keys: they merge
+/// into the preset's (`Robot(preset="walker", ground={"rolling_coulomb": 0.0})` changes one
+/// coefficient; nested dicts merge, lists replace, and a `wheels` of another `kind` replaces
+/// the preset's whole). `name` defaults to the preset's name when `preset` is given, else
+/// `"custom"`. A bad value raises `ValueError` naming the field.
 #[pyclass(module = "omr._omr", frozen, eq, from_py_object)]
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Robot {
@@ -24,8 +27,9 @@ pub(crate) struct Robot {
 #[pymethods]
 impl Robot {
     #[new]
-    #[pyo3(signature = (*, name=None, mass=None, inertia=None, footprint=None, wheels=None, wheel=None, motor=None, ground=None, payload=None))]
+    #[pyo3(signature = (*, preset=None, name=None, mass=None, inertia=None, footprint=None, wheels=None, wheel=None, motor=None, ground=None, payload=None))]
     fn new(
+        #[pyo3(from_py_with = crate::convert::arg::preset)] preset: Option<String>,
         name: Option<&Bound<'_, PyAny>>,
         mass: Option<&Bound<'_, PyAny>>,
         inertia: Option<&Bound<'_, PyAny>>,
@@ -36,13 +40,20 @@ impl Robot {
         ground: Option<&Bound<'_, PyAny>>,
         payload: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let mut table = match toml_of(&omr_sim::Robot::walker())? {
+        let base = match &preset {
+            Some(p) => omr_sim::Robot::preset(p).ok_or_else(|| {
+                value_error("preset", format!("unknown preset {p:?}; choose one of {}", omr_sim::PRESETS.join(", ")))
+            })?,
+            None => omr_sim::Robot::walker(),
+        };
+        let mut table = match toml_of(&base)? {
             toml::Value::Table(t) => t,
             _ => return Err(OmrError::new_err("robot did not serialize to a table")),
         };
-        if name.is_none() {
+        if name.is_none() && preset.is_none() {
             table.insert("name".into(), toml::Value::String("custom".into()));
         }
+        let mut given = toml::Table::new();
         for (key, v) in [
             ("name", name),
             ("mass", mass),
@@ -55,13 +66,14 @@ impl Robot {
             ("payload", payload),
         ] {
             if let Some(v) = v {
-                table.insert(key.into(), to_toml(v, key)?);
+                given.insert(key.into(), to_toml(v, key)?);
             }
         }
+        omr_sim::overrides::merge(&mut table, given);
         Self::from_table(table)
     }
 
-    /// A preset by name (`omr.Robot.presets()`; "paper" is "walker").
+    /// A preset by name (`omr.Robot.presets()`).
     #[staticmethod]
     fn preset(#[pyo3(from_py_with = crate::convert::arg::name)] name: String) -> PyResult<Self> {
         omr_sim::Robot::preset(&name).map(|inner| Self { inner }).ok_or_else(|| {

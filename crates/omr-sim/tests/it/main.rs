@@ -22,6 +22,7 @@ mod metrics;
 mod motor;
 mod normal_loads;
 mod output_files;
+mod overrides;
 mod physical_sanity;
 mod presets;
 mod quiet_panic;

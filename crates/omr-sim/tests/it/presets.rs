@@ -24,7 +24,12 @@ fn presets_have_their_cited_numbers() {
         r.validate().unwrap();
         Plant::new(r, PlantOptions::default()).unwrap();
     }
-    assert_eq!(Robot::preset("paper"), Some(Robot::walker()));
+    // The paper's plant: the walker with viscous losses only (no Coulomb rolling resistance).
+    let mut w = Robot::walker();
+    w.name = "paper".into();
+    w.ground.rolling_coulomb = 0.0;
+    assert_eq!(Robot::preset("paper"), Some(w));
+    assert!(Robot::walker().ground.rolling_coulomb > 0.0);
     assert_eq!(Robot::preset("nope"), None);
 }
 
