@@ -38,7 +38,7 @@ use omr_sim::controllers::rbf::Rbf;
 use omr_sim::controllers::{self, Command, Context, Controller};
 use omr_sim::reference::ReferenceSample;
 use omr_sim::runner::{Metrics, Run, RunError, RunOptions, Simulation};
-use omr_sim::scenario::{Scenario, ScenarioError};
+use omr_sim::scenario::{Override, Scenario, ScenarioError};
 use omr_sim::sensors::Measurement;
 
 /// The scenarios of the comparison and of the theorems' table.
@@ -47,6 +47,26 @@ pub const COMPARED: [&str; 6] =
 
 /// The paper's figures 4 and 5.
 pub const PAPER: [&str; 2] = ["paper-fig4", "paper-fig5"];
+
+/// The name suffix of a paper scenario run on the `paper` robot preset (the paper's own
+/// plant: viscous friction only) instead of the walker.
+pub const PAPER_PLANT: &str = "-paper-plant";
+
+/// The paper's scenarios on both plants: each as built in (the walker), then on the `paper`
+/// preset (`robot=paper`, named `<name>-paper-plant`), through the same overrides as
+/// `omr-sim run --set`.
+pub fn paper_scenarios() -> Result<Vec<Scenario>, ScenarioError> {
+    let mut out = Vec::new();
+    for name in PAPER {
+        let text = omr_sim::scenario::builtin_source(name).ok_or_else(|| ScenarioError::UnknownScenario(name.into()))?;
+        out.push(Scenario::from_toml(text)?);
+        let set = |s: &str| {
+            Override::parse(s).map_err(|e| ScenarioError::Override { key: s.to_string(), message: e.to_string() })
+        };
+        out.push(Scenario::from_toml_with(text, &[set("robot=paper")?, set(&format!("name={name}{PAPER_PLANT}"))?])?);
+    }
+    Ok(out)
+}
 
 /// The controllers of the paper's section: its plain law, and the improved one (which has the
 /// paper's offline pre-training, "final train error 0.01", as its prior).
@@ -415,17 +435,18 @@ pub fn generate(opts: &ReportOptions) -> Result<Vec<PathBuf>, ReportError> {
             ablated.iter().flat_map(move |sc| (0..opts.ablation_seeds).map(move |i| (v, sc, sc.seed.wrapping_add(i))))
         })
         .collect();
-    let pb = bar((grid.len() + ablation.len() + PAPER.len() * PAPER_CONTROLLERS.len()) as u64, opts.progress);
+    let papers = paper_scenarios()?;
+    let pb = bar((grid.len() + ablation.len() + papers.len() * PAPER_CONTROLLERS.len()) as u64, opts.progress);
     let quiet = RunOptions { seed: None, duration: opts.duration, sample_rate: 0.0 };
 
-    // The paper, reproduced: rbf-paper, each scenario's own seed, the series for the figures.
+    // The paper, reproduced on both plants: each scenario's own seed, the series for the figures.
     let mut paper = Vec::new();
     let mut written = vec![opts.out.join("results.md")];
-    for name in PAPER {
-        let sc = Scenario::builtin(name)?;
+    for sc in &papers {
+        let name = &sc.name;
         for ctrl in PAPER_CONTROLLERS {
-            let mut c = omr_sim::runner::build_controller(&sc, ctrl)?;
-            let (d, run) = trace_run(&sc, ctrl, c.as_mut(), &RunOptions { sample_rate: 100.0, ..quiet.clone() })?;
+            let mut c = omr_sim::runner::build_controller(sc, ctrl)?;
+            let (d, run) = trace_run(sc, ctrl, c.as_mut(), &RunOptions { sample_rate: 100.0, ..quiet.clone() })?;
             for plot in ["path.png", "errors.png"] {
                 let file = img.join(format!("{name}-{ctrl}-{plot}"));
                 write_plot(&run, plot, &file, &PlotOptions::default())?;
@@ -616,6 +637,23 @@ fn page_values(
         })
         .collect();
 
+    // The paper's law and the improved one on each plant, for the paragraph on what the plant
+    // changes: RMS position error after the transient, mm.
+    let after = |scenario: &str, controller: &str| {
+        paper
+            .iter()
+            .find(|d| d.scenario == scenario && d.controller == controller)
+            .map_or("(not run)".to_string(), |d| mm(d.metrics.position_rms_after))
+    };
+    let mut plant_values = Vec::new();
+    for (fig, name) in [("four", PAPER[0]), ("five", PAPER[1])] {
+        for (plant, scenario) in [("walker", name.to_string()), ("plant", format!("{name}{PAPER_PLANT}"))] {
+            for (tag, c) in [("paper", "rbf-paper"), ("rbf", "rbf")] {
+                plant_values.push((format!("{fig}_{plant}_{tag}"), after(&scenario, c)));
+            }
+        }
+    }
+
     let mut comparison_rows = Vec::new();
     for sc in COMPARED {
         for c in CONTROLLERS {
@@ -690,7 +728,16 @@ fn page_values(
         .collect();
     let included: Vec<&str> = included.iter().map(|t| t.trim_end()).collect();
 
+    let plant = |k: &str| plant_values.iter().find(|(n, _)| n == k).map_or(String::new(), |(_, v)| v.clone());
     vec![
+        ("four_walker_paper", plant("four_walker_paper")),
+        ("four_walker_rbf", plant("four_walker_rbf")),
+        ("four_plant_paper", plant("four_plant_paper")),
+        ("four_plant_rbf", plant("four_plant_rbf")),
+        ("five_walker_paper", plant("five_walker_paper")),
+        ("five_walker_rbf", plant("five_walker_rbf")),
+        ("five_plant_paper", plant("five_plant_paper")),
+        ("five_plant_rbf", plant("five_plant_rbf")),
         ("seeds", opts.seeds.to_string()),
         ("ablation_seeds", opts.ablation_seeds.to_string()),
         ("duration_flag", opts.duration.map_or(String::new(), |d| format!(" --duration {d}"))),
@@ -777,10 +824,11 @@ mod tests {
             k += 0.0625;
             k
         };
-        let paper = PAPER
+        let paper = paper_scenarios()
+            .unwrap()
             .iter()
-            .flat_map(|s| PAPER_CONTROLLERS.iter().map(move |c| (s, c)))
-            .map(|(s, c)| data(s, c, next()))
+            .flat_map(|s| PAPER_CONTROLLERS.iter().map(move |c| (s.name.clone(), c)))
+            .map(|(s, c)| data(&s, c, next()))
             .collect();
         let mut runs = Vec::new();
         for s in COMPARED {

@@ -2,13 +2,11 @@
 //! view of its value ([`Config::try_for_each_field_mut`]), and the conversion to another
 //! scalar type ([`Config::cast`]). What enumerates a configuration outside omr-core goes
 //! through these: omr-sim's scenario overrides, omr-py's `Controller.config` and its saved
-//! format. Both functions destructure `Config` without `..`, so a new field does not compile
-//! until it is listed here.
+//! format. [`Config::try_for_each_field_mut`] destructures `Config` without `..`, so a new
+//! field does not compile until it is listed there.
 
 use core::convert::Infallible;
 use core::slice;
-
-use nalgebra::Vector3;
 
 use super::{Config, Divergence, Dormancy, DtPolicy, PdAssist};
 use crate::Real;
@@ -146,70 +144,37 @@ impl<T: Real> Config<T> {
     }
 
     /// The same configuration in another scalar type: each real through `f64` (from `f64`
-    /// to `f32` it rounds once to nearest; widening is exact).
+    /// to `f32` it rounds once to nearest; widening is exact), every other field as it is.
+    /// Field by field through [`Config::try_for_each_field_mut`], so it needs no list of its
+    /// own.
     pub fn cast<U: Real>(&self) -> Config<U> {
-        let s = |x: T| U::of(x.to_f64());
-        let v = |x: &Vector3<T>| x.map(s);
-        let Config {
-            kd,
-            lam,
-            gamma,
-            zeta,
-            eps_n,
-            d_b,
-            boundary_layer,
-            w_max,
-            input_scale,
-            width,
-            center_range,
-            seed,
-            dt_max,
-            dt_policy,
-            leak_to_prior,
-            pd,
-            divergence,
-            dormancy,
-        } = self;
-        Config {
-            kd: v(kd),
-            lam: v(lam),
-            gamma: v(gamma),
-            zeta: s(*zeta),
-            eps_n: s(*eps_n),
-            d_b: s(*d_b),
-            boundary_layer: s(*boundary_layer),
-            w_max: s(*w_max),
-            input_scale: input_scale.map(s),
-            width: s(*width),
-            center_range: s(*center_range),
-            seed: *seed,
-            dt_max: s(*dt_max),
-            dt_policy: *dt_policy,
-            leak_to_prior: *leak_to_prior,
-            pd: pd.map(|PdAssist { kp, kv, fade }| PdAssist { kp: v(&kp), kv: v(&kv), fade: s(fade) }),
-            divergence: divergence
-                .map(|Divergence { s_bound, window }| Divergence { s_bound: s(s_bound), window: s(window) }),
-            dormancy: dormancy.map(
-                |Dormancy {
-                     activation_threshold,
-                     sleep_after,
-                     wake_checks,
-                     novelty_threshold,
-                     s_floor,
-                     width_factor,
-                     min_width,
-                     max_width,
-                 }| Dormancy {
-                    activation_threshold: s(activation_threshold),
-                    sleep_after: s(sleep_after),
-                    wake_checks,
-                    novelty_threshold: s(novelty_threshold),
-                    s_floor: s(s_floor),
-                    width_factor: s(width_factor),
-                    min_width: s(min_width),
-                    max_width: s(max_width),
-                },
-            ),
-        }
+        let mut out = Config::<U>::paper();
+        let mut i = 0;
+        let _ = out.try_for_each_field_mut::<Infallible>(|_, mut dst| {
+            // The `i`-th field of `self`: the same field, both lists being in the same order.
+            let mut j = 0;
+            self.for_each_field(|_, src| {
+                if j == i {
+                    copy(src, &mut dst);
+                }
+                j += 1;
+            });
+            i += 1;
+            Ok(())
+        });
+        out
+    }
+}
+
+/// Writes `src` into `dst` (the same field of two scalar types).
+fn copy<T: Real, U: Real>(src: FieldValue<'_, T>, dst: &mut FieldValue<'_, U>) {
+    use FieldValue::{Count, Flag, Policy, Present, Reals, Seed};
+    match (src, dst) {
+        (Reals(a), Reals(b)) => b.iter_mut().zip(a.iter()).for_each(|(y, x)| *y = U::of(x.to_f64())),
+        (Count(a), Count(b)) => **b = *a,
+        (Seed(a), Seed(b)) => **b = *a,
+        (Flag(a), Flag(b)) | (Present(a), Present(b)) => **b = *a,
+        (Policy(a), Policy(b)) => **b = *a,
+        _ => {}
     }
 }
