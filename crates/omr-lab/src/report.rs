@@ -58,7 +58,8 @@ pub const PAPER_PLANT: &str = "-paper-plant";
 pub fn paper_scenarios() -> Result<Vec<Scenario>, ScenarioError> {
     let mut out = Vec::new();
     for name in PAPER {
-        let text = omr_sim::scenario::builtin_source(name).ok_or_else(|| ScenarioError::UnknownScenario(name.into()))?;
+        let text =
+            omr_sim::scenario::builtin_source(name).ok_or_else(|| ScenarioError::UnknownScenario(name.into()))?;
         out.push(Scenario::from_toml(text)?);
         let set = |s: &str| {
             Override::parse(s).map_err(|e| ScenarioError::Override { key: s.to_string(), message: e.to_string() })

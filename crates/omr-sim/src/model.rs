@@ -86,6 +86,16 @@ impl RigidModel {
         Ok(Self { mass_matrix: mm, mass: m, com, viscous: d, coulomb, b, n, v_smooth: g.v_smooth })
     }
 
+    /// The Coulomb rolling resistance per wheel, `c_rr N_i` (N), in the layout's order.
+    pub fn rolling_resistance(&self) -> &[f64] {
+        &self.coulomb[..self.n]
+    }
+
+    /// The rim speed over which the rolling resistance changes sign, m/s.
+    pub fn rolling_speed(&self) -> f64 {
+        self.v_smooth
+    }
+
     /// `C(v) x`.
     #[inline]
     pub fn coriolis(&self, v: &Vector3<f64>, x: &Vector3<f64>) -> Vector3<f64> {

@@ -532,6 +532,7 @@ impl<'a> Simulation<'a> {
             }
         }
         let cmd = &self.cmd;
+        self.plant.exclude_wheels(&cmd.excluded);
         self.plant.step_wrench(&cmd.tau).map_err(ScenarioError::Sim)?;
         self.k = k + 1;
         let t = (k + 1) as f64 * self.dt;

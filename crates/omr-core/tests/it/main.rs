@@ -10,6 +10,7 @@ mod dormancy;
 mod faults;
 mod fit;
 mod fuzz_props;
+mod monitor;
 mod pd_assist;
 mod persistence;
 mod persistence_resume;

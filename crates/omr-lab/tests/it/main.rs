@@ -13,3 +13,4 @@ mod mcap_killed;
 mod monte_carlo;
 mod plots;
 mod report;
+mod wheel_monitor;

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::model::RigidModel;
 use crate::reference::ReferenceSample;
-use crate::robot::Robot;
+use crate::robot::{MAX_WHEELS, Robot};
 use crate::sensors::Measurement;
 
 use super::error::BuildError;
@@ -46,6 +46,11 @@ pub struct Command {
     pub tau: Vector3<f64>,
     /// Its terms.
     pub terms: Terms,
+    /// Wheels the controller has taken out of the allocation (a failure its wheel monitor
+    /// detected, omr-core's [`omr_core::WheelMonitor`]); the runner passes them to
+    /// [`Plant::exclude_wheels`](crate::Plant::exclude_wheels). All `false` for controllers
+    /// without a monitor.
+    pub excluded: [bool; MAX_WHEELS],
 }
 
 impl Command {
@@ -66,7 +71,7 @@ impl Command {
             rejected: o.faults.is_rejected(),
             faults: o.faults.bits(),
         };
-        Self { tau: Vector3::from(a(&o.tau)), terms }
+        Self { tau: Vector3::from(a(&o.tau)), terms, excluded: [false; MAX_WHEELS] }
     }
 }
 

@@ -43,7 +43,11 @@ impl Controller for ComputedTorque {
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, _dt: f64) -> Command {
         let Some((tr, rot)) = tracking(&meas.q, &meas.v, reference, &self.lam) else {
-            return Command { tau: Vector3::zeros(), terms: Terms { rejected: true, ..Terms::default() } };
+            return Command {
+                tau: Vector3::zeros(),
+                terms: Terms { rejected: true, ..Terms::default() },
+                ..Command::default()
+            };
         };
         // `dv_r` in closed form, `J^T ddq_r - w [-v_r,y, v_r,x, 0]` (`J^T dJ = w S`): the
         // same quantity as step 5's `tr.dv_r`, rounded differently in the last bits. This
@@ -57,6 +61,7 @@ impl Controller for ComputedTorque {
         Command {
             tau: model + feedback,
             terms: Terms { feedback: feedback.into(), model: model.into(), s: tr.s.into(), ..Terms::default() },
+            ..Command::default()
         }
     }
 }

@@ -18,6 +18,7 @@
 mod common;
 pub mod ct;
 mod error;
+pub mod monitor;
 mod names;
 pub mod pd;
 pub mod rbf;

@@ -35,9 +35,17 @@ impl Controller for Pd {
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, _dt: f64) -> Command {
         let Some((tr, rot)) = tracking(&meas.q, &meas.v, reference, &self.lam) else {
-            return Command { tau: Vector3::zeros(), terms: Terms { rejected: true, ..Terms::default() } };
+            return Command {
+                tau: Vector3::zeros(),
+                terms: Terms { rejected: true, ..Terms::default() },
+                ..Command::default()
+            };
         };
         let feedback = rot.to_body(&self.kd.component_mul(&tr.s));
-        Command { tau: feedback, terms: Terms { feedback: feedback.into(), s: tr.s.into(), ..Terms::default() } }
+        Command {
+            tau: feedback,
+            terms: Terms { feedback: feedback.into(), s: tr.s.into(), ..Terms::default() },
+            ..Command::default()
+        }
     }
 }

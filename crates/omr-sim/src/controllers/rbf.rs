@@ -20,6 +20,10 @@
 //! wheel too (omr-core's `WheelLayout::with_available`), the same allocation the plant
 //! switches to, so that saturation is judged on the wheels that still drive.
 //!
+//! **An unreported wheel failure** (`controller.monitor = true`, off by default): omr-core's
+//! `WheelMonitor` on the nominal model ([`super::monitor`]); a wheel it declares failed
+//! leaves this allocation and the plant's (`Command::excluded`), as a report would.
+//!
 //! **The prior (NN-A), the paper's offline stage.** Before the run, a 25-neuron network is
 //! fitted with omr-core's [`omr_core::fit::fit`] to inverse-dynamics samples of the
 //! robot's *nominal* model: mass and inertia (payload and reflected wheel inertia included,
@@ -52,6 +56,7 @@ use omr_core::network::{INPUTS, Network};
 
 use super::common::{Command, Context, Controller, core_input, nominal};
 use super::error::BuildError;
+use super::monitor::{AnyMonitor, MONITOR_DISTURBANCE};
 use super::settings::{ControllerSettings, configure};
 use crate::model::RigidModel;
 use crate::random::{stream_rng, uniform};
@@ -97,6 +102,11 @@ pub struct Rbf {
     /// ... which are the `false` entries here; and the layout with every wheel.
     wheel_ok: [bool; MAX_WHEELS],
     all_wheels: AnyLayout,
+    /// The wheel monitor (`controller.monitor = true`; off by default): a failure nobody reports,
+    /// detected from the body's momentum (see [`super::monitor`]) ...
+    monitor: Option<AnyMonitor>,
+    /// ... fed the torques the last step's allocation commanded.
+    torques: [f64; MAX_WHEELS],
 }
 
 impl Rbf {
@@ -124,7 +134,22 @@ impl Rbf {
         let ctrl = if pretrained { Net::from_prior(config, prior) } else { Net::new(config) }
             .map_err(|e| BuildError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
         let wheels = Layout::new(ctx.robot).map_err(BuildError::Sim)?.core;
-        Ok(Self { initial: ctrl.clone(), ctrl, report, wheels, wheel_ok: [true; MAX_WHEELS], all_wheels: wheels })
+        let monitor = if ctx.settings.monitor.unwrap_or(false) {
+            let d = ctx.settings.monitor_disturbance.unwrap_or(MONITOR_DISTURBANCE);
+            Some(AnyMonitor::new(ctx.robot, &model, ctx.friction, &wheels, d)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            initial: ctrl.clone(),
+            ctrl,
+            report,
+            wheels,
+            wheel_ok: [true; MAX_WHEELS],
+            all_wheels: wheels,
+            monitor,
+            torques: [0.0; MAX_WHEELS],
+        })
     }
 
     /// How well the prior fits the nominal model.
@@ -147,15 +172,34 @@ impl Controller for Rbf {
         self.ctrl = self.initial.clone();
         self.wheels = self.all_wheels;
         self.wheel_ok = [true; MAX_WHEELS];
+        if let Some(m) = &mut self.monitor {
+            m.reset();
+        }
+        self.torques = [0.0; MAX_WHEELS];
     }
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command {
+        let mut changed = false;
         if meas.status == FrameStatus::Fresh && meas.wheel_ok != self.wheel_ok {
-            // The plant keeps every wheel when the rest cannot do the job; so does this.
-            self.wheels = self.all_wheels.with_available(&meas.wheel_ok).unwrap_or(self.all_wheels);
             self.wheel_ok = meas.wheel_ok;
+            changed = true;
         }
-        step_core(&mut self.ctrl, meas, reference, dt, Some(&self.wheels))
+        let mut detected = [false; MAX_WHEELS];
+        if let Some(m) = &mut self.monitor {
+            changed |= m.update(meas, &self.torques, dt).is_some();
+            detected = m.failed();
+        }
+        if changed {
+            // The plant keeps every wheel when the rest cannot do the job; so does this.
+            let available = core::array::from_fn(|i| self.wheel_ok[i] && !detected[i]);
+            self.wheels = self.all_wheels.with_available(&available).unwrap_or(self.all_wheels);
+        }
+        let (mut cmd, torques) = step_core(&mut self.ctrl, meas, reference, dt, Some(&self.wheels));
+        if dt > 0.0 {
+            self.torques = torques;
+        }
+        cmd.excluded = detected;
+        cmd
     }
 
     fn neurons(&self) -> usize {
@@ -174,16 +218,32 @@ pub(crate) fn step_core(
     r: &ReferenceSample,
     dt: f64,
     wheels: Option<&AnyLayout>,
-) -> Command {
+) -> (Command, [f64; MAX_WHEELS]) {
     let input = core_input(meas, r);
+    let mut torques = [0.0; MAX_WHEELS];
+    fn copy<const N: usize>(t: &SVector<f64, N>, out: &mut [f64; MAX_WHEELS]) {
+        for (o, x) in out.iter_mut().zip(t.iter()) {
+            *o = *x;
+        }
+    }
     let o = match wheels {
         None => c.step(&input, dt),
-        Some(AnyLayout::W3(l)) => c.step_with_wheels(&input, dt, l).0,
-        Some(AnyLayout::W4(l)) => c.step_with_wheels(&input, dt, l).0,
-        Some(AnyLayout::W5(l)) => c.step_with_wheels(&input, dt, l).0,
-        Some(AnyLayout::W6(l)) => c.step_with_wheels(&input, dt, l).0,
+        Some(AnyLayout::W3(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques, copy),
+        Some(AnyLayout::W4(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques, copy),
+        Some(AnyLayout::W5(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques, copy),
+        Some(AnyLayout::W6(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques, copy),
     };
-    Command::from_output(&o)
+    (Command::from_output(&o), torques)
+}
+
+/// The output of a `step_with_wheels`, its allocation's torques copied into `torques`.
+fn with<const N: usize>(
+    (o, a): (omr_core::Output<f64>, omr_core::Allocation<f64, N>),
+    torques: &mut [f64; MAX_WHEELS],
+    copy: fn(&SVector<f64, N>, &mut [f64; MAX_WHEELS]),
+) -> omr_core::Output<f64> {
+    copy(&a.torques, torques);
+    o
 }
 
 /// The network input scale: `input_scale` if given, else (with `scaled`) velocities and

@@ -43,6 +43,13 @@ pub struct ControllerSettings {
     pub acceleration_scale: Option<[f64; 3]>,
     /// The whole 12-entry input scale `[dv_r, v_r, v, q]`, instead of the two above.
     pub input_scale: Option<[f64; 12]>,
+    /// The wheel monitor of `rbf` (omr-core's `WheelMonitor`: a motor failure nobody
+    /// reports, detected and taken out of the allocation). Default off: it still raises
+    /// false alarms when every motor is derated at once (crates/omr-lab/examples/detector_study.rs).
+    pub monitor: Option<bool>,
+    /// The disturbance box the monitor assumes, N, N, N m (default
+    /// [`MONITOR_DISTURBANCE`](crate::controllers::monitor::MONITOR_DISTURBANCE), the paper's fig. 4 bound).
+    pub monitor_disturbance: Option<[f64; 3]>,
 }
 
 impl ControllerSettings {
@@ -56,6 +63,14 @@ impl ControllerSettings {
             None => Ok(()),
         };
         pos3("velocity_scale", &self.velocity_scale)?;
+        if let Some(a) = &self.monitor_disturbance {
+            if let Some(k) = a.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(BuildError::invalid(
+                    format!("controller.monitor_disturbance[{k}]"),
+                    "must be finite, >= 0",
+                ));
+            }
+        }
         pos3("acceleration_scale", &self.acceleration_scale)?;
         if let Some(a) = &self.input_scale {
             if let Some(k) = a.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
@@ -71,7 +86,7 @@ impl ControllerSettings {
 
 /// The settings that are the simulator's own (the input scaling of [`crate::controllers::rbf`]),
 /// not fields of omr-core's `Config`.
-const SIM_ONLY: [&str; 2] = ["velocity_scale", "acceleration_scale"];
+const SIM_ONLY: [&str; 4] = ["velocity_scale", "acceleration_scale", "monitor", "monitor_disturbance"];
 
 /// The settings key of a `Config` field: its path with `_` for `.` (`pd.kp` is `pd_kp`).
 fn settings_key(path: &str) -> String {

@@ -5,7 +5,7 @@
 use super::Plant;
 use crate::disturbance::{Action, WheelFault, derate_scale};
 use crate::error::SimError;
-use crate::robot::{Ground, Payload};
+use crate::robot::{Ground, MAX_WHEELS, Payload};
 use crate::terrain::FloorRegion;
 
 impl Plant {
@@ -44,8 +44,33 @@ impl Plant {
         }
         self.wheels.reported[wheel] = reported;
         self.state.wheels[wheel].reported = reported;
-        self.layout.core = self.nominal.with_available(&self.wheels.reported.map(|r| !r)).unwrap_or(self.nominal);
+        self.reallocate();
         Ok(())
+    }
+
+    /// The controller takes the wheels marked `true` out of the wrench allocation (a
+    /// failure it detected itself, with nobody reporting it: `Command::excluded`), or puts
+    /// them back (`false`). The allocation uses the wheels neither reported nor excluded;
+    /// as for a report, if those cannot produce every body wrench it keeps every wheel.
+    /// Entries past the robot's wheel count are ignored.
+    pub fn exclude_wheels(&mut self, excluded: &[bool; MAX_WHEELS]) {
+        let n = self.layout.n;
+        let mut e = [false; MAX_WHEELS];
+        e[..n].copy_from_slice(&excluded[..n]);
+        if e != self.wheels.excluded {
+            self.wheels.excluded = e;
+            self.reallocate();
+        }
+    }
+
+    /// The wheels the allocation leaves out (reported or excluded).
+    pub fn wheels_out(&self) -> [bool; MAX_WHEELS] {
+        self.wheels.available().map(|a| !a)
+    }
+
+    /// The allocation over the wheels neither reported nor excluded.
+    fn reallocate(&mut self) {
+        self.layout.core = self.nominal.with_available(&self.wheels.available()).unwrap_or(self.nominal);
     }
 
     /// Puts a payload on the robot (replacing any) or, with `None`, takes it off. The new

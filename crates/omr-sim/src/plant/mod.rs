@@ -231,6 +231,7 @@ impl Plant {
         self.phi = q[2];
         self.wheels.faults = [WheelFault::None; MAX_WHEELS];
         self.wheels.reported = [false; MAX_WHEELS];
+        self.wheels.excluded = [false; MAX_WHEELS];
         self.events.pending_reports.clear();
         self.layout.core = self.nominal;
         self.torque_scale = 1.0;

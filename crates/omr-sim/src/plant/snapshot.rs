@@ -41,8 +41,8 @@ impl Plant {
         let mut p: Self = ciborium::from_reader(body).map_err(undecodable)?;
         // The allocation in use is the nominal one less the reported wheels (what
         // `reset` and `report_wheel_fault` make it), not the stored geometry's full layout.
-        if p.wheels.reported.iter().any(|&r| r) {
-            p.layout.core = p.nominal.with_available(&p.wheels.reported.map(|r| !r)).unwrap_or(p.nominal);
+        if p.wheels.available().iter().any(|&a| !a) {
+            p.layout.core = p.nominal.with_available(&p.wheels.available()).unwrap_or(p.nominal);
         } else {
             p.layout.core = p.nominal;
         }

@@ -22,6 +22,10 @@ pub(crate) struct Wheels {
     pub faults: [WheelFault; MAX_WHEELS],
     /// Faults the motor drivers have reported.
     pub reported: [bool; MAX_WHEELS],
+    /// Wheels the controller took out of the allocation itself (a failure its monitor
+    /// detected, [`Plant::exclude_wheels`](crate::Plant::exclude_wheels)).
+    #[serde(default)]
+    pub excluded: [bool; MAX_WHEELS],
 }
 
 impl Wheels {
@@ -34,6 +38,12 @@ impl Wheels {
             force: [0.0; MAX_WHEELS],
             faults: [WheelFault::None; MAX_WHEELS],
             reported: [false; MAX_WHEELS],
+            excluded: [false; MAX_WHEELS],
         }
+    }
+
+    /// The wheels the allocation may use: neither reported nor excluded.
+    pub(crate) fn available(&self) -> [bool; MAX_WHEELS] {
+        core::array::from_fn(|i| !(self.reported[i] || self.excluded[i]))
     }
 }

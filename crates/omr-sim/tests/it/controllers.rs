@@ -28,7 +28,8 @@ fn names_terms_and_refusals() {
         let mut c = build(name, &ctx).unwrap();
         assert_eq!(c.name(), name);
         assert_eq!(c.neurons(), if name.starts_with("rbf") { 25 } else { 0 });
-        let Command { tau, terms } = c.step(&m, &r, 1e-3);
+        let Command { tau, terms, excluded } = c.step(&m, &r, 1e-3);
+        assert_eq!(excluded, [false; omr_sim::MAX_WHEELS], "{name}: no monitor, nothing excluded");
         let sum: Vector3<f64> = [terms.network, terms.feedback, terms.robust, terms.pd, terms.model]
             .iter()
             .map(|t| Vector3::from(*t))
@@ -90,7 +91,7 @@ impl Controller for Brake {
     fn reset(&mut self) {}
     fn step(&mut self, meas: &Measurement, _: &ReferenceSample, _: f64) -> Command {
         let tau = -50.0 * meas.v;
-        Command { tau, terms: Terms { feedback: tau.into(), ..Terms::default() } }
+        Command { tau, terms: Terms { feedback: tau.into(), ..Terms::default() }, ..Command::default() }
     }
 }
 

@@ -77,6 +77,9 @@ fn every_controller_setting_reaches_its_config_field() {
         velocity_scale: Some([1.0, 1.0, 2.0]),
         acceleration_scale: Some([3.0, 3.0, 4.0]),
         input_scale: Some([0.5; 12]),
+        // The simulator's own (the monitor of `rbf`): no `Config` field.
+        monitor: Some(true),
+        monitor_disturbance: Some([1.0, 2.0, 3.0]),
     };
     let c = configure(omr_core::Config::improved(), &s).unwrap();
     assert_eq!(

@@ -3,7 +3,6 @@
 //! repeated calls come with `dt = 0` at the same instant and are refused by omr-core, and
 //! bad timing in a scenario file is refused naming the field and line.
 
-use omr_sim::controllers::Terms;
 use omr_sim::{
     Command, Controller, Measurement, ReferenceSample, RunOptions, Scenario, ScenarioError, Timing, TimingFault,
     TimingFaultKind, run, run_with,
@@ -24,7 +23,7 @@ impl Controller for Recorder {
     }
     fn step(&mut self, meas: &Measurement, _r: &ReferenceSample, dt: f64) -> Command {
         self.calls.push((meas.step, dt));
-        Command { tau: Default::default(), terms: Terms::default() }
+        Command::default()
     }
 }
 

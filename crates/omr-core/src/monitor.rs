@@ -1,0 +1,596 @@
+//! Wheel-failure monitor: detects a wheel whose motor has stopped delivering torque when
+//! nobody reports it, from what the robot measures.
+//!
+//! # Why the body, not the wheel
+//!
+//! A dead motor's wheel keeps rolling: the floor turns it, so its encoder reads the speed
+//! the body's motion gives it and nothing at the wheel shows the failure. What shows is
+//! the body: the wrench the commanded torques should give is not there. The monitor is a
+//! discrete **momentum observer** on the nominal rigid-body model. With the body velocity
+//! `v = [vx, vy, omega]` (body frame), the encoder speeds `w`, the allocation matrix `B`
+//! (columns `b_k`, [`WheelLayout::matrix`]), wheel radius `r` and spin inertia `J`, the
+//! generalized momentum `P = M v + B (J / r) w` (`M = diag(m, m, I)`, the robot without its
+//! wheels' spin) obeys
+//!
+//! ```text
+//! dP/dt = B t / r - C(v) v - F(v) + d,     C(v) v = [-m omega vy, m omega vx, 0]
+//! ```
+//!
+//! with `t` the wheel torques, `F` the nominal losses (viscous `D v` and a rolling
+//! resistance `c` per wheel along `b_k`, smoothed as `tanh(b_k . v / v_s)`) and `d`
+//! everything else. Each period gives the raw residual
+//! `(P - P_prev) / dt - (B t / r - C v - F)`, `residual` is its first-order low-pass
+//! (time constant [`MonitorConfig::observer_time`]) and `baseline` a slow low-pass of that
+//! ([`MonitorConfig::baseline_time`]) which absorbs what the nominal model gets wrong
+//! slowly (mass, friction coefficients, a payload). The monitor decides on the difference
+//! `delta = residual - baseline`.
+//!
+//! # The test, derived
+//!
+//! If wheel `k` is dead, the commanded rim force `f_k = t_k / r` is missing:
+//! `delta = -b_k f_k + d'`, where `d'` is the disturbance. The least-squares fit of
+//! `delta = -b_k phi` gives the missing rim force `phi_k = -(b_k . delta) / |b_k|^2` (N).
+//! A disturbance within the box [`MonitorConfig::disturbance`] moves `phi_k` by at most
+//! `D_k = sum_i |b_k,i| d_i / |b_k|^2`. Wheel `k` is *suspect* in a period when
+//!
+//! 1. `phi_k sign(f_k) > max(|f_k| / 2, D_k)`: more than half the commanded force is
+//!    missing (the midpoint between the hypotheses "healthy", `phi = 0`, and "dead",
+//!    `phi = f_k`, the likelihood-ratio threshold for a symmetric noise), and more than a
+//!    disturbance within the bound could take away;
+//! 2. `phi_k sign(f_k) < |f_k| + D_k`: not more than the wheel was asked for;
+//! 3. `|delta + b_k phi_k| <= |d|`: once wheel `k`'s loss is taken out, what is left is
+//!    within the disturbance bound, so one wheel explains the deficit. A loss shared by
+//!    every wheel (derated or saturated motors, a heavier robot, a slippery floor) leaves
+//!    the other wheels' share and fails this;
+//! 4. exactly one wheel passes 1-3;
+//! 5. no wheel slips: every encoder speed is within [`MonitorConfig::slip_speed`] of the
+//!    speed the measured body velocity gives it (`B^T v / r`). On a slippery floor the
+//!    forces are traction-limited and the residual shows a deficit that is not a failure.
+//!
+//! A wheel suspect for [`MonitorConfig::persistence`] seconds in a row is declared failed
+//! and stays so (latched) until [`WheelMonitor::reset`] or [`WheelMonitor::clear`]. The
+//! caller then moves the allocation to the other wheels ([`WheelLayout::with_available`]).
+//! While any wheel is suspect the baseline is frozen, so a developing failure is not
+//! absorbed into it. A period without a measurement (the caller skips [`WheelMonitor::update`]
+//! or passes non-finite values) restarts the observer; decisions resume once it has settled
+//! (three observer time constants) and the baseline has seen one baseline time of data.
+//!
+//! Everything is fixed-size (`N` wheels, const generic), no allocation, no panic; `f32`
+//! and `f64`.
+
+use nalgebra::{Matrix3, SVector, Vector3};
+
+use crate::Real;
+use crate::wheels::WheelLayout;
+
+/// What the monitor knows of the robot, and its thresholds. Plain data: build it with
+/// [`MonitorConfig::new`] (the robot's mass and inertia, the rest at their defaults) and
+/// set fields; [`WheelMonitor::new`] validates it once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MonitorConfig<T: Real> {
+    /// Mass moving with the chassis, wheels included (not their spin), kg. No default
+    /// (the argument of [`MonitorConfig::new`]). Must be finite and `> 0`.
+    pub mass: T,
+    /// Yaw inertia about the chassis origin, wheels' spin excluded, kg m^2. No default.
+    /// Must be finite and `> 0`.
+    pub inertia: T,
+    /// One wheel's spin inertia `J`, kg m^2. Default `0` (not modelled). Must be finite
+    /// and `>= 0`.
+    pub wheel_inertia: T,
+    /// Viscous loss matrix `D` (body frame): the wrench `D v` the drive supplies against
+    /// viscous losses, N s/m and N m s/rad. Default zero. Must be finite.
+    pub viscous: Matrix3<T>,
+    /// Rolling resistance per wheel, as a rim force along the wheel's drive direction
+    /// against its rolling, N. Default `0`. Must be finite and `>= 0`.
+    pub rolling_resistance: T,
+    /// Rim speed over which the rolling resistance changes sign (`tanh(b_k . v / v_s)`),
+    /// m/s. Default `0.01`. Must be finite and `> 0`.
+    pub rolling_speed: T,
+    /// Bound on the unmodelled wrench's fast part, per axis (a box): N, N, N m.
+    /// Default `[3, 3, 2]` (the paper's fig. 4). Must be finite and `>= 0`.
+    pub disturbance: Vector3<T>,
+    /// How long the disturbance holds one value before it changes to an independent one,
+    /// s: its correlation time, which sets how well the baseline averages it out (see the
+    /// module docs). Default `0.05` (the paper's fig. 4). Must be finite and `> 0`.
+    pub disturbance_hold: T,
+    /// Time constant of the observer's low-pass, s. Default `0.01`. Must be finite and
+    /// `> 0`.
+    pub observer_time: T,
+    /// Time constant of the baseline, s. Default `0.5`. Must be finite and above
+    /// `observer_time`.
+    pub baseline_time: T,
+    /// Relative uncertainty of the model's parameters (mass, inertia, loss coefficients):
+    /// the wrench the model explains is trusted to this fraction. Unitless, default `0.3`.
+    /// Must be finite and `>= 0`.
+    pub model_tolerance: T,
+    /// How long a wheel must stay suspect to be declared failed, s. Default `0.02` (two
+    /// observer time constants). Must be finite and `>= 0`.
+    pub persistence: T,
+    /// Largest difference between a wheel's encoder speed and the speed the body's
+    /// velocity gives it before the wheel counts as slipping, rad/s. Default `0.5`.
+    /// Must be finite and `> 0`.
+    pub slip_speed: T,
+}
+
+impl<T: Real> MonitorConfig<T> {
+    /// The robot's `mass` (kg) and yaw `inertia` (kg m^2), every other field at its
+    /// default.
+    pub fn new(mass: T, inertia: T) -> Self {
+        Self {
+            mass,
+            inertia,
+            wheel_inertia: T::zero(),
+            viscous: Matrix3::zeros(),
+            rolling_resistance: T::zero(),
+            rolling_speed: T::of(0.01),
+            disturbance: Vector3::new(T::of(3.0), T::of(3.0), T::of(2.0)),
+            disturbance_hold: T::of(0.05),
+            observer_time: T::of(0.01),
+            baseline_time: T::of(0.5),
+            model_tolerance: T::of(0.3),
+            persistence: T::of(0.02),
+            slip_speed: T::of(0.5),
+        }
+    }
+
+    /// Checks every field; the first invalid one is named in the error.
+    pub fn validate(&self) -> Result<(), MonitorError> {
+        positive("mass", self.mass)?;
+        positive("inertia", self.inertia)?;
+        nonneg("wheel_inertia", self.wheel_inertia)?;
+        if !self.viscous.iter().all(|x| x.is_finite()) {
+            return Err(MonitorError::NotFinite { field: "viscous" });
+        }
+        nonneg("rolling_resistance", self.rolling_resistance)?;
+        positive("rolling_speed", self.rolling_speed)?;
+        for &x in self.disturbance.iter() {
+            nonneg("disturbance", x)?;
+        }
+        positive("disturbance_hold", self.disturbance_hold)?;
+        positive("observer_time", self.observer_time)?;
+        positive("baseline_time", self.baseline_time)?;
+        if self.baseline_time <= self.observer_time {
+            return Err(MonitorError::OutOfRange { field: "baseline_time" });
+        }
+        nonneg("model_tolerance", self.model_tolerance)?;
+        nonneg("persistence", self.persistence)?;
+        positive("slip_speed", self.slip_speed)?;
+        Ok(())
+    }
+}
+
+/// Why a [`MonitorConfig`] or a layout was refused. Every variant names the field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum MonitorError {
+    /// The field is NaN or infinite.
+    NotFinite {
+        /// The field's name in [`MonitorConfig`].
+        field: &'static str,
+    },
+    /// The field is negative.
+    Negative {
+        /// The field's name in [`MonitorConfig`].
+        field: &'static str,
+    },
+    /// The field must be strictly positive.
+    NotPositive {
+        /// The field's name in [`MonitorConfig`].
+        field: &'static str,
+    },
+    /// The field is outside its range (`baseline_time` not above `observer_time`).
+    OutOfRange {
+        /// The field's name in [`MonitorConfig`].
+        field: &'static str,
+    },
+}
+
+impl MonitorError {
+    /// The field the error is about.
+    pub fn field(&self) -> &'static str {
+        match *self {
+            Self::NotFinite { field }
+            | Self::Negative { field }
+            | Self::NotPositive { field }
+            | Self::OutOfRange { field } => field,
+        }
+    }
+}
+
+impl core::fmt::Display for MonitorError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NotFinite { field } => write!(f, "monitor field `{field}` is not finite"),
+            Self::Negative { field } => write!(f, "monitor field `{field}` is negative"),
+            Self::NotPositive { field } => write!(f, "monitor field `{field}` must be > 0"),
+            Self::OutOfRange { field } => {
+                write!(f, "monitor field `{field}` is out of range (baseline_time must exceed observer_time)")
+            }
+        }
+    }
+}
+
+impl core::error::Error for MonitorError {}
+
+fn nonneg<T: Real>(field: &'static str, x: T) -> Result<(), MonitorError> {
+    if !x.is_finite() {
+        Err(MonitorError::NotFinite { field })
+    } else if x < T::zero() {
+        Err(MonitorError::Negative { field })
+    } else {
+        Ok(())
+    }
+}
+
+fn positive<T: Real>(field: &'static str, x: T) -> Result<(), MonitorError> {
+    nonneg(field, x)?;
+    if x > T::zero() { Ok(()) } else { Err(MonitorError::NotPositive { field }) }
+}
+
+/// What one [`WheelMonitor::update`] saw and decided.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Verdict<T: Real, const N: usize> {
+    /// Wheels declared failed (latched), this period included.
+    pub failed: [bool; N],
+    /// The wheel declared failed in this period, if one was.
+    pub newly_failed: Option<usize>,
+    /// Wheels suspect in this period (see the module docs).
+    pub suspect: [bool; N],
+    /// Missing rim force fitted per wheel, `phi_k`, N (positive: less than commanded along
+    /// the commanded direction, for a positive `f_k`).
+    pub deficit: [T; N],
+    /// The commanded rim forces `f_k = t_k / r` of the period, N.
+    pub commanded: [T; N],
+    /// `delta = residual - baseline`, the unexplained wrench the test looks at: N, N, N m.
+    pub delta: Vector3<T>,
+    /// Some wheel slipped: decisions were held.
+    pub slipping: bool,
+    /// Some commanded torque was at the layout's limit: decisions were held.
+    pub saturated: bool,
+    /// An anomaly shared by the drive is in progress (see the module docs): decisions
+    /// were held.
+    pub shared: bool,
+    /// The observer is (re)starting or settling: no decision was made.
+    pub settling: bool,
+}
+
+/// The monitor's state, apart from its configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct State<T: Real, const N: usize> {
+    /// Momentum of the previous measurement, and whether there was one.
+    momentum: Vector3<T>,
+    /// Body velocity of the previous measurement.
+    velocity: Vector3<T>,
+    primed: bool,
+    /// Low-passed residual and its baseline, N, N, N m.
+    residual: Vector3<T>,
+    baseline: Vector3<T>,
+    /// Low-passed wrench the model explains (inertia, Coriolis, losses) and its baseline.
+    explained: Vector3<T>,
+    explained_base: Vector3<T>,
+    /// Time since the observer (re)started, and since the baseline started, s.
+    settled: T,
+    baseline_age: T,
+    /// Time each wheel has been suspect in a row, s.
+    pending: [T; N],
+    /// How long the deficit has been within the normal bound, s; whether the current
+    /// anomaly is one no single wheel explained when it started.
+    normal_for: T,
+    unexplained_for: T,
+    shared_anomaly: bool,
+    failed: [bool; N],
+}
+
+impl<T: Real, const N: usize> State<T, N> {
+    fn new() -> Self {
+        let z = Vector3::zeros();
+        Self {
+            momentum: z,
+            velocity: z,
+            primed: false,
+            residual: z,
+            baseline: z,
+            explained: z,
+            explained_base: z,
+            settled: T::zero(),
+            baseline_age: T::zero(),
+            pending: [T::zero(); N],
+            normal_for: T::zero(),
+            unexplained_for: T::zero(),
+            shared_anomaly: false,
+            failed: [false; N],
+        }
+    }
+}
+
+/// The wheel-failure monitor for `N` wheels (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WheelMonitor<T: Real, const N: usize> {
+    config: MonitorConfig<T>,
+    /// `B` of the layout (all wheels), its radius.
+    b: nalgebra::SMatrix<T, 3, N>,
+    radius: T,
+    /// The layout's torque limit: a commanded torque at it means a saturated drive.
+    torque_max: T,
+    /// Per wheel: `|b_k|^2`, and the disturbance bound on `phi_k`, N.
+    b_norm2: [T; N],
+    bound: [T; N],
+    /// `|d|` of the disturbance box, for the leftover test.
+    d_norm: T,
+    state: State<T, N>,
+}
+
+impl<T: Real, const N: usize> WheelMonitor<T, N> {
+    /// A monitor for the wheels of `layout` (all of them, whatever its
+    /// [`available`](WheelLayout::available) says) with `config`, validated here.
+    pub fn new(config: MonitorConfig<T>, layout: &WheelLayout<T, N>) -> Result<Self, MonitorError> {
+        config.validate()?;
+        let b = *layout.matrix();
+        let mut b_norm2 = [T::zero(); N];
+        let mut bound = [T::zero(); N];
+        for (k, col) in b.column_iter().enumerate() {
+            let n2 = col.norm_squared();
+            let reach = col.iter().zip(config.disturbance.iter()).fold(T::zero(), |s, (bi, di)| s + bi.abs() * *di);
+            if let (Some(n), Some(d)) = (b_norm2.get_mut(k), bound.get_mut(k)) {
+                *n = n2;
+                // A layout's columns have a unit drive vector: |b_k| >= 1.
+                *d = if n2 > T::zero() { reach / n2 } else { T::zero() };
+            }
+        }
+        // The baseline holds the mean of about `n = baseline_time / disturbance_hold`
+        // independent draws, uniform within the bound: its standard deviation is
+        // `D / sqrt(3 n)`, and `delta = d - baseline` stays within `D (1 + 3 / sqrt(3 n))`
+        // but for the baseline's 3-sigma tail.
+        let n = (config.baseline_time / config.disturbance_hold).max(T::one());
+        let margin = T::one() + T::of(3.0) / (T::of(3.0) * n).sqrt();
+        for d in bound.iter_mut() {
+            *d *= margin;
+        }
+        let d_norm = config.disturbance.norm() * margin;
+        let torque_max = layout.torque_max();
+        Ok(Self { config, b, radius: layout.radius(), torque_max, b_norm2, bound, d_norm, state: State::new() })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MonitorConfig<T> {
+        &self.config
+    }
+
+    /// Wheels declared failed.
+    pub fn failed(&self) -> [bool; N] {
+        self.state.failed
+    }
+
+    /// Back to the state of [`WheelMonitor::new`]: no wheel failed, observer restarting.
+    pub fn reset(&mut self) {
+        self.state = State::new();
+    }
+
+    /// Withdraws the verdict on `wheel` (repaired); out-of-range indices are ignored.
+    pub fn clear(&mut self, wheel: usize) {
+        if let (Some(f), Some(p)) = (self.state.failed.get_mut(wheel), self.state.pending.get_mut(wheel)) {
+            *f = false;
+            *p = T::zero();
+        }
+    }
+
+    /// A period without a usable measurement: the observer restarts at the next update.
+    pub fn skip(&mut self) {
+        self.state.primed = false;
+        self.state.settled = T::zero();
+        self.state.pending = [T::zero(); N];
+    }
+
+    /// One period of `dt` seconds that ended with the measured body velocity `v` (body
+    /// frame: m/s, m/s, rad/s) and encoder speeds `w` (rad/s), during which the wheels were
+    /// commanded the torques `torques` (N m, the allocation the caller sent). Non-finite
+    /// inputs count as [`WheelMonitor::skip`]; a non-finite `dt` or `dt <= 0` (a second
+    /// call at the same instant) changes nothing.
+    pub fn update(&mut self, v: &Vector3<T>, w: &SVector<T, N>, torques: &SVector<T, N>, dt: T) -> Verdict<T, N> {
+        let mut out = Verdict {
+            failed: self.state.failed,
+            newly_failed: None,
+            suspect: [false; N],
+            deficit: [T::zero(); N],
+            commanded: [T::zero(); N],
+            delta: Vector3::zeros(),
+            slipping: false,
+            saturated: false,
+            shared: false,
+            settling: true,
+        };
+        if !(dt.is_finite() && dt > T::zero()) {
+            return out;
+        }
+        let finite = v.iter().chain(w.iter()).chain(torques.iter()).all(|x| x.is_finite());
+        if !finite {
+            self.skip();
+            return out;
+        }
+        let c = &self.config;
+        let j_r = c.wheel_inertia / self.radius;
+        let p = Vector3::new(c.mass * v[0], c.mass * v[1], c.inertia * v[2]) + self.b * w * j_r;
+        let forces = torques / self.radius;
+        for (o, f) in out.commanded.iter_mut().zip(forces.iter()) {
+            *o = *f;
+        }
+        let s = &mut self.state;
+        if !s.primed {
+            s.momentum = p;
+            s.velocity = *v;
+            s.primed = true;
+            s.settled = T::zero();
+            return out;
+        }
+        // The model over the period, at its mean velocity.
+        let vm = (s.velocity + v) * T::of(0.5);
+        let coriolis = Vector3::new(-c.mass * vm[2] * vm[1], c.mass * vm[2] * vm[0], T::zero());
+        let mut losses = c.viscous * vm;
+        if c.rolling_resistance > T::zero() {
+            for col in self.b.column_iter() {
+                let x = col.dot(&vm) / c.rolling_speed;
+                losses += col * (c.rolling_resistance * tanh(x));
+            }
+        }
+        // What the model explains (inertia, Coriolis, losses) and what is left of it.
+        let explained = (p - s.momentum) / dt + coriolis + losses;
+        let raw = explained - self.b * forces;
+        s.momentum = p;
+        s.velocity = *v;
+        if !raw.iter().all(|x| x.is_finite()) {
+            self.skip();
+            return out;
+        }
+        let a = (dt / c.observer_time).min(T::one());
+        s.residual += (raw - s.residual) * a;
+        s.explained += (explained - s.explained) * a;
+        s.settled += dt;
+        let delta = s.residual - s.baseline;
+        out.delta = delta;
+        // The model's parameters are known within `model_tolerance`: the fast part of the
+        // wrench it explains (what the baseline has not seen) is uncertain by that much.
+        let fast = (s.explained - s.explained_base).abs() * c.model_tolerance;
+        let d_now = self.d_norm + fast.norm();
+
+        // Slip: encoder against the speed the body velocity gives the wheel.
+        let kin = self.b.transpose() * v / self.radius;
+        out.slipping = w.iter().zip(kin.iter()).any(|(wi, ki)| (*wi - *ki).abs() > c.slip_speed);
+
+        let ready = s.settled >= T::of(3.0) * c.observer_time && s.baseline_age >= c.baseline_time;
+        out.settling = !ready;
+        // The suspect that explains the deficit best (smallest leftover).
+        let mut best: Option<(usize, T)> = None;
+        for k in 0..N {
+            let (Some(&n2), Some(&bound), Some(&f)) = (self.b_norm2.get(k), self.bound.get(k), forces.get(k)) else {
+                continue;
+            };
+            if n2 <= T::zero() {
+                continue;
+            }
+            let col = self.b.column(k);
+            let phi = -col.dot(&delta) / n2;
+            if let Some(d) = out.deficit.get_mut(k) {
+                *d = phi;
+            }
+            let reach = col.iter().zip(fast.iter()).fold(T::zero(), |acc, (bi, u)| acc + bi.abs() * *u) / n2;
+            let bound = bound + reach;
+            let lost = if f < T::zero() { -phi } else { phi };
+            let left = (delta + col * phi).norm();
+            let fa = f.abs();
+            let pass = lost > (fa * T::of(0.5)).max(bound) && (lost - fa).abs() <= bound && left <= d_now;
+            if pass && !s.failed.get(k).copied().unwrap_or(true) {
+                if let Some(x) = out.suspect.get_mut(k) {
+                    *x = true;
+                }
+                if best.is_none_or(|(_, l)| left < l) {
+                    best = Some((k, left));
+                }
+            }
+        }
+        // A saturated drive: the deficit may be the limit's (or a derated motor's), not a
+        // failure.
+        let limit = self.torque_max * (T::one() - T::of(1e-6));
+        out.saturated = torques.iter().any(|t| t.abs() >= limit);
+        // A torque limit shared by every motor (derated or sagging drives) takes from each
+        // wheel what it was asked beyond the limit: if that explains the deficit as well as
+        // one dead wheel does, no wheel is singled out.
+        let shared = shared_limit_leftover(&self.b, &forces, &delta);
+        let best = best.filter(|(_, left)| *left < shared);
+        // An anomaly (a deficit beyond what disturbance and model error explain) that no
+        // single wheel explains when it starts is shared by the drive (derated motors, a new
+        // floor): no wheel is judged until the deficit has been normal for a baseline time.
+        let normal = delta.norm() <= d_now;
+        if normal {
+            s.unexplained_for = T::zero();
+            s.normal_for += dt;
+            if s.normal_for >= c.baseline_time {
+                s.shared_anomaly = false;
+            }
+        } else {
+            // A dead wheel's deficit reaches its signature within three observer time
+            // constants (95 % of the step); one that no wheel explains after that is not
+            // one wheel's.
+            if best.is_none() {
+                s.unexplained_for += dt;
+                if s.unexplained_for >= T::of(3.0) * c.observer_time {
+                    s.shared_anomaly = true;
+                }
+            } else {
+                s.unexplained_for = T::zero();
+            }
+            s.normal_for = T::zero();
+        }
+        out.shared = s.shared_anomaly;
+        let judge = ready && !out.slipping && !out.saturated && !s.shared_anomaly;
+        let chosen = if judge { best.map(|(k, _)| k) } else { None };
+        for (k, p) in s.pending.iter_mut().enumerate() {
+            if chosen == Some(k) {
+                *p += dt;
+                if *p >= c.persistence {
+                    if let Some(fl) = s.failed.get_mut(k) {
+                        *fl = true;
+                        out.newly_failed = Some(k);
+                    }
+                    *p = T::zero();
+                }
+            } else {
+                *p = T::zero();
+            }
+        }
+        out.failed = s.failed;
+        // The baseline learns what is normal: frozen while a wheel is pending, and slowed
+        // tenfold while the deficit is beyond what disturbance and model error explain (a
+        // loss shared by every wheel, a new payload), so a lasting change is absorbed in
+        // seconds but an anomaly is not learnt in the time it takes to judge it. Until one
+        // baseline time has passed it is the running mean (no start-up bias).
+        if chosen.is_none() {
+            s.baseline_age += dt;
+            let tb = if normal { c.baseline_time } else { c.baseline_time * T::of(10.0) };
+            let b = (dt / tb.min(s.baseline_age)).min(T::one());
+            s.baseline += (s.residual - s.baseline) * b;
+            s.explained_base += (s.explained - s.explained_base) * b;
+        }
+        out
+    }
+}
+
+/// How well a torque limit `L` shared by every wheel explains `delta`: the smallest
+/// `|delta + sum_j b_j sign(f_j) max(|f_j| - L, 0)|` over `L >= 0`. The prediction is
+/// linear in `L` between consecutive `|f_j|`; each piece is minimized in closed form.
+fn shared_limit_leftover<T: Real, const N: usize>(
+    b: &nalgebra::SMatrix<T, 3, N>,
+    forces: &SVector<T, N>,
+    delta: &Vector3<T>,
+) -> T {
+    let mut best = delta.norm();
+    // Breakpoints: 0 and every |f_j|.
+    for lo_j in 0..=N {
+        let lo = if lo_j == N { T::zero() } else { forces.get(lo_j).map_or(T::zero(), |f| f.abs()) };
+        // Within [lo, next breakpoint above lo], the wheels with |f_j| > lo are active.
+        let mut hi = T::of(f64::INFINITY);
+        let mut a = *delta;
+        let mut slope = Vector3::zeros();
+        for (col, f) in b.column_iter().zip(forces.iter()) {
+            let fa = f.abs();
+            if fa > lo {
+                hi = hi.min(fa);
+                let sgn = if *f < T::zero() { -T::one() } else { T::one() };
+                // delta + b_j sign(f_j) (|f_j| - L) = (delta + b_j f_j) - L b_j sign(f_j)
+                a += col * *f;
+                slope += col * sgn;
+            }
+        }
+        let s2 = slope.norm_squared();
+        let l = if s2 > T::zero() { (a.dot(&slope) / s2).max(lo).min(hi) } else { lo };
+        let left = if l.is_finite() { (a - slope * l).norm() } else { continue };
+        best = best.min(left);
+    }
+    best
+}
+
+/// `tanh` through `exp` of a non-positive argument (no overflow, no libm panic path).
+fn tanh<T: Real>(x: T) -> T {
+    let e = T::exp_nonpos(-T::of(2.0) * x.abs());
+    let t = (T::one() - e) / (T::one() + e);
+    if x < T::zero() { -t } else { t }
+}

@@ -1,0 +1,187 @@
+//! The wheel monitor against a rigid-body plant integrated here: four mecanum wheels
+//! rolling without slip, viscous losses, a random bounded disturbance held 50 ms, the same
+//! torque commanded to every wheel (a pure forward push). A dead wheel is found within
+//! 100 ms; bounded disturbance alone, a torque limit shared by every motor and a slipping
+//! wheel raise nothing; a refused config names its field. `f32` and `f64`.
+
+use omr_core::nalgebra::{Matrix3, SVector, Vector3};
+use omr_core::{MonitorConfig, MonitorError, Real, WheelLayout, WheelMonitor};
+
+const MASS: f64 = 90.0;
+const INERTIA: f64 = 7.0;
+const J: f64 = 0.01;
+const RADIUS: f64 = 0.0762;
+/// Per wheel, rim force 8 N: twice what the disturbance can hide on one wheel.
+const TORQUE: f64 = 8.0 * RADIUS;
+const DT: f64 = 0.001;
+
+/// What happens to the delivered torques from `at` on.
+#[derive(Clone, Copy)]
+enum Event {
+    None,
+    /// Wheel `k` delivers nothing.
+    Dead(usize),
+    /// Every motor limited to this torque (N m).
+    Limit(f64),
+    /// Wheel `k` delivers nothing and its encoder reads this much above the rolling speed
+    /// (rad/s).
+    SlipDead(usize, f64),
+}
+
+/// xorshift64*: a uniform in `[-1, 1)`.
+fn uniform(state: &mut u64) -> f64 {
+    *state ^= *state >> 12;
+    *state ^= *state << 25;
+    *state ^= *state >> 27;
+    let x = state.wrapping_mul(0x2545_f491_4f6c_dd1d);
+    (x >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+/// Runs the plant for `seconds` with `event` at `at`; returns the first failure verdict
+/// (time, wheel).
+fn run<T: Real>(seconds: f64, at: f64, event: Event, seed: u64) -> Option<(f64, usize)> {
+    let layout = WheelLayout::<f64, 4>::mecanum(0.25, 0.22, RADIUS, 7.0).unwrap();
+    let lt = WheelLayout::<T, 4>::mecanum(T::of(0.25), T::of(0.22), T::of(RADIUS), T::of(7.0)).unwrap();
+    let b = *layout.matrix();
+    let viscous = Matrix3::from_diagonal(&Vector3::new(100.0, 100.0, 10.0));
+    let mut cfg = MonitorConfig::<T>::new(T::of(MASS), T::of(INERTIA));
+    cfg.wheel_inertia = T::of(J);
+    cfg.viscous = viscous.map(T::of);
+    let mut mon = WheelMonitor::new(cfg, &lt).unwrap();
+    // Generalized mass with the wheels' spin reflected, and its inverse.
+    let m_eff =
+        Matrix3::from_diagonal(&Vector3::new(MASS, MASS, INERTIA)) + b * b.transpose() * (J / (RADIUS * RADIUS));
+    let m_inv = m_eff.try_inverse().unwrap();
+    let mut v = Vector3::zeros();
+    let mut d = Vector3::zeros();
+    let mut rng = seed.max(1);
+    let cmd = SVector::<f64, 4>::repeat(TORQUE);
+    let steps = (seconds / DT).round() as usize;
+    for k in 0..steps {
+        let t = k as f64 * DT;
+        if k % 50 == 0 {
+            d = Vector3::new(3.0 * uniform(&mut rng), 3.0 * uniform(&mut rng), 2.0 * uniform(&mut rng));
+        }
+        let mut delivered = cmd;
+        let mut slip = SVector::<f64, 4>::zeros();
+        if t >= at {
+            match event {
+                Event::None => {}
+                Event::Dead(w) => delivered[w] = 0.0,
+                Event::Limit(l) => delivered = delivered.map(|x| x.clamp(-l, l)),
+                Event::SlipDead(w, s) => {
+                    delivered[w] = 0.0;
+                    slip[w] = s;
+                }
+            }
+        }
+        // Body frame: (M + B B^T J / r^2) dv = B t / r - C(v) v - D v + d.
+        let coriolis = Vector3::new(-MASS * v[2] * v[1], MASS * v[2] * v[0], 0.0);
+        let dv = m_inv * (b * delivered / RADIUS - coriolis - viscous * v + d);
+        v += dv * DT;
+        let w = b.transpose() * v / RADIUS + slip;
+        let verdict = mon.update(&v.map(T::of), &w.map(T::of), &cmd.map(T::of), T::of(DT));
+        if let Some(k) = verdict.newly_failed {
+            return Some((t + DT, k));
+        }
+    }
+    None
+}
+
+fn dead_wheel_found_within_100_ms<T: Real>() {
+    for seed in 1..=5u64 {
+        for wheel in 0..4 {
+            let got = run::<T>(12.0, 10.0, Event::Dead(wheel), seed);
+            let (t, k) = got.unwrap_or_else(|| panic!("seed {seed} wheel {wheel}: not found"));
+            assert_eq!(k, wheel, "seed {seed}");
+            assert!(t > 10.0 && t - 10.0 <= 0.1, "seed {seed} wheel {wheel}: {:.3} s after", t - 10.0);
+        }
+    }
+}
+
+#[test]
+fn dead_wheel_found_within_100_ms_f64() {
+    dead_wheel_found_within_100_ms::<f64>();
+}
+
+#[test]
+fn dead_wheel_found_within_100_ms_f32() {
+    dead_wheel_found_within_100_ms::<f32>();
+}
+
+#[test]
+fn bounded_disturbance_alone_raises_nothing() {
+    for seed in 1..=20u64 {
+        assert_eq!(run::<f64>(30.0, f64::INFINITY, Event::None, seed), None, "seed {seed}");
+    }
+    assert_eq!(run::<f32>(30.0, f64::INFINITY, Event::None, 7), None);
+}
+
+#[test]
+fn a_torque_limit_every_motor_shares_is_no_single_failure() {
+    for seed in 1..=5u64 {
+        // Every wheel delivers 40 % of its command.
+        assert_eq!(run::<f64>(12.0, 10.0, Event::Limit(0.4 * TORQUE), seed), None, "seed {seed}");
+    }
+}
+
+#[test]
+fn a_slipping_wheel_holds_the_verdict() {
+    // Wheel 1 dies and its encoder says it spins 1 rad/s faster than the body's motion
+    // gives it: the deficit is there (found in `dead_wheel_found_within_100_ms`), but a
+    // slipping wheel's force is traction-limited, so nothing is declared.
+    assert_eq!(run::<f64>(12.0, 10.0, Event::SlipDead(1, 1.0), 3), None);
+}
+
+#[test]
+fn reset_and_clear_withdraw_the_verdict() {
+    let layout = WheelLayout::<f64, 4>::mecanum(0.25, 0.22, RADIUS, 7.0).unwrap();
+    let mut mon = WheelMonitor::new(MonitorConfig::new(MASS, INERTIA), &layout).unwrap();
+    assert_eq!(mon.failed(), [false; 4]);
+    mon.clear(9); // out of range: ignored
+    mon.reset();
+    assert_eq!(mon.failed(), [false; 4]);
+}
+
+#[test]
+fn a_refused_config_names_its_field() {
+    let layout = WheelLayout::<f64, 4>::mecanum(0.25, 0.22, RADIUS, 7.0).unwrap();
+    let base = MonitorConfig::<f64>::new(MASS, INERTIA);
+    type Edit = fn(&mut MonitorConfig<f64>);
+    let cases: [(&str, Edit); 10] = [
+        ("mass", |c| c.mass = 0.0),
+        ("inertia", |c| c.inertia = f64::NAN),
+        ("wheel_inertia", |c| c.wheel_inertia = -1.0),
+        ("viscous", |c| c.viscous[(0, 1)] = f64::INFINITY),
+        ("rolling_speed", |c| c.rolling_speed = 0.0),
+        ("disturbance", |c| c.disturbance[2] = -0.5),
+        ("disturbance_hold", |c| c.disturbance_hold = 0.0),
+        ("baseline_time", |c| c.baseline_time = c.observer_time),
+        ("model_tolerance", |c| c.model_tolerance = f64::NAN),
+        ("slip_speed", |c| c.slip_speed = -1.0),
+    ];
+    for (field, edit) in cases {
+        let mut c = base;
+        edit(&mut c);
+        let e: MonitorError = WheelMonitor::new(c, &layout).unwrap_err();
+        assert_eq!(e.field(), field, "{e}");
+    }
+}
+
+#[test]
+fn non_finite_frames_restart_and_zero_dt_changes_nothing() {
+    let layout = WheelLayout::<f64, 4>::mecanum(0.25, 0.22, RADIUS, 7.0).unwrap();
+    let mut mon = WheelMonitor::new(MonitorConfig::new(MASS, INERTIA), &layout).unwrap();
+    let v = Vector3::new(0.1, 0.0, 0.0);
+    let w = layout.wheel_speeds(&v);
+    let t = SVector::<f64, 4>::repeat(0.5);
+    for _ in 0..10 {
+        mon.update(&v, &w, &t, DT);
+    }
+    let before = mon;
+    let out = mon.update(&v, &w, &t, 0.0);
+    assert_eq!(mon, before, "dt = 0 leaves the state as it was");
+    assert!(out.newly_failed.is_none());
+    let out = mon.update(&Vector3::new(f64::NAN, 0.0, 0.0), &w, &t, DT);
+    assert!(out.settling && out.newly_failed.is_none());
+}
