@@ -72,7 +72,8 @@ section "Python package omr (crates/omr-py): wheel into a venv, pytest, stubtest
 # tests against the installed package, as a user would have it.
 venv=target/py-venv
 run python3 -m venv "$venv"
-run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check ./crates/omr-py numpy pytest mypy matplotlib mcap
+# The `[gym]` extra brings gymnasium, for tests/test_envs.py (omr.envs).
+run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "./crates/omr-py[gym]" numpy pytest mypy matplotlib mcap
 (
     cd crates/omr-py
     # test_paths.py runs `omr-sim recover`: the binary the cargo tests above just built.

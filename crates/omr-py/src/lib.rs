@@ -61,6 +61,7 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add_class::<sim::scenario::Scenario>()?;
     m.add_class::<sim::run::Run>()?;
+    m.add_class::<sim::env::EnvCore>()?;
     m.add_function(wrap_pyfunction!(fit::fit, m)?)?;
     m.add_function(wrap_pyfunction!(config::_rebuild, m)?)?;
     m.add_function(wrap_pyfunction!(sim::run::simulate, m)?)?;

@@ -42,6 +42,7 @@ __all__ = [
     "Simulator",
     "Scenario",
     "Run",
+    "EnvCore",
     "fit",
     "_rebuild",
     "simulate",
@@ -381,6 +382,63 @@ class Run:
     @staticmethod
     def _from_state(state: Dict[str, Any]) -> "Run": ...
     def __reduce__(self) -> Any: ...
+
+@final
+class EnvCore:
+    """The engine of omr.envs: N plants of one scenario (and N controllers for the residual
+    environment) stepped together in Rust, in parallel and without the GIL."""
+
+    def __new__(
+        cls,
+        scenario: Union[str, Dict[str, Any], "Scenario"],
+        *,
+        num_envs: int = 1,
+        controller: Optional[str] = None,
+        wheel_speeds: bool = False,
+        position_weight: float = 100.0,
+        heading_weight: float = 10.0,
+        effort_weight: float = 0.01,
+        max_position_error: float = 1.0,
+        action_scale: Optional[_ArrayLike] = None,
+        duration: Optional[float] = None,
+        control_rate: Optional[float] = None,
+        record_path: bool = False,
+    ) -> "EnvCore": ...
+    def reset(self, seeds: Sequence[int], obs: npt.NDArray[np.float32]) -> None: ...
+    def step(
+        self,
+        actions: _ArrayLike,
+        obs: npt.NDArray[np.float32],
+        reward: _F64Array,
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+    ) -> None: ...
+    def info(self, index: int) -> Dict[str, Any]: ...
+    def render(self, index: int = 0, width: int = 640, height: int = 480) -> npt.NDArray[np.uint8]: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def obs_low(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def obs_high(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def action_scale(self) -> _F64Array: ...
+    @property
+    def wrench_limit(self) -> _F64Array: ...
+    @property
+    def control_dt(self) -> float: ...
+    @property
+    def max_steps(self) -> int: ...
+    @property
+    def scenario(self) -> "Scenario": ...
+    @property
+    def controller(self) -> Optional[str]: ...
+    @property
+    def weights(self) -> Tuple[float, float, float]: ...
+    @property
+    def max_position_error(self) -> float: ...
 
 def simulate(
     scenario: Union[str, Dict[str, Any], Scenario],

@@ -83,15 +83,15 @@ macro_rules! named_args {
 
 named_args! {
     f64 => dt, t, zeta, eps_n, d_b, boundary_layer, w_max, center_range, width, ridge, learning_rate,
-        target_error, sample_rate;
+        target_error, sample_rate, position_weight, heading_weight, effort_weight, max_position_error;
     Option<f64> => fade, activation_threshold, sleep_after, novelty_threshold, s_floor, width_factor,
-        min_width, max_width, duration;
-    usize => neurons, kmeans_iterations, max_epochs;
+        min_width, max_width, duration, control_rate;
+    usize => neurons, kmeans_iterations, max_epochs, num_envs;
     Option<usize> => wake_checks;
     u64 => seed;
     Option<u64> => opt_seed = "seed";
-    bool => friction;
+    bool => friction, wheel_speeds, record_path;
     String => dtype, centers, name, text;
-    Option<String> => preset;
+    Option<String> => preset, opt_controller = "controller";
     Vec<u8> => data;
 }
