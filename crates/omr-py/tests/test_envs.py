@@ -465,3 +465,91 @@ def test_vector_env_refuses_a_wrong_batch():
     with pytest.raises(ValueError) as e:
         omr.EnvCore("paper-fig4", num_envs=0)
     assert str(e.value).startswith("num_envs: ")
+
+
+def test_the_vector_step_releases_the_gil():
+    """Another Python thread runs while EnvCore.step steps the plants (the method of
+    tests/test_gil.py: the main thread's stamps inside the call span most of it)."""
+    import threading
+    import time
+
+    # 500 physics steps per environment step (control at 2 Hz), 32 plants: a long call.
+    core = omr.EnvCore("paper-fig4", num_envs=32, control_rate=2.0)
+    n, d = core.num_envs, core.obs_dim
+    obs, rew = np.zeros((n, d), np.float32), np.zeros(n)
+    term, trunc = np.zeros(n, bool), np.zeros(n, bool)
+    core.reset(list(range(n)), obs)
+    span = {}
+    started, done = threading.Event(), threading.Event()
+
+    def work():
+        started.set()
+        t0 = time.perf_counter()
+        core.step(np.zeros((n, 3)), obs, rew, term, trunc)
+        span["t"] = (t0, time.perf_counter())
+        done.set()
+
+    t = threading.Thread(target=work)
+    t.start()
+    started.wait()
+    stamps = []
+    while not done.is_set():
+        stamps.append(time.perf_counter())
+    t.join()
+    t0, t1 = span["t"]
+    inside = [s for s in stamps if t0 < s < t1]
+    length = t1 - t0
+    assert length > 0.02, length  # long enough to tell
+    assert len(inside) > 1 and inside[-1] - inside[0] > 0.5 * length, (length, len(inside))
+    assert np.all(rew < 0)
+
+
+HOSTILE = [float("nan"), float("inf"), -1e300, "1", b"1", 1j, True, [1.0], object()]
+
+
+@pytest.mark.parametrize("arg", ["position_weight", "heading_weight", "effort_weight", "max_position_error",
+                                 "duration", "control_rate", "num_envs", "wheel_speeds", "record_path",
+                                 "controller", "action_scale"])
+@pytest.mark.parametrize("value", HOSTILE, ids=[repr(v)[:12] for v in HOSTILE])
+def test_env_core_refuses_hostile_values_naming_the_argument(arg, value):
+    if arg in ("wheel_speeds", "record_path") and value is True:
+        return  # a valid bool
+    with pytest.raises((TypeError, ValueError)) as e:
+        omr.EnvCore("paper-fig4", **{arg: value})
+    assert str(e.value).startswith(f"{arg}: "), str(e.value)
+
+
+def test_env_core_methods_name_their_arguments():
+    core = omr.EnvCore("paper-fig4", num_envs=2, record_path=True)
+    obs = np.zeros((2, core.obs_dim), np.float32)
+    for seeds, exc, name in [("ab", TypeError, "seeds"), ([1], ValueError, "seeds"), ([1, -1], ValueError, "seeds[1]"),
+                             ([1, 2.0], TypeError, "seeds[1]"), (5, TypeError, "seeds")]:
+        with pytest.raises(exc) as e:
+            core.reset(seeds, obs)
+        assert str(e.value).startswith(f"{name}: "), str(e.value)
+    with pytest.raises(ValueError) as e:
+        core.reset([1, 2], obs[:, :5].copy())
+    assert str(e.value).startswith("obs: ")
+    core.reset([1, 2], obs)
+    for bad, exc in [(2, ValueError), (-1, ValueError), ("0", TypeError), (0.0, TypeError)]:
+        with pytest.raises(exc) as e:
+            core.info(bad)
+        assert str(e.value).startswith("index: "), str(e.value)
+    for kw, name in [(dict(width=100), "width"), (dict(height=9000), "height"), (dict(width=2.5), "width"),
+                     (dict(index=2), "index")]:
+        with pytest.raises((TypeError, ValueError)) as e:
+            core.render(**kw)
+        assert str(e.value).startswith(f"{name}: "), str(e.value)
+    assert core.render(1, 300, 200).shape == (200, 300, 3)
+    with pytest.raises(omr.OmrError):
+        omr.EnvCore("paper-fig4").render()  # no path recorded
+
+
+def test_vector_env_reset_takes_a_seed_per_env():
+    vec = gym.make_vec("omr/Tracking-v0", num_envs=3, vectorization_mode="vector_entry_point").unwrapped
+    vec.reset(seed=[4, None, 6])
+    seeds = [vec.core.info(i)["seed"] for i in range(3)]
+    assert seeds[0] == 4 and seeds[2] == 6
+    with pytest.raises(ValueError) as e:
+        vec.reset(seed=[1, 2])
+    assert str(e.value).startswith("seed: ")

@@ -26,6 +26,12 @@ impl Arg for usize {
     }
 }
 
+impl Arg for u32 {
+    fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        whole(o, name, "a non-negative 32-bit")
+    }
+}
+
 impl Arg for u64 {
     fn read(o: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
         whole(o, name, "a non-negative 64-bit")
@@ -65,6 +71,17 @@ impl<T: Arg> Arg for Option<T> {
     }
 }
 
+/// `seeds=`: a sequence of non-negative 64-bit ints (not a str or bytes), each read like a
+/// seed; a refusal names `seeds` (and the entry: `seeds[2]`).
+pub(crate) fn seeds(o: &Bound<'_, PyAny>) -> PyResult<Vec<u64>> {
+    if o.is_instance_of::<PyString>() || o.is_instance_of::<PyBytes>() || o.is_instance_of::<PyByteArray>() {
+        return Err(type_error("seeds", format!("expected a sequence of ints, got {}", type_name(o))));
+    }
+    let items =
+        o.try_iter().map_err(|_| type_error("seeds", format!("expected a sequence of ints, got {}", type_name(o))))?;
+    items.enumerate().map(|(i, x)| u64::read(&x?, &format!("seeds[{i}]"))).collect()
+}
+
 /// Per-argument extractors for scalars (`#[pyo3(from_py_with = crate::convert::arg::dt)]`):
 /// pyo3 0.30 puts the argument's name only in an exception note, so a wrong type would not
 /// name it. `named_args! { T => a, b = "name"; ... }` makes `arg::a` reading a `T` by
@@ -86,7 +103,8 @@ named_args! {
         target_error, sample_rate, position_weight, heading_weight, effort_weight, max_position_error;
     Option<f64> => fade, activation_threshold, sleep_after, novelty_threshold, s_floor, width_factor,
         min_width, max_width, duration, control_rate;
-    usize => neurons, kmeans_iterations, max_epochs, num_envs;
+    usize => neurons, kmeans_iterations, max_epochs, num_envs, index;
+    u32 => render_width = "width", render_height = "height";
     Option<usize> => wake_checks;
     u64 => seed;
     Option<u64> => opt_seed = "seed";

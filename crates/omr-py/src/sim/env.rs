@@ -473,7 +473,11 @@ impl EnvCore {
     /// Starts a new episode in every plant, plant `i` with `seeds[i]` (its disturbances and
     /// sensor noise, as `omr.simulate(..., seed=...)`), and writes the first observations
     /// into `obs` (float32, `(num_envs, obs_dim)`).
-    fn reset(slf: &Bound<'_, Self>, seeds: Vec<u64>, obs: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn reset(
+        slf: &Bound<'_, Self>,
+        #[pyo3(from_py_with = crate::convert::arg::seeds)] seeds: Vec<u64>,
+        obs: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
         let py = slf.py();
         let mut guard = crate::busy::write(slf)?;
         let this = &mut *guard;
@@ -526,7 +530,9 @@ impl EnvCore {
         if let Some(i) = a.iter().position(|x| !x.is_finite()) {
             return Err(value_error("actions", format!("entry [{}, {}] is not finite", i / 3, i % 3)));
         }
-        let (actions, _) = a.as_chunks::<3>();
+        // `chunks_exact` yields only 3-entry chunks (the shape was checked).
+        let actions: Vec<[f64; 3]> =
+            a.chunks_exact(3).map(|c| if let &[x, y, z] = c { [x, y, z] } else { [0.0; 3] }).collect();
         let obs = out_array::<f32, numpy::Ix2>(obs, "obs", &[n, d])?;
         let reward = out_array::<f64, numpy::Ix1>(reward, "reward", &[n])?;
         let terminated = out_array::<bool, numpy::Ix1>(terminated, "terminated", &[n])?;
@@ -573,7 +579,10 @@ impl EnvCore {
     /// `steps`, `seed`, `autoreset`; and for the residual environment the controller's
     /// `controller_tau` and terms `network`, `feedback`, `robust`, `pd`, `w_norm`, `awake`,
     /// `rejected`.
-    fn info<'py>(slf: &Bound<'py, Self>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+    fn info<'py>(
+        slf: &Bound<'py, Self>,
+        #[pyo3(from_py_with = crate::convert::arg::index)] index: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let py = slf.py();
         let this = crate::busy::read(slf)?;
         let n = this.slots.len();
@@ -616,7 +625,12 @@ impl EnvCore {
     /// red, actual in blue, the dots at the robot's and the reference's current positions)
     /// as an RGB image, uint8 `(height, width, 3)`. Needs `record_path=True`.
     #[pyo3(signature = (index=0, width=640, height=480))]
-    fn render<'py>(slf: &Bound<'py, Self>, index: usize, width: u32, height: u32) -> PyResult<Bound<'py, PyAny>> {
+    fn render<'py>(
+        slf: &Bound<'py, Self>,
+        #[pyo3(from_py_with = crate::convert::arg::index)] index: usize,
+        #[pyo3(from_py_with = crate::convert::arg::render_width)] width: u32,
+        #[pyo3(from_py_with = crate::convert::arg::render_height)] height: u32,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let py = slf.py();
         let mut guard = crate::busy::write(slf)?;
         let this = &mut *guard;
