@@ -5,6 +5,9 @@ robots, from Rust (omr-core, omr-sim) with numpy in and out.
 >>> ctrl = omr.Controller(neurons=25, pd=None, dormancy=None)
 >>> tau = ctrl.step((0, 0, 0), (0, 0, 0), (0.1, 0, 0), (0, 0, 0), (0, 0, 0), 0.001)
 >>> run = omr.simulate("paper-fig4", controller="rbf", seed=0, duration=1.0)
+
+Gymnasium environments (the ``[gym]`` extra): ``import omr.envs`` registers
+``omr/Tracking-v0`` and ``omr/ResidualTracking-v0``.
 """
 
 from ._omr import (

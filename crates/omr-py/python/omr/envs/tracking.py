@@ -40,6 +40,9 @@ the plant refused; ``info["diverged"]`` says which. **Truncated**: the scenario'
 ``omr.simulate(scenario, seed=s)``; seeds beyond 2**64 are taken modulo 2**64), bit for bit
 the same each time; ``reset()`` draws the seed from ``self.np_random``.
 
+A step after the episode ended starts a new one (the vector environment's autoreset);
+call ``reset()`` instead.
+
 **Info**: see ``omr.EnvCore.info`` (true pose, error, commanded and applied wrench, costs; the
 controller's terms for the residual environment).
 """
