@@ -362,6 +362,16 @@ def test_bad_constructor_arguments_raise_naming_them(env_id, kwargs, exc, name):
     assert str(e.value).startswith(f"{name}: "), str(e.value)
 
 
+def test_a_scenario_with_timing_perturbations_is_refused():
+    text = omr.Scenario("paper-fig4").to_toml()
+    assert "[timing]\njitter = 0.0\n" in text
+    text = text.replace("[timing]\njitter = 0.0\n", "[timing]\njitter = 0.2\n")
+    omr.simulate(text, duration=0.01)  # a valid scenario
+    with pytest.raises(ValueError) as e:
+        make("omr/Tracking-v0", scenario=text)
+    assert str(e.value).startswith("scenario: ") and "timing" in str(e.value)
+
+
 @pytest.mark.parametrize("controller, exc", [("nope", ValueError), (3, TypeError)])
 def test_bad_controller_of_the_residual_env(controller, exc):
     with pytest.raises(exc) as e:
@@ -543,6 +553,18 @@ def test_env_core_methods_name_their_arguments():
     assert core.render(1, 300, 200).shape == (200, 300, 3)
     with pytest.raises(omr.OmrError):
         omr.EnvCore("paper-fig4").render()  # no path recorded
+
+
+def test_vector_env_renders_each_sub_environment():
+    vec = gym.make_vec("omr/Tracking-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                       render_mode="rgb_array", render_size=(320, 240)).unwrapped
+    vec.reset(seed=0)
+    for _ in range(30):
+        vec.step(np.array([[0.5, 0.0, 0.0], [0.0, 0.5, 0.0]]))
+    frames = vec.render()
+    assert len(frames) == 2 and all(f.shape == (240, 320, 3) and f.dtype == np.uint8 for f in frames)
+    assert not np.array_equal(frames[0], frames[1])  # two paths
+    assert gym.make_vec("omr/Tracking-v0", num_envs=2, vectorization_mode="vector_entry_point").render() is None
 
 
 def test_vector_env_reset_takes_a_seed_per_env():

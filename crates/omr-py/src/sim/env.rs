@@ -29,7 +29,8 @@
 //! Terminated (divergence): the true position error beyond `max_position_error`, a body
 //! velocity component beyond [`SPEED_BOUND`], a non-finite state, or a physics step the
 //! plant refused. Truncated: the scenario's duration reached (the last period may be
-//! shorter when the duration is not a whole number of periods, as in the runner).
+//! shorter when the duration is not a whole number of periods, as in the runner). A
+//! scenario with timing perturbations (`[timing]`) is refused: a step is one nominal period.
 
 use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArrayMethods};
 use omr_core::nalgebra::Vector3;
@@ -425,6 +426,14 @@ impl EnvCore {
             sc.control_rate = Some(rate);
         }
         sc.validate().map_err(|e| scenario_error("scenario", e))?;
+        // One environment step is one nominal control period: a perturbed schedule (jitter,
+        // missed deadlines, repeated calls) would make the agent's step a varying time.
+        if sc.timing != omr_sim::Timing::default() {
+            return Err(value_error(
+                "scenario",
+                "timing perturbations ([timing]) are not supported: an environment step is one nominal control period",
+            ));
+        }
         let wrench_limit = wrench_limit(&sc.robot())?;
         let action_scale = match action_scale.filter(|o| !o.is_none()) {
             Some(o) => {
