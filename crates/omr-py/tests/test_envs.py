@@ -386,12 +386,14 @@ def test_other_controllers_under_the_residual():
     assert info["w_norm"] == 0.0 and np.any(info["feedback"] != 0)
 
 
-@pytest.mark.parametrize("action, msg", [(np.zeros(2), "action: expected shape (3,)"),
-                                         (np.array([0.0, np.nan, 0.0]), "action: must be finite")])
-def test_bad_actions_raise_naming_the_action(action, msg):
+@pytest.mark.parametrize("action, exc, msg", [(np.zeros(2), ValueError, "action: expected shape (3,)"),
+                                              (np.array([0.0, np.nan, 0.0]), ValueError, "action: must be finite"),
+                                              ("abc", TypeError, "action: expected real numbers"),
+                                              ([1, "x", 2], TypeError, "action: expected real numbers")])
+def test_bad_actions_raise_naming_the_action(action, exc, msg):
     env = make("omr/Tracking-v0").unwrapped
     env.reset(seed=0)
-    with pytest.raises(ValueError) as e:
+    with pytest.raises(exc) as e:
         env.step(action)
     assert str(e.value).startswith(msg)
 
@@ -461,6 +463,9 @@ def test_vector_env_refuses_a_wrong_batch():
     with pytest.raises(ValueError) as e:
         vec.step(np.zeros((3, 3)))
     assert str(e.value).startswith("actions: ")
+    with pytest.raises(ValueError) as e:
+        vec.step(np.full((2, 3), np.nan))
+    assert str(e.value).startswith("actions: must be finite")
     with pytest.raises(ValueError) as e:
         vec.core.step(np.full((2, 3), np.inf), vec._obs, vec._rewards, vec._terminations, vec._truncations)
     assert str(e.value).startswith("actions: ")

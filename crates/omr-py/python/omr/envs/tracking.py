@@ -71,6 +71,19 @@ def _render_size(render_size: Any) -> Tuple[int, int]:
     return int(w), int(h)
 
 
+def _as_actions(value: Any, name: str, shape: Tuple[int, ...]) -> np.ndarray:
+    """`value` as a float64 array of `shape`, every entry finite; refusals name `name`."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{name}: expected real numbers of shape {shape}, got {type(value).__name__} ({e})") from None
+    if a.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: must be finite, got {a}")
+    return a
+
+
 def _render_mode(render_mode: Optional[str], modes: Sequence[str]) -> Optional[str]:
     if render_mode is not None and render_mode not in modes:
         raise ValueError(f"render_mode: expected None or one of {list(modes)}, got {render_mode!r}")
@@ -145,11 +158,7 @@ class TrackingEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._obs[0].copy(), self.core.info(0)
 
     def step(self, action: Any) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (3,):
-            raise ValueError(f"action: expected shape (3,), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action: must be finite, got {a}")
+        a = _as_actions(action, "action", (3,))
         self.core.step(a.reshape(1, 3), self._obs, self._reward, self._terminated, self._truncated)
         return (
             self._obs[0].copy(),

@@ -23,7 +23,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .._omr import EnvCore, Scenario
-from .tracking import _SEED_MASK, _render_mode, _render_size
+from .tracking import _SEED_MASK, _as_actions, _render_mode, _render_size
 
 
 class TrackingVectorEnv(gym.vector.VectorEnv):
@@ -108,9 +108,7 @@ class TrackingVectorEnv(gym.vector.VectorEnv):
         return self._out(self._obs), {}
 
     def step(self, actions: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, 3):
-            raise ValueError(f"actions: expected shape ({self.num_envs}, 3), got {a.shape}")
+        a = _as_actions(actions, "actions", (self.num_envs, 3))
         self.core.step(a, self._obs, self._rewards, self._terminations, self._truncations)
         return (
             self._out(self._obs),
