@@ -229,6 +229,9 @@ impl Slot {
                 cmd.terms.rejected = true;
             }
             tau += cmd.tau;
+            // A wheel the controller's monitor took out leaves the plant's allocation too,
+            // as in omr-sim's runner.
+            self.plant.exclude_wheels(&cmd.excluded);
             last.ctrl = cmd;
         }
         last.tau = tau;
