@@ -10,7 +10,7 @@ use crate::network::{self, Active, INPUTS, Network, NetworkError, Pass};
 use crate::wheels::{Allocation, WheelLayout};
 use crate::{Faults, Real};
 
-mod codec;
+pub(crate) mod codec;
 mod dormancy;
 pub mod persist;
 mod pool;

@@ -31,29 +31,55 @@
 //! `delta = -b_k f_k + d'`, where `d'` is the disturbance. The least-squares fit of
 //! `delta = -b_k phi` gives the missing rim force `phi_k = -(b_k . delta) / |b_k|^2` (N).
 //! A disturbance within the box [`MonitorConfig::disturbance`] moves `phi_k` by at most
-//! `D_k = sum_i |b_k,i| d_i / |b_k|^2`. Wheel `k` is *suspect* in a period when
+//! `D_k = sum_i |b_k,i| d_i / |b_k|^2`; the baseline, the mean of about
+//! `n = baseline_time / disturbance_hold` independent draws, is itself off by up to
+//! `3 / sqrt(3 n)` of the bound (its 3-sigma), so the bound used is `D_k (1 + 3 / sqrt(3 n))`
+//! (1.55 `D_k` at the defaults). The model's parameters are trusted to
+//! [`MonitorConfig::model_tolerance`]: the fast part of the wrench the model explains
+//! (inertia, Coriolis, losses, less its own baseline) widens the bound by that fraction,
+//! projected the same way. Wheel `k` is *suspect* in a period when
 //!
-//! 1. `phi_k sign(f_k) > max(|f_k| / 2, D_k)`: more than half the commanded force is
+//! 1. `phi_k sign(f_k) > max(|f_k| / 2, bound_k)`: more than half the commanded force is
 //!    missing (the midpoint between the hypotheses "healthy", `phi = 0`, and "dead",
-//!    `phi = f_k`, the likelihood-ratio threshold for a symmetric noise), and more than a
-//!    disturbance within the bound could take away;
-//! 2. `phi_k sign(f_k) < |f_k| + D_k`: not more than the wheel was asked for;
-//! 3. `|delta + b_k phi_k| <= |d|`: once wheel `k`'s loss is taken out, what is left is
-//!    within the disturbance bound, so one wheel explains the deficit. A loss shared by
-//!    every wheel (derated or saturated motors, a heavier robot, a slippery floor) leaves
-//!    the other wheels' share and fails this;
-//! 4. exactly one wheel passes 1-3;
-//! 5. no wheel slips: every encoder speed is within [`MonitorConfig::slip_speed`] of the
-//!    speed the measured body velocity gives it (`B^T v / r`). On a slippery floor the
-//!    forces are traction-limited and the residual shows a deficit that is not a failure.
+//!    `phi = f_k`: the likelihood-ratio threshold for a symmetric noise), and more than the
+//!    disturbance and the model error could take away;
+//! 2. `|phi_k sign(f_k) - |f_k|| <= bound_k`: about what the wheel was asked for (a
+//!    deficit much larger than the command is not this wheel's);
+//! 3. `|delta + b_k phi_k| <= |d| + ...` (the same widened bound): once wheel `k`'s loss is
+//!    taken out, what is left is within the disturbance, so one wheel explains the deficit.
 //!
-//! A wheel suspect for [`MonitorConfig::persistence`] seconds in a row is declared failed
-//! and stays so (latched) until [`WheelMonitor::reset`] or [`WheelMonitor::clear`]. The
-//! caller then moves the allocation to the other wheels ([`WheelLayout::with_available`]).
-//! While any wheel is suspect the baseline is frozen, so a developing failure is not
-//! absorbed into it. A period without a measurement (the caller skips [`WheelMonitor::update`]
-//! or passes non-finite values) restarts the observer; decisions resume once it has settled
-//! (three observer time constants) and the baseline has seen one baseline time of data.
+//! Of the suspects, the one with the smallest leftover (3) is the candidate, and it is
+//! judged only when
+//!
+//! 4. one torque limit shared by every motor (derated or sagging drives: each wheel loses
+//!    what it was asked beyond the limit) does not explain `delta` as well;
+//! 5. no commanded torque is at the layout's limit (a saturated drive);
+//! 6. no wheel slips: every encoder speed is within [`MonitorConfig::slip_speed`] of the
+//!    speed the measured body velocity gives it (`B^T v / r`). On a slippery floor the
+//!    forces are traction-limited and the residual shows a deficit that is not a failure;
+//! 7. no *shared anomaly* is in progress: a deficit beyond the bound whose direction no
+//!    single wheel explains for three observer time constants (the time a dead wheel's
+//!    step takes to reach 95 % in the observer) is the drive's as a whole (a new floor),
+//!    and no wheel is judged until the deficit has been within the bound for a baseline
+//!    time.
+//!
+//! A candidate for [`MonitorConfig::persistence`] seconds in a row is declared failed and
+//! stays so (latched) until [`WheelMonitor::reset`] or [`WheelMonitor::clear`]. The caller
+//! then moves the allocation to the other wheels ([`WheelLayout::with_available`]). The
+//! baseline is frozen while a wheel is a candidate, and learns ten times slower while the
+//! deficit is beyond the bound, so a developing failure is not absorbed into it; until one
+//! baseline time has passed it is the running mean. A period without a usable measurement
+//! ([`WheelMonitor::skip`], or non-finite values) restarts the observer; decisions resume
+//! once it has settled (three observer time constants) and the baseline has seen one
+//! baseline time of data.
+//!
+//! # What it does not do (yet)
+//!
+//! Measured on omr-sim's fault campaign (crates/omr-lab/examples/detector_study.rs): a
+//! dead wheel whose commanded force is about the disturbance's reach is found in 56-130 ms;
+//! a torque limit shared by every motor that leaves the most loaded wheel about half its
+//! command (motors derated to 5 %) can pass for that wheel's failure: at these force
+//! levels the two differ by less than the disturbance bound within the persistence time.
 //!
 //! Everything is fixed-size (`N` wheels, const generic), no allocation, no panic; `f32`
 //! and `f64`.
@@ -61,7 +87,21 @@
 use nalgebra::{Matrix3, SVector, Vector3};
 
 use crate::Real;
+use crate::controller::codec::{CRC32, Writer};
+use crate::persist::PersistError;
 use crate::wheels::WheelLayout;
+
+/// The first four bytes of a saved monitor state.
+pub const MONITOR_MAGIC: [u8; 4] = *b"OMRW";
+/// The monitor state format this code writes and reads.
+pub const MONITOR_VERSION: u16 = 1;
+/// Header: magic, version (u16), scalar size (u8), reserved 0 (u8), wheel count (u32),
+/// reserved 0 (u32).
+const HEADER: usize = 16;
+/// Scalars of the state besides the per-wheel ones: momentum, velocity, residual,
+/// baseline, explained and its baseline (3 each), settled, baseline age, normal-for,
+/// unexplained-for.
+const FIXED_SCALARS: usize = 6 * 3 + 4;
 
 /// What the monitor knows of the robot, and its thresholds. Plain data: build it with
 /// [`MonitorConfig::new`] (the robot's mass and inertia, the rest at their defaults) and
@@ -460,6 +500,9 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         out.settling = !ready;
         // The suspect that explains the deficit best (smallest leftover).
         let mut best: Option<(usize, T)> = None;
+        // The smallest leftover of any wheel, suspect or not: whether one wheel's direction
+        // explains the deficit at all.
+        let mut shape = delta.norm();
         for k in 0..N {
             let (Some(&n2), Some(&bound), Some(&f)) = (self.b_norm2.get(k), self.bound.get(k), forces.get(k)) else {
                 continue;
@@ -476,6 +519,9 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
             let bound = bound + reach;
             let lost = if f < T::zero() { -phi } else { phi };
             let left = (delta + col * phi).norm();
+            if !s.failed.get(k).copied().unwrap_or(true) {
+                shape = shape.min(left);
+            }
             let fa = f.abs();
             let pass = lost > (fa * T::of(0.5)).max(bound) && (lost - fa).abs() <= bound && left <= d_now;
             if pass && !s.failed.get(k).copied().unwrap_or(true) {
@@ -510,7 +556,7 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
             // A dead wheel's deficit reaches its signature within three observer time
             // constants (95 % of the step); one that no wheel explains after that is not
             // one wheel's.
-            if best.is_none() {
+            if shape > d_now {
                 s.unexplained_for += dt;
                 if s.unexplained_for >= T::of(3.0) * c.observer_time {
                     s.shared_anomaly = true;
@@ -552,6 +598,143 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         }
         out
     }
+}
+
+impl<T: Real, const N: usize> WheelMonitor<T, N> {
+    /// Bytes of a saved state: the header, `22 + N` scalars, `N + 2` flag bytes and a
+    /// CRC-32.
+    pub const STATE_BYTES: usize = HEADER + (FIXED_SCALARS + N) * T::BYTES + N + 2 + 4;
+
+    /// Writes the monitor's state (not its configuration) to `buf[..STATE_BYTES]` and
+    /// returns `STATE_BYTES`. Little-endian: the header (magic `b"OMRW"`, version,
+    /// scalar size, wheel count), the scalars (momentum, velocity, residual, baseline, the
+    /// explained wrench and its baseline, 3 each; the settled time, the baseline's age, the
+    /// normal and unexplained times; then the per-wheel pending times), the flags (primed, failed per wheel, shared anomaly, one
+    /// byte each, 0 or 1) and the CRC-32 of everything before it. Saved beside the
+    /// controller's state ([`Controller::save`](crate::Controller::save)), it resumes the
+    /// monitor exactly, a wheel found failed included.
+    pub fn save(&self, buf: &mut [u8]) -> Result<usize, PersistError> {
+        let Some(buf) = buf.get_mut(..Self::STATE_BYTES) else {
+            return Err(PersistError::BufferTooSmall { needed: Self::STATE_BYTES });
+        };
+        let s = &self.state;
+        let mut w = Writer::new(buf);
+        w.bytes(&MONITOR_MAGIC);
+        w.bytes(&MONITOR_VERSION.to_le_bytes());
+        w.bytes(&[T::BYTES as u8, 0]);
+        w.u32(u32::try_from(N).unwrap_or(u32::MAX));
+        w.u32(0);
+        for v in [s.momentum, s.velocity, s.residual, s.baseline, s.explained, s.explained_base] {
+            w.scalars(v.as_slice());
+        }
+        w.scalars(&[s.settled, s.baseline_age, s.normal_for, s.unexplained_for]);
+        w.scalars(&s.pending);
+        w.bytes(&[u8::from(s.primed)]);
+        for f in s.failed {
+            w.bytes(&[u8::from(f)]);
+        }
+        w.bytes(&[u8::from(s.shared_anomaly)]);
+        Ok(w.finish())
+    }
+
+    /// Replaces the state with one [`save`](Self::save) wrote for `N` wheels and the same
+    /// scalar type. Refused, with the monitor unchanged, for a buffer that is not exactly
+    /// such a state: magic, version, scalar size, reserved bytes, wheel count, length, CRC,
+    /// a non-finite scalar, a negative time, a flag other than 0 or 1.
+    pub fn load(&mut self, buf: &[u8]) -> Result<(), PersistError> {
+        let n = Self::STATE_BYTES;
+        if !buf.iter().zip(MONITOR_MAGIC.iter()).all(|(a, b)| a == b) || buf.len() < 4 {
+            return Err(PersistError::BadMagic);
+        }
+        if buf.len() < HEADER {
+            return Err(PersistError::Truncated { found: buf.len(), expected: n });
+        }
+        let u16_at = |i: usize| u16::from_le_bytes([byte(buf, i), byte(buf, i + 1)]);
+        let u32_at =
+            |i: usize| u32::from_le_bytes([byte(buf, i), byte(buf, i + 1), byte(buf, i + 2), byte(buf, i + 3)]);
+        let version = u16_at(4);
+        if version != MONITOR_VERSION {
+            return Err(PersistError::UnsupportedVersion { found: version });
+        }
+        let tag = byte(buf, 6);
+        if usize::from(tag) != T::BYTES {
+            return Err(PersistError::ScalarMismatch { found: tag, expected: T::BYTES as u8 });
+        }
+        if byte(buf, 7) != 0 {
+            return Err(PersistError::BadReserved { found: byte(buf, 7) });
+        }
+        if u32_at(12) != 0 {
+            // The four reserved bytes: report the first non-zero one.
+            let found = (12..16).map(|i| byte(buf, i)).find(|b| *b != 0).unwrap_or(0);
+            return Err(PersistError::BadReserved { found });
+        }
+        let wheels = u64::from(u32_at(8));
+        if wheels != N as u64 {
+            return Err(PersistError::SizeMismatch { what: "wheels", found: wheels, expected: N as u64 });
+        }
+        if buf.len() < n {
+            return Err(PersistError::Truncated { found: buf.len(), expected: n });
+        }
+        if buf.len() > n {
+            return Err(PersistError::TrailingBytes { found: buf.len(), expected: n });
+        }
+        let body = buf.get(..n - 4).unwrap_or(&[]);
+        let stored = u32_at(n - 4);
+        let computed = CRC32.checksum(body);
+        if stored != computed {
+            return Err(PersistError::BadCrc { stored, computed });
+        }
+        // Decode into a copy; commit only if every field is valid.
+        let mut st = self.state;
+        let mut at = HEADER;
+        let mut scalar = |what: &'static str| -> Result<T, PersistError> {
+            let x = body
+                .get(at..at + T::BYTES)
+                .and_then(T::read_le)
+                .ok_or(PersistError::Truncated { found: buf.len(), expected: n })?;
+            at += T::BYTES;
+            if x.is_finite() { Ok(x) } else { Err(PersistError::NotFinite { what }) }
+        };
+        let mut vec3 = |what| -> Result<Vector3<T>, PersistError> {
+            Ok(Vector3::new(scalar(what)?, scalar(what)?, scalar(what)?))
+        };
+        st.momentum = vec3("momentum")?;
+        st.velocity = vec3("velocity")?;
+        st.residual = vec3("residual")?;
+        st.baseline = vec3("baseline")?;
+        st.explained = vec3("explained")?;
+        st.explained_base = vec3("explained_base")?;
+        let mut time = |what: &'static str| -> Result<T, PersistError> {
+            let x = scalar(what)?;
+            if x < T::zero() { Err(PersistError::Negative { what }) } else { Ok(x) }
+        };
+        st.settled = time("settled")?;
+        st.baseline_age = time("baseline_age")?;
+        st.normal_for = time("normal_for")?;
+        st.unexplained_for = time("unexplained_for")?;
+        for p in st.pending.iter_mut() {
+            *p = time("pending")?;
+        }
+        let flag = |what: &'static str, index: usize, b: u8| -> Result<bool, PersistError> {
+            match b {
+                0 => Ok(false),
+                1 => Ok(true),
+                found => Err(PersistError::BadFlag { what, index, found }),
+            }
+        };
+        let flags = body.get(at..).unwrap_or(&[]);
+        st.primed = flag("primed", 0, flags.first().copied().unwrap_or(2))?;
+        for (i, f) in st.failed.iter_mut().enumerate() {
+            *f = flag("failed", i, flags.get(1 + i).copied().unwrap_or(2))?;
+        }
+        st.shared_anomaly = flag("shared_anomaly", 0, flags.get(1 + N).copied().unwrap_or(2))?;
+        self.state = st;
+        Ok(())
+    }
+}
+
+fn byte(buf: &[u8], i: usize) -> u8 {
+    buf.get(i).copied().unwrap_or(0)
 }
 
 /// How well a torque limit `L` shared by every wheel explains `delta`: the smallest

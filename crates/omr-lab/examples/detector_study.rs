@@ -45,7 +45,7 @@ impl Controller for Watch {
                 let w = SVector::<f64, 4>::from_fn(|i, _| meas.wheel_speeds[i]);
                 let v = m.update(&meas.v, &w, t, dt);
                 self.trace.push_back((meas.t, v));
-                if self.trace.len() > 80 {
+                if self.trace.len() > trace_len() {
                     self.trace.pop_front();
                 }
             } else {
@@ -60,7 +60,7 @@ impl Controller for Watch {
                 self.first = Some((meas.t, k));
                 if self.mirror.is_some() {
                     println!("trace {} wheel {k} at {:.3}:", self.label, meas.t);
-                    for (t, v) in self.trace.iter().step_by(8) {
+                    for (t, v) in self.trace.iter().step_by(trace_len() / 10) {
                         let f = |x: &[f64; 4]| x.iter().map(|y| format!("{y:6.2}")).collect::<Vec<_>>().join(" ");
                         println!(
                             "  {t:.3} delta [{:6.2} {:6.2} {:6.2}] deficit [{}] commanded [{}] suspect {:?} slip {} settling {}",
@@ -82,6 +82,11 @@ impl Controller for Watch {
     fn neurons(&self) -> usize {
         self.inner.neurons()
     }
+}
+
+/// Frames of the trace (`OMR_DETECTOR_TRACE=<frames>`, default 80).
+fn trace_len() -> usize {
+    std::env::var("OMR_DETECTOR_TRACE").ok().and_then(|s| s.parse().ok()).unwrap_or(80).max(10)
 }
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error + Send + Sync>>;

@@ -185,3 +185,60 @@ fn non_finite_frames_restart_and_zero_dt_changes_nothing() {
     let out = mon.update(&Vector3::new(f64::NAN, 0.0, 0.0), &w, &t, DT);
     assert!(out.settling && out.newly_failed.is_none());
 }
+
+/// A monitor fed `frames` periods of a steady push with wheel 1 dead from frame 600.
+fn feed(mon: &mut WheelMonitor<f64, 4>, layout: &WheelLayout<f64, 4>, from: usize, to: usize) -> Vec<Option<usize>> {
+    let cmd = SVector::<f64, 4>::repeat(TORQUE);
+    let mut out = Vec::new();
+    for k in from..to {
+        // A body creeping forward; from frame 600 on it decelerates as a dead wheel 1 would
+        // make it (a fixed deficit of its 8 N).
+        let a = if k >= 600 { -8.0 / MASS } else { 0.0 };
+        let t = k as f64 * DT;
+        let vx = 0.3 + a * (t - 0.6).max(0.0);
+        let v = Vector3::new(vx, if k >= 600 { -8.0 / MASS * (t - 0.6) } else { 0.0 }, 0.0);
+        let w = layout.wheel_speeds(&v);
+        out.push(mon.update(&v, &w, &cmd, DT).newly_failed);
+    }
+    out
+}
+
+#[test]
+fn a_saved_state_resumes_bit_for_bit_and_a_corrupt_one_is_refused() {
+    let layout = WheelLayout::<f64, 4>::mecanum(0.25, 0.22, RADIUS, 7.0).unwrap();
+    let mut a = WheelMonitor::new(MonitorConfig::new(MASS, INERTIA), &layout).unwrap();
+    feed(&mut a, &layout, 0, 500);
+    let mut buf = [0u8; WheelMonitor::<f64, 4>::STATE_BYTES];
+    assert_eq!(a.save(&mut buf), Ok(buf.len()));
+    let mut b = WheelMonitor::new(MonitorConfig::new(MASS, INERTIA), &layout).unwrap();
+    b.load(&buf).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(feed(&mut a, &layout, 500, 1500), feed(&mut b, &layout, 500, 1500));
+    assert_eq!(a, b);
+    // Every single-byte corruption is refused and leaves the monitor as it was.
+    let fresh = WheelMonitor::new(MonitorConfig::new(MASS, INERTIA), &layout).unwrap();
+    for i in 0..buf.len() {
+        let mut bad = buf;
+        bad[i] ^= 0x40;
+        let mut c = fresh;
+        assert!(c.load(&bad).is_err(), "byte {i}");
+        assert_eq!(c, fresh, "byte {i}");
+    }
+    // Wrong length, wheel count and scalar type.
+    let mut c = fresh;
+    assert!(matches!(c.load(&buf[..buf.len() - 1]), Err(omr_core::PersistError::Truncated { .. })));
+    let mut three = WheelMonitor::new(
+        MonitorConfig::new(MASS, INERTIA),
+        &WheelLayout::<f64, 3>::omni([0.0, 2.0, 4.0], 0.2, RADIUS, 7.0).unwrap(),
+    )
+    .unwrap();
+    assert!(matches!(
+        three.load(&buf[..WheelMonitor::<f64, 3>::STATE_BYTES]),
+        Err(omr_core::PersistError::SizeMismatch { what: "wheels", .. })
+    ));
+    let l32 = WheelLayout::<f32, 4>::mecanum(0.25, 0.22, 0.0762, 7.0).unwrap();
+    let mut m32 = WheelMonitor::new(MonitorConfig::<f32>::new(90.0, 7.0), &l32).unwrap();
+    assert!(matches!(m32.load(&buf), Err(omr_core::PersistError::ScalarMismatch { found: 8, expected: 4 })));
+    // A buffer too small to save into.
+    assert!(matches!(a.save(&mut [0u8; 8]), Err(omr_core::PersistError::BufferTooSmall { .. })));
+}
