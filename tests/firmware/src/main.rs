@@ -20,7 +20,9 @@
 //!   nearest-center widths, on a `static` scratch buffer;
 //! - per scalar type, the wheel layouts (`mecanum`, `omni`, `new`, `with_available`) and
 //!   their maps (`allocate`, `wrench`, `wheel_speeds`, `body_velocity`), and
-//!   [`integrate_pose`].
+//!   [`integrate_pose`];
+//! - per scalar type, the wheel monitor ([`WheelMonitor`]: `new`, `update` until it finds
+//!   a dead wheel 1, `skip`, `reset`, `clear`, `save`, `load`, a corrupt copy refused).
 //!
 //! It prints a short summary, the stack high-water mark of `new`, `step`,
 //! `step_with_wheels`, `save` and `load` per instantiation (measured on a painted stack,
@@ -50,7 +52,8 @@ use core::hint::black_box;
 use omr_core::fit::{CenterInit, FitOptions, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::{
-    Config, Controller, Dormancy, Faults, INPUTS, Input, PdAssist, PersistError, Real, WheelLayout, integrate_pose,
+    Config, Controller, Dormancy, Faults, INPUTS, Input, MonitorConfig, PdAssist, PersistError, Real, WheelLayout,
+    WheelMonitor, integrate_pose,
 };
 use rt::{Out, exit, stack};
 
@@ -91,6 +94,7 @@ extern "C" fn firmware_main() -> ! {
 
     let mut code = 0;
     code |= wheels::<f32>(&mut out) | wheels::<f64>(&mut out);
+    code |= monitor::<f32>(&mut out) | monitor::<f64>(&mut out);
     code |= instantiation::<f32, 25>("f32, K = 25", state, &mut out);
     code |= instantiation::<f64, 25>("f64, K = 25", state, &mut out);
     code |= instantiation::<f32, 100>("f32, K = 100", state, &mut out);
@@ -419,6 +423,60 @@ fn offline_fit<T: Real, const K: usize>(scratch: &mut [T], out: &mut Stdout) -> 
 }
 
 /// Wheel layouts and maps, and pose integration, for one scalar type.
+/// The wheel monitor: `new`, `update` over a steady push with one wheel dead from 0.3 s
+/// (it must be found), `skip`, `clear`, `reset`, `save` and `load` (a corrupt copy
+/// refused).
+#[inline(never)]
+fn monitor<T: Real>(out: &mut Stdout) -> i32 {
+    let t = T::of;
+    let Ok(layout) = WheelLayout::<T, 4>::mecanum(t(0.25), t(0.22), t(0.0762), t(7.0)) else {
+        return fail::FIT_OR_WHEELS;
+    };
+    let Ok(mut m) = WheelMonitor::new(black_box(MonitorConfig::new(t(90.0), t(7.0))), &layout) else {
+        return fail::CONSTRUCT;
+    };
+    // The body decelerates by a dead wheel 1's 8 N from 0.7 s on (the deficit along b_1).
+    let b1 = layout.matrix().column(1).into_owned();
+    let cmd = SVector::<T, 4>::repeat(t(8.0 * 0.0762));
+    let mut v = Vector3::new(t(0.3), T::zero(), T::zero());
+    let mut found = None;
+    for k in 0..1200 {
+        if k >= 700 {
+            let a = Vector3::new(t(-8.0 / 90.0), t(-8.0 / 90.0), t(-8.0 * 0.47 / 7.0));
+            v += a.component_mul(&b1.map(|x| x.abs())) * t(0.001);
+        }
+        let w = layout.wheel_speeds(&v);
+        if let Some(k) = m.update(&black_box(v), &black_box(w), &black_box(cmd), black_box(t(0.001))).newly_failed {
+            found = found.or(Some(k));
+        }
+    }
+    m.skip();
+    let mut code = if found == Some(1) { 0 } else { fail::FIT_OR_WHEELS };
+    static mut BUF: [u8; 512] = [0; 512];
+    // SAFETY: the only reference to BUF, on the only thread.
+    let buf = unsafe { &mut *core::ptr::addr_of_mut!(BUF) };
+    let n = m.save(black_box(&mut buf[..])).unwrap_or(0);
+    let mut fresh = m;
+    fresh.reset();
+    fresh.clear(black_box(9));
+    if n == 0 || fresh.load(black_box(buf.get(..n).unwrap_or(&[]))).is_err() || fresh != m {
+        code |= fail::STATE_CHANGED;
+    }
+    if let Some(b) = buf.get_mut(20) {
+        *b ^= 1;
+    }
+    let kept = fresh;
+    if fresh.load(black_box(buf.get(..n).unwrap_or(&[]))).is_ok() || fresh != kept {
+        code |= fail::STATE_CHANGED;
+    }
+    out.str(if T::BYTES == 4 { "monitor f32: " } else { "monitor f64: " });
+    match found {
+        Some(k) => out.str("wheel ").u64(k as u64).str(" found, state ").u64(n as u64).str(" B\n"),
+        None => out.str("no wheel found\n"),
+    };
+    code
+}
+
 fn wheels<T: Real>(out: &mut Stdout) -> i32 {
     let t = T::of;
     let mut ok = true;
