@@ -154,7 +154,8 @@ fn report_on_a_tiny_grid() {
     for title in ["Fault campaign", "Monte Carlo", "Drift soak"] {
         section(&page, title);
     }
-    for sc in ["paper-fig4", "paper-fig5"] {
+    // Each paper figure on the walker and on the paper's own plant (`-paper-plant`).
+    for sc in ["paper-fig4", "paper-fig5", "paper-fig4-paper-plant", "paper-fig5-paper-plant"] {
         for plot in ["rbf-paper-path", "rbf-paper-errors", "rbf-path", "rbf-errors"] {
             let f = format!("img/{sc}-{plot}.png");
             assert!(page.contains(&format!("]({f})")), "the page shows {f}");
@@ -163,7 +164,8 @@ fn report_on_a_tiny_grid() {
         }
     }
     let csv = std::fs::read_to_string(out.join("results-data/runs.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 4 + 6 * 4 * 2 + 6 * 2, "one row per run");
+    // Header, the paper's 2 figures x 2 plants x 2 controllers, the comparison, the ablation.
+    assert_eq!(csv.lines().count(), 1 + 8 + 6 * 4 * 2 + 6 * 2, "one row per run");
 
     // The paper's table: each scenario's seed.
     let paper = section(&page, "The paper, reproduced");
@@ -185,6 +187,23 @@ fn report_on_a_tiny_grid() {
         let c = row(paper, &[name, "rbf-paper"]);
         check("rbf-paper RMS after", nums(&c[4])[0], rp.rms_after * 1e3, 3);
         check("rbf-paper transient length", nums(&c[7])[0], rp.settle, 3);
+    }
+
+    // The paper's own plant: the scenario rebuilt here with the walker's Coulomb rolling
+    // resistance set to zero, its rbf-paper row and the paragraph's number.
+    for (name, fig) in [("paper-fig4", "fig. 4"), ("paper-fig5", "fig. 5")] {
+        let mut sc = Scenario::builtin(name).unwrap();
+        let mut robot = omr_sim::Robot::walker();
+        robot.ground.rolling_coulomb = 0.0;
+        sc.robot = omr_sim::scenario::RobotSpec::Inline(Box::new(robot));
+        let rp = recompute(&sc, &full(&sc, "rbf-paper", sc.seed));
+        let plant = format!("{name}-paper-plant");
+        let c = row(paper, &[&plant, "rbf-paper"]);
+        check("paper plant rbf-paper RMS after", nums(&c[4])[0], rp.rms_after * 1e3, 3);
+        let para = page.split("What the plant changes.").nth(1).expect("the paragraph on the plants");
+        let at = para.find(&format!("{fig} to ")).unwrap_or_else(|| panic!("{fig} in the paragraph"));
+        let said = nums(&para[at + fig.len() + 4..])[0];
+        check("paper plant paragraph", said, rp.rms_after * 1e3, 3);
     }
 
     // Comparison and theorems: two cells, both seeds, aggregated here.
