@@ -65,6 +65,7 @@ fn _omr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit::fit, m)?)?;
     m.add_function(wrap_pyfunction!(config::_rebuild, m)?)?;
     m.add_function(wrap_pyfunction!(sim::run::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::many::simulate_many, m)?)?;
     m.add_function(wrap_pyfunction!(sim::scenario::scenarios, m)?)?;
     #[cfg(feature = "bench")]
     bench::register(m)?;

@@ -27,6 +27,7 @@ from ._omr import (
     fit,
     scenarios,
     simulate,
+    simulate_many,
 )
 
 __all__ = [
@@ -46,4 +47,5 @@ __all__ = [
     "fit",
     "scenarios",
     "simulate",
+    "simulate_many",
 ]

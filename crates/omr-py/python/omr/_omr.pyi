@@ -24,7 +24,7 @@ Errors (the rules of every entry point; the README's "Errors and refusals" has t
 """
 
 import os
-from typing import final, Any, Dict, List, Optional, Sequence, Tuple, Type, TypeVar, Union
+from typing import final, Any, Dict, Iterable, List, Optional, Sequence, Tuple, Type, TypeVar, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -449,5 +449,12 @@ def simulate(
     duration: Optional[float] = None,
     sample_rate: float = 100.0,
 ) -> Run: ...
+def simulate_many(
+    jobs: Iterable[Union[Tuple[Any, ...], List[Any], Dict[str, Any]]],
+    workers: Optional[int] = None,
+    *,
+    duration: Optional[float] = None,
+    sample_rate: float = 100.0,
+) -> List[Run]: ...
 def scenarios() -> List[str]: ...
 def _rebuild(cls: Type[_T], kwargs: Dict[str, Any]) -> _T: ...

@@ -74,7 +74,7 @@ fn rows3<'py>(py: Python<'py>, v: &[[f64; 3]]) -> PyResult<Py<PyAny>> {
 }
 
 impl Run {
-    fn from_run(py: Python<'_>, r: omr_sim::Run) -> PyResult<Self> {
+    pub(crate) fn from_run(py: Python<'_>, r: omr_sim::Run) -> PyResult<Self> {
         let s = &r.series;
         Ok(Self {
             t: PyArray1::from_slice(py, &s.t).into_any().unbind(),
@@ -194,8 +194,8 @@ impl Run {
 
 /// An `omr.Controller` inside omr-sim's runner.
 #[derive(Debug)]
-struct Adapter<'a> {
-    core: &'a mut dyn AnyController,
+pub(crate) struct Adapter<'a> {
+    pub(crate) core: &'a mut dyn AnyController,
 }
 
 impl SimController for Adapter<'_> {
@@ -309,7 +309,7 @@ fn run_any(
 
 /// Physics steps between two looks at the clock in [`run_interruptible`] (a few µs of
 /// work; the signal check itself happens at most every [`crate::interrupt::PERIOD`]).
-const STEPS_PER_CHECK: u32 = 64;
+pub(crate) const STEPS_PER_CHECK: u32 = 64;
 
 /// omr-sim's runner loop (the same [`omr_sim::Simulation`] steps `run_with` takes, so the
 /// run is bit-identical), checking for Ctrl-C about every 10 ms of work: a pending
