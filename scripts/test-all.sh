@@ -72,8 +72,11 @@ section "Python package omr (crates/omr-py): wheel into a venv, pytest, stubtest
 # tests against the installed package, as a user would have it.
 venv=target/py-venv
 run python3 -m venv "$venv"
-# The `[gym]` extra brings gymnasium, for tests/test_envs.py (omr.envs).
-run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "./crates/omr-py[gym]" numpy pytest mypy matplotlib mcap
+# The `[gym]` extra brings gymnasium, for tests/test_envs.py (omr.envs); `[ray]` and `[dask]`
+# bring Ray Tune and Dask's distributed for tests/test_sweeps.py (the sweep examples run
+# small, the worker objects through cloudpickle and Ray's object store). Installing them
+# takes about 35 s on a warm pip cache, the two tests about 20 s (README, "Tests").
+run "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "./crates/omr-py[gym,ray,dask]" numpy pytest mypy matplotlib mcap
 (
     cd crates/omr-py
     # test_paths.py runs `omr-sim recover`: the binary the cargo tests above just built.

@@ -4,6 +4,7 @@ Python); every job checked before any runs, a refusal naming the job and its fie
 failing while running reported after the others have finished; Ctrl-C stops them all."""
 
 import copy
+import os
 import threading
 import time
 
@@ -90,20 +91,26 @@ def test_workers_do_not_change_the_runs():
 
 
 def test_two_workers_run_at_once():
-    """Two cores, two jobs: with workers=2 the wall time is clearly below the sum of the
-    jobs' own times (the GIL released, the pool really parallel). Loose bound: the machine
-    is shared."""
-    jobs = [("paper-fig4", "rbf", s) for s in range(2)]
-    import os
+    """Two cores, two equal jobs: with workers=2 the wall time is clearly below workers=1's
+    (the GIL released, the pool really parallel), best of three each. The machine may be
+    shared (CI, other builds): when it is busier than one free core, the timing says
+    nothing, and the test skips rather than guess."""
     if (os.cpu_count() or 1) < 2:
         pytest.skip("one core")
-    t0 = time.perf_counter()
-    omr.simulate_many(jobs, workers=1, duration=6.0, sample_rate=0.0)
-    serial = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    omr.simulate_many(jobs, workers=2, duration=6.0, sample_rate=0.0)
-    parallel = time.perf_counter() - t0
-    assert parallel < 0.85 * serial, (serial, parallel)
+    jobs = [("paper-fig4", "rbf", s) for s in range(2)]
+
+    def best(workers):
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            omr.simulate_many(jobs, workers=workers, duration=40.0, sample_rate=0.0)
+            times.append(time.perf_counter() - t0)
+        return min(times)
+
+    serial, parallel = best(1), best(2)
+    if parallel >= 0.8 * serial and os.getloadavg()[0] > (os.cpu_count() or 1) - 1:
+        pytest.skip(f"machine busy (load {os.getloadavg()[0]:.1f}): serial {serial:.3f} s, parallel {parallel:.3f} s")
+    assert parallel < 0.8 * serial, (serial, parallel)
 
 
 def test_the_gil_is_released_while_the_jobs_run():

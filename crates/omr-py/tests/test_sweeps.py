@@ -92,6 +92,9 @@ def ray_local():
 def test_ray_object_store_round_trips_every_worker_object(ray_local):
     ray = ray_local
     check_round_trip(lambda x: ray.get(ray.put(x)))
+    # The workers cannot import this test module: its functions travel by value (Ray
+    # pickles functions with its own copy of cloudpickle).
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
     # And in a Ray worker process: a Controller and a Simulator sent there continue as
     # they would here.
