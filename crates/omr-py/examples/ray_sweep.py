@@ -85,7 +85,8 @@ def main(argv=None):
     grid = SMALL_GRID if a.small else GRID
     duration = a.duration if a.duration is not None else (SMALL_DURATION if a.small else None)
     rows = sweep(grid, a.seed, duration)
-    print(table(rows, f"paper-fig4, seed {a.seed}, {duration or 'full'} s: Ray Tune grid, best first"))
+    seconds = duration if duration is not None else omr.Scenario("paper-fig4").duration
+    print(table(rows, f"paper-fig4, seed {a.seed}, {seconds:g} s runs: Ray Tune grid, best first"))
     return rows
 
 

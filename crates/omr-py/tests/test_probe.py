@@ -150,6 +150,17 @@ def entries():
     for kw in ("seed", "duration", "sample_rate"):
         out.append((f"simulate({kw})", kw,
                     (lambda kw: lambda b, _: omr.simulate("paper-fig4", **{"duration": 0.01, kw: b}))(kw), None))
+    out.append(("simulate_many(jobs)", "jobs", lambda b, _: omr.simulate_many(b, duration=0.01), None))
+    out.append(("simulate_many(jobs[0])", "jobs[0]", lambda b, _: omr.simulate_many([b], duration=0.01), None))
+    for i, field in enumerate(("scenario", "controller", "seed", "overrides")):
+        job = ["paper-fig4", "pd", 1, None]
+        out.append((f"simulate_many(jobs[0].{field})", f"jobs[0].{field}",
+                    (lambda i, job: lambda b, _: omr.simulate_many([(*job[:i], b, *job[i + 1:])], duration=0.01))(i, job),
+                    None))
+    for kw in ("workers", "duration", "sample_rate"):
+        out.append((f"simulate_many({kw})", kw,
+                    (lambda kw: lambda b, _: omr.simulate_many([("paper-fig4", "pd")], **{"duration": 0.01, kw: b}))(kw),
+                    None))
     return out
 
 

@@ -78,6 +78,23 @@ def test_every_kind_of_job_equals_simulate_of_it():
     assert not np.array_equal(runs[6].tau, plain.tau)
 
 
+def test_overrides_apply_to_every_kind_of_scenario():
+    """The same overrides on the built-in name, its TOML text, its dict and an
+    omr.Scenario give one run, and it is simulate's of the scenario edited in Python."""
+    sets = ["controller.lam=[1.0, 1.0, 1.0]", "duration=3.0", "robot=youbot"]
+    edited = fig4_dict()
+    edited["controller"]["lam"] = [1.0, 1.0, 1.0]
+    edited["duration"] = 3.0
+    edited["robot"] = "youbot"
+    want = omr.simulate(edited, "rbf", 2, duration=1.0)
+    sc = omr.Scenario("paper-fig4")
+    sources = ["paper-fig4", sc.to_toml(), fig4_dict(), sc]
+    runs = omr.simulate_many([(s, "rbf", 2, sets) for s in sources], duration=1.0)
+    for r in runs:
+        assert_same_run(r, want)
+    assert not np.array_equal(want.tau, omr.simulate("paper-fig4", "rbf", 2, duration=1.0).tau)
+
+
 def test_workers_do_not_change_the_runs():
     jobs = [("paper-fig4", "rbf", s) for s in range(5)] + [("circle", "pd", s) for s in range(3)]
     one = omr.simulate_many(jobs, workers=1, duration=1.0, sample_rate=50.0)

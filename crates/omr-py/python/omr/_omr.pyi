@@ -46,6 +46,7 @@ __all__ = [
     "fit",
     "_rebuild",
     "simulate",
+    "simulate_many",
     "scenarios",
 ]
 

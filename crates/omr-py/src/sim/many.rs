@@ -127,9 +127,9 @@ fn overrides(o: &Bound<'_, PyAny>, arg: &str) -> PyResult<Vec<Override>> {
     if o.is_instance_of::<PyString>() {
         return Err(type_error(arg, "expected a dict or a list of \"key=value\" strings, got a single str"));
     }
-    let items = o
-        .try_iter()
-        .map_err(|_| type_error(arg, format!("expected a dict or a list of \"key=value\" strings, got {}", type_name(o))))?;
+    let items = o.try_iter().map_err(|_| {
+        type_error(arg, format!("expected a dict or a list of \"key=value\" strings, got {}", type_name(o)))
+    })?;
     items
         .enumerate()
         .map(|(k, item)| {
