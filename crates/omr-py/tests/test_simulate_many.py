@@ -14,7 +14,10 @@ import pytest
 import omr
 from test_interrupt import interrupted_after
 
-tomllib = pytest.importorskip("tomllib")  # Python 3.11+: the scenarios edited as dicts
+try:
+    import tomllib  # Python 3.11+: the scenarios edited as dicts, for the overrides' expected runs
+except ImportError:
+    tomllib = None
 
 SERIES = ("t", "q", "q_d", "tau", "w_norm", "s_norm", "disturbance")
 SHORT = 1.5  # s of paper-fig4 per run
@@ -30,6 +33,8 @@ def assert_same_run(a, b):
 
 
 def fig4_dict():
+    if tomllib is None:
+        pytest.skip("tomllib (Python 3.11+) reads the scenario's TOML into a dict")
     return tomllib.loads(omr.Scenario("paper-fig4").to_toml())
 
 
