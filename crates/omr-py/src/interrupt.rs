@@ -1,10 +1,11 @@
-//! Ctrl-C during long native work (`fit`, `simulate`), which runs without the GIL: Python's
-//! signal handler only sets a flag then, and the `KeyboardInterrupt` it would raise waits
-//! for the call to return. The work loops ask [`Interrupt::poll`] between chunks; at most
-//! every [`PERIOD`] it takes the GIL back briefly and runs the pending handlers
-//! (`PyErr_CheckSignals`, pyo3's `Python::check_signals`), and an exception they raise
-//! (`KeyboardInterrupt` for SIGINT) stops the work and is raised by the call. Signals are
-//! only handled on Python's main thread, so a call made from another thread runs on.
+//! Ctrl-C during long native work (`fit`, `simulate`, `simulate_many`), which runs without
+//! the GIL: Python's signal handler only sets a flag then, and the `KeyboardInterrupt` it
+//! would raise waits for the call to return. The work loops ask [`Interrupt::poll`]
+//! between chunks; at most every [`PERIOD`] it takes the GIL back briefly and runs the
+//! pending handlers (`PyErr_CheckSignals`, pyo3's `Python::check_signals`), and an
+//! exception they raise (`KeyboardInterrupt` for SIGINT) stops the work and is raised by
+//! the call. Signals are only handled on Python's main thread, so a call made from another
+//! thread runs on (`simulate_many`'s worker threads never poll: its calling thread does).
 
 use std::time::{Duration, Instant};
 
