@@ -340,7 +340,9 @@ pub(crate) fn simulate_many(
         };
         work.push((&job.scenario, RunOptions { seed: job.seed, sample_rate, duration }, w));
     }
-    let threads = workers.unwrap_or(0).min(work.len().max(1));
+    // All cores by default, never more threads than jobs.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = workers.unwrap_or(cores).min(work.len()).max(1);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .stack_size(WORKER_STACK)
