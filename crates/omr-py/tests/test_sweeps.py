@@ -108,8 +108,11 @@ def test_ray_object_store_round_trips_every_worker_object(ray_local):
 
 
 def run_example(name, *args):
+    # As strict as the suite (`filterwarnings = ["error"]`): a warning in the example, or in
+    # the Ray or Dask worker processes it starts (they inherit the variable), fails it. None
+    # needs filtering with ray 2.61 and distributed 2026.11.
     r = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, timeout=600,
-                       env=dict(os.environ, PYTHONWARNINGS="ignore"))
+                       env=dict(os.environ, PYTHONWARNINGS="error"))
     assert r.returncode == 0, r.stdout + r.stderr
     return r.stdout
 
