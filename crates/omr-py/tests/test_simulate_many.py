@@ -135,6 +135,40 @@ def test_two_workers_run_at_once():
     assert parallel < 0.8 * serial, (serial, parallel)
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="reads the threads' CPU times from Linux's /proc")
+def test_the_jobs_are_shared_by_the_worker_threads():
+    """Load-independent: while two equal jobs run with workers=2, the pool's two threads
+    (named `omr-simulate-many-i`, truncated by Linux to 15 characters) each spend a fair
+    share of the CPU time (a pool that ran them one after another on one thread would not)."""
+    seen = {}
+    stop = threading.Event()
+
+    def watch():
+        while not stop.is_set():
+            for task in os.listdir("/proc/self/task"):
+                try:
+                    with open(f"/proc/self/task/{task}/comm") as f:
+                        if not f.read().startswith("omr-simulate-ma"):
+                            continue
+                    with open(f"/proc/self/task/{task}/stat") as f:
+                        fields = f.read().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue  # the thread has just ended
+                seen[task] = int(fields[11]) + int(fields[12])  # utime + stime, clock ticks
+            time.sleep(0.002)
+
+    t = threading.Thread(target=watch)
+    t.start()
+    try:
+        omr.simulate_many([("paper-fig4", "rbf", s) for s in range(2)], workers=2, sample_rate=0.0)
+    finally:
+        stop.set()
+        t.join()
+    assert len(seen) == 2, seen
+    total = sum(seen.values())
+    assert total > 0 and min(seen.values()) > 0.25 * total, seen
+
+
 def test_the_gil_is_released_while_the_jobs_run():
     ticks = []
     stop = threading.Event()
