@@ -142,10 +142,12 @@ def test_the_jobs_are_shared_by_the_worker_threads():
     share of the CPU time (a pool that ran them one after another on one thread would not)."""
     seen = {}
     stop = threading.Event()
+    # A pool ends its threads after the call returns: those of earlier calls may linger.
+    earlier = set(os.listdir("/proc/self/task"))
 
     def watch():
         while not stop.is_set():
-            for task in os.listdir("/proc/self/task"):
+            for task in set(os.listdir("/proc/self/task")) - earlier:
                 try:
                     with open(f"/proc/self/task/{task}/comm") as f:
                         if not f.read().startswith("omr-simulate-ma"):
@@ -203,6 +205,7 @@ def test_the_gil_is_released_while_the_jobs_run():
     (("paper-fig4", "rbf", 1, ["controller.nope=1"]), ValueError, "jobs[1].overrides: "),
     (("paper-fig4", "rbf", 1, ["duration=-1"]), ValueError, "jobs[1].overrides: "),
     (("paper-fig4", "rbf", 1, {"bad key": 1}), ValueError, "jobs[1].overrides[\"bad key\"]: "),
+    (("paper-fig4", "rbf", 1, {"duration=1": 1}), ValueError, "jobs[1].overrides[\"duration=1\"]: "),
     (("paper-fig4", "rbf", 1, {"duration": 1j}), TypeError, "jobs[1].overrides[\"duration\"]"),
     (("paper-fig4", "rbf", 1, "duration=1"), TypeError, "jobs[1].overrides: "),
     (("paper-fig4", "rbf", 1, None, "extra"), ValueError, "jobs[1]: expected 1 to 4 entries"),

@@ -118,8 +118,12 @@ fn overrides(o: &Bound<'_, PyAny>, arg: &str) -> PyResult<Vec<Override>> {
                 .to_cow()?
                 .into_owned();
             // The key by the command line's rule (dotted names).
-            Override::parse(&format!("{key}=0")).map_err(|e| value_error(&format!("{arg}[{key:?}]"), e))?;
-            let value = to_toml(&v, &format!("{arg}[{key:?}]"))?;
+            let name = format!("{arg}[{key:?}]");
+            if key.contains('=') {
+                return Err(value_error(&name, "a key is dotted names, without `=` (the value is the dict's)"));
+            }
+            Override::parse(&format!("{key}=0")).map_err(|e| value_error(&name, e))?;
+            let value = to_toml(&v, &name)?;
             out.push(Override { key, value });
         }
         return Ok(out);
