@@ -282,3 +282,18 @@ def test_ctrl_c_stops_every_job():
     t.start()
     t.join()
     assert len(out) == 1
+
+
+def test_a_controller_in_a_job_is_busy_while_the_jobs_run():
+    ctrl = omr.Controller(neurons=25)
+    t = threading.Thread(target=lambda: omr.simulate_many([("paper-fig4", ctrl, 1)], sample_rate=0.0))
+    t.start()
+    busy = False
+    while t.is_alive() and not busy:
+        try:
+            ctrl.weights
+        except omr.BusyError:
+            busy = True
+    t.join()
+    assert busy
+    ctrl.weights  # free again
