@@ -63,8 +63,8 @@
 //!    and no wheel is judged until the deficit has been within the bound for a baseline
 //!    time.
 //!
-//! A candidate for [`MonitorConfig::persistence`] seconds in a row is declared failed and
-//! stays so (latched) until [`WheelMonitor::reset`] or [`WheelMonitor::clear`]. The caller
+//! A wheel whose evidence (time as the candidate, less time not, never below zero)
+//! reaches [`MonitorConfig::persistence`] is declared failed and stays so (latched) until [`WheelMonitor::reset`] or [`WheelMonitor::clear`]. The caller
 //! then moves the allocation to the other wheels ([`WheelLayout::with_available`]). The
 //! baseline is frozen while a wheel is a candidate, and learns ten times slower while the
 //! deficit is beyond the bound, so a developing failure is not absorbed into it; until one
@@ -76,10 +76,11 @@
 //! # What it does not do (yet)
 //!
 //! Measured on omr-sim's fault campaign (crates/omr-lab/examples/detector_study.rs): a
-//! dead wheel whose commanded force is about the disturbance's reach is found in 56-130 ms;
-//! a torque limit shared by every motor that leaves the most loaded wheel about half its
-//! command (motors derated to 5 %) can pass for that wheel's failure: at these force
-//! levels the two differ by less than the disturbance bound within the persistence time.
+//! dead wheel whose commanded force is about the disturbance's reach (4-5 N against a
+//! bound of 3 N per axis) is found in 79-154 ms, not always within 100 ms; a shorter
+//! persistence finds it sooner but lets a torque limit shared by every motor (motors derated
+//! to 5 %) pass for the most loaded wheel's failure: at these force levels the two differ
+//! by less than the disturbance bound within one disturbance draw.
 //!
 //! Everything is fixed-size (`N` wheels, const generic), no allocation, no panic; `f32`
 //! and `f64`.
@@ -87,8 +88,7 @@
 use nalgebra::{Matrix3, SVector, Vector3};
 
 use crate::Real;
-use crate::controller::codec::{CRC32, Writer};
-use crate::persist::PersistError;
+use crate::controller::codec::{CRC32, PersistError, Writer};
 use crate::wheels::WheelLayout;
 
 /// The first four bytes of a saved monitor state.
@@ -133,8 +133,8 @@ pub struct MonitorConfig<T: Real> {
     /// s: its correlation time, which sets how well the baseline averages it out (see the
     /// module docs). Default `0.05` (the paper's fig. 4). Must be finite and `> 0`.
     pub disturbance_hold: T,
-    /// Time constant of the observer's low-pass, s. Default `0.01`. Must be finite and
-    /// `> 0`.
+    /// Time constant of the observer's low-pass, s. Default `0.005` (a dead wheel's step
+    /// reaches 95 % in 15 ms). Must be finite and `> 0`.
     pub observer_time: T,
     /// Time constant of the baseline, s. Default `0.5`. Must be finite and above
     /// `observer_time`.
@@ -143,8 +143,12 @@ pub struct MonitorConfig<T: Real> {
     /// the wrench the model explains is trusted to this fraction. Unitless, default `0.3`.
     /// Must be finite and `>= 0`.
     pub model_tolerance: T,
-    /// How long a wheel must stay suspect to be declared failed, s. Default `0.02` (two
-    /// observer time constants). Must be finite and `>= 0`.
+    /// Evidence a wheel needs to be declared failed: the time it has been the candidate,
+    /// less the time it has not (an up-down counter), s. Default `0.05`, one
+    /// [`disturbance_hold`](Self::disturbance_hold): a disturbance draw that happens to look
+    /// like a dead wheel cannot by itself keep a wheel the candidate for long enough (the
+    /// fault campaign's derated motors raised false alarms at 0.02 and 0.04 s). Must be
+    /// finite and `>= 0`.
     pub persistence: T,
     /// Largest difference between a wheel's encoder speed and the speed the body's
     /// velocity gives it before the wheel counts as slipping, rad/s. Default `0.5`.
@@ -165,10 +169,10 @@ impl<T: Real> MonitorConfig<T> {
             rolling_speed: T::of(0.01),
             disturbance: Vector3::new(T::of(3.0), T::of(3.0), T::of(2.0)),
             disturbance_hold: T::of(0.05),
-            observer_time: T::of(0.01),
+            observer_time: T::of(0.005),
             baseline_time: T::of(0.5),
             model_tolerance: T::of(0.3),
-            persistence: T::of(0.02),
+            persistence: T::of(0.05),
             slip_speed: T::of(0.5),
         }
     }
@@ -569,6 +573,9 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         out.shared = s.shared_anomaly;
         let judge = ready && !out.slipping && !out.saturated && !s.shared_anomaly;
         let chosen = if judge { best.map(|(k, _)| k) } else { None };
+        // Evidence per wheel: up while it is the candidate, down as fast otherwise (an
+        // up-down counter: one period that misses does not throw away the rest), and gone
+        // for every wheel while judging is held.
         for (k, p) in s.pending.iter_mut().enumerate() {
             if chosen == Some(k) {
                 *p += dt;
@@ -579,6 +586,8 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
                     }
                     *p = T::zero();
                 }
+            } else if judge {
+                *p = (*p - dt).max(T::zero());
             } else {
                 *p = T::zero();
             }
@@ -589,7 +598,7 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         // loss shared by every wheel, a new payload), so a lasting change is absorbed in
         // seconds but an anomaly is not learnt in the time it takes to judge it. Until one
         // baseline time has passed it is the running mean (no start-up bias).
-        if chosen.is_none() {
+        if s.pending.iter().all(|p| *p <= T::zero()) {
             s.baseline_age += dt;
             let tb = if normal { c.baseline_time } else { c.baseline_time * T::of(10.0) };
             let b = (dt / tb.min(s.baseline_age)).min(T::one());

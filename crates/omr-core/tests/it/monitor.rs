@@ -47,6 +47,8 @@ fn run<T: Real>(seconds: f64, at: f64, event: Event, seed: u64) -> Option<(f64, 
     let mut cfg = MonitorConfig::<T>::new(T::of(MASS), T::of(INERTIA));
     cfg.wheel_inertia = T::of(J);
     cfg.viscous = viscous.map(T::of);
+    // The plant below is the monitor's model exactly: no parameter tolerance.
+    cfg.model_tolerance = T::zero();
     let mut mon = WheelMonitor::new(cfg, &lt).unwrap();
     // Generalized mass with the wheels' spin reflected, and its inverse.
     let m_eff =

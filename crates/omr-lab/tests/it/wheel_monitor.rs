@@ -1,8 +1,9 @@
 //! `rbf` with its wheel monitor on (`controller.monitor = true`, omr-core's
 //! `WheelMonitor`): the fault campaign's unreported wheel failure recovers within 2 s (it
 //! takes 28.6 s without the monitor, `fault_campaign::wheel_failure_unreported`), and on the
-//! ice patch (slip is not failure) the monitor excludes nothing, so the run is bit for bit
-//! the run without it.
+//! ice patch (slip is not failure), under motor saturation (every motor derated to 5 %) and
+//! in the payload drop the monitor excludes nothing, so each run is bit for bit the run
+//! without it.
 
 use omr_lab::campaign::{fault_case, recovery};
 use omr_sim::scenario::Scenario;
@@ -27,11 +28,25 @@ fn an_unreported_failure_recovers_within_2_s() {
     assert!(rec0.time.is_none_or(|t| t > 10.0) && rec.peak < 0.5 * rec0.peak, "{rec0:?} against {rec:?}");
 }
 
+/// The run with the monitor is the run without it, bit for bit: no wheel was taken out.
+fn no_false_alarm(sc: &Scenario) {
+    let a = run(sc, "rbf", &RunOptions::default()).unwrap();
+    let b = run(&with_monitor(sc), "rbf", &RunOptions::default()).unwrap();
+    assert_eq!(a.series.q, b.series.q, "{}: a wheel was taken out", sc.name);
+    assert_eq!(a.series.tau, b.series.tau, "{}", sc.name);
+}
+
 #[test]
 fn no_false_alarm_on_the_ice_patch() {
-    let sc = Scenario::builtin("ice-patch").unwrap();
-    let a = run(&sc, "rbf", &RunOptions::default()).unwrap();
-    let b = run(&with_monitor(&sc), "rbf", &RunOptions::default()).unwrap();
-    assert_eq!(a.series.q, b.series.q, "a wheel was taken out on the ice");
-    assert_eq!(a.series.tau, b.series.tau);
+    no_false_alarm(&Scenario::builtin("ice-patch").unwrap());
+}
+
+#[test]
+fn no_false_alarm_under_motor_saturation() {
+    no_false_alarm(&fault_case("motor-saturation").unwrap().scenario);
+}
+
+#[test]
+fn no_false_alarm_in_the_payload_drop() {
+    no_false_alarm(&Scenario::builtin("payload-drop").unwrap());
 }
