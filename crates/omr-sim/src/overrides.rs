@@ -17,7 +17,7 @@ use toml::{Table, Value};
 const TAGS: [&str; 2] = ["kind", "type"];
 
 /// Merges `over` into `base`: a table into a table key by key (recursively), anything
-/// else replacing. A table whose tag ([`TAGS`]) differs from `base`'s replaces it whole.
+/// else replacing. A table whose tag (`kind` or `type`) differs from `base`'s replaces it whole.
 pub fn merge(base: &mut Table, over: Table) {
     for (key, v) in over {
         match (base.get_mut(&key), v) {
