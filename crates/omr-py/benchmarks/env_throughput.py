@@ -15,8 +15,8 @@ rounds of env steps per wall second, an env step being one control period of one
 - omr's vector env (`make_vec(..., vectorization_mode="vector_entry_point")`) at N = 1, 16
   and 256: the N plants stepped in one call in Rust, in parallel;
 - `InvertedPendulum-v5` (MuJoCo), one env and SyncVectorEnv at N = 16;
-- `omr.simulate_many` of 8 runs of paper-fig4 (20 s each) with workers = 1 and 2 (wall
-  time, and the ratio).
+- `omr.simulate_many` of 8 runs of paper-fig4 (`rbf`, 100 s each) with workers = 1 and 2
+  (wall time, and the ratio).
 
 The table it prints is what BENCHMARKS.md records, with the date and the load average.
 """
@@ -102,13 +102,13 @@ def main():
     for _ in range(args.rounds):
         for name, (env, acts) in built.items():
             rates[name].append(timed_steps(env, acts, args.seconds))
-    # simulate_many: 8 runs of 20 s, one worker against two, interleaved.
+    # simulate_many: 8 runs of 100 s, one worker against two, interleaved.
     jobs = [(SCENARIO, "rbf", seed) for seed in range(1, 9)]
     walls = {1: [], 2: []}
     for _ in range(args.rounds):
         for w in (1, 2):
             t0 = time.perf_counter()
-            omr.simulate_many(jobs, workers=w, duration=20.0)
+            omr.simulate_many(jobs, workers=w)
             walls[w].append(time.perf_counter() - t0)
     print(f"load after {os.getloadavg()}")
     print()
@@ -125,7 +125,7 @@ def main():
         mjv = statistics.median(rates["InvertedPendulum-v5, SyncVectorEnv N = 16"])
         print(f"vector env N = 256 over MuJoCo one env: {vec / mj:.1f}x; over MuJoCo SyncVectorEnv N = 16: {vec / mjv:.1f}x")
     w1, w2 = statistics.median(walls[1]), statistics.median(walls[2])
-    print(f"simulate_many, 8 x 20 s of {SCENARIO}: workers = 1 {w1:.2f} s, workers = 2 {w2:.2f} s, {w1 / w2:.2f}x")
+    print(f"simulate_many, 8 x 100 s of {SCENARIO}: workers = 1 {w1:.2f} s, workers = 2 {w2:.2f} s, {w1 / w2:.2f}x")
 
 
 if __name__ == "__main__":
