@@ -17,6 +17,7 @@
 
 use std::cell::Cell;
 use std::panic::{AssertUnwindSafe, PanicHookInfo, catch_unwind};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, RwLock};
 
 type Hook = Box<dyn Fn(&PanicHookInfo<'_>) + Sync + Send + 'static>;
@@ -26,8 +27,12 @@ thread_local! {
     static QUIET: Cell<u32> = const { Cell::new(0) };
 }
 
-/// Threads inside [`catch`] (the silent hook is installed while it is above 0).
-static ACTIVE: Mutex<usize> = Mutex::new(0);
+/// Threads inside [`catch`] (the silent hook is installed while it is above 0). Changed
+/// without a lock while it stays above 0 (the common case: another thread is inside);
+/// the transitions from and to 0, which swap the hooks, happen under [`SWAP`].
+static ACTIVE: AtomicUsize = AtomicUsize::new(0);
+/// Held while a thread takes ACTIVE from 0 or to 0 and swaps the hooks.
+static SWAP: Mutex<()> = Mutex::new(());
 /// The hook taken while the silent one is installed. Kept apart from [`ACTIVE`]: the
 /// silent hook reads it while std holds its hook lock, and the thread swapping the hooks
 /// never holds this lock while it waits for std's.
@@ -46,19 +51,35 @@ fn silent(info: &PanicHookInfo<'_>) {
 }
 
 fn enter() {
-    let mut active = ACTIVE.lock().unwrap_or_else(|e| e.into_inner());
-    if *active == 0 {
+    // Fast path: another thread is inside, the silent hook is installed; join it.
+    let mut n = ACTIVE.load(Ordering::Acquire);
+    while n > 0 {
+        match ACTIVE.compare_exchange_weak(n, n + 1, Ordering::AcqRel, Ordering::Acquire) {
+            Ok(_) => return,
+            Err(now) => n = now,
+        }
+    }
+    let _swap = SWAP.lock().unwrap_or_else(|e| e.into_inner());
+    // Under the lock nobody else moves ACTIVE from or to 0.
+    if ACTIVE.load(Ordering::Acquire) == 0 {
         let hook = std::panic::take_hook();
         *TAKEN.write().unwrap_or_else(|e| e.into_inner()) = Some(hook);
         std::panic::set_hook(Box::new(silent));
     }
-    *active += 1;
+    ACTIVE.fetch_add(1, Ordering::AcqRel);
 }
 
 fn leave() {
-    let mut active = ACTIVE.lock().unwrap_or_else(|e| e.into_inner());
-    *active = active.saturating_sub(1);
-    if *active == 0 {
+    // Fast path: another thread stays inside; leave the hooks as they are.
+    let mut n = ACTIVE.load(Ordering::Acquire);
+    while n > 1 {
+        match ACTIVE.compare_exchange_weak(n, n - 1, Ordering::AcqRel, Ordering::Acquire) {
+            Ok(_) => return,
+            Err(now) => n = now,
+        }
+    }
+    let _swap = SWAP.lock().unwrap_or_else(|e| e.into_inner());
+    if ACTIVE.fetch_sub(1, Ordering::AcqRel) == 1 {
         // Drops the silent hook (and restores the default one, if nothing was taken).
         drop(std::panic::take_hook());
         let taken = TAKEN.write().unwrap_or_else(|e| e.into_inner()).take();
