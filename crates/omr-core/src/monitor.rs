@@ -523,12 +523,13 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
             let bound = bound + reach;
             let lost = if f < T::zero() { -phi } else { phi };
             let left = (delta + col * phi).norm();
-            if !s.failed.get(k).copied().unwrap_or(true) {
-                shape = shape.min(left);
+            if s.failed.get(k).copied().unwrap_or(true) {
+                continue;
             }
+            shape = shape.min(left);
             let fa = f.abs();
             let pass = lost > (fa * T::of(0.5)).max(bound) && (lost - fa).abs() <= bound && left <= d_now;
-            if pass && !s.failed.get(k).copied().unwrap_or(true) {
+            if pass {
                 if let Some(x) = out.suspect.get_mut(k) {
                     *x = true;
                 }

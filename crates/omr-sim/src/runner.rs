@@ -530,9 +530,10 @@ impl<'a> Simulation<'a> {
                 }
                 self.cmd = cmd;
             }
+            // The command changes only here: so do the wheels its controller took out.
+            self.plant.exclude_wheels(&self.cmd.excluded);
         }
         let cmd = &self.cmd;
-        self.plant.exclude_wheels(&cmd.excluded);
         self.plant.step_wrench(&cmd.tau).map_err(ScenarioError::Sim)?;
         self.k = k + 1;
         let t = (k + 1) as f64 * self.dt;

@@ -221,17 +221,12 @@ pub(crate) fn step_core(
 ) -> (Command, [f64; MAX_WHEELS]) {
     let input = core_input(meas, r);
     let mut torques = [0.0; MAX_WHEELS];
-    fn copy<const N: usize>(t: &SVector<f64, N>, out: &mut [f64; MAX_WHEELS]) {
-        for (o, x) in out.iter_mut().zip(t.iter()) {
-            *o = *x;
-        }
-    }
     let o = match wheels {
         None => c.step(&input, dt),
-        Some(AnyLayout::W3(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques, copy),
-        Some(AnyLayout::W4(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques, copy),
-        Some(AnyLayout::W5(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques, copy),
-        Some(AnyLayout::W6(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques, copy),
+        Some(AnyLayout::W3(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques),
+        Some(AnyLayout::W4(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques),
+        Some(AnyLayout::W5(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques),
+        Some(AnyLayout::W6(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques),
     };
     (Command::from_output(&o), torques)
 }
@@ -240,9 +235,10 @@ pub(crate) fn step_core(
 fn with<const N: usize>(
     (o, a): (omr_core::Output<f64>, omr_core::Allocation<f64, N>),
     torques: &mut [f64; MAX_WHEELS],
-    copy: fn(&SVector<f64, N>, &mut [f64; MAX_WHEELS]),
 ) -> omr_core::Output<f64> {
-    copy(&a.torques, torques);
+    for (t, x) in torques.iter_mut().zip(a.torques.iter()) {
+        *t = *x;
+    }
     o
 }
 
