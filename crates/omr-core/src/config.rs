@@ -222,7 +222,8 @@ pub struct Config<T: Real> {
     pub d_b: T,
     /// Boundary layer `delta` of the robust term: below `||s_b|| = delta` the term is
     /// linear in `s_b` instead of a unit vector, which stops chattering. Units: m/s.
-    /// Default `0.05`; `0` is the paper's discontinuous term. Must be finite and `>= 0`.
+    /// Default `0.05` ([`Config::improved`]: `0.01`); `0` is the paper's discontinuous
+    /// term. Must be finite and `>= 0`.
     pub boundary_layer: T,
     /// Bound `W_max` on `||W||_F` (assumption 2), enforced after every update by scaling.
     /// Units: N. Default `+inf` (no bound). Must be at least machine epsilon (a smaller
@@ -292,10 +293,14 @@ impl<T: Real> Config<T> {
     /// The paper's gains with the improvements of section III.B switched on: leak toward
     /// the prior network, the parallel PD assist, the divergence monitor and dormant
     /// neurons, each with
-    /// its defaults. (The prior is the offline fit when the controller is built with
+    /// its defaults, and a thinner boundary layer of the robust term (`0.01` m/s instead of
+    /// `0.05`: with the rest of the wrench learned, a stiffer robust term tracks better on
+    /// every built-in scenario of omr-sim, docs/results.md, "Learning against the model").
+    /// (The prior is the offline fit when the controller is built with
     /// [`Controller::from_prior`](crate::Controller::from_prior).)
     pub fn improved() -> Self {
         Self {
+            boundary_layer: T::of(0.01),
             leak_to_prior: true,
             pd: Some(PdAssist::default()),
             divergence: Some(Divergence::default()),

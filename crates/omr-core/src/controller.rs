@@ -19,7 +19,7 @@ use pool::Pool;
 
 /// Everything one step computed, term by term, so each can be logged and tuned.
 ///
-/// `tau = network + feedback + robust + pd`. On a rejected step ([`Faults::REJECTED`]) every
+/// `tau = network + feedback + robust + pd + model`. On a rejected step ([`Faults::REJECTED`]) every
 /// vector is zero, `w_norm` is the unchanged weight norm, and `faults` says why.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
@@ -34,6 +34,10 @@ pub struct Output<T: Real> {
     pub robust: Vector3<T>,
     /// Parallel PD assist `beta J^T (kp e + kv de)`; zero when it is off or has faded.
     pub pd: Vector3<T>,
+    /// A known part of the plant's model the caller added
+    /// ([`Controller::step_with_model`]); zero from [`Controller::step`] and
+    /// [`Controller::step_with_wheels`].
+    pub model: Vector3<T>,
     /// Tracking error `e = q_d - q`, heading wrapped to (-pi, pi]. World frame.
     pub e: Vector3<T>,
     /// Velocity error `de = dq_d - J v`. World frame.
@@ -61,6 +65,7 @@ impl<T: Real> Output<T> {
             feedback: z,
             robust: z,
             pd: z,
+            model: z,
             e: z,
             de: z,
             s: z,
@@ -391,6 +396,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             feedback,
             robust,
             pd,
+            model: Vector3::zeros(),
             e,
             de,
             s,
@@ -604,7 +610,66 @@ impl<T: Real, const K: usize> Controller<T, K> {
         dt: T,
         wheels: &WheelLayout<T, N>,
     ) -> (Output<T>, Allocation<T, N>) {
+        let out = self.step(input, dt);
+        self.allocate(out, wheels)
+    }
+
+    /// [`Controller::step_with_wheels`] with a known part of the plant's model added to
+    /// the wrench: `tau = network + feedback + robust + pd + model(tracking)`, where
+    /// `model` is evaluated on this step's steps 1-5 ([`Tracking`]: errors, `s`, and the
+    /// virtual reference `v_r`, `dv_r` in the body frame) and the sum is what the wheels
+    /// are allocated, so the anti-windup judges the whole wrench.
+    ///
+    /// What it is for: a term the network cannot represent with its `K` smooth neurons,
+    /// such as the Coulomb rolling resistance `F_c(v_r)` of the wheels, whose sign switches
+    /// within millimetres per second of a velocity reversal. With it given, the network
+    /// learns only what the model lacks (omr-sim's `rbf` adds the nominal Coulomb
+    /// resistance this way; docs/results.md, "Learning against the model"). Added as in a
+    /// computed-torque law, at `v_r`: a monotone `F_c` keeps the error dynamics passive.
+    ///
+    /// The model wrench counts as an input: when it is not finite the step is refused
+    /// with [`Faults::INPUT_NOT_FINITE`], when an entry exceeds the controller's safe range
+    /// with [`Faults::OUT_OF_RANGE`]; refused steps leave the state unchanged and allocate
+    /// zero torques. `model` is not called when the input itself is not finite.
+    pub fn step_with_model<const N: usize>(
+        &mut self,
+        input: &Input<T>,
+        dt: T,
+        wheels: &WheelLayout<T, N>,
+        model: impl FnOnce(&Tracking<T>) -> Vector3<T>,
+    ) -> (Output<T>, Allocation<T, N>) {
+        let m = if input.all_finite() {
+            model(&Tracking::new(&Rotation::new(input.q[2]), input, &self.config.lam))
+        } else {
+            Vector3::zeros()
+        };
+        let refusal = if !m.iter().all(|x| x.is_finite()) {
+            Some(Faults::INPUT_NOT_FINITE)
+        } else if !m.iter().all(|x| x.abs() <= self.range) {
+            Some(Faults::OUT_OF_RANGE)
+        } else {
+            None
+        };
+        if let Some(f) = refusal {
+            let out = Output::rejected(f, self.weight_norm(), self.pool.awake);
+            return (out, wheels.allocate(&out.tau));
+        }
         let mut out = self.step(input, dt);
+        if !out.faults.is_rejected() {
+            // Both within `range`, far below overflow: the sum is finite.
+            out.model = m;
+            out.tau += m;
+        }
+        self.allocate(out, wheels)
+    }
+
+    /// The allocation of a step's wrench, and the saturation state the next step's
+    /// anti-windup reads (unchanged by a rejected step).
+    fn allocate<const N: usize>(
+        &mut self,
+        mut out: Output<T>,
+        wheels: &WheelLayout<T, N>,
+    ) -> (Output<T>, Allocation<T, N>) {
         let alloc = wheels.allocate(&out.tau);
         if !out.faults.is_rejected() {
             self.saturated = alloc.saturated().then_some(out.tau);

@@ -185,9 +185,9 @@ pub fn trend(t: &[f64], y: &[f64]) -> Option<f64> {
 pub const MONTE_CARLO_TRANSIENT: f64 = 10.0;
 
 /// The Monte Carlo's bound on every run's max position error after the transient, m:
-/// 1.5 x the largest of the 1000-run campaign (9.6 mm), far inside what the feedback alone
+/// 1.5 x the largest of the 1000-run campaign (3.6 mm), far inside what the feedback alone
 /// guarantees (`docs/results.md`, "Monte Carlo").
-pub const MONTE_CARLO_BOUND: f64 = 0.015;
+pub const MONTE_CARLO_BOUND: f64 = 0.0055;
 
 /// The drift soak's disturbance bound per axis `[N, N, N m]` (paper-fig4's).
 pub const SOAK_BOUND: [f64; 3] = [3.0, 3.0, 2.0];

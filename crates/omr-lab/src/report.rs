@@ -42,8 +42,17 @@ use omr_sim::scenario::{Override, Scenario, ScenarioError};
 use omr_sim::sensors::Measurement;
 
 /// The scenarios of the comparison and of the theorems' table.
-pub const COMPARED: [&str; 6] =
-    ["paper-fig4", "paper-fig5", "figure-eight", "payload-drop", "ice-patch", "wheel-fault"];
+/// Every built-in scenario.
+pub const COMPARED: [&str; 8] = [
+    "paper-fig4",
+    "paper-fig5",
+    "figure-eight",
+    "rounded-square",
+    "circle",
+    "payload-drop",
+    "ice-patch",
+    "wheel-fault",
+];
 
 /// The paper's figures 4 and 5.
 pub const PAPER: [&str; 2] = ["paper-fig4", "paper-fig5"];
@@ -74,7 +83,7 @@ pub fn paper_scenarios() -> Result<Vec<Scenario>, ScenarioError> {
 pub const PAPER_CONTROLLERS: [&str; 2] = ["rbf-paper", "rbf"];
 
 /// The scenarios of the ablation.
-pub const ABLATED: [&str; 2] = ["paper-fig4", "figure-eight"];
+pub const ABLATED: [&str; 3] = ["paper-fig4", "figure-eight", "ice-patch"];
 
 /// Section files included verbatim, in this order, after the generated sections.
 pub const SECTIONS: [&str; 5] = ["scaling.md", "fault-campaign.md", "monte-carlo.md", "drift-soak.md", "fuzzing.md"];
@@ -85,20 +94,24 @@ pub const FIRST_WINDOW: f64 = 10.0;
 /// The fraction of the initial position error of [`RunData::to_fraction`].
 pub const INITIAL_FRACTION: f64 = 0.1;
 
-/// One ablation variant: its name, the edit of `rbf`'s config, whether the prior is pre-trained.
-pub type Variant = (&'static str, fn(&mut Config<f64>), bool);
+/// One ablation variant: its name, the edit of `rbf`'s config, whether the prior is
+/// pre-trained, whether the nominal Coulomb rolling resistance is added to the wrench
+/// (`controller.coulomb_model`).
+pub type Variant = (&'static str, fn(&mut Config<f64>), bool, bool);
 
 /// One recorded controller input: measurement, reference, `dt`.
 pub type Input = (Measurement, ReferenceSample, f64);
 
 /// The ablation's variants.
-pub const VARIANTS: [Variant; 6] = [
-    ("all on (`rbf`)", |_| {}, true),
-    ("no pre-trained NN-A", |_| {}, false),
-    ("no dormancy", |c| c.dormancy = None, true),
-    ("no PD assist", |c| c.pd = None, true),
-    ("no leak toward A", |c| c.leak_to_prior = false, true),
-    ("no boundary layer", |c| c.boundary_layer = 0.0, true),
+pub const VARIANTS: [Variant; 8] = [
+    ("all on (`rbf`)", |_| {}, true, true),
+    ("no Coulomb model term", |_| {}, true, false),
+    ("boundary layer 0.05 m/s", |c| c.boundary_layer = 0.05, true, true),
+    ("neither (`rbf` before 2026-12-25)", |c| c.boundary_layer = 0.05, true, false),
+    ("no pre-trained NN-A", |_| {}, false, true),
+    ("no dormancy", |c| c.dormancy = None, true, true),
+    ("no PD assist", |c| c.pd = None, true, true),
+    ("no leak toward A", |c| c.leak_to_prior = false, true, true),
 ];
 
 /// What to generate and where.
@@ -544,8 +557,11 @@ pub fn generate(opts: &ReportOptions) -> Result<Vec<PathBuf>, ReportError> {
 
 /// The ablation variant `v` for `sc`.
 fn variant(sc: &Scenario, v: usize) -> Result<Rbf, ScenarioError> {
+    let (_, edit, pretrained, coulomb) = VARIANTS[v];
+    let mut sc = sc.clone();
+    sc.controller.coulomb_model = Some(coulomb);
     let robot = sc.robot();
-    Ok(Rbf::variant(&Context::of(sc, &robot), VARIANTS[v].1, VARIANTS[v].2)?)
+    Ok(Rbf::variant(&Context::of(&sc, &robot), edit, pretrained)?)
 }
 
 fn mm(x: f64) -> String {
@@ -676,22 +692,59 @@ fn page_values(
     let ablation_rows: Vec<String> = VARIANTS
         .iter()
         .enumerate()
-        .map(|(v, (name, _, _))| {
+        .map(|(v, (name, _, _, _))| {
             let cell = |sc: &str, f: &dyn Fn(&RunData) -> f64| {
                 let of: Vec<f64> = abl.iter().filter(|d| d.scenario == sc && d.controller == *name).map(f).collect();
                 pm(&of, 1e3, 3)
             };
             format!(
-                "| {name} | {} | {} | {} | {} | {:.0} / {:.0} |",
+                "| {name} | {} | {} | {} | {} | {} | {:.0} / {:.0} |",
                 cell(ABLATED[0], &|d| d.first_rms),
                 cell(ABLATED[0], &|d| d.metrics.position_rms_after),
                 cell(ABLATED[1], &|d| d.first_rms),
                 cell(ABLATED[1], &|d| d.metrics.position_rms_after),
+                cell(ABLATED[2], &|d| d.metrics.position_rms_after),
                 costs[v].0,
                 costs[v].1,
             )
         })
         .collect();
+
+    // `rbf` against `ct` per scenario: the mean over the seeds, and the seeds where each is ahead.
+    let rms = |sc: &str, c: &str| -> Vec<(u64, f64)> {
+        runs.iter()
+            .filter(|d| d.scenario == sc && d.controller == c)
+            .map(|d| (d.seed, d.metrics.position_rms_after))
+            .collect()
+    };
+    let mut versus_rows = Vec::new();
+    let mut at_or_below = 0;
+    for sc in COMPARED {
+        let (a, b) = (rms(sc, "rbf"), rms(sc, "ct"));
+        let (ma, mb) = (
+            mean_sd(&a.iter().map(|x| x.1).collect::<Vec<_>>()).0,
+            mean_sd(&b.iter().map(|x| x.1).collect::<Vec<_>>()).0,
+        );
+        let ahead = a.iter().filter(|(s, x)| b.iter().any(|(t, y)| t == s && x <= y)).count();
+        at_or_below += usize::from(ma <= mb);
+        versus_rows.push(format!(
+            "| {sc} | {} | {} | {:.2} | {ahead} of {} | {} |",
+            mm(ma),
+            mm(mb),
+            ma / mb,
+            a.len(),
+            if ma <= mb { "yes" } else { "**no**" },
+        ));
+    }
+    let abl_mean = |sc: &str, name: &str| {
+        let of: Vec<f64> = abl
+            .iter()
+            .filter(|d| d.scenario == sc && d.controller == name)
+            .map(|d| d.metrics.position_rms_after)
+            .collect();
+        mm(mean_sd(&of).0)
+    };
+    let ct_mean = |sc: &str| mm(mean_sd(&rms(sc, "ct").iter().map(|x| x.1).collect::<Vec<_>>()).0);
 
     let mut theorem_rows = Vec::new();
     for sc in COMPARED {
@@ -739,6 +792,18 @@ fn page_values(
         ("five_walker_rbf", plant("five_walker_rbf")),
         ("five_plant_paper", plant("five_plant_paper")),
         ("five_plant_rbf", plant("five_plant_rbf")),
+        ("versus_rows", versus_rows.join("\n")),
+        ("versus_count", format!("{at_or_below} of {}", COMPARED.len())),
+        ("fe_before", abl_mean(ABLATED[1], VARIANTS[3].0)),
+        ("fe_no_coulomb", abl_mean(ABLATED[1], VARIANTS[1].0)),
+        ("fe_thick", abl_mean(ABLATED[1], VARIANTS[2].0)),
+        ("fe_now", abl_mean(ABLATED[1], VARIANTS[0].0)),
+        ("fe_ct", ct_mean(ABLATED[1])),
+        ("fig_four_before", abl_mean(ABLATED[0], VARIANTS[3].0)),
+        ("fig_four_now", abl_mean(ABLATED[0], VARIANTS[0].0)),
+        ("fig_four_ct", ct_mean(ABLATED[0])),
+        ("ice_thick", abl_mean(ABLATED[2], VARIANTS[2].0)),
+        ("ice_now", abl_mean(ABLATED[2], VARIANTS[0].0)),
         ("seeds", opts.seeds.to_string()),
         ("ablation_seeds", opts.ablation_seeds.to_string()),
         ("duration_flag", opts.duration.map_or(String::new(), |d| format!(" --duration {d}"))),
@@ -840,7 +905,7 @@ mod tests {
             }
         }
         let mut abl = Vec::new();
-        for (name, _, _) in VARIANTS {
+        for (name, _, _, _) in VARIANTS {
             for s in ABLATED {
                 abl.push(data(s, name, next()));
             }

@@ -116,6 +116,20 @@ impl RigidModel {
         f
     }
 
+    /// The Coulomb part of [`RigidModel::friction`] alone, `F_c(v) = sum_i b_i c_i
+    /// tanh(b_i . v / v_smooth)`: the rolling resistance a viscous model leaves out (zero
+    /// on a plant without it).
+    #[inline]
+    pub fn coulomb(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let mut f = Vector3::zeros();
+        for i in 0..self.n {
+            if self.coulomb[i] != 0.0 {
+                f += self.b[i] * (self.coulomb[i] * (self.b[i].dot(v) / self.v_smooth).tanh());
+            }
+        }
+        f
+    }
+
     /// `M dv + C(v) v + F(v)`: the wrench that gives acceleration `dv` at velocity `v`.
     pub fn inverse_dynamics(&self, dv: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
         self.mass_matrix * dv + self.coriolis(v, v) + self.friction(v)

@@ -10,7 +10,8 @@
 //!
 //! - `Controller::new`, `from_prior`, a closed loop of `step` and `step_with_wheels` on a
 //!   toy rigid-body plant (through a mecanum [`WheelLayout`]), a NaN step and a `dt = 0`
-//!   step (refused, weights bit-identical), a `dt` above `dt_max` (clamped);
+//!   step (refused, weights bit-identical), a `dt` above `dt_max` (clamped),
+//!   `step_with_model` with a model wrench and with a NaN one (refused, weights kept);
 //! - `save` into a `static` buffer and `load` into a fresh controller (stepping
 //!   identically after), a corrupt copy refused with the state kept;
 //! - the setters (`set_centers`, `set_widths`, `set_weights`, each once accepted and once
@@ -281,6 +282,27 @@ fn exercise<T: Real, const K: usize>(ctrl: &mut Controller<T, K>, hw: &mut Stack
     let o = ctrl.step(&black_box(Input::zeros()), black_box(cfg.dt_max * t(10.0)));
     if !(o.faults.contains(Faults::DT_ABOVE_MAX) && !o.faults.is_rejected() && o.dt_used == cfg.dt_max) {
         code |= fail::DT_ZERO_ACCEPTED;
+    }
+    // `step_with_model`: the model wrench (here a function of `v_r` the optimizer cannot
+    // see) is added to the wrench; a non-finite one is refused with the weights kept.
+    let gain = black_box(t(0.5));
+    let (o, _) = ctrl.step_with_model(&black_box(Input::zeros()), black_box(dt), &wheels, |tr| {
+        tr.v_r * gain + Vector3::new(gain, T::zero(), T::zero())
+    });
+    if !(o.model == Vector3::new(gain, T::zero(), T::zero())
+        && !o.faults.is_rejected()
+        && o.tau.iter().all(|x| x.is_finite()))
+    {
+        code |= fail::TAU_NOT_FINITE;
+    }
+    let before = *ctrl.weights();
+    let nan = black_box(t(f64::NAN));
+    let (o, a) = ctrl.step_with_model(&black_box(Input::zeros()), black_box(dt), &wheels, |tr| tr.v_r * nan);
+    if !(o.faults.contains(Faults::INPUT_NOT_FINITE | Faults::REJECTED) && a.torques.iter().all(|x| *x == T::zero())) {
+        code |= fail::NAN_ACCEPTED;
+    }
+    if !same(ctrl.weights().as_slice(), before.as_slice()) {
+        code |= fail::STATE_CHANGED;
     }
     code
 }

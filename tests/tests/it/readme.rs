@@ -297,3 +297,31 @@ fn every_quoted_benchmark_figure_is_its_current_figures_cell() {
     }
     assert!(quotes >= 15, "the README and results quote the current figures through markers (found {quotes})");
 }
+
+/// The README's printed table is what the main command prints: each metric it shows is
+/// recomputed here from the same run (paper-fig4, `rbf`, the scenario's seed) and must read
+/// the same to the digits shown.
+#[test]
+fn readme_metrics_table_is_the_main_commands_output() {
+    let readme = read("README.md");
+    let sc = omr_sim::scenario::Scenario::builtin("paper-fig4").unwrap();
+    let r = omr_sim::run(&sc, "rbf", &omr_sim::RunOptions { sample_rate: 0.0, ..Default::default() }).unwrap();
+    let m = &r.metrics;
+    let cell = |name: &str| -> String {
+        let line = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("the README's table has no `{name}` row"));
+        line.split('|').nth(2).unwrap().trim().to_string()
+    };
+    for (name, value) in [
+        ("position RMS", format!("{:.3} mm", m.position_rms * 1e3)),
+        ("position max", format!("{:.3} mm", m.position_max * 1e3)),
+        ("position RMS after transient", format!("{:.3} mm (t >= {} s)", m.position_rms_after * 1e3, m.transient)),
+        ("position max after transient", format!("{:.3} mm", m.position_max_after * 1e3)),
+        ("heading RMS after transient", format!("{:.3} mrad", m.heading_rms_after * 1e3)),
+        ("ultimate ||s||", format!("{:.5}", m.ultimate_s)),
+    ] {
+        assert_eq!(cell(name), value, "README row `{name}`");
+    }
+}

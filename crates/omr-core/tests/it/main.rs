@@ -10,6 +10,7 @@ mod dormancy;
 mod faults;
 mod fit;
 mod fuzz_props;
+mod model_term;
 mod monitor;
 mod pd_assist;
 mod persistence;

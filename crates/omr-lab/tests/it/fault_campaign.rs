@@ -22,7 +22,7 @@
 //!
 //! `||W||_F`: the online network starts as the prior (`||W_A|| = 457`) and leaks toward it,
 //! so a fault moves it little; asserted below 1.25 x its largest value before the fault
-//! (measured: at most 1.084 x, under motor saturation, which winds the weights up while the
+//! (measured: at most 1.009 x, under motor saturation, which winds the weights up while the
 //! motors cannot deliver).
 
 use crate::common;
@@ -66,18 +66,18 @@ fn every_case_is_known_and_refuses_unknown_names() {
     assert_eq!(e.field(), Some("fault"), "{e}");
 }
 
-/// 100 NaN frames: 100 control steps refused (zero wrench). Measured recovery 1.37 s
-/// (seeds 1-3: 1.37-1.54 s); bound 2.5 s.
+/// 100 NaN frames: 100 control steps refused (zero wrench). Measured recovery 1.40 s
+/// (seeds 1-3: 1.40-1.62 s); bound 2.5 s.
 #[test]
 fn sensor_nan() {
     let (_, r, _) = campaign("sensor-nan", 2.5);
     assert_eq!(r.metrics.rejected_steps, 100);
 }
 
-/// 300 ms of the last frame repeated. Measured 3.61 s (seeds 1-3: 3.61-4.83 s); bound 7.3 s.
+/// 300 ms of the last frame repeated. Measured 4.76 s (seeds 1-3: 4.76-5.49 s); bound 8.3 s.
 #[test]
 fn stale_measurements() {
-    campaign("stale-measurements", 7.3);
+    campaign("stale-measurements", 8.3);
 }
 
 /// 5 s of +-90 % period jitter: no visible effect (the level stays below the pre-fault
@@ -102,17 +102,17 @@ fn missed_deadlines() {
 }
 
 /// 2 s of a repeated call with dt = 0 every 10 ms: 200 refused calls, each a 1 ms zero
-/// wrench. Measured 0 s (seeds 1-3: 0, 1.55, 0 s); bound 2.4 s.
+/// wrench. Measured 0 s (seeds 1-3: 0, 1.62, 0 s); bound 2.5 s.
 #[test]
 fn dt_zero() {
-    let (case, r, _) = campaign("dt-zero", 2.4);
+    let (case, r, _) = campaign("dt-zero", 2.5);
     let nominal = (case.scenario.duration * 1000.0).round() as u64;
     assert_eq!((r.metrics.control_steps, r.metrics.rejected_steps), (nominal + 200, 200));
 }
 
 /// Wheel 1 loses its motor for good and its driver reports it 20 ms later; the allocation
 /// moves the wheel's share to the other three. Measured: the level never rises above the
-/// pre-fault level (recovery 0 s, peak 0.65-0.75 mm after the fault against 0.95-1.0 mm
+/// pre-fault level (recovery 0 s, peak 0.38-0.49 mm after the fault against 0.74-0.77 mm
 /// before, seeds 1-3); bound 1 s (one level window).
 #[test]
 fn wheel_failure() {
@@ -124,13 +124,13 @@ fn wheel_failure() {
 
 /// The same failure with no report: the allocation keeps commanding the dead wheel, whose
 /// share of every wrench is missing, and the network, which leaks toward its prior, does not
-/// learn it. The error peaks at 12.2-13.0 mm 1.5 s after the failure and then stays above the
-/// pre-fault level for most of the run (recovery 28.6 s, 29.6 s and not within the run on
-/// seeds 1-3), so this case asserts what does hold: the run completes, stays finite, `||W||`
-/// stays bounded, and from 10 s after the failure the RMS error is at most 2.4 x the
-/// pre-fault level (measured 1.19-1.51 mm against 0.95-1.0 mm, 1.24-1.59 x; the bound is 1.5 x
-/// the largest). What closes the gap is the report (`wheel_failure` above, 0.40-0.42 mm over
-/// the same span), not more learning.
+/// learn it. The error peaks at 11.0-12.0 mm 1.5 s after the failure and then hovers at the
+/// pre-fault level (recovery 27.6 s, 29.0 s and not within the run on seeds 1-3), so this
+/// case asserts what does hold: the run completes, stays finite, `||W||` stays bounded, and
+/// from 10 s after the failure the RMS error is at most 1.5 x the pre-fault level (measured
+/// 0.69-0.77 mm against 0.74-0.77 mm, 0.90-1.00 x; the bound is 1.5 x the largest). What
+/// closes the gap is the report (`wheel_failure` above, 0.23-0.26 mm over the same span) or
+/// the wheel monitor (`wheel_monitor.rs`), not more learning.
 #[test]
 fn wheel_failure_unreported() {
     let case = fault_case("wheel-failure-unreported").unwrap();
@@ -151,27 +151,27 @@ fn wheel_failure_unreported() {
     }
     let late = (sum / n as f64).sqrt();
     assert!(rec.peak > 5.0 * rec.before, "the unreported failure does show: {rec:?}");
-    assert!(late <= 2.4 * rec.before, "late RMS {late} against the pre-fault level {}", rec.before);
+    assert!(late <= 1.5 * rec.before, "late RMS {late} against the pre-fault level {}", rec.before);
 }
 
-/// 5 s of the motors at 5 % torque: saturated, the error grows to ~145 mm; after the
-/// motors are back it decays at the rate lambda allows. Measured 14.6 s from the fault
-/// (seeds 1-3: 14.39-14.64 s); bound 22 s.
+/// 5 s of the motors at 5 % torque: saturated, the error grows to ~150 mm; after the
+/// motors are back it decays at the rate lambda allows. Measured 15.7 s from the fault
+/// (seeds 1-3: 15.57-16.42 s); bound 25 s.
 #[test]
 fn motor_saturation() {
-    let (_, r, _) = campaign("motor-saturation", 22.0);
+    let (_, r, _) = campaign("motor-saturation", 25.0);
     assert!(r.metrics.saturation_fraction > 0.03, "the motors do saturate: {}", r.metrics.saturation_fraction);
 }
 
-/// +50 % mass and inertia for good. Measured 4.06 s (seeds 1-3: 3.62-4.06 s); bound 6.1 s.
+/// +50 % mass and inertia for good. Measured 4.10 s (seeds 1-3: 4.01-4.43 s); bound 6.7 s.
 #[test]
 fn payload_step() {
-    campaign("payload-step", 6.1);
+    campaign("payload-step", 6.7);
 }
 
-/// Traction and losses drop to 20 % for good. Measured 4.46 s (seeds 1-3: 3.93-5.26 s);
-/// bound 8 s.
+/// Traction and losses drop to 20 % for good. Measured 5.12 s (seeds 1-3: 4.75-5.54 s);
+/// bound 8.4 s.
 #[test]
 fn friction_drop() {
-    campaign("friction-drop", 8.0);
+    campaign("friction-drop", 8.4);
 }

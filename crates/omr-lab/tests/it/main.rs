@@ -9,6 +9,7 @@ mod common;
 mod cli;
 mod cli_hardening;
 mod fault_campaign;
+mod learning_vs_model;
 mod mcap_killed;
 mod monte_carlo;
 mod plots;

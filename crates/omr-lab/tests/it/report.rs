@@ -144,7 +144,14 @@ fn report_on_a_tiny_grid() {
     assert!(page.contains("cargo run --release -p omr-lab -- report"), "the command is at the top");
 
     // Sections, figures, included files.
-    for title in ["The paper, reproduced", "Comparison", "Ablation", "The theorems, measured", "Scaling"] {
+    for title in [
+        "The paper, reproduced",
+        "Comparison",
+        "Ablation",
+        "Learning against the model",
+        "The theorems, measured",
+        "Scaling",
+    ] {
         section(&page, title);
     }
     for name in ["scaling.md", "fault-campaign.md", "monte-carlo.md", "drift-soak.md", "fuzzing.md"] {
@@ -164,8 +171,9 @@ fn report_on_a_tiny_grid() {
         }
     }
     let csv = std::fs::read_to_string(out.join("results-data/runs.csv")).unwrap();
-    // Header, the paper's 2 figures x 2 plants x 2 controllers, the comparison, the ablation.
-    assert_eq!(csv.lines().count(), 1 + 8 + 6 * 4 * 2 + 6 * 2, "one row per run");
+    // Header, the paper's 2 figures x 2 plants x 2 controllers, the comparison (8 built-ins x
+    // 4 controllers x 2 seeds), the ablation (8 variants x 3 scenarios x 1 seed).
+    assert_eq!(csv.lines().count(), 1 + 8 + 8 * 4 * 2 + 8 * 3, "one row per run");
 
     // The paper's table: each scenario's seed.
     let paper = section(&page, "The paper, reproduced");
@@ -261,7 +269,7 @@ fn report_on_a_tiny_grid() {
         let k = if name == "paper-fig4" { 1 } else { 3 };
         check("ablation first 10 s", nums(&cells[k])[0], r.first_rms * 1e3, 3);
         check("ablation steady", nums(&cells[k + 1])[0], r.rms_after * 1e3, 3);
-        let cost = nums(&cells[5]);
+        let cost = nums(&cells[6]);
         assert!(cost[1] >= cost[0], "step cost min <= median: {cost:?}");
         // The controller's step is a part of a whole simulated step, timed independently
         // just above: its minimum cannot exceed the whole step's mean (a cost in the wrong
@@ -273,6 +281,25 @@ fn report_on_a_tiny_grid() {
             cost[0]
         );
     }
+    // "no Coulomb model term": rbf built here with `controller.coulomb_model = false`.
+    let mut sc = Scenario::builtin("figure-eight").unwrap();
+    sc.controller.coulomb_model = Some(false);
+    let r = recompute(&sc, &full(&sc, "rbf", sc.seed));
+    check("ablation without the Coulomb term", nums(&row(abl, &["no Coulomb model term"])[4])[0], r.rms_after * 1e3, 3);
+
+    // rbf against ct: one row recomputed from runs made here, and the count of rows at or
+    // below ct is the sentence's.
+    let vs = section(&page, "Learning against the model");
+    let sc = Scenario::builtin("paper-fig5").unwrap();
+    let of = |c: &str| (0..2).map(|i| recompute(&sc, &full(&sc, c, sc.seed + i)).rms_after).collect::<Vec<_>>();
+    let (a, b) = (of("rbf"), of("ct"));
+    let c = row(vs, &["paper-fig5"]);
+    check("versus rbf", nums(&c[1])[0], mean_sd(&a).0 * 1e3, 3);
+    check("versus ct", nums(&c[2])[0], mean_sd(&b).0 * 1e3, 3);
+    check("versus ratio", nums(&c[3])[0], mean_sd(&a).0 / mean_sd(&b).0, 2);
+    assert_eq!(nums(&c[4])[0], a.iter().zip(&b).filter(|(x, y)| x <= y).count() as f64, "rbf ahead");
+    let yes = vs.lines().filter(|l| l.starts_with("| ") && l.trim_end().ends_with("| yes |")).count();
+    assert!(vs.contains(&format!("at or below `ct` on {yes} of 8 scenarios")), "the count sentence: {yes}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

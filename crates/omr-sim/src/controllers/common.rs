@@ -25,7 +25,8 @@ pub struct Terms {
     pub robust: [f64; 3],
     /// Parallel PD assist (`rbf` during the learning stage).
     pub pd: [f64; 3],
-    /// Model feed-forward `M dv_r + C(v) v_r + F(v_r)` (`ct`).
+    /// Model feed-forward: `M dv_r + C(v) v_r + F(v_r)` (`ct`), the Coulomb rolling
+    /// resistance `F_c(v_r)` (`rbf`).
     pub model: [f64; 3],
     /// Filtered error `s` the controller computed from its measurement, world frame.
     pub s: [f64; 3],
@@ -64,7 +65,7 @@ impl Command {
             feedback: a(&o.feedback),
             robust: a(&o.robust),
             pd: a(&o.pd),
-            model: [0.0; 3],
+            model: a(&o.model),
             s: a(&o.s),
             w_norm: o.w_norm.to_f64(),
             awake: o.awake,

@@ -1,8 +1,20 @@
 //! `rbf`: the improved controller (the default), omr-core's `Config::improved()` with
 //! [`NEURONS`] = 25 neurons: leak toward the prior, parallel PD assist in the learning
-//! stage, divergence monitor, dormant neurons, stepped through omr-core's
-//! `step_with_wheels` with the robot's wheel layout and torque limit, so that learning is
-//! held while the wheels saturate (anti-windup).
+//! stage, divergence monitor, dormant neurons, a 0.01 m/s boundary layer, stepped through
+//! omr-core's `step_with_model` with the robot's wheel layout and torque limit, so that
+//! learning is held while the wheels saturate (anti-windup), and with the nominal Coulomb
+//! rolling resistance added to the wrench.
+//!
+//! **The Coulomb term** (`controller.coulomb_model`, default on). The wheels' rolling
+//! resistance `F_c(v) = sum_i b_i c_i tanh(b_i . v / v_smooth)` ([`RigidModel::coulomb`],
+//! about 18 N on the walker) switches sign within `v_smooth` = 0.01 m/s of each wheel's
+//! ground speed reversing: a hundred times narrower than the network's neurons (width 1 on
+//! inputs scaled to 1 m/s), so the network cannot represent it and relearned it through the
+//! error after every velocity reversal, which left `rbf` behind computed torque (`ct`, which
+//! has it exactly) on figure-eight and paper-fig5. The nominal term at the virtual reference
+//! `v_r` is now added to the wrench (as `ct` adds `F(v_r)`), and the network learns what is
+//! left, which is smooth. Measured in docs/results.md, "Learning against the model" (`omr-sim
+//! report`): `rbf` at or below `ct` on every built-in scenario.
 //!
 //! **Why the anti-windup.** Stepped with the plain `step`, the controller never learns that
 //! its wrench is being scaled down, and on `wheel-fault` (a wheel locked at 70 s) the
@@ -28,7 +40,8 @@
 //! fitted with omr-core's [`omr_core::fit::fit`] to inverse-dynamics samples of the
 //! robot's *nominal* model: mass and inertia (payload and reflected wheel inertia included,
 //! [`RigidModel`]) and a nominal viscous friction, the viscous part `D` of the
-//! wheel-ground losses, *not* the Coulomb rolling resistance and nothing the scenario does
+//! wheel-ground losses, *not* the Coulomb rolling resistance (added as a model term instead,
+//! above) and nothing the scenario does
 //! (floor, events, disturbances): what a designer knows from a datasheet. The online
 //! network B starts as a copy of it and learns the rest. The samples are
 //! `X = [dv, v, v, q]` with `tau = M dv + C(v) v + D v`, drawn uniformly within
@@ -49,10 +62,10 @@
 
 use std::sync::Mutex;
 
-use omr_core::Config;
 use omr_core::fit::{CenterInit, FitOptions, FitReport, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::network::{INPUTS, Network};
+use omr_core::{Config, Tracking};
 
 use super::common::{Command, Context, Controller, core_input, nominal};
 use super::error::BuildError;
@@ -107,6 +120,10 @@ pub struct Rbf {
     monitor: Option<AnyMonitor>,
     /// ... fed the torques the last step's allocation commanded.
     torques: [f64; MAX_WHEELS],
+    /// The nominal model, whose Coulomb rolling resistance at `v_r` is added to the wrench
+    /// (omr-core's `step_with_model`): the part the network's smooth neurons cannot learn.
+    /// `None` with `controller.coulomb_model = false`.
+    coulomb: Option<RigidModel>,
 }
 
 impl Rbf {
@@ -149,6 +166,7 @@ impl Rbf {
             all_wheels: wheels,
             monitor,
             torques: [0.0; MAX_WHEELS],
+            coulomb: ctx.settings.coulomb_model.unwrap_or(true).then_some(model),
         })
     }
 
@@ -194,7 +212,9 @@ impl Controller for Rbf {
             let available = core::array::from_fn(|i| self.wheel_ok[i] && !detected[i]);
             self.wheels = self.all_wheels.with_available(&available).unwrap_or(self.all_wheels);
         }
-        let (mut cmd, torques) = step_core(&mut self.ctrl, meas, reference, dt, Some(&self.wheels));
+        let coulomb = self.coulomb.as_ref();
+        let model = |tr: &Tracking<f64>| coulomb.map_or_else(Vector3::zeros, |m| m.coulomb(&tr.v_r));
+        let (mut cmd, torques) = step_wheels(&mut self.ctrl, meas, reference, dt, &self.wheels, model);
         if dt > 0.0 {
             self.torques = torques;
         }
@@ -207,31 +227,38 @@ impl Controller for Rbf {
     }
 }
 
-/// One omr-core step, with the terms copied out. With `wheels`, through
-/// `step_with_wheels`: the allocation is the one the plant makes of the wrench (omr-core's
-/// `allocate` with the robot's nominal layout and torque limit), and when it saturates the
-/// next step holds the learning that would deepen the saturation (anti-windup). What a
-/// wheel fault does to the wheels the controller does not know.
-pub(crate) fn step_core(
+/// One omr-core step without wheels (`rbf-paper`: the paper's law as written), the terms
+/// copied out.
+pub(crate) fn step_core(c: &mut Net, meas: &Measurement, r: &ReferenceSample, dt: f64) -> Command {
+    Command::from_output(&c.step(&core_input(meas, r), dt))
+}
+
+/// One omr-core step through `step_with_model` with the terms copied out: `model` (the
+/// known part of the plant) is added to the wrench, and the allocation is the one the
+/// plant makes of the sum (omr-core's `allocate` with the robot's nominal layout and torque
+/// limit); when it saturates, the next step holds the learning that would deepen the
+/// saturation (anti-windup). What a wheel fault does to the wheels the controller does not
+/// know.
+fn step_wheels(
     c: &mut Net,
     meas: &Measurement,
     r: &ReferenceSample,
     dt: f64,
-    wheels: Option<&AnyLayout>,
+    wheels: &AnyLayout,
+    model: impl FnOnce(&Tracking<f64>) -> Vector3<f64>,
 ) -> (Command, [f64; MAX_WHEELS]) {
     let input = core_input(meas, r);
     let mut torques = [0.0; MAX_WHEELS];
     let o = match wheels {
-        None => c.step(&input, dt),
-        Some(AnyLayout::W3(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques),
-        Some(AnyLayout::W4(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques),
-        Some(AnyLayout::W5(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques),
-        Some(AnyLayout::W6(l)) => with(c.step_with_wheels(&input, dt, l), &mut torques),
+        AnyLayout::W3(l) => with(c.step_with_model(&input, dt, l, model), &mut torques),
+        AnyLayout::W4(l) => with(c.step_with_model(&input, dt, l, model), &mut torques),
+        AnyLayout::W5(l) => with(c.step_with_model(&input, dt, l, model), &mut torques),
+        AnyLayout::W6(l) => with(c.step_with_model(&input, dt, l, model), &mut torques),
     };
     (Command::from_output(&o), torques)
 }
 
-/// The output of a `step_with_wheels`, its allocation's torques copied into `torques`.
+/// The output of a `step_with_model`, its allocation's torques copied into `torques`.
 fn with<const N: usize>(
     (o, a): (omr_core::Output<f64>, omr_core::Allocation<f64, N>),
     torques: &mut [f64; MAX_WHEELS],

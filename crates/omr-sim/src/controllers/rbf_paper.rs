@@ -42,7 +42,7 @@ impl Controller for RbfPaper {
     }
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command {
-        step_core(&mut self.ctrl, meas, reference, dt, None).0
+        step_core(&mut self.ctrl, meas, reference, dt)
     }
 
     fn neurons(&self) -> usize {

@@ -47,6 +47,10 @@ pub struct ControllerSettings {
     /// reports, detected and taken out of the allocation). Default off: it still raises
     /// false alarms when every motor is derated at once (crates/omr-lab/examples/detector_study.rs).
     pub monitor: Option<bool>,
+    /// Whether `rbf` adds the nominal model's Coulomb rolling resistance at `v_r` to its
+    /// wrench (omr-core's `step_with_model`; see [`crate::controllers::rbf`]). Default on;
+    /// `false` is the network alone, as before 2026-12-25.
+    pub coulomb_model: Option<bool>,
     /// The disturbance box the monitor assumes, N, N, N m (default
     /// [`MONITOR_DISTURBANCE`](crate::controllers::monitor::MONITOR_DISTURBANCE), the paper's fig. 4 bound).
     pub monitor_disturbance: Option<[f64; 3]>,
@@ -86,7 +90,7 @@ impl ControllerSettings {
 
 /// The settings that are the simulator's own (the input scaling of [`crate::controllers::rbf`]),
 /// not fields of omr-core's `Config`.
-const SIM_ONLY: [&str; 4] = ["velocity_scale", "acceleration_scale", "monitor", "monitor_disturbance"];
+const SIM_ONLY: [&str; 5] = ["velocity_scale", "acceleration_scale", "monitor", "monitor_disturbance", "coulomb_model"];
 
 /// The settings key of a `Config` field: its path with `_` for `.` (`pd.kp` is `pd_kp`).
 fn settings_key(path: &str) -> String {

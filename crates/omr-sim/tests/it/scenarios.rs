@@ -80,6 +80,7 @@ fn every_controller_setting_reaches_its_config_field() {
         // The simulator's own (the monitor of `rbf`): no `Config` field.
         monitor: Some(true),
         monitor_disturbance: Some([1.0, 2.0, 3.0]),
+        coulomb_model: Some(false),
     };
     let c = configure(omr_core::Config::improved(), &s).unwrap();
     assert_eq!(
