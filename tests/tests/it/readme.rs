@@ -308,11 +308,13 @@ fn readme_metrics_table_is_the_main_commands_output() {
     let r = omr_sim::run(&sc, "rbf", &omr_sim::RunOptions { sample_rate: 0.0, ..Default::default() }).unwrap();
     let m = &r.metrics;
     let cell = |name: &str| -> String {
+        // The name may itself hold `|` (`||s||`): the value is what follows it.
+        let head = format!("| {name} |");
         let line = readme
             .lines()
-            .find(|l| l.starts_with(&format!("| {name} |")))
+            .find(|l| l.starts_with(&head))
             .unwrap_or_else(|| panic!("the README's table has no `{name}` row"));
-        line.split('|').nth(2).unwrap().trim().to_string()
+        line[head.len()..].trim().trim_end_matches('|').trim().to_string()
     };
     for (name, value) in [
         ("position RMS", format!("{:.3} mm", m.position_rms * 1e3)),
