@@ -611,7 +611,8 @@ typedef struct omr_input_f32 {
 } omr_input_f32;
 
 /**
- * Everything one step computed, term by term. `tau = network + feedback + robust + pd`.
+ * Everything one step computed, term by term. `tau = network + feedback + robust + pd +
+ * model`.
  * On a refused step every array is zero, `w_norm` is the unchanged weight norm and
  * `faults` says why.
  */
@@ -636,6 +637,11 @@ typedef struct omr_output_f32 {
      * Parallel PD assist term; zero when off or faded. Units: N, N, N m.
      */
     float pd[3];
+    /**
+     * The caller's model wrench (`omr_*_step_model`); zero from the other steps. Units:
+     * N, N, N m.
+     */
+    float model[3];
     /**
      * Tracking error `e = q_d - q`, heading wrapped to (-pi, pi], world frame.
      * Units: m, m, rad.
@@ -705,6 +711,42 @@ typedef struct omr_allocation4_f32 {
 } omr_allocation4_f32;
 
 /**
+ * Steps 1-5 of the law for this step, what a model wrench may depend on
+ * (`omr_*_step_model`).
+ */
+typedef struct omr_tracking_f32 {
+    /**
+     * Tracking error `e = q_d - q`, world frame. Units: m, m, rad.
+     */
+    float e[3];
+    /**
+     * Velocity error `de`, world frame. Units: m/s, m/s, rad/s.
+     */
+    float de[3];
+    /**
+     * Filtered error `s = de + lambda e`, world frame. Units: m/s, m/s, rad/s.
+     */
+    float s[3];
+    /**
+     * Virtual reference velocity `v_r`, body frame. Units: m/s, m/s, rad/s.
+     */
+    float v_r[3];
+    /**
+     * Its derivative `dv_r`, body frame. Units: m/s^2, m/s^2, rad/s^2.
+     */
+    float dv_r[3];
+} omr_tracking_f32;
+
+/**
+ * The caller's model: writes the model wrench `[Fx, Fy, Mz]` (N, N, N m, body frame) for
+ * this step's tracking quantities into `out[0..3]`. `user` is the pointer the step was
+ * given. It must not unwind (C code cannot) and must not call back into the controller.
+ */
+typedef void (*omr_model_fn_f32)(const struct omr_tracking_f32 *tracking,
+                                 void *user,
+                                 float *out);
+
+/**
  * Storage for a controller with `float` scalars and 100 neurons. Size
  * `OMR_F32K100_SIZE`, alignment `OMR_F32K100_ALIGN`; see `omr_f32k25`.
  */
@@ -753,7 +795,8 @@ typedef struct omr_input_f64 {
 } omr_input_f64;
 
 /**
- * Everything one step computed, term by term. `tau = network + feedback + robust + pd`.
+ * Everything one step computed, term by term. `tau = network + feedback + robust + pd +
+ * model`.
  * On a refused step every array is zero, `w_norm` is the unchanged weight norm and
  * `faults` says why.
  */
@@ -778,6 +821,11 @@ typedef struct omr_output_f64 {
      * Parallel PD assist term; zero when off or faded. Units: N, N, N m.
      */
     double pd[3];
+    /**
+     * The caller's model wrench (`omr_*_step_model`); zero from the other steps. Units:
+     * N, N, N m.
+     */
+    double model[3];
     /**
      * Tracking error `e = q_d - q`, heading wrapped to (-pi, pi], world frame.
      * Units: m, m, rad.
@@ -845,6 +893,42 @@ typedef struct omr_allocation4_f64 {
      */
     double scale;
 } omr_allocation4_f64;
+
+/**
+ * Steps 1-5 of the law for this step, what a model wrench may depend on
+ * (`omr_*_step_model`).
+ */
+typedef struct omr_tracking_f64 {
+    /**
+     * Tracking error `e = q_d - q`, world frame. Units: m, m, rad.
+     */
+    double e[3];
+    /**
+     * Velocity error `de`, world frame. Units: m/s, m/s, rad/s.
+     */
+    double de[3];
+    /**
+     * Filtered error `s = de + lambda e`, world frame. Units: m/s, m/s, rad/s.
+     */
+    double s[3];
+    /**
+     * Virtual reference velocity `v_r`, body frame. Units: m/s, m/s, rad/s.
+     */
+    double v_r[3];
+    /**
+     * Its derivative `dv_r`, body frame. Units: m/s^2, m/s^2, rad/s^2.
+     */
+    double dv_r[3];
+} omr_tracking_f64;
+
+/**
+ * The caller's model: writes the model wrench `[Fx, Fy, Mz]` (N, N, N m, body frame) for
+ * this step's tracking quantities into `out[0..3]`. `user` is the pointer the step was
+ * given. It must not unwind (C code cannot) and must not call back into the controller.
+ */
+typedef void (*omr_model_fn_f64)(const struct omr_tracking_f64 *tracking,
+                                 void *user,
+                                 double *out);
 
 /**
  * The step was refused: zero wrench, controller state unchanged bit for bit.
@@ -974,6 +1058,30 @@ omr_faults omr_f32k25_step_wheels(struct omr_f32k25 *ctrl,
                                   struct omr_allocation4_f32 *alloc);
 
 /**
+ * `omr_f32k25_step_wheels` with a known model wrench added: `model(tracking, user,
+ * out)` is called once with this step's steps 1-5 (`omr_tracking_f32`) and writes the
+ * wrench `[Fx, Fy, Mz]` (N, N, N m, body frame) that is added to the law's before the
+ * allocation (`out->model`; the anti-windup judges the sum). The network does not learn
+ * it: give the part of the plant it cannot represent, such as the wheels' Coulomb rolling
+ * resistance at `v_r`. A non-finite model wrench (or one not written) refuses the step
+ * with `OMR_FAULT_INPUT_NOT_FINITE`, one beyond the safe range with
+ * `OMR_FAULT_OUT_OF_RANGE`, state unchanged; `model` is not called when the input is not
+ * finite. A null `model` is a bad pointer.
+ *
+ * # Safety
+ * As `omr_f32k25_step_wheels`; `model` null or a function that writes three floats to
+ * `out`, does not unwind and does not use the controller.
+ */
+omr_faults omr_f32k25_step_model(struct omr_f32k25 *ctrl,
+                                 const struct omr_input_f32 *input,
+                                 float dt,
+                                 const struct omr_wheels4_f32 *wheels,
+                                 omr_model_fn_f32 model,
+                                 void *user,
+                                 struct omr_output_f32 *out,
+                                 struct omr_allocation4_f32 *alloc);
+
+/**
  * Writes the adapted state to `buf[0 .. OMR_F32K25_STATE_BYTES]` (the rest of `buf` is
  * left as it was) and `*written = OMR_F32K25_STATE_BYTES` (`written` may be `NULL`).
  * `len` is the buffer's length in bytes; shorter than the state: refused, nothing written.
@@ -1042,6 +1150,21 @@ omr_faults omr_f32k100_step_wheels(struct omr_f32k100 *ctrl,
                                    struct omr_allocation4_f32 *alloc);
 
 /**
+ * See `omr_f32k25_step_model` (100 neurons).
+ *
+ * # Safety
+ * As `omr_f32k25_step_model`.
+ */
+omr_faults omr_f32k100_step_model(struct omr_f32k100 *ctrl,
+                                  const struct omr_input_f32 *input,
+                                  float dt,
+                                  const struct omr_wheels4_f32 *wheels,
+                                  omr_model_fn_f32 model,
+                                  void *user,
+                                  struct omr_output_f32 *out,
+                                  struct omr_allocation4_f32 *alloc);
+
+/**
  * See `omr_f32k25_save` (`OMR_F32K100_STATE_BYTES`).
  *
  * # Safety
@@ -1103,6 +1226,21 @@ omr_faults omr_f64k25_step_wheels(struct omr_f64k25 *ctrl,
                                   const struct omr_wheels4_f64 *wheels,
                                   struct omr_output_f64 *out,
                                   struct omr_allocation4_f64 *alloc);
+
+/**
+ * See `omr_f32k25_step_model` (f64).
+ *
+ * # Safety
+ * As `omr_f32k25_step_model`.
+ */
+omr_faults omr_f64k25_step_model(struct omr_f64k25 *ctrl,
+                                 const struct omr_input_f64 *input,
+                                 double dt,
+                                 const struct omr_wheels4_f64 *wheels,
+                                 omr_model_fn_f64 model,
+                                 void *user,
+                                 struct omr_output_f64 *out,
+                                 struct omr_allocation4_f64 *alloc);
 
 /**
  * See `omr_f32k25_save` (`OMR_F64K25_STATE_BYTES`).

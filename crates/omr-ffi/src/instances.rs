@@ -3,13 +3,13 @@
 //! the storage cast to the Rust type, which the asserts in `handle.rs` show fits and is
 //! aligned.
 
-use core::ffi::c_char;
+use core::ffi::{c_char, c_void};
 
 use crate::config::omr_config;
 use crate::handle::{init, omr_f32k25, omr_f32k100, omr_f64k25, omr_wheels4_f32, omr_wheels4_f64};
 use crate::persist::{load, reset, save};
 use crate::status::{omr_faults, omr_status};
-use crate::step::{omr_input, omr_output, step, step_wheels};
+use crate::step::{omr_input, omr_model_fn, omr_output, step, step_model, step_wheels};
 use crate::wheels::omr_allocation4;
 
 /// Validates `cfg` and writes a new controller into `ctrl` (uninitialised storage is
@@ -64,6 +64,34 @@ pub unsafe extern "C" fn omr_f32k25_step_wheels(
 ) -> omr_faults {
     // SAFETY: forwarded contract; the layout storage holds a `WheelLayout<f32, 4>`.
     unsafe { step_wheels::<f32, 25>(ctrl.cast(), input, dt, wheels.cast(), out, alloc) }
+}
+
+/// `omr_f32k25_step_wheels` with a known model wrench added: `model(tracking, user,
+/// out)` is called once with this step's steps 1-5 (`omr_tracking_f32`) and writes the
+/// wrench `[Fx, Fy, Mz]` (N, N, N m, body frame) that is added to the law's before the
+/// allocation (`out->model`; the anti-windup judges the sum). The network does not learn
+/// it: give the part of the plant it cannot represent, such as the wheels' Coulomb rolling
+/// resistance at `v_r`. A non-finite model wrench (or one not written) refuses the step
+/// with `OMR_FAULT_INPUT_NOT_FINITE`, one beyond the safe range with
+/// `OMR_FAULT_OUT_OF_RANGE`, state unchanged; `model` is not called when the input is not
+/// finite. A null `model` is a bad pointer.
+///
+/// # Safety
+/// As `omr_f32k25_step_wheels`; `model` null or a function that writes three floats to
+/// `out`, does not unwind and does not use the controller.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn omr_f32k25_step_model(
+    ctrl: *mut omr_f32k25,
+    input: *const omr_input<f32>,
+    dt: f32,
+    wheels: *const omr_wheels4_f32,
+    model: omr_model_fn<f32>,
+    user: *mut c_void,
+    out: *mut omr_output<f32>,
+    alloc: *mut omr_allocation4<f32>,
+) -> omr_faults {
+    // SAFETY: forwarded contract; the layout storage holds a `WheelLayout<f32, 4>`.
+    unsafe { step_model::<f32, 25>(ctrl.cast(), input, dt, wheels.cast(), model, user, out, alloc) }
 }
 
 /// Writes the adapted state to `buf[0 .. OMR_F32K25_STATE_BYTES]` (the rest of `buf` is
@@ -152,6 +180,25 @@ pub unsafe extern "C" fn omr_f32k100_step_wheels(
     unsafe { step_wheels::<f32, 100>(ctrl.cast(), input, dt, wheels.cast(), out, alloc) }
 }
 
+/// See `omr_f32k25_step_model` (100 neurons).
+///
+/// # Safety
+/// As `omr_f32k25_step_model`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn omr_f32k100_step_model(
+    ctrl: *mut omr_f32k100,
+    input: *const omr_input<f32>,
+    dt: f32,
+    wheels: *const omr_wheels4_f32,
+    model: omr_model_fn<f32>,
+    user: *mut c_void,
+    out: *mut omr_output<f32>,
+    alloc: *mut omr_allocation4<f32>,
+) -> omr_faults {
+    // SAFETY: forwarded contract; the layout storage holds a `WheelLayout<f32, 4>`.
+    unsafe { step_model::<f32, 100>(ctrl.cast(), input, dt, wheels.cast(), model, user, out, alloc) }
+}
+
 /// See `omr_f32k25_save` (`OMR_F32K100_STATE_BYTES`).
 ///
 /// # Safety
@@ -231,6 +278,25 @@ pub unsafe extern "C" fn omr_f64k25_step_wheels(
 ) -> omr_faults {
     // SAFETY: forwarded contract; the layout storage holds a `WheelLayout<f64, 4>`.
     unsafe { step_wheels::<f64, 25>(ctrl.cast(), input, dt, wheels.cast(), out, alloc) }
+}
+
+/// See `omr_f32k25_step_model` (f64).
+///
+/// # Safety
+/// As `omr_f32k25_step_model`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn omr_f64k25_step_model(
+    ctrl: *mut omr_f64k25,
+    input: *const omr_input<f64>,
+    dt: f64,
+    wheels: *const omr_wheels4_f64,
+    model: omr_model_fn<f64>,
+    user: *mut c_void,
+    out: *mut omr_output<f64>,
+    alloc: *mut omr_allocation4<f64>,
+) -> omr_faults {
+    // SAFETY: forwarded contract; the layout storage holds a `WheelLayout<f64, 4>`.
+    unsafe { step_model::<f64, 25>(ctrl.cast(), input, dt, wheels.cast(), model, user, out, alloc) }
 }
 
 /// See `omr_f32k25_save` (`OMR_F64K25_STATE_BYTES`).

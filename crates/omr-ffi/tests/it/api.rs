@@ -285,6 +285,90 @@ fn steps_through_the_abi_are_omr_core_s() {
     assert!(saturated > 0, "the 2 N m limit never saturated: the anti-windup path went untested");
 }
 
+/// A C-style model: the gain `*user` times `v_r` plus a constant along x; `user` null
+/// writes NaN, and a null-terminated user writing nothing is covered by `silent`.
+unsafe extern "C" fn viscous(tr: *const omr_tracking<f32>, user: *mut std::ffi::c_void, out: *mut f32) {
+    // SAFETY: the step passes a valid tracking and a 3-float `out`; `user` is ours.
+    unsafe {
+        let g = if user.is_null() { f32::NAN } else { *(user as *const f32) };
+        for i in 0..3 {
+            *out.add(i) = g * (*tr).v_r[i] + if i == 0 { 1.5 } else { 0.0 };
+        }
+    }
+}
+
+unsafe extern "C" fn silent(_: *const omr_tracking<f32>, _: *mut std::ffi::c_void, _: *mut f32) {}
+
+#[test]
+fn step_model_through_the_abi_is_omr_core_s_and_refuses_bad_models() {
+    let cfg = paper32();
+    let mut core = Controller::<f32, 25>::new(cfg.to_config().unwrap()).unwrap();
+    let mut ffi = ctrl32(&cfg);
+    let core_mec = WheelLayout::<f32, 4>::mecanum(0.2, 0.15, 0.05, 30.0).unwrap();
+    let mut mec = MaybeUninit::<omr_wheels4_f32>::uninit();
+    // SAFETY: valid pointers.
+    unsafe {
+        assert_eq!(
+            omr_wheels4_f32_mecanum(0.2, 0.15, 0.05, 30.0, mec.as_mut_ptr(), ptr::null_mut()),
+            omr_status::OMR_OK
+        )
+    };
+    let mut gain = 3.0f32;
+    // Used only through `user` from here on.
+    let user = (&mut gain as *mut f32).cast::<std::ffi::c_void>();
+    let step = |ffi: &mut omr_f32k25, c_in: &omr_input<f32>, model: omr_model_fn<f32>, user| {
+        let mut out = MaybeUninit::uninit();
+        let mut alloc = MaybeUninit::uninit();
+        // SAFETY: valid pointers; the layout was made by its function.
+        let f = unsafe {
+            omr_f32k25_step_model(ffi, c_in, 0.001, mec.as_ptr(), model, user, out.as_mut_ptr(), alloc.as_mut_ptr())
+        };
+        // SAFETY: written by the step.
+        (f, unsafe { out.assume_init() }, unsafe { alloc.assume_init() })
+    };
+    for k in 0..200 {
+        let t = k as f32 * 0.001;
+        let input = Input {
+            q: Vector3::new(0.1 * t, -0.1, 0.2),
+            v: Vector3::new(0.1, 0.02, -0.05),
+            q_d: Vector3::new(0.3, 0.2 * t, 0.1),
+            dq_d: Vector3::new(0.0, 0.2, 0.0),
+            ddq_d: Vector3::zeros(),
+        };
+        let c_in = omr_input {
+            q: input.q.into(),
+            v: input.v.into(),
+            q_d: input.q_d.into(),
+            dq_d: input.dq_d.into(),
+            ddq_d: [0.0; 3],
+        };
+        let (o, a) = core.step_with_model(&input, 0.001, &core_mec, |tr| tr.v_r * 3.0 + Vector3::new(1.5, 0.0, 0.0));
+        let (f, c_out, c_alloc) = step(&mut ffi, &c_in, Some(viscous), user);
+        assert_eq!(c_out, omr_output::from_output(&o), "step {k}");
+        assert_eq!(f, u32::from(o.faults.bits()));
+        assert_eq!(c_alloc.torques, <[f32; 4]>::from(a.torques), "step {k}");
+        assert!(c_out.model[0] != 0.0 && c_out.model != [0.0; 3]);
+    }
+    // Refusals: state unchanged (the saved bytes), zero torques.
+    let c_in = omr_input { q: [0.0; 3], v: [0.1, 0.0, 0.0], q_d: [0.1; 3], dq_d: [0.0; 3], ddq_d: [0.0; 3] };
+    let before = bytes_of(&*ffi);
+    for (model, user, fault) in [
+        (Some(viscous as unsafe extern "C" fn(_, _, _)), ptr::null_mut(), OMR_FAULT_INPUT_NOT_FINITE),
+        (Some(silent as unsafe extern "C" fn(_, _, _)), user, OMR_FAULT_INPUT_NOT_FINITE),
+        (None, user, OMR_FAULT_BAD_POINTER),
+    ] {
+        let (f, c_out, c_alloc) = step(&mut ffi, &c_in, model, user);
+        assert!(f & fault != 0 && f & OMR_FAULT_REJECTED != 0, "{f:#x}");
+        assert_eq!((c_out.tau, c_alloc.torques), ([0.0; 3], [0.0; 4]));
+        assert_eq!(bytes_of(&*ffi), before, "a refused step changed the controller");
+    }
+    // SAFETY: `user` points at `gain`, alive and not otherwise borrowed.
+    unsafe { *user.cast::<f32>() = 1e30 };
+    let (f, _, _) = step(&mut ffi, &c_in, Some(viscous), user);
+    assert!(f & OMR_FAULT_OUT_OF_RANGE != 0, "{f:#x}");
+    assert_eq!(bytes_of(&*ffi), before);
+}
+
 #[test]
 fn version_is_the_crate_s() {
     // SAFETY: a static NUL-terminated string.
