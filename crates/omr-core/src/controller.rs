@@ -1,12 +1,14 @@
 //! The controller and its step: control-law.md, steps 1 to 13.
 
+use core::mem::MaybeUninit;
+
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use crate::config::{Config, ConfigError, DtPolicy};
 use crate::kinematics::Rotation;
 pub use crate::law::Input;
 use crate::law::{Tracking, norm3};
-use crate::network::{self, Active, INPUTS, Network, NetworkError, Pass};
+use crate::network::{self, Active, Book, INPUTS, Marks, Network, NetworkError, Pass};
 use crate::wheels::{Allocation, WheelLayout};
 use crate::{Faults, Real};
 
@@ -143,6 +145,65 @@ impl<T: Real, const K: usize> Controller<T, K> {
         Ok(Self::with_networks(config, net))
     }
 
+    /// [`Controller::new`] in place: validates `config` and builds the controller in
+    /// `slot`, the same state bit for bit, without a copy of the whole controller on the
+    /// stack (`new` returns it by value, which takes a few times its size there). For
+    /// firmware that keeps the controller in a `static` or a linker section:
+    ///
+    /// ```
+    /// use core::mem::MaybeUninit;
+    /// use omr_core::{Config, Controller};
+    ///
+    /// let mut slot = MaybeUninit::<Controller<f32, 25>>::uninit();
+    /// let ctrl = Controller::init_in(&mut slot, Config::paper()).expect("valid config");
+    /// assert_eq!(ctrl.awake(), 25);
+    /// ```
+    ///
+    /// A refused config (the same [`ConfigError`] as `new`'s) leaves `slot` as it was: not
+    /// written, and still not initialised. Anything `slot` held before is overwritten
+    /// without being dropped (a controller owns nothing that needs dropping).
+    pub fn init_in(slot: &mut MaybeUninit<Self>, config: Config<T>) -> Result<&mut Self, ConfigError> {
+        config.validate()?;
+        let inv = network::check_width(config.width).map_err(|_| ConfigError::OutOfRange { field: "width" })?;
+        let p = slot.as_mut_ptr();
+        // SAFETY: `p` comes from `slot`, so it is valid and aligned for writing one `Self`.
+        // All-zero bytes are a valid value of every field but `config` and `saturated`:
+        // the others are `f32` / `f64` (what `Real` is sealed to), integers, `bool`s, and
+        // arrays and nalgebra matrices of those (a matrix's other field is a zero-sized
+        // marker). Those two are written next through raw pointers, with no reference to
+        // the value made before it is whole; then every field is valid, so the slot is
+        // initialised and `assume_init_mut` is sound.
+        let c = unsafe {
+            p.write_bytes(0, 1);
+            core::ptr::addr_of_mut!((*p).config).write(config);
+            core::ptr::addr_of_mut!((*p).saturated).write(None);
+            slot.assume_init_mut()
+        };
+        c.build_in_place(inv);
+        Ok(c)
+    }
+
+    /// The rest of [`Controller::init_in`], on a controller whose `config` is validated:
+    /// every field as [`Controller::new`] sets it, written in place (element by element or
+    /// by copies between fields, never through a temporary of a whole network).
+    fn build_in_place(&mut self, inv: T) {
+        let cfg = self.config;
+        self.net.seed_in_place(cfg.seed, cfg.center_range, cfg.width, inv);
+        self.prior.copy_from(&self.net);
+        self.leak = self.net.weights;
+        self.pool.init_in_place(cfg.dormancy.as_ref());
+        self.saturated = None;
+        self.elapsed = T::zero();
+        self.elapsed_c = T::zero();
+        self.diverging = T::zero();
+        self.w_norm2 = T::zero();
+        self.phi.fill(T::zero());
+        let max = T::MAX;
+        self.range = T::sqrt_fast(max) * T::of(1e-3);
+        self.w_safe = T::sqrt_fast(max / T::of((3 * K.max(1)) as f64)) * T::of(0.25);
+        self.restart();
+    }
+
     /// Builds the controller around a prior network, typically NN-A fitted offline with
     /// [`fit`](crate::fit::fit): the online network B starts as a copy of it. Refused if
     /// the config is invalid or the prior's weights exceed `w_max`.
@@ -212,7 +273,9 @@ impl<T: Real, const K: usize> Controller<T, K> {
             }
         }
         self.pool.restart(&order, pinned);
-        self.net = self.prior.clone();
+        // Copied field by field: `self.net = self.prior.clone()` builds the copy on the
+        // stack first (6.8 kB for f32, K = 100).
+        self.net.copy_from(&self.prior);
         self.leak = self.prior.weights;
         self.saturated = None;
         self.elapsed = T::zero();
@@ -321,7 +384,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
 
     /// The online network becomes a copy of the prior; the clock keeps running.
     pub fn reset_to_prior(&mut self) {
-        self.net = self.prior.clone();
+        self.net.copy_from(&self.prior);
         self.leak = self.prior.weights;
         self.pool.asleep_n2 = self.sleeping_norm2();
         self.w_norm2 = network::frobenius2(&self.net.weights);
@@ -364,18 +427,21 @@ impl<T: Real, const K: usize> Controller<T, K> {
         if !self.in_range(&x, &tr, &terms) {
             return Output::rejected(faults | Faults::OUT_OF_RANGE, self.weight_norm(), self.pool.awake);
         }
-        // Steps 7, 8, 12 and 13: the hidden layer, `f_hat` and the adaptive law in one pass.
-        let (network, w_norm) = self.network_pass(&x, &terms, dt, &mut faults);
+        // Around the contract: the operation clock (first: the network pass stamps the rows
+        // dormancy finds near with the time after this step; nothing before it reads it).
+        self.tick(dt);
+        // Steps 7, 8, 12 and 13: the hidden layer, `f_hat` and the adaptive law in one pass
+        // (with dormancy, also rule 1's bookkeeping).
+        let (network, w_norm, marks) = self.network_pass(&x, &terms, dt, &mut faults);
         // Step 11: the control.
         let mut tau = network + terms.feedback + terms.robust;
         if self.config.pd.is_some() {
             tau += terms.pd;
         }
-        // Around the contract: the operation clock, dormancy, the divergence monitor.
-        self.tick(dt);
+        // Around the contract: dormancy, the divergence monitor.
         let mut w_norm = w_norm;
         if let Some(d) = self.config.dormancy {
-            if self.dormancy_step(&d, &x, terms.ns) {
+            if self.dormancy_step(&d, &x, terms.ns, marks) {
                 w_norm = self.weight_norm();
             }
         }
@@ -487,9 +553,16 @@ impl<T: Real, const K: usize> Controller<T, K> {
     /// bound. Returns `f_hat` (with the weights before the update) and `||W||_F` after.
     /// The update's growth is bounded by `|w_new| <= |w| (1 + dt g zeta ||s||) + dt g |s_b|`,
     /// checked against `w_safe` before anything runs: beyond it the weights are held
-    /// ([`Faults::ADAPTATION_HELD`]) and only `f_hat` is computed.
+    /// ([`Faults::ADAPTATION_HELD`]) and only `f_hat` is computed. With dormancy the pass
+    /// also does rule 1's bookkeeping (stamps, used flags) and returns what it found.
     #[inline(always)]
-    fn network_pass(&mut self, x: &[T; INPUTS], terms: &Terms<T>, dt: T, faults: &mut Faults) -> (Vector3<T>, T) {
+    fn network_pass(
+        &mut self,
+        x: &[T; INPUTS],
+        terms: &Terms<T>,
+        dt: T,
+        faults: &mut Faults,
+    ) -> (Vector3<T>, T, Marks<T>) {
         let cfg = &self.config;
         let (ns, nsb, s_b) = (terms.ns, terms.nsb, terms.s_b);
         // Pinned neurons are never masked; while there are any, the far mask is off for
@@ -506,32 +579,49 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // weight would be NaN even though the growth bound (which multiplies it by ||W||) is 0.
         let leak = (g_max * cfg.zeta) * ns;
         let growth = wn + leak * wn + g_max * nsb;
-        if !(leak <= self.w_safe && growth.is_finite() && growth <= self.w_safe) {
+        let held = !(leak <= self.w_safe && growth.is_finite() && growth <= self.w_safe);
+        let pass = if held {
             *faults |= Faults::ADAPTATION_HELD;
-            let f_hat = network::pass_body(x, &mut self.net, &mut self.phi, &Pass::Output, &self.leak, &act).0;
-            return (f_hat, wn);
-        }
-        // In the order the guard above used: zeta * ||s|| alone can overflow.
-        let c = (dtg * cfg.zeta) * ns;
-        let a = Vector3::repeat(T::one()) - c;
-        let mut b = dtg.component_mul(&s_b);
-        // Anti-windup: while the wheels saturate, do not learn in the direction that
-        // deepens the saturation (an output whose s_b has the sign of the saturated wrench).
-        if let Some(t) = self.saturated {
-            for j in 0..3 {
-                if s_b[j] * t[j] > T::zero() {
-                    b[j] = T::zero();
-                    *faults |= Faults::ANTI_WINDUP;
+            Pass::Output
+        } else {
+            // In the order the guard above used: zeta * ||s|| alone can overflow.
+            let c = (dtg * cfg.zeta) * ns;
+            let a = Vector3::repeat(T::one()) - c;
+            let mut b = dtg.component_mul(&s_b);
+            // Anti-windup: while the wheels saturate, do not learn in the direction that
+            // deepens the saturation (an output whose s_b has the sign of the saturated wrench).
+            if let Some(t) = self.saturated {
+                for j in 0..3 {
+                    if s_b[j] * t[j] > T::zero() {
+                        b[j] = T::zero();
+                        *faults |= Faults::ANTI_WINDUP;
+                    }
                 }
             }
+            if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } }
+        };
+        let (net, phi, target) = (&mut self.net, &mut self.phi, &self.leak);
+        let (f_hat, n2, marks) = match &cfg.dormancy {
+            Some(d) => {
+                let (now, track) = (self.elapsed, self.pool.never_used > 0);
+                let pool = &mut self.pool;
+                let mut book = Book::new(&mut pool.stamp, &mut pool.used, d.activation_threshold, now, track);
+                let (f_hat, n2) = network::pass_dormant_body(x, net, phi, &pass, target, &act, &mut book);
+                (f_hat, n2, book.marks())
+            }
+            None => {
+                let (f_hat, n2) = network::pass_body(x, net, phi, &pass, target, &act);
+                (f_hat, n2, Marks { max: T::zero(), fresh: 0 })
+            }
+        };
+        if held {
+            return (f_hat, wn, marks);
         }
-        let pass = if cfg.leak_to_prior { Pass::UpdateToward { a, b, c } } else { Pass::Update { a, b } };
-        let (f_hat, n2) = network::pass_body(x, &mut self.net, &mut self.phi, &pass, &self.leak, &act);
         // The passes see the awake rows only; sleeping weights are unchanged but count
         // toward the bound (step 13 scales them too).
         self.w_norm2 = n2 + self.pool.asleep_n2;
         self.weight_bound(faults);
-        (f_hat, self.weight_norm())
+        (f_hat, self.weight_norm(), marks)
     }
 
     /// Step 13: a computed norm a few ulps below `w_max` can hide an exact one above it, so
@@ -679,6 +769,73 @@ mod tests {
             compared += 1;
         }
         compared
+    }
+
+    /// `init_in` builds what `new` builds: the same saved state byte for byte (from storage
+    /// full of garbage), the same outputs, weights and `phi` bit for bit over steps of a
+    /// moving reference (neurons sleep and wake with dormancy); a refused config returns
+    /// `new`'s error and leaves the slot as it was.
+    fn init_in_matches_new<T: Real, const K: usize>(cfg: Config<T>) {
+        let mut a = Controller::<T, K>::new(cfg).expect("valid config");
+        let mut slot = MaybeUninit::<Controller<T, K>>::uninit();
+        // SAFETY: writes bytes (any bytes) into the slot's own storage, which is
+        // `size_of::<Controller<T, K>>()` bytes long; nothing reads them as a controller.
+        unsafe { slot.as_mut_ptr().cast::<u8>().write_bytes(0xa5, core::mem::size_of::<Controller<T, K>>()) };
+        let b = Controller::init_in(&mut slot, cfg).expect("valid config");
+        let mut sa = [0u8; 16384];
+        let mut sb = [0u8; 16384];
+        let n = a.save(&mut sa).unwrap();
+        assert_eq!(b.save(&mut sb).unwrap(), n);
+        assert!(sa[..n] == sb[..n], "saved states differ, K = {K}");
+        for k in 0..300 {
+            let t = k as f64 * 0.01;
+            let v3 = |x: f64, y: f64, z: f64| Vector3::new(T::of(x), T::of(y), T::of(z));
+            let input = Input {
+                q: v3(0.3 * t.sin(), 0.1 * t, 0.2 * (0.7 * t).cos()),
+                v: v3(0.3 * t.cos(), 0.1, -0.14 * (0.7 * t).sin()),
+                q_d: v3(t.sin(), 0.2 * t, 0.0),
+                dq_d: v3(t.cos(), 0.2, 0.0),
+                ddq_d: v3(-t.sin(), 0.0, 0.0),
+            };
+            let (oa, ob) = (a.step(&input, T::of(1e-3)), b.step(&input, T::of(1e-3)));
+            let all = |o: &Output<T>| [o.tau, o.network, o.feedback, o.robust, o.pd, o.e, o.de, o.s, o.s_b];
+            for (x, y) in all(&oa).iter().zip(all(&ob).iter()) {
+                assert!(bits(x.as_slice()).eq(bits(y.as_slice())), "step {k}, K = {K}");
+            }
+            assert_eq!(
+                (oa.awake, oa.faults, oa.w_norm.to_f64().to_bits()),
+                (ob.awake, ob.faults, ob.w_norm.to_f64().to_bits())
+            );
+            assert!(bits(a.weights().as_slice()).eq(bits(b.weights().as_slice())));
+            assert!(bits(a.phi().as_slice()).eq(bits(b.phi().as_slice())));
+        }
+        let n = a.save(&mut sa).unwrap();
+        // Refused: `new`'s error, and the slot (holding a stepped controller) unchanged.
+        let mut bad = cfg;
+        bad.width = T::zero();
+        let want = Controller::<T, K>::new(bad).map(|_| ()).unwrap_err();
+        let mut held = MaybeUninit::new(a);
+        assert_eq!(Controller::init_in(&mut held, bad).map(|_| ()), Err(want));
+        // SAFETY: `held` was initialised by `MaybeUninit::new`, and the refused `init_in`
+        // did not write it.
+        let held = unsafe { held.assume_init_ref() };
+        assert_eq!(held.save(&mut sb).unwrap(), n);
+        assert!(sa[..n] == sb[..n], "a refused init_in changed the slot, K = {K}");
+    }
+
+    #[test]
+    fn init_in_builds_what_new_builds() {
+        let mut dormant = Config::<f64>::paper();
+        dormant.dormancy = Some(Dormancy::default());
+        let mut dormant32 = Config::<f32>::paper();
+        dormant32.dormancy = Some(Dormancy { sleep_after: 0.05, ..Dormancy::default() });
+        init_in_matches_new::<f32, 25>(Config::paper());
+        init_in_matches_new::<f32, 25>(dormant32);
+        init_in_matches_new::<f32, 100>(Config::improved());
+        init_in_matches_new::<f64, 25>(dormant);
+        init_in_matches_new::<f64, 25>(Config::improved());
+        init_in_matches_new::<f64, 3>(dormant);
+        init_in_matches_new::<f32, 9>(dormant32);
     }
 
     #[test]

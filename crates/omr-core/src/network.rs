@@ -89,20 +89,31 @@ impl<T: Real, const K: usize> Network<T, K> {
     /// Centers uniform in `[-range, range]^12` from xoshiro256++ seeded with `seed`,
     /// every width `width` (already validated), zero weights.
     pub(crate) fn seeded(seed: u64, range: T, width: T, inv: T) -> Self {
-        use rand_core::{Rng, SeedableRng};
-        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut centers = SMatrix::<T, K, INPUTS>::zeros();
-        for c in centers.iter_mut() {
-            // 53 random bits -> uniform in [0, 1).
-            let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
-            *c = T::of(2.0 * u - 1.0) * range;
-        }
+        seed_centers(&mut centers, seed, range);
         Self {
             centers,
             widths: SVector::repeat(width),
             inv_two_sigma2: SVector::repeat(inv),
             weights: SMatrix::zeros(),
         }
+    }
+
+    /// [`Network::seeded`] in place: the same centers, widths and (zero) weights.
+    pub(crate) fn seed_in_place(&mut self, seed: u64, range: T, width: T, inv: T) {
+        seed_centers(&mut self.centers, seed, range);
+        self.widths.fill(width);
+        self.inv_two_sigma2.fill(inv);
+        self.weights.fill(T::zero());
+    }
+
+    /// Becomes a copy of `other`, field by field (`*self = other.clone()` would build the
+    /// copy on the stack first).
+    pub(crate) fn copy_from(&mut self, other: &Self) {
+        self.centers = other.centers;
+        self.widths = other.widths;
+        self.inv_two_sigma2 = other.inv_two_sigma2;
+        self.weights = other.weights;
     }
 
     /// Centers, one row per neuron, one column per (scaled) input.
@@ -169,6 +180,18 @@ impl<T: Real, const K: usize> Network<T, K> {
         }
         self.weights = *w;
         Ok(n2)
+    }
+}
+
+/// Centers uniform in `[-range, range]^12` from xoshiro256++ seeded with `seed`, in
+/// nalgebra's element order (column-major).
+fn seed_centers<T: Real, const K: usize>(centers: &mut SMatrix<T, K, INPUTS>, seed: u64, range: T) {
+    use rand_core::{Rng, SeedableRng};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+    for c in centers.iter_mut() {
+        // 53 random bits -> uniform in [0, 1).
+        let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+        *c = T::of(2.0 * u - 1.0) * range;
     }
 }
 
@@ -239,18 +262,19 @@ const GROUP: usize = 4;
 /// blocking (the sum over the 12 inputs runs input by input), so the grouping and the
 /// overlapped last block change nothing in the values.
 #[inline(always)]
-fn hidden_body<T: Real, const K: usize, const MASKED: bool>(
+fn hidden_body<T: Real, const K: usize, const PREFIX: bool, const THRESH: bool>(
     x: &[T; INPUTS],
     centers: &SMatrix<T, K, INPUTS>,
     inv_two_sigma2: &SVector<T, K>,
     phi: &mut SVector<T, K>,
     act: &Active<T>,
+    mut book: Option<&mut Book<'_, T, K>>,
 ) {
     let c = &centers.data.0;
     let [inv] = &inv_two_sigma2.data.0;
     let [phi] = &mut phi.data.0;
-    // Unmasked (every neuron, no threshold), `n` is the constant `K`.
-    let n = if MASKED { act.active.min(K) } else { K };
+    // Every neuron awake, `n` is the constant `K`.
+    let n = if PREFIX { act.active.min(K) } else { K };
     if K < LANES {
         for i in 0..n {
             let mut d2 = T::zero();
@@ -259,7 +283,11 @@ fn hidden_body<T: Real, const K: usize, const MASKED: bool>(
                 d2 += d * d;
             }
             let p = T::exp_nonpos(-(d2 * inv[i]));
-            phi[i] = if !MASKED || p >= act.threshold { p } else { T::zero() };
+            let p = if !THRESH || p >= act.threshold { p } else { T::zero() };
+            phi[i] = p;
+            if let Some(book) = book.as_deref_mut() {
+                book.row(i, p);
+            }
         }
         return;
     }
@@ -267,13 +295,13 @@ fn hidden_body<T: Real, const K: usize, const MASKED: bool>(
     let blocks = n.div_ceil(LANES);
     let mut first = 0;
     while first + GROUP <= blocks {
-        hidden_group::<T, K, GROUP, MASKED>(x, c, inv, phi, first, act);
+        hidden_group::<T, K, GROUP, PREFIX, THRESH>(x, c, inv, phi, first, act, book.as_deref_mut());
         first += GROUP;
     }
     match blocks - first {
-        1 => hidden_group::<T, K, 1, MASKED>(x, c, inv, phi, first, act),
-        2 => hidden_group::<T, K, 2, MASKED>(x, c, inv, phi, first, act),
-        3 => hidden_group::<T, K, 3, MASKED>(x, c, inv, phi, first, act),
+        1 => hidden_group::<T, K, 1, PREFIX, THRESH>(x, c, inv, phi, first, act, book),
+        2 => hidden_group::<T, K, 2, PREFIX, THRESH>(x, c, inv, phi, first, act, book),
+        3 => hidden_group::<T, K, 3, PREFIX, THRESH>(x, c, inv, phi, first, act, book),
         _ => {}
     }
 }
@@ -281,13 +309,14 @@ fn hidden_body<T: Real, const K: usize, const MASKED: bool>(
 /// `G` blocks of `LANES` neurons, blocks `first..first + G`; a block that would run past
 /// `K` is moved back to start at `K - LANES` (requires `K >= LANES`).
 #[inline(always)]
-fn hidden_group<T: Real, const K: usize, const G: usize, const MASKED: bool>(
+fn hidden_group<T: Real, const K: usize, const G: usize, const PREFIX: bool, const THRESH: bool>(
     x: &[T; INPUTS],
     c: &[[T; K]; INPUTS],
     inv: &[T; K],
     phi: &mut [T; K],
     first: usize,
     act: &Active<T>,
+    mut book: Option<&mut Book<'_, T, K>>,
 ) {
     let base: [usize; G] = core::array::from_fn(|g| core::cmp::min((first + g) * LANES, K - LANES));
     let mut d2 = [[T::zero(); LANES]; G];
@@ -332,8 +361,11 @@ fn hidden_group<T: Real, const K: usize, const G: usize, const MASKED: bool>(
         let skip = if base[g] < (first + g) * LANES { LANES - K % LANES } else { 0 };
         for l in skip..LANES {
             let p = arg[g][l];
-            let keep = !MASKED || (base[g] + l < act.active && p >= act.threshold);
+            let keep = (!PREFIX || base[g] + l < act.active) && (!THRESH || p >= act.threshold);
             out[l] = if keep { p } else { T::zero() };
+        }
+        if let Some(book) = book.as_deref_mut() {
+            book.block(out, base[g], skip, first + g);
         }
     }
 }
@@ -357,52 +389,151 @@ impl<T: Real> Active<T> {
     }
 }
 
-/// What [`scan`] found over the awake rows.
+/// Dormancy's per-step bookkeeping of rule 1, done by the hidden layer as it writes `phi`
+/// (so that no second pass over the rows is needed): a row is *near* when its `phi > 0`
+/// and `phi >= threshold`; a near row gets `stamp = now` and (when `track_used`) `used =
+/// true`, counted in `fresh` if it was not. A block of `LANES` rows without a non-zero
+/// `phi` is passed over after its largest `phi` is taken, which is also what the novelty
+/// test needs (`max`); the others are listed with their rows of non-zero `phi`
+/// (`blocks`), so that the weight pass visits only those rows ([`weights_column`]).
+pub(crate) struct Book<'a, T: Real, const K: usize> {
+    /// Per row: the operation time at which it was last near.
+    pub(crate) stamp: &'a mut SVector<T, K>,
+    /// Per row: has it ever been near.
+    pub(crate) used: &'a mut [bool; K],
+    /// Near: `phi > 0` and `phi >= threshold` (dormancy's `activation_threshold`).
+    pub(crate) threshold: T,
+    /// The stamp of a near row: the operation time after this step.
+    pub(crate) now: T,
+    /// Whether `used` is tracked (it only matters while some row was never used).
+    pub(crate) track_used: bool,
+    /// Out: the largest `phi` written (0 if none was, or none is positive).
+    pub(crate) max: T,
+    /// Out: rows near for the first time (counted only when `used` is tracked).
+    pub(crate) fresh: usize,
+    /// Out: the blocks holding a non-zero `phi`, in order, as `b << 8 | rows`: block `b`
+    /// (rows `b LANES ..` up to the next block, the last block up to `K`), bit `r` of
+    /// `rows` set when row `b LANES + r`'s `phi` is not 0. Only the first [`LISTED`].
+    blocks: [u32; LISTED],
+    /// Out: how many blocks hold a non-zero `phi` (more than [`LISTED`]: the weight pass
+    /// visits every row).
+    count: usize,
+    /// Every non-zero `phi` is near (`threshold` at most the pass's own, or 0).
+    implied: bool,
+}
+
+impl<'a, T: Real, const K: usize> Book<'a, T, K> {
+    pub(crate) fn new(
+        stamp: &'a mut SVector<T, K>,
+        used: &'a mut [bool; K],
+        threshold: T,
+        now: T,
+        track_used: bool,
+    ) -> Self {
+        let (max, fresh, blocks, count, implied) = (T::zero(), 0, [0; LISTED], 0, threshold <= T::zero());
+        Self { stamp, used, threshold, now, track_used, max, fresh, blocks, count, implied }
+    }
+
+    /// One row (the `K < LANES` path): `p` is its `phi`.
+    #[inline(always)]
+    fn row(&mut self, i: usize, p: T) {
+        self.max = if p > self.max { p } else { self.max };
+        if p > T::zero() && p >= self.threshold {
+            self.stamp_row(i);
+        }
+    }
+
+    /// Row `i` is near: its stamp, its first use.
+    #[inline(always)]
+    fn stamp_row(&mut self, i: usize) {
+        if let Some(s) = self.stamp.as_mut_slice().get_mut(i) {
+            *s = self.now;
+        }
+        if self.track_used {
+            if let Some(u) = self.used.get_mut(i) {
+                self.fresh += usize::from(!*u);
+                *u = true;
+            }
+        }
+    }
+
+    /// Block `b` of the hidden layer, rows `base .. base + LANES` of `phi` (`out`), just
+    /// written: the last block, moved back to end at `K`, wrote only its lanes from `skip`
+    /// on, and its others hold the block before's rows (already counted).
+    #[inline(always)]
+    fn block(&mut self, out: &[T; LANES], base: usize, skip: usize, b: usize) {
+        // `phi` is never NaN: a plain comparison is the maximum. All lanes: the ones before
+        // `skip` are rows already taken, so the maximum is the same.
+        let max = |a: T, b: T| if a > b { a } else { b };
+        let m = max(max(max(out[0], out[4]), max(out[2], out[6])), max(max(out[1], out[5]), max(out[3], out[7])));
+        self.max = max(self.max, m);
+        if m <= T::zero() {
+            return;
+        }
+        // The rows with a non-zero `phi`, as a bit mask (one vector comparison where there
+        // are vectors), then each near row on its own: few are in a block that has any.
+        let mut nonzero = 0u32;
+        for (l, &p) in out.iter().enumerate() {
+            nonzero |= u32::from(p > T::zero()) << l;
+        }
+        let nonzero = nonzero >> skip;
+        if nonzero != 0 {
+            if let Some(e) = self.blocks.get_mut(self.count) {
+                *e = ((b as u32) << 8) | nonzero;
+            }
+            self.count += 1;
+        }
+        if m < self.threshold {
+            return;
+        }
+        let mut near = nonzero;
+        if !self.implied {
+            near = 0;
+            for (l, &p) in out.iter().enumerate() {
+                near |= u32::from(p >= self.threshold) << l;
+            }
+            near = (near >> skip) & nonzero;
+        }
+        let first = base + skip;
+        while near != 0 {
+            let i = first + near.trailing_zeros() as usize;
+            near &= near - 1;
+            self.stamp_row(i);
+        }
+    }
+}
+
+impl<T: Real, const K: usize> Book<'_, T, K> {
+    /// The listed blocks, if they are all there are.
+    #[inline(always)]
+    fn listed(&self) -> Option<&[u32]> {
+        self.blocks.get(..self.count)
+    }
+}
+
+/// What the bookkeeping found, for the rules after the pass.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Scan {
-    /// Some row is far and has been for `sleep_after` (`now - stamp >= sleep_after`).
-    pub(crate) due: bool,
-    /// Some row's activation reaches the novelty threshold.
-    pub(crate) responds: bool,
-    /// Rows that were near for the first time (counted only when `used` is tracked).
+pub(crate) struct Marks<T: Real> {
+    /// The largest `phi` of the awake rows (0 when none is awake).
+    pub(crate) max: T,
+    /// Rows near for the first time (counted only when `used` is tracked).
     pub(crate) fresh: usize,
 }
 
-/// Dormancy's bookkeeping after the pass, over the awake rows `0..n`, without branches:
-/// a row is near when `phi > 0` and `phi >= threshold`; a near row gets `stamp = now`
-/// and (when `track_used`) `used = true`, counted in [`Scan::fresh`] if it was not. Only
-/// element-wise selects and integer reductions, so both loops vectorize.
-#[inline(always)]
-fn scan_body<T: Real, const K: usize>(
-    phi: &SVector<T, K>,
-    stamp: &mut SVector<T, K>,
-    used: &mut [bool; K],
-    n: usize,
-    [threshold, now, sleep_after, novelty]: [T; 4],
-    track_used: bool,
-) -> Scan {
-    let [phi] = &phi.data.0;
-    let [stamp] = &mut stamp.data.0;
-    let n = n.min(K);
-    let (phi, stamp, used) = (&phi[..n], &mut stamp[..n], &mut used[..n]);
-    let (mut due, mut responds) = (0u32, 0u32);
-    for (&p, s) in phi.iter().zip(stamp.iter_mut()) {
-        let near = (p > T::zero()) & (p >= threshold);
-        let s0 = *s;
-        *s = if near { now } else { s0 };
-        due |= (!near & (now - s0 >= sleep_after)) as u32;
-        responds |= (p >= novelty) as u32;
+impl<T: Real, const K: usize> Book<'_, T, K> {
+    /// The findings, once the pass is done.
+    pub(crate) fn marks(&self) -> Marks<T> {
+        Marks { max: self.max, fresh: self.fresh }
     }
-    let mut fresh = 0u32;
-    if track_used {
-        for (&p, u) in phi.iter().zip(used.iter_mut()) {
-            let near = (p > T::zero()) & (p >= threshold);
-            fresh += (near & !*u) as u32;
-            *u |= near;
-        }
-    }
-    Scan { due: due != 0, responds: responds != 0, fresh: fresh as usize }
 }
+
+/// Blocks with a non-zero `phi` a [`Book`] lists; with more, the weight pass visits every
+/// row (as without the list).
+const LISTED: usize = 32;
+
+/// Blocks with at most this many rows of non-zero `phi` are updated row by row in the
+/// weight pass; denser ones as a whole block (with selects, which vectorize).
+const SPARSE: u32 = 3;
 
 /// What the weight pass does after the hidden layer.
 #[derive(Clone, Copy, Debug)]
@@ -420,31 +551,52 @@ pub(crate) enum Pass<T: Real> {
 
 /// Steps 8 and (for [`Pass::Update`]) 12 in one pass over `W`. Returns `f_hat = W^T phi`
 /// with the weights *before* the update, and `||W_new||_F^2` (0 for [`Pass::Output`]).
+/// `PREFIX`: only the awake rows `0..act.active`; `THRESH`: a row whose `phi` is below
+/// `act.threshold` keeps its weight. `rows` ([`Book`]'s, used only with `THRESH` and a
+/// positive threshold): per block, its rows with a non-zero `phi`, the only ones that
+/// change.
 #[inline(always)]
-fn weights_body<T: Real, const K: usize, const MASKED: bool>(
+fn weights_body<T: Real, const K: usize, const PREFIX: bool, const THRESH: bool>(
     weights: &mut SMatrix<T, K, 3>,
     phi: &SVector<T, K>,
     pass: &Pass<T>,
     prior: &SMatrix<T, K, 3>,
     act: &Active<T>,
+    rows: Option<&[u32]>,
 ) -> (Vector3<T>, T) {
     let z = Vector3::zeros();
+    let m = Mask { act, rows };
     match pass {
-        Pass::Output => weights_loop::<T, K, false, false, MASKED>(weights, phi, &z, &z, &z, prior, act),
-        Pass::Update { a, b } => weights_loop::<T, K, true, false, MASKED>(weights, phi, a, b, &z, prior, act),
-        Pass::UpdateToward { a, b, c } => weights_loop::<T, K, true, true, MASKED>(weights, phi, a, b, c, prior, act),
+        Pass::Output => weights_loop::<T, K, false, false, PREFIX, THRESH>(weights, phi, &z, &z, &z, prior, &m),
+        Pass::Update { a, b } => weights_loop::<T, K, true, false, PREFIX, THRESH>(weights, phi, a, b, &z, prior, &m),
+        Pass::UpdateToward { a, b, c } => {
+            weights_loop::<T, K, true, true, PREFIX, THRESH>(weights, phi, a, b, c, prior, &m)
+        }
     }
 }
 
+/// Which rows the weight pass counts and updates (see [`weights_body`]).
+struct Mask<'a, T: Real> {
+    act: &'a Active<T>,
+    rows: Option<&'a [u32]>,
+}
+
 #[inline(always)]
-fn weights_loop<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool, const MASKED: bool>(
+fn weights_loop<
+    T: Real,
+    const K: usize,
+    const UPDATE: bool,
+    const PRIOR: bool,
+    const PREFIX: bool,
+    const THRESH: bool,
+>(
     weights: &mut SMatrix<T, K, 3>,
     phi: &SVector<T, K>,
     a: &Vector3<T>,
     b: &Vector3<T>,
     c: &Vector3<T>,
     prior: &SMatrix<T, K, 3>,
-    act: &Active<T>,
+    m: &Mask<'_, T>,
 ) -> (Vector3<T>, T) {
     let w = &mut weights.data.0;
     let wp = &prior.data.0;
@@ -455,7 +607,7 @@ fn weights_loop<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool, 
     let mut n2 = [[T::zero(); LANES]; 3];
     for j in 0..3 {
         let ab = [a[j], b[j], c[j]];
-        weights_column::<T, K, UPDATE, PRIOR, MASKED>(&mut w[j], phi, &wp[j], ab, &mut f[j], &mut n2[j], act);
+        weights_column::<T, K, UPDATE, PRIOR, PREFIX, THRESH>(&mut w[j], phi, &wp[j], ab, &mut f[j], &mut n2[j], m);
     }
     let f_hat = Vector3::new(sum_lanes(&f[0]), sum_lanes(&f[1]), sum_lanes(&f[2]));
     (f_hat, sum_columns(&n2))
@@ -468,18 +620,32 @@ fn sum_columns<T: Real>(n2: &[[T; LANES]; 3]) -> T {
 }
 
 /// One column of the weight pass.
+///
+/// With `rows`, a row whose `phi` is 0 (below a positive threshold) keeps its weight and
+/// adds `w * 0` to `f_hat`: adding a zero to an accumulator that started at +0 changes
+/// nothing (it can never be -0), so only the rows `rows` names are visited (a dense block
+/// as a whole), and then every weight's square is added, in the order of the fused pass
+/// (each square is the one it would add: of the stored new weight, or of the kept one).
 #[inline(always)]
-fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool, const MASKED: bool>(
+fn weights_column<
+    T: Real,
+    const K: usize,
+    const UPDATE: bool,
+    const PRIOR: bool,
+    const PREFIX: bool,
+    const THRESH: bool,
+>(
     w: &mut [T; K],
     phi: &[T; K],
     wp: &[T; K],
     abc: [T; 3],
     f: &mut [T; LANES],
     n2: &mut [T; LANES],
-    act: &Active<T>,
+    m: &Mask<'_, T>,
 ) {
     let [aj, bj, cj] = abc;
-    let n = if MASKED { act.active.min(K) } else { K };
+    let act = m.act;
+    let n = if PREFIX { act.active.min(K) } else { K };
     if K < LANES || n < LANES {
         for i in 0..n {
             let (wi, pi) = (w[i], phi[i]);
@@ -489,7 +655,7 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool
                 if PRIOR {
                     nw += cj * wp[i];
                 }
-                let nw = if !MASKED || pi >= act.threshold { nw } else { wi };
+                let nw = if !THRESH || pi >= act.threshold { nw } else { wi };
                 w[i] = nw;
                 n2[i % LANES] += nw * nw;
             }
@@ -497,10 +663,63 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool
         return;
     }
     let thr = act.threshold;
+    let rows = if THRESH && thr > T::zero() { m.rows } else { None };
+    if let Some(rows) = rows {
+        let tail = n - LANES;
+        let skip = LANES - n % LANES;
+        for &e in rows {
+            let blk = (e >> 8) as usize;
+            // Block `blk`; the last (when `n` is not a multiple of `LANES`) is the tail
+            // block's lanes from `skip` on, the rows of the hidden layer's block `blk`.
+            let (o, first) = if blk < n / LANES { (blk * LANES, 0) } else { (tail, skip) };
+            if blk >= n.div_ceil(LANES) {
+                continue;
+            }
+            let mut set = (e & 0xff) << first;
+            let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
+            // More than `SPARSE` bits (without a population count instruction).
+            let mut dense = set;
+            for _ in 0..SPARSE {
+                dense &= dense.wrapping_sub(1);
+            }
+            if dense != 0 {
+                weights_block::<T, UPDATE, PRIOR, THRESH, false>(wb, p, pb, abc, f, n2, first, thr);
+                continue;
+            }
+            while set != 0 {
+                let l = set.trailing_zeros() as usize;
+                set &= set - 1;
+                let (Some(&wi), Some(&pi), Some(&pbi)) = (wb.get(l), p.get(l), pb.get(l)) else { return };
+                if let Some(fl) = f.get_mut(l) {
+                    *fl += wi * pi;
+                }
+                if UPDATE {
+                    let mut nw = aj * wi + bj * pi;
+                    if PRIOR {
+                        nw += cj * pbi;
+                    }
+                    if let Some(wl) = wb.get_mut(l) {
+                        *wl = nw;
+                    }
+                }
+            }
+        }
+        if UPDATE {
+            for blk in 0..n / LANES {
+                let Some(wb) = block(w, blk * LANES) else { return };
+                squares_block(wb, n2, 0);
+            }
+            if n % LANES != 0 {
+                let Some(wb) = block(w, tail) else { return };
+                squares_block(wb, n2, skip);
+            }
+        }
+        return;
+    }
     for blk in 0..n / LANES {
         let o = blk * LANES;
         let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
-        weights_block::<T, UPDATE, PRIOR, MASKED>(wb, p, pb, abc, f, n2, 0, thr);
+        weights_block::<T, UPDATE, PRIOR, THRESH, true>(wb, p, pb, abc, f, n2, 0, thr);
     }
     // The last block moved back to end at K, its already counted lanes masked out.
     // Adding the masked lanes' 0 changes nothing: an accumulator that starts at +0 can
@@ -508,13 +727,23 @@ fn weights_column<T: Real, const K: usize, const UPDATE: bool, const PRIOR: bool
     if n % LANES != 0 {
         let o = n - LANES;
         let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
-        weights_block::<T, UPDATE, PRIOR, MASKED>(wb, p, pb, abc, f, n2, LANES - n % LANES, thr);
+        weights_block::<T, UPDATE, PRIOR, THRESH, true>(wb, p, pb, abc, f, n2, LANES - n % LANES, thr);
     }
 }
 
-/// One block of one column: lanes `skip..` are counted and updated, the others kept.
+/// Adds the squares of a block's weights, lanes `skip..`, to `n2`.
 #[inline(always)]
-fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool, const MASKED: bool>(
+fn squares_block<T: Real>(wb: &[T; LANES], n2: &mut [T; LANES], skip: usize) {
+    for l in 0..LANES {
+        let sq = wb[l] * wb[l];
+        n2[l] += if l >= skip { sq } else { T::zero() };
+    }
+}
+
+/// One block of one column: lanes `skip..` are counted and updated, the others kept;
+/// `N2`: the new weights' squares are added to `n2` (otherwise the caller adds them).
+#[inline(always)]
+fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool, const THRESH: bool, const N2: bool>(
     wb: &mut [T; LANES],
     p: &[T; LANES],
     pb: &[T; LANES],
@@ -535,9 +764,11 @@ fn weights_block<T: Real, const UPDATE: bool, const PRIOR: bool, const MASKED: b
                 nw += cj * pb[l];
             }
             // A far neuron (activation below the threshold) keeps its weight.
-            let nw = if !MASKED || pi >= threshold { nw } else { wi };
-            let sq = nw * nw;
-            n2[l] += if fresh { sq } else { T::zero() };
+            let nw = if !THRESH || pi >= threshold { nw } else { wi };
+            if N2 {
+                let sq = nw * nw;
+                n2[l] += if fresh { sq } else { T::zero() };
+            }
             wb[l] = if fresh { nw } else { wi };
         }
     }
@@ -556,17 +787,49 @@ pub(crate) fn pass_body<T: Real, const K: usize>(
     // Every neuron and no threshold (the plain law): every mask would be true, so the
     // unmasked copy runs, with `K` a constant for the loops (bit-identical results).
     if act.active >= K && act.threshold <= T::zero() {
-        hidden_body::<T, K, false>(x, &net.centers, &net.inv_two_sigma2, phi, act);
-        weights_body::<T, K, false>(&mut net.weights, phi, pass, prior, act)
+        hidden_body::<T, K, false, false>(x, &net.centers, &net.inv_two_sigma2, phi, act, None);
+        weights_body::<T, K, false, false>(&mut net.weights, phi, pass, prior, act, None)
     } else {
-        hidden_body::<T, K, true>(x, &net.centers, &net.inv_two_sigma2, phi, act);
-        weights_body::<T, K, true>(&mut net.weights, phi, pass, prior, act)
+        hidden_body::<T, K, true, true>(x, &net.centers, &net.inv_two_sigma2, phi, act, None);
+        weights_body::<T, K, true, true>(&mut net.weights, phi, pass, prior, act, None)
+    }
+}
+
+/// [`pass_body`] with dormancy's bookkeeping of rule 1 done by the hidden layer
+/// ([`Book`]), and the weight pass skipping the blocks the bookkeeping found all zero.
+/// The same `phi`, `f_hat`, `||W||^2` and weights as [`pass_body`], bit for bit.
+#[inline(always)]
+pub(crate) fn pass_dormant_body<T: Real, const K: usize>(
+    x: &[T; INPUTS],
+    net: &mut Network<T, K>,
+    phi: &mut SVector<T, K>,
+    pass: &Pass<T>,
+    prior: &SMatrix<T, K, 3>,
+    act: &Active<T>,
+    book: &mut Book<'_, T, K>,
+) -> (Vector3<T>, T) {
+    let (c, inv) = (&net.centers, &net.inv_two_sigma2);
+    if act.active >= K {
+        // Every row awake: the loops run to the constant `K`.
+        if act.threshold <= T::zero() {
+            hidden_body::<T, K, false, false>(x, c, inv, phi, act, Some(&mut *book));
+            weights_body::<T, K, false, false>(&mut net.weights, phi, pass, prior, act, None)
+        } else {
+            // Every non-zero `phi` is at least the pass's threshold.
+            book.implied |= act.threshold >= book.threshold;
+            hidden_body::<T, K, false, true>(x, c, inv, phi, act, Some(&mut *book));
+            weights_body::<T, K, false, true>(&mut net.weights, phi, pass, prior, act, book.listed())
+        }
+    } else {
+        book.implied |= act.threshold >= book.threshold;
+        hidden_body::<T, K, true, true>(x, c, inv, phi, act, Some(&mut *book));
+        weights_body::<T, K, true, true>(&mut net.weights, phi, pass, prior, act, book.listed())
     }
 }
 
 #[inline(always)]
 fn hidden_only<T: Real, const K: usize>(x: &[T; INPUTS], net: &Network<T, K>, phi: &mut SVector<T, K>) {
-    hidden_body::<T, K, false>(x, &net.centers, &net.inv_two_sigma2, phi, &Active::all(K));
+    hidden_body::<T, K, false, false>(x, &net.centers, &net.inv_two_sigma2, phi, &Active::all(K), None);
 }
 
 /// An instruction set the kernels have a copy for.
@@ -673,9 +936,12 @@ dispatched! {
     fn pass / pass_on(x: &[T; INPUTS], net: &mut Network<T, K>, phi: &mut SVector<T, K>, pass: &Pass<T>, prior: &SMatrix<T, K, 3>, act: &Active<T>) -> (Vector3<T>, T) = pass_body
 }
 
+#[cfg(test)]
 dispatched! {
-    /// Dormancy's per-step bookkeeping over the awake rows (see `scan_body`).
-    fn scan / scan_on(phi: &SVector<T, K>, stamp: &mut SVector<T, K>, used: &mut [bool; K], n: usize, thresholds: [T; 4], track_used: bool) -> Scan = scan_body
+    /// [`pass`] with dormancy's bookkeeping ([`pass_dormant_body`]). The tests call the
+    /// copies by instruction set (`pass_dormant_on`) only.
+    #[allow(dead_code)]
+    fn pass_dormant / pass_dormant_on(x: &[T; INPUTS], net: &mut Network<T, K>, phi: &mut SVector<T, K>, pass: &Pass<T>, prior: &SMatrix<T, K, 3>, act: &Active<T>, book: &mut Book<'_, T, K>) -> (Vector3<T>, T) = pass_dormant_body
 }
 
 dispatched! {
@@ -853,62 +1119,79 @@ mod tests {
         }
     }
 
-    /// Dormancy's scan, on every instruction set this CPU has, against the rules written
-    /// plainly: stamps and `used` of the near rows, `due`, `responds`, `fresh`.
-    fn scan_matches_plain_rules<T: Real, const K: usize>(seed: u64) {
+    /// The pass with dormancy's bookkeeping, on every instruction set this CPU has, against
+    /// the plain pass and rule 1 written plainly: the same `phi`, `f_hat`, `||W||^2` and
+    /// weights bit for bit; stamps and `used` of the near rows, `fresh` and the largest
+    /// `phi` of the awake rows. Awake prefixes of every length, thresholds from 0 (no far
+    /// mask) to above most activations, inputs near and far from the centers.
+    fn bookkeeping_matches_plain_rules<T: Real, const K: usize>(seed: u64) {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let kernels: [Option<Kernel>; 4] =
             [Kernel::get(Isa::Baseline), Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512), Some(Kernel::best())];
+        let base = Kernel::get(Isa::Baseline).unwrap();
         for round in 0..60 {
-            let phi = SVector::<T, K>::from_fn(|_, _| {
-                let u = uniform(&mut rng, 0.0, 1.0);
-                T::of(if u < 0.3 { 0.0 } else { u })
-            });
+            let net0 = random_network::<T, K>(&mut rng);
+            let spread = [0.5, 1.5, 3.0, 60.0][round % 4];
+            let x: [T; INPUTS] = core::array::from_fn(|_| T::of(uniform(&mut rng, -spread, spread)));
             let stamp0 = SVector::<T, K>::from_fn(|_, _| T::of(uniform(&mut rng, 0.0, 2.0)));
             let used0: [bool; K] = core::array::from_fn(|_| uniform(&mut rng, 0.0, 1.0) < 0.5);
-            let n = (rng.next_u64() as usize) % (K + 1);
-            let (thr, now) = (T::of(uniform(&mut rng, 0.0, 0.6)), T::of(2.0 + uniform(&mut rng, 0.0, 1.0)));
-            let (sleep_after, novelty) = (T::of(uniform(&mut rng, 0.0, 2.5)), T::of(uniform(&mut rng, 0.0, 1.0)));
+            let n = if round % 2 == 0 { K } else { (rng.next_u64() as usize) % (K + 1) };
+            let thr = T::of([0.0, 0.05, 0.35, 0.9][(round / 2) % 4]);
+            let now = T::of(2.0 + uniform(&mut rng, 0.0, 1.0));
             let track = round % 3 != 0;
-            // The rules, one row at a time.
-            let (mut stamp_w, mut used_w) = (stamp0, used0);
-            let (mut due_w, mut responds_w, mut fresh_w) = (false, false, 0);
-            for i in 0..n {
-                let p = phi[i];
-                let near = p > T::zero() && p >= thr;
-                if near {
-                    stamp_w[i] = now;
-                    if track && !used_w[i] {
-                        fresh_w += 1;
-                        used_w[i] = true;
+            let a = Vector3::from_fn(|_, _| T::of(uniform(&mut rng, 0.9, 1.0)));
+            let b = Vector3::from_fn(|_, _| T::of(uniform(&mut rng, -0.1, 0.1)));
+            let c = Vector3::repeat(T::one()) - a;
+            let prior = random_network::<T, K>(&mut rng).weights;
+            // The far mask is on without pinned rows (the threshold), off with them (0).
+            let at = if round % 5 == 4 { T::zero() } else { thr };
+            let act = Active { active: n, threshold: at };
+            for pass in [Pass::Update { a, b }, Pass::Output, Pass::UpdateToward { a, b, c }] {
+                let (mut net_w, mut phi_w) = (net0.clone(), SVector::<T, K>::zeros());
+                let (f_w, n2_w) = pass_on(base, &x, &mut net_w, &mut phi_w, &pass, &prior, &act);
+                // Rule 1, one row at a time.
+                let (mut stamp_w, mut used_w, mut fresh_w, mut max_w) = (stamp0, used0, 0, T::zero());
+                for i in 0..n {
+                    let p = phi_w[i];
+                    max_w = if p > max_w { p } else { max_w };
+                    if p > T::zero() && p >= thr {
+                        stamp_w[i] = now;
+                        if track && !used_w[i] {
+                            fresh_w += 1;
+                            used_w[i] = true;
+                        }
                     }
-                } else if now - stamp0[i] >= sleep_after {
-                    due_w = true;
                 }
-                responds_w |= p >= novelty;
-            }
-            for kernel in kernels.iter().flatten() {
-                let (mut stamp, mut used) = (stamp0, used0);
-                let got = scan_on(*kernel, &phi, &mut stamp, &mut used, n, [thr, now, sleep_after, novelty], track);
-                let isa = kernel.isa();
-                let want = Scan { due: due_w, responds: responds_w, fresh: fresh_w };
-                assert_eq!(got, want, "{isa:?}, K = {K}, n = {n}");
-                assert!(bits(stamp.as_slice()).eq(bits(stamp_w.as_slice())), "stamps, {isa:?}, K = {K}");
-                assert_eq!(used, used_w, "used, {isa:?}, K = {K}");
+                for kernel in kernels.iter().flatten() {
+                    let (mut stamp, mut used) = (stamp0, used0);
+                    let (mut net, mut phi) = (net0.clone(), SVector::<T, K>::zeros());
+                    let mut book = Book::new(&mut stamp, &mut used, thr, now, track);
+                    let (f, n2) = pass_dormant_on(*kernel, &x, &mut net, &mut phi, &pass, &prior, &act, &mut book);
+                    let marks = book.marks();
+                    let isa = kernel.isa();
+                    let what = || std::format!("{isa:?}, K = {K}, n = {n}, threshold {at:?}");
+                    assert!(bits(phi.as_slice()).eq(bits(phi_w.as_slice())), "phi, {}", what());
+                    assert!(bits(f.as_slice()).eq(bits(f_w.as_slice())), "f_hat, {}", what());
+                    assert_eq!(n2.to_f64().to_bits(), n2_w.to_f64().to_bits(), "||W||^2, {}", what());
+                    assert!(bits(net.weights.as_slice()).eq(bits(net_w.weights.as_slice())), "weights, {}", what());
+                    assert_eq!(marks, Marks { max: max_w, fresh: fresh_w }, "{}", what());
+                    assert!(bits(stamp.as_slice()).eq(bits(stamp_w.as_slice())), "stamps, {}", what());
+                    assert_eq!(used, used_w, "used, {}", what());
+                }
             }
         }
     }
 
     #[test]
-    fn dormancy_scan_matches_the_plain_rules_on_every_isa() {
-        scan_matches_plain_rules::<f64, 1>(41);
-        scan_matches_plain_rules::<f64, 7>(42);
-        scan_matches_plain_rules::<f64, 25>(43);
-        scan_matches_plain_rules::<f64, 100>(44);
-        scan_matches_plain_rules::<f64, 401>(45);
-        scan_matches_plain_rules::<f32, 9>(46);
-        scan_matches_plain_rules::<f32, 100>(47);
-        scan_matches_plain_rules::<f32, 400>(48);
+    fn dormancy_bookkeeping_matches_the_plain_rules_on_every_isa() {
+        bookkeeping_matches_plain_rules::<f64, 1>(41);
+        bookkeeping_matches_plain_rules::<f64, 7>(42);
+        bookkeeping_matches_plain_rules::<f64, 25>(43);
+        bookkeeping_matches_plain_rules::<f64, 100>(44);
+        bookkeeping_matches_plain_rules::<f64, 401>(45);
+        bookkeeping_matches_plain_rules::<f32, 9>(46);
+        bookkeeping_matches_plain_rules::<f32, 100>(47);
+        bookkeeping_matches_plain_rules::<f32, 400>(48);
     }
 
     #[test]

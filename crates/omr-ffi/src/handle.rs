@@ -2,8 +2,7 @@
 //! types' size and alignment) and the generic body of `omr_*_init`.
 
 use core::ffi::c_char;
-use core::mem::{align_of, size_of};
-use core::ptr;
+use core::mem::{MaybeUninit, align_of, size_of};
 
 use omr_core::{Controller, Real, WheelLayout};
 
@@ -135,14 +134,14 @@ pub(crate) unsafe fn init<T: Real, const K: usize>(
     if ctrl.is_null() || !ctrl.is_aligned() {
         return omr_status::OMR_BAD_POINTER;
     }
-    let built = cfg.to_config().and_then(|c| Controller::<T, K>::new(c).map_err(config_error));
+    // SAFETY: `ctrl` is non-null, aligned, and valid for writing a `Controller<T, K>` (the
+    // caller's contract); `MaybeUninit<Controller<T, K>>` has its layout, and says that the
+    // storage may be uninitialised: `init_in` writes it without reading it, in place (no
+    // copy of the controller on the stack), and only once the config is accepted.
+    let slot = unsafe { &mut *ctrl.cast::<MaybeUninit<Controller<T, K>>>() };
+    let built = cfg.to_config().and_then(|c| Controller::<T, K>::init_in(slot, c).map(|_| ()).map_err(config_error));
     match built {
-        Ok(c) => {
-            // SAFETY: `ctrl` is non-null, aligned, and valid for a write (the caller's
-            // contract); the storage may be uninitialised, so write without reading it.
-            unsafe { ptr::write(ctrl, c) };
-            omr_status::OMR_OK
-        }
+        Ok(()) => omr_status::OMR_OK,
         Err((status, name)) => {
             // SAFETY: forwarded contract.
             unsafe { set_field(field, Some(name)) };

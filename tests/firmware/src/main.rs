@@ -8,7 +8,8 @@
 //! configs (the paper's; PD assist on; dormancy on; [`Config::improved`], which has both,
 //! the divergence monitor and the prior leak):
 //!
-//! - `Controller::new`, `from_prior`, a closed loop of `step` and `step_with_wheels` on a
+//! - `Controller::new`, `init_in` (in place: the same state as `new`'s, and a refused
+//!   config reported), `from_prior`, a closed loop of `step` and `step_with_wheels` on a
 //!   toy rigid-body plant (through a mecanum [`WheelLayout`]), a NaN step and a `dt = 0`
 //!   step (refused, weights bit-identical), a `dt` above `dt_max` (clamped);
 //! - `save` into a `static` buffer and `load` into a fresh controller (stepping
@@ -24,7 +25,7 @@
 //! - per scalar type, the wheel monitor ([`WheelMonitor`]: `new`, `update` until it finds
 //!   a dead wheel 1, `skip`, `reset`, `clear`, `save`, `load`, a corrupt copy refused).
 //!
-//! It prints a short summary, the stack high-water mark of `new`, `step`,
+//! It prints a short summary, the stack high-water mark of `new`, `init_in`, `step`,
 //! `step_with_wheels`, `save` and `load` per instantiation (measured on a painted stack,
 //! [`rt::stack`]), and exits through the Linux `exit_group` syscall with a code that is 0
 //! only if every check held (see [`fail`]).
@@ -48,6 +49,7 @@
 mod rt;
 
 use core::hint::black_box;
+use core::mem::MaybeUninit;
 
 use omr_core::fit::{CenterInit, FitOptions, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
@@ -59,7 +61,8 @@ use rt::{Out, exit, stack};
 
 /// Exit-code bits: each names a check that failed. 0 means all passed.
 mod fail {
-    /// `Controller::new` or `from_prior` refused a valid config.
+    /// `Controller::new`, `init_in` or `from_prior` refused a valid config, or `init_in`
+    /// built a different controller than `new`, or accepted an invalid config.
     pub const CONSTRUCT: i32 = 1 << 0;
     /// A closed-loop step produced a non-finite `tau`, or was flagged.
     pub const TAU_NOT_FINITE: i32 = 1 << 1;
@@ -141,6 +144,7 @@ fn configs<T: Real>() -> [(&'static str, Config<T>); 4] {
 #[derive(Default)]
 struct Stack {
     new: usize,
+    init_in: usize,
     step: usize,
     step_wheels: usize,
     save: usize,
@@ -161,6 +165,15 @@ fn instantiation<T: Real, const K: usize>(name: &str, state: &mut [u8], out: &mu
             code |= fail::CONSTRUCT;
             continue;
         };
+        // In place, into storage on the caller's stack: measured on its own, then made again
+        // to compare with `new`'s.
+        let mut slot = MaybeUninit::<Controller<T, K>>::uninit();
+        stack::paint();
+        stack::run(&mut || {
+            black_box(Controller::<T, K>::init_in(&mut slot, cfg).is_ok());
+        });
+        hw.init_in = hw.init_in.max(stack::high_water());
+        code |= in_place(&mut slot, cfg, &c, state);
         let mut bits = exercise(&mut c, &mut hw);
         bits |= persistence(&mut c, state, &mut hw);
         let (w_norm, awake) = (c.weight_norm(), c.awake());
@@ -177,9 +190,62 @@ fn instantiation<T: Real, const K: usize>(name: &str, state: &mut [u8], out: &mu
         code |= bits;
     }
     out.str("omr-firmware-check: stack ").str(name).str(": new ").u64(hw.new as u64);
+    out.str(" B, init_in ").u64(hw.init_in as u64);
     out.str(" B, step ").u64(hw.step as u64).str(" B, step_with_wheels ").u64(hw.step_wheels as u64);
     out.str(" B, save ").u64(hw.save as u64).str(" B, load ").u64(hw.load as u64).str(" B\n");
     code
+}
+
+/// `init_in` into `slot` builds what `new` built (`made`): the same saved state byte for
+/// byte and the same outputs over a few steps; a refused config is reported with its
+/// field. Returns the failed-check bits.
+fn in_place<T: Real, const K: usize>(
+    slot: &mut MaybeUninit<Controller<T, K>>,
+    cfg: Config<T>,
+    made: &Controller<T, K>,
+    buf: &mut [u8],
+) -> i32 {
+    let mut bad = cfg;
+    bad.width = T::zero();
+    if !matches!(
+        Controller::<T, K>::init_in(slot, black_box(bad)),
+        Err(omr_core::ConfigError::NotPositive { field: "width" })
+    ) {
+        return fail::CONSTRUCT;
+    }
+    let Ok(a) = Controller::<T, K>::init_in(slot, cfg) else { return fail::CONSTRUCT };
+    let mut b = made.clone();
+    let half = buf.len() / 2;
+    let (x, y) = buf.split_at_mut(half);
+    // Too small for the largest instantiation's two states: compare in halves of the state.
+    let n = Controller::<T, K>::STATE_BYTES;
+    let mut code = 0;
+    if n <= half {
+        match (a.save(&mut *x), b.save(&mut *y)) {
+            (Ok(p), Ok(q)) if p == q && x.get(..p) == y.get(..q) => {}
+            _ => code |= fail::CONSTRUCT,
+        }
+    } else {
+        let crc = |c: &Controller<T, K>, buf: &mut [u8]| c.save(buf).ok().map(|n| fnv(buf.get(..n).unwrap_or(&[])));
+        let ca = crc(a, &mut *buf);
+        if ca.is_none() || ca != crc(&b, &mut *buf) {
+            code |= fail::CONSTRUCT;
+        }
+    }
+    let mut input = Input::zeros();
+    input.q_d[0] = T::of(0.05);
+    input.dq_d[1] = T::of(0.1);
+    for _ in 0..5 {
+        if a.step(&black_box(input), T::of(0.001)) != b.step(&input, T::of(0.001)) {
+            code |= fail::CONSTRUCT;
+        }
+    }
+    code
+}
+
+/// FNV-1a of `bytes`.
+fn fnv(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
 }
 
 /// Closed loop, then the faulty steps. Returns the failed-check bits.

@@ -130,7 +130,7 @@ fn firmware_links_without_allocator_or_panic_and_runs() {
             .lines()
             .find(|l| l.starts_with(&format!("omr-firmware-check: stack {name}: ")))
             .unwrap_or_else(|| panic!("no stack line for {name}:\n{stdout}"));
-        for entry in ["new", "step", "step_with_wheels", "save", "load"] {
+        for entry in ["new", "init_in", "step", "step_with_wheels", "save", "load"] {
             let bytes = linux::figure(line, entry).unwrap_or_else(|| panic!("no `{entry} N B` in `{line}`"));
             assert!((16..1 << 20).contains(&bytes), "implausible stack figure for {entry} in `{line}`");
         }

@@ -6,7 +6,7 @@ use super::Controller;
 use super::pool::Pool;
 use crate::Real;
 use crate::config::Dormancy;
-use crate::network::{self, INPUTS};
+use crate::network::{self, INPUTS, Marks};
 
 /// Dormancy's rules 1-4 over the pool, moving the networks' rows with the pool's.
 impl<T: Real, const K: usize> Controller<T, K> {
@@ -58,6 +58,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
         self.swap_slots(i, a);
         self.pool.stamp.data.0[0][a] = self.elapsed;
         self.pool.awake += 1;
+        self.pool.lower_oldest(self.elapsed);
     }
 
     /// Moves awake row `i` past the end of the awake prefix. Nothing when none is awake or
@@ -73,24 +74,23 @@ impl<T: Real, const K: usize> Controller<T, K> {
         self.pool.stamp.data.0[0][a] = self.elapsed;
     }
 
-    /// Rules 1-4 of [`Dormancy`] after an accepted step. Returns whether any neuron moved
-    /// or was placed (the cached norms are then refreshed).
-    pub(super) fn dormancy_step(&mut self, d: &Dormancy<T>, x: &[T; INPUTS], ns: T) -> bool {
+    /// Rules 1-4 of [`Dormancy`] after an accepted step, rule 1's bookkeeping (stamps and
+    /// used flags of the near rows) already done by the network pass, which found `marks`.
+    /// Returns whether any neuron moved or was placed (the cached norms are then refreshed).
+    pub(super) fn dormancy_step(&mut self, d: &Dormancy<T>, x: &[T; INPUTS], ns: T, marks: Marks<T>) -> bool {
         let thr = d.activation_threshold;
         let now = self.elapsed;
         let near = |p: T| p > T::zero() && p >= thr;
-        // Rule 1's bookkeeping in one branch-free pass over the awake rows: stamps of the
-        // near ones and `used` (which only matters while some slot is unused), whether a
-        // far one is due to sleep, whether any responds above the novelty threshold.
         let pool = &mut self.pool;
-        let track = pool.never_used > 0;
-        let limits = [thr, now, d.sleep_after, d.novelty_threshold];
-        let scan = network::scan(&self.phi, &mut pool.stamp, &mut pool.used, pool.awake, limits, track);
-        pool.never_used = pool.never_used.saturating_sub(scan.fresh);
+        pool.never_used = pool.never_used.saturating_sub(marks.fresh as u32);
+        // The near rows were stamped `now`.
+        pool.lower_oldest(now);
+        // Some awake row responds above the novelty threshold (`phi >= 0` everywhere).
+        let responds = pool.awake > 0 && marks.max >= d.novelty_threshold;
         let mut moved = false;
         // Rule 2, from the end so that a swap never skips a row; only when some far row
         // is due. A zero threshold means nothing is ever far, so nothing sleeps.
-        if thr > T::zero() && scan.due && self.pool.awake > self.pool.pinned {
+        if thr > T::zero() && self.pool.awake > self.pool.pinned && self.due(d) {
             if self.pool.awake == K {
                 self.pool.rebuild_maps();
             }
@@ -110,7 +110,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
         // (an order that waking and sleeping do not disturb, unlike the rows'), passing
         // over at most `K` ids.
         if self.pool.awake < K && d.wake_checks > 0 {
-            let mut id = self.pool.wake_cursor % K;
+            let mut id = self.pool.wake_cursor as usize % K;
             let (mut tested, mut budget) = (0, K);
             while tested < d.wake_checks && budget > 0 {
                 let Some((found, skipped)) = self.pool.next_asleep(id, budget) else {
@@ -126,10 +126,10 @@ impl<T: Real, const K: usize> Controller<T, K> {
                 }
                 id = if found + 1 == K { 0 } else { found + 1 };
             }
-            self.pool.wake_cursor = id;
+            self.pool.wake_cursor = id as u32;
         }
         // Rule 4.
-        if d.novelty_threshold > T::zero() && !scan.responds && ns >= d.s_floor {
+        if d.novelty_threshold > T::zero() && !responds && ns >= d.s_floor {
             moved |= self.novelty(d, x);
         }
         if moved {
@@ -137,6 +137,30 @@ impl<T: Real, const K: usize> Controller<T, K> {
             self.w_norm2 = network::frobenius2(&self.net.weights);
         }
         moved
+    }
+
+    /// Whether some awake row is far and has been for `sleep_after` (`now - stamp >=
+    /// sleep_after`, its stamp not refreshed this step). Nothing is looked at while even
+    /// the oldest stamp an awake row can have ([`Pool::oldest`]) is younger than that;
+    /// otherwise the rows are, and the bound is raised to their oldest stamp.
+    fn due(&mut self, d: &Dormancy<T>) -> bool {
+        let now = self.elapsed;
+        let pool = &mut self.pool;
+        // `now - s` only falls as `s` rises (rounding is monotone): no row is due.
+        if now - pool.oldest() < d.sleep_after {
+            return false;
+        }
+        let thr = d.activation_threshold;
+        let n = pool.awake.min(K);
+        let (phi, stamp) = (self.phi.as_slice(), pool.stamp.as_slice());
+        let (mut due, mut oldest) = (false, now);
+        for (&p, &s) in phi.iter().zip(stamp).take(n) {
+            let near = p > T::zero() && p >= thr;
+            due |= !near && now - s >= d.sleep_after;
+            oldest = if s < oldest { s } else { oldest };
+        }
+        pool.set_oldest(oldest);
+        due
     }
 
     /// Wakes the nearest sleeping neuron within reach, or places a slot at `x`.
@@ -204,6 +228,7 @@ impl<T: Real, const K: usize> Controller<T, K> {
             self.wake(slot);
         } else {
             pool.stamp[slot] = self.elapsed;
+            pool.lower_oldest(self.elapsed);
         }
         true
     }

@@ -32,7 +32,9 @@ pub(crate) struct Pool<T: Real, const K: usize> {
     pub(crate) used: [bool; K],
     /// At least the number of rows not `used` (exact unless something outside the
     /// dormancy code marked rows used): novelty skips its search for one when it is 0.
-    pub(crate) never_used: usize,
+    /// A `u32`, like the wake cursor (so that `oldest` fits in the controller's size, which
+    /// the C ABI states): `K` fits in one (the state format stores ids as `u32`).
+    pub(crate) never_used: u32,
     /// Per row: a permanent id (rows move when neurons sleep and wake).
     pub(crate) ids: [u32; K],
     /// Per id: its row, the inverse of `ids`, kept in step by every swap. Only used while
@@ -40,7 +42,13 @@ pub(crate) struct Pool<T: Real, const K: usize> {
     /// a load (which replaces `ids` wholesale).
     pub(crate) rows: [u32; K],
     /// The id the round-robin wake test (rule 3) looks at next.
-    pub(crate) wake_cursor: usize,
+    pub(crate) wake_cursor: u32,
+    /// At most the stamp of every awake row (not saved: a load sets it to `-inf`, and the
+    /// next step's rule 2 raises it). While `now - oldest < sleep_after` no awake row can
+    /// be due to sleep, and rule 2 looks at none. Held as `f64` whatever `T` (each value
+    /// is a `T`'s, so it converts back exactly): with the two `u32` fields, the controller
+    /// keeps the size the C ABI states for every instantiation it has.
+    oldest: f64,
     /// Sum of squares of the sleeping neurons' weights, which the passes do not see.
     pub(crate) asleep_n2: T,
     /// `-ln(activation_threshold)`: a sleeping neuron with `d^2 / (2 sigma^2)` at most
@@ -56,16 +64,31 @@ impl<T: Real, const K: usize> Pool<T, K> {
             pinned: 0,
             stamp: SVector::zeros(),
             used: [false; K],
-            never_used: K,
+            never_used: K as u32,
             ids: core::array::from_fn(|i| i as u32),
             rows: core::array::from_fn(|i| i as u32),
             wake_cursor: 0,
+            oldest: 0.0,
             asleep_n2: T::zero(),
-            cutoff: match dormancy {
-                Some(d) if d.activation_threshold > T::zero() => -d.activation_threshold.ln_libm(),
-                _ => T::of(f64::INFINITY),
-            },
+            cutoff: cutoff(dormancy),
         }
+    }
+
+    /// [`Pool::new`] in place: every field as it sets it.
+    pub(crate) fn init_in_place(&mut self, dormancy: Option<&Dormancy<T>>) {
+        self.awake = K;
+        self.pinned = 0;
+        self.stamp.fill(T::zero());
+        self.used.fill(false);
+        self.never_used = K as u32;
+        for (i, (id, row)) in self.ids.iter_mut().zip(self.rows.iter_mut()).enumerate() {
+            *id = i as u32;
+            *row = i as u32;
+        }
+        self.wake_cursor = 0;
+        self.oldest = 0.0;
+        self.asleep_n2 = T::zero();
+        self.cutoff = cutoff(dormancy);
     }
 
     /// The as-constructed bookkeeping for rows holding the neurons `order` (row `r` holds
@@ -83,9 +106,30 @@ impl<T: Real, const K: usize> Pool<T, K> {
         self.stamp = SVector::zeros();
         // Pinned neurons count as used: novelty never takes them for a new placement.
         self.used = core::array::from_fn(|r| r < pinned);
-        self.never_used = K - pinned.min(K);
+        self.never_used = (K - pinned.min(K)) as u32;
         self.wake_cursor = 0;
+        self.oldest = 0.0;
         self.asleep_n2 = T::zero();
+    }
+
+    /// Keeps [`Pool::oldest`] a bound after an awake row was stamped `t`.
+    #[inline(always)]
+    pub(crate) fn lower_oldest(&mut self, t: T) {
+        if t < self.oldest() {
+            self.oldest = t.to_f64();
+        }
+    }
+
+    /// [`Pool::oldest`], a `T`.
+    #[inline(always)]
+    pub(crate) fn oldest(&self) -> T {
+        T::of(self.oldest)
+    }
+
+    /// Sets [`Pool::oldest`] (to a `T`'s value: exact).
+    #[inline(always)]
+    pub(crate) fn set_oldest(&mut self, t: T) {
+        self.oldest = t.to_f64();
     }
 
     /// Exchanges the bookkeeping of rows `i` and `j` (stamps, used flags, ids, and the
@@ -111,7 +155,7 @@ impl<T: Real, const K: usize> Pool<T, K> {
                 *slot = r as u32;
             }
         }
-        self.never_used = self.used.iter().filter(|&&u| !u).count();
+        self.never_used = self.used.iter().filter(|&&u| !u).count() as u32;
     }
 
     /// The first sleeping neuron among the `budget` ids from `from` on (cyclically), and
@@ -154,7 +198,7 @@ impl<T: Real, const K: usize> Pool<T, K> {
     pub(crate) fn save(&self, w: &mut Writer<'_>) {
         // Both at most K, which fits (a K beyond u32 is refused by the header anyway).
         w.u32(self.awake as u32);
-        w.u32(self.wake_cursor as u32);
+        w.u32(self.wake_cursor);
         for &id in &self.ids {
             w.u32(id);
         }
@@ -175,13 +219,14 @@ impl<T: Real, const K: usize> Pool<T, K> {
     }
 
     /// Writes a validated section into the pool. Derived fields (`rows`, `never_used`,
-    /// `pinned`, `asleep_n2`) are the caller's to rebuild (`Controller::after_load`).
+    /// `pinned`, `asleep_n2`) are the caller's to rebuild (`Controller::after_load`);
+    /// `oldest` becomes `-inf` (rule 2 looks at every awake row once).
     pub(crate) fn commit(&mut self, p: &PoolBytes<'_>) {
         for (id, c) in self.ids.iter_mut().zip(p.ids.chunks_exact(4)) {
             *id = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
         }
         self.awake = u32_of(p.awake) as usize;
-        self.wake_cursor = u32_of(p.cursor) as usize;
+        self.wake_cursor = u32_of(p.cursor);
         for (s, c) in self.stamp.iter_mut().zip(p.stamps.chunks_exact(T::BYTES)) {
             if let Some(x) = T::read_le(c) {
                 *s = x;
@@ -190,6 +235,15 @@ impl<T: Real, const K: usize> Pool<T, K> {
         for (u, &b) in self.used.iter_mut().zip(p.used) {
             *u = b == 1;
         }
+        self.oldest = f64::NEG_INFINITY;
+    }
+}
+
+/// `-ln(activation_threshold)`, or infinite without dormancy or with a zero threshold.
+fn cutoff<T: Real>(dormancy: Option<&Dormancy<T>>) -> T {
+    match dormancy {
+        Some(d) if d.activation_threshold > T::zero() => -d.activation_threshold.ln_libm(),
+        _ => T::of(f64::INFINITY),
     }
 }
 
