@@ -76,8 +76,8 @@
 //! # What it does not do (yet)
 //!
 //! Measured on omr-sim's fault campaign (crates/omr-lab/examples/detector_study.rs): a
-//! dead wheel whose commanded force is about the disturbance's reach (4-5 N against a
-//! bound of 3 N per axis) is found in 79-154 ms, not always within 100 ms; a shorter
+//! dead wheel whose commanded force is about the disturbance's reach (4-8 N against a
+//! bound of 3 N per axis) is found in 67-154 ms, not always within 100 ms; a shorter
 //! persistence finds it sooner but lets a torque limit shared by every motor (motors derated
 //! to 5 %) pass for the most loaded wheel's failure: at these force levels the two differ
 //! by less than the disturbance bound within one disturbance draw.
