@@ -73,14 +73,30 @@
 //! once it has settled (three observer time constants) and the baseline has seen one
 //! baseline time of data.
 //!
-//! # What it does not do (yet)
+//! # The probe
 //!
-//! Measured on omr-sim's fault campaign (crates/omr-lab/examples/detector_study.rs): a
-//! dead wheel whose commanded force is about the disturbance's reach (4-8 N against a
-//! bound of 3 N per axis) is found in 67-154 ms, not always within 100 ms; a shorter
-//! persistence finds it sooner but lets a torque limit shared by every motor (motors derated
-//! to 5 %) pass for the most loaded wheel's failure: at these force levels the two differ
-//! by less than the disturbance bound within one disturbance draw.
+//! A passive test cannot be sure of a wheel asked for little: a dead wheel commanded 4-8 N
+//! misses a force about the disturbance's reach (3 N per axis), and within 100 ms there
+//! are only two independent disturbance draws. Four wheels have one spare direction: the
+//! null space of `B`, rim forces `alpha u` with `B u = 0` that push the wheels against
+//! each other and not the body. They do no work on it either (`u . B^T v = 0`: the
+//! wheels' rim speeds are `B^T v`). [`WheelMonitor::probe`] adds such a pattern to the
+//! allocation's torques, the smallest that commands every wheel at least
+//! [`MonitorConfig::probe`] (2.5) times its bound. A dead wheel then misses more than
+//! twice its bound: test 1 holds whatever the disturbance does, and a torque limit shared
+//! by every motor cannot pass for it (every wheel carries a comparable force). The probe
+//! keeps to one side of the null line while that side reaches the target, because a side
+//! switch turns a dead wheel's missing force round while the observer follows it. It
+//! rests while a wheel is failed or unavailable (three wheels have no spare direction),
+//! and for a baseline time after a wheel slipped (no traction to spare) or after an
+//! anomaly that is the drive's (7 above) or that no wheel was found for in the time a dead
+//! wheel takes (derated motors clip the probe, and a clipped probe is felt).
+//!
+//! Measured on omr-sim's fault campaign (crates/omr-lab/examples/detector_study.rs,
+//! `rbf` with the monitor): the dead wheel is found in 52-55 ms on each of 20 seeds, the
+//! observer's settling plus [`MonitorConfig::persistence`]. Without the probe it took
+//! 67-154 ms, and the 154 ms case was a torque limit shared by every motor passing for
+//! the most loaded wheel's failure.
 //!
 //! Everything is fixed-size (`N` wheels, const generic), no allocation, no panic; `f32`
 //! and `f64`.
@@ -94,14 +110,14 @@ use crate::wheels::WheelLayout;
 /// The first four bytes of a saved monitor state.
 pub const MONITOR_MAGIC: [u8; 4] = *b"OMRW";
 /// The monitor state format this code writes and reads.
-pub const MONITOR_VERSION: u16 = 1;
+pub const MONITOR_VERSION: u16 = 2;
 /// Header: magic, version (u16), scalar size (u8), reserved 0 (u8), wheel count (u32),
 /// reserved 0 (u32).
 const HEADER: usize = 16;
 /// Scalars of the state besides the per-wheel ones: momentum, velocity, residual,
 /// baseline, explained and its baseline (3 each), settled, baseline age, normal-for,
-/// unexplained-for.
-const FIXED_SCALARS: usize = 6 * 3 + 4;
+/// unexplained-for, probe-off, abnormal-for, probe side.
+const FIXED_SCALARS: usize = 6 * 3 + 7;
 
 /// What the monitor knows of the robot, and its thresholds. Plain data: build it with
 /// [`MonitorConfig::new`] (the robot's mass and inertia, the rest at their defaults) and
@@ -154,6 +170,13 @@ pub struct MonitorConfig<T: Real> {
     /// velocity gives it before the wheel counts as slipping, rad/s. Default `0.5`.
     /// Must be finite and `> 0`.
     pub slip_speed: T,
+    /// Strength of the null-space probe ([`WheelMonitor::probe`]): while every wheel
+    /// works, a pattern of rim forces the body does not feel is added so that every wheel
+    /// is commanded at least `probe` times its disturbance bound. Unitless, default `2.5`:
+    /// a dead wheel's missing force then exceeds half its command and the bound whatever
+    /// the disturbance does (that needs more than 2; see the module docs). `0` turns the
+    /// probe off. Must be finite and `>= 0`.
+    pub probe: T,
 }
 
 impl<T: Real> MonitorConfig<T> {
@@ -174,6 +197,7 @@ impl<T: Real> MonitorConfig<T> {
             model_tolerance: T::of(0.3),
             persistence: T::of(0.05),
             slip_speed: T::of(0.5),
+            probe: T::of(2.5),
         }
     }
 
@@ -199,6 +223,7 @@ impl<T: Real> MonitorConfig<T> {
         nonneg("model_tolerance", self.model_tolerance)?;
         nonneg("persistence", self.persistence)?;
         positive("slip_speed", self.slip_speed)?;
+        nonneg("probe", self.probe)?;
         Ok(())
     }
 }
@@ -323,6 +348,13 @@ struct State<T: Real, const N: usize> {
     unexplained_for: T,
     shared_anomaly: bool,
     failed: [bool; N],
+    /// How much longer the probe stays off after a wheel slipped or an anomaly no wheel was
+    /// found for, s; how long the deficit has been beyond the normal bound, s.
+    probe_off: T,
+    abnormal_for: T,
+    /// The null-space part of the last forces sent, `u . f / |u|^2` (N): the side of the
+    /// probe the next one keeps to.
+    probe_side: T,
 }
 
 impl<T: Real, const N: usize> State<T, N> {
@@ -343,6 +375,9 @@ impl<T: Real, const N: usize> State<T, N> {
             unexplained_for: T::zero(),
             shared_anomaly: false,
             failed: [false; N],
+            probe_off: T::zero(),
+            abnormal_for: T::zero(),
+            probe_side: T::zero(),
         }
     }
 }
@@ -361,6 +396,11 @@ pub struct WheelMonitor<T: Real, const N: usize> {
     bound: [T; N],
     /// `|d|` of the disturbance box, for the leftover test.
     d_norm: T,
+    /// The probe's direction: a null vector of `B` (`B u = 0`), largest entry 1 in
+    /// magnitude; zero when `B` has none (three wheels). Per wheel, the rim force the probe
+    /// aims for, `probe * bound_k`, N.
+    null: SVector<T, N>,
+    probe_force: [T; N],
     state: State<T, N>,
 }
 
@@ -392,7 +432,20 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         }
         let d_norm = config.disturbance.norm() * margin;
         let torque_max = layout.torque_max();
-        Ok(Self { config, b, radius: layout.radius(), torque_max, b_norm2, bound, d_norm, state: State::new() })
+        let null = null_vector(&b);
+        let probe_force = bound.map(|d| d * config.probe);
+        Ok(Self {
+            config,
+            b,
+            radius: layout.radius(),
+            torque_max,
+            b_norm2,
+            bound,
+            d_norm,
+            null,
+            probe_force,
+            state: State::new(),
+        })
     }
 
     /// The configuration.
@@ -423,6 +476,105 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         self.state.primed = false;
         self.state.settled = T::zero();
         self.state.pending = [T::zero(); N];
+    }
+
+    /// The wheel torques to send for the allocation's `torques` (N m, allocated with
+    /// `layout`): `torques` plus the probe, a rim-force pattern `alpha u` in the null
+    /// space of `B` (`B u = 0`: the body does not feel it, and it does no work on the body,
+    /// `u . (B^T v) = 0`), with `alpha` the smallest that commands every wheel at least
+    /// [`MonitorConfig::probe`] times its disturbance bound, or the one that comes closest,
+    /// and every wheel within 90 % of the torque limit. A dead wheel's missing force is
+    /// then unmistakable within one observer time constant, where a wheel asked for little
+    /// would hide in the disturbance. Pass the result to the motors and to the next
+    /// [`update`](Self::update).
+    ///
+    /// `torques` come back unchanged when the probe is off (`probe = 0`), when `B` has no
+    /// null space (three wheels), while a wheel is failed or unavailable in `layout` (the
+    /// allocation then has no spare direction), for a baseline time after a wheel slipped
+    /// and after an anomaly shared by the drive or one no wheel was found for within
+    /// `persistence` plus three observer time constants (derated motors would clip the
+    /// probe, and a clipped probe is felt), when a torque is not finite or already beyond
+    /// 90 % of the limit.
+    pub fn probe(&self, layout: &WheelLayout<T, N>, torques: &SVector<T, N>) -> SVector<T, N> {
+        let s = &self.state;
+        let r = self.radius;
+        let fmax = layout.torque_max() * T::of(0.9) / r;
+        let forces = torques / r;
+        let off = self.config.probe <= T::zero()
+            || s.probe_off > T::zero()
+            || s.failed.iter().any(|f| *f)
+            || layout.available().iter().any(|a| !*a)
+            || self.null.iter().all(|u| *u == T::zero())
+            || !forces.iter().all(|f| f.is_finite() && f.abs() <= fmax);
+        if off {
+            return *torques;
+        }
+        let u = &self.null;
+        let m = &self.probe_force;
+        // `alpha` keeping every wheel within the limit: 0 is inside.
+        let (mut lo, mut hi) = (-T::of(f64::INFINITY), T::of(f64::INFINITY));
+        for (f, uk) in forces.iter().zip(u.iter()) {
+            if *uk != T::zero() {
+                let (a, b) = ((-fmax - *f) / *uk, (fmax - *f) / *uk);
+                lo = lo.max(a.min(b));
+                hi = hi.min(a.max(b));
+            }
+        }
+        // The worst wheel's commanded force over its target, with the probe `alpha`.
+        let ratio = |alpha: T| {
+            forces.iter().zip(u.iter()).zip(m.iter()).fold(T::of(f64::INFINITY), |g, ((f, uk), mk)| {
+                if *mk > T::zero() { g.min((*f + alpha * *uk).abs() / *mk) } else { g }
+            })
+        };
+        // Candidates: no probe; where a wheel reaches its target (the ends of the set
+        // where every wheel does, so the smallest such `alpha` is one of them); where two
+        // wheels' ratios cross and the limits (where the worst ratio peaks). The probe keeps
+        // to the side of the last one sent while that side reaches the target: switching
+        // sides turns a dead wheel's missing force round while the observer follows it.
+        let side = s.probe_side;
+        let mut reach: Option<T> = None;
+        let mut reach_side: Option<T> = None;
+        let mut peak = (ratio(T::zero()), T::zero());
+        let mut consider = |alpha: T| {
+            if !alpha.is_finite() {
+                return;
+            }
+            let alpha = alpha.max(lo).min(hi);
+            let g = ratio(alpha);
+            if g >= T::one() - T::of(1e-6) {
+                if reach.is_none_or(|a| alpha.abs() < a.abs()) {
+                    reach = Some(alpha);
+                }
+                if alpha * side >= T::zero() && reach_side.is_none_or(|a| alpha.abs() < a.abs()) {
+                    reach_side = Some(alpha);
+                }
+            }
+            if g > peak.0 || (g == peak.0 && alpha.abs() < peak.1.abs()) {
+                peak = (g, alpha);
+            }
+        };
+        consider(T::zero());
+        consider(lo);
+        consider(hi);
+        let rows = || forces.iter().zip(u.iter()).zip(m.iter()).filter(|(_, mk)| **mk > T::zero());
+        for (i, ((fi, ui), mi)) in rows().enumerate() {
+            if *ui != T::zero() {
+                consider((*mi - *fi) / *ui);
+                consider((-*mi - *fi) / *ui);
+            }
+            for ((fj, uj), mj) in rows().skip(i + 1) {
+                for sign in [T::one(), -T::one()] {
+                    // f_i / m_i + alpha u_i / m_i = sign (f_j / m_j + alpha u_j / m_j)
+                    let den = *ui / *mi - sign * *uj / *mj;
+                    if den != T::zero() {
+                        consider((sign * *fj / *mj - *fi / *mi) / den);
+                    }
+                }
+            }
+        }
+        let alpha = reach_side.or(reach).unwrap_or(peak.1);
+        let limit = layout.torque_max();
+        (forces + u * alpha).map(|f| (f * r).max(-limit).min(limit))
     }
 
     /// One period of `dt` seconds that ended with the measured body velocity `v` (body
@@ -459,6 +611,8 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
             *o = *f;
         }
         let s = &mut self.state;
+        let u2 = self.null.norm_squared();
+        s.probe_side = if u2 > T::zero() { self.null.dot(&forces) / u2 } else { T::zero() };
         if !s.primed {
             s.momentum = p;
             s.velocity = *v;
@@ -499,6 +653,9 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         // Slip: encoder against the speed the body velocity gives the wheel.
         let kin = self.b.transpose() * v / self.radius;
         out.slipping = w.iter().zip(kin.iter()).any(|(wi, ki)| (*wi - *ki).abs() > c.slip_speed);
+        // A slipping wheel has no traction to spare for the probe: it stays off for a
+        // baseline time.
+        s.probe_off = if out.slipping { c.baseline_time } else { (s.probe_off - dt).max(T::zero()) };
 
         let ready = s.settled >= T::of(3.0) * c.observer_time && s.baseline_age >= c.baseline_time;
         out.settling = !ready;
@@ -572,6 +729,19 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
             s.normal_for = T::zero();
         }
         out.shared = s.shared_anomaly;
+        // A deficit beyond the bound that no wheel was declared for in the time a dead wheel
+        // takes (its step through the observer, then the persistence) is not one the probe
+        // can settle: it rests, so that derated motors that clip it do not also feel it.
+        s.abnormal_for = if normal { T::zero() } else { s.abnormal_for + dt };
+        if s.shared_anomaly || s.abnormal_for >= c.persistence + T::of(3.0) * c.observer_time {
+            s.probe_off = c.baseline_time;
+        }
+        // Nor does it push on through a deficit whose direction is no single wheel's (what
+        // a shared anomaly starts as): derated motors clip it at once, and every period of
+        // a clipped probe is drive the body loses.
+        if !normal && shape > d_now {
+            s.probe_off = c.baseline_time;
+        }
         let judge = ready && !out.slipping && !out.saturated && !s.shared_anomaly;
         let chosen = if judge { best.map(|(k, _)| k) } else { None };
         // Evidence per wheel: up while it is the candidate, down as fast otherwise (an
@@ -611,7 +781,7 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
 }
 
 impl<T: Real, const N: usize> WheelMonitor<T, N> {
-    /// Bytes of a saved state: the header, `22 + N` scalars, `N + 2` flag bytes and a
+    /// Bytes of a saved state: the header, `25 + N` scalars, `N + 2` flag bytes and a
     /// CRC-32.
     pub const STATE_BYTES: usize = HEADER + (FIXED_SCALARS + N) * T::BYTES + N + 2 + 4;
 
@@ -619,7 +789,8 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
     /// returns `STATE_BYTES`. Little-endian: the header (magic `b"OMRW"`, version,
     /// scalar size, wheel count), the scalars (momentum, velocity, residual, baseline, the
     /// explained wrench and its baseline, 3 each; the settled time, the baseline's age, the
-    /// normal and unexplained times; then the per-wheel pending times), the flags (primed, failed per wheel, shared anomaly, one
+    /// normal and unexplained times, the probe's off time, the abnormal time; the per-wheel
+    /// pending times; the probe's side), the flags (primed, failed per wheel, shared anomaly, one
     /// byte each, 0 or 1) and the CRC-32 of everything before it. Saved beside the
     /// controller's state ([`Controller::save`](crate::Controller::save)), it resumes the
     /// monitor exactly, a wheel found failed included.
@@ -637,8 +808,9 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         for v in [s.momentum, s.velocity, s.residual, s.baseline, s.explained, s.explained_base] {
             w.scalars(v.as_slice());
         }
-        w.scalars(&[s.settled, s.baseline_age, s.normal_for, s.unexplained_for]);
+        w.scalars(&[s.settled, s.baseline_age, s.normal_for, s.unexplained_for, s.probe_off, s.abnormal_for]);
         w.scalars(&s.pending);
+        w.scalars(&[s.probe_side]);
         w.bytes(&[u8::from(s.primed)]);
         for f in s.failed {
             w.bytes(&[u8::from(f)]);
@@ -722,9 +894,12 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         st.baseline_age = time("baseline_age")?;
         st.normal_for = time("normal_for")?;
         st.unexplained_for = time("unexplained_for")?;
+        st.probe_off = time("probe_off")?;
+        st.abnormal_for = time("abnormal_for")?;
         for p in st.pending.iter_mut() {
             *p = time("pending")?;
         }
+        st.probe_side = scalar("probe_side")?;
         let flag = |what: &'static str, index: usize, b: u8| -> Result<bool, PersistError> {
             match b {
                 0 => Ok(false),
@@ -779,6 +954,24 @@ fn shared_limit_leftover<T: Real, const N: usize>(
         best = best.min(left);
     }
     best
+}
+
+/// A null vector of `b` (`b u = 0`) scaled to a largest entry of 1 in magnitude: the
+/// column of the projector `I - B^T (B B^T)^-1 B` with the largest diagonal entry (for
+/// four wheels every column is the same line). Zero when the null space is empty or `b`
+/// is singular.
+fn null_vector<T: Real, const N: usize>(b: &nalgebra::SMatrix<T, 3, N>) -> SVector<T, N> {
+    let Some(gram) = (b * b.transpose()).try_inverse() else {
+        return SVector::zeros();
+    };
+    let p = nalgebra::SMatrix::<T, N, N>::identity() - b.transpose() * gram * b;
+    let (j, d) = p.diagonal().iter().enumerate().fold((0, T::zero()), |a, (k, d)| if *d > a.1 { (k, *d) } else { a });
+    // A projector's diagonal is in [0, 1]; round-off leaves ~1e-7 (f32) where it is empty.
+    let Some(col) = p.column_iter().nth(j).filter(|_| d > T::of(1e-3)) else {
+        return SVector::zeros();
+    };
+    let big = col.iter().fold(T::zero(), |a, x| a.max(x.abs()));
+    if big > T::zero() { col / big } else { SVector::zeros() }
 }
 
 /// `tanh` through `exp` of a non-positive argument (no overflow, no libm panic path).

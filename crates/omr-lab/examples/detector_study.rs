@@ -52,7 +52,7 @@ impl Controller for Watch {
                 m.skip();
             }
             if dt > 0.0 {
-                *t = l.allocate(&cmd.tau).torques;
+                *t = l.allocate(&cmd.tau).torques + SVector::<f64, 4>::from_fn(|i, _| cmd.probe[i]);
             }
         }
         if self.first.is_none() {
@@ -63,7 +63,7 @@ impl Controller for Watch {
                     for (t, v) in self.trace.iter().step_by(trace_len() / 10) {
                         let f = |x: &[f64; 4]| x.iter().map(|y| format!("{y:6.2}")).collect::<Vec<_>>().join(" ");
                         println!(
-                            "  {t:.3} delta [{:6.2} {:6.2} {:6.2}] deficit [{}] commanded [{}] suspect {:?} slip {} settling {}",
+                            "  {t:.3} delta [{:6.2} {:6.2} {:6.2}] deficit [{}] commanded [{}] suspect {:?} slip {} settling {} shared {} sat {}",
                             v.delta[0],
                             v.delta[1],
                             v.delta[2],
@@ -71,7 +71,9 @@ impl Controller for Watch {
                             f(&v.commanded),
                             v.suspect,
                             v.slipping,
-                            v.settling
+                            v.settling,
+                            v.shared,
+                            v.saturated
                         );
                     }
                 }

@@ -534,7 +534,7 @@ impl<'a> Simulation<'a> {
             self.plant.exclude_wheels(&self.cmd.excluded);
         }
         let cmd = &self.cmd;
-        self.plant.step_wrench(&cmd.tau).map_err(ScenarioError::Sim)?;
+        self.plant.step_wrench_with(&cmd.tau, &cmd.probe).map_err(ScenarioError::Sim)?;
         self.k = k + 1;
         let t = (k + 1) as f64 * self.dt;
         let r = self.scenario.reference.at(t);

@@ -23,8 +23,9 @@
 //! - per scalar type, the wheel layouts (`mecanum`, `omni`, `new`, `with_available`) and
 //!   their maps (`allocate`, `wrench`, `wheel_speeds`, `body_velocity`), and
 //!   [`integrate_pose`];
-//! - per scalar type, the wheel monitor ([`WheelMonitor`]: `new`, `update` until it finds
-//!   a dead wheel 1, `skip`, `reset`, `clear`, `save`, `load`, a corrupt copy refused).
+//! - per scalar type, the wheel monitor ([`WheelMonitor`]: `new`, `probe` (invisible to the
+//!   body, off once a wheel is found), `update` until it finds a dead wheel 1, `skip`,
+//!   `reset`, `clear`, `save`, `load`, a corrupt copy refused).
 //!
 //! It prints a short summary, the stack high-water mark of `new`, `init_in`, `step`,
 //! `step_with_wheels`, `save` and `load` per instantiation (measured on a painted stack,
@@ -511,9 +512,9 @@ fn offline_fit<T: Real, const K: usize>(scratch: &mut [T], out: &mut Stdout) -> 
 }
 
 /// Wheel layouts and maps, and pose integration, for one scalar type.
-/// The wheel monitor: `new`, `update` over a steady push with one wheel dead from 0.3 s
-/// (it must be found), `skip`, `clear`, `reset`, `save` and `load` (a corrupt copy
-/// refused).
+/// The wheel monitor: `new`, `probe` (the body must not feel it), `update` over a steady
+/// push with one wheel dead from 0.7 s (it must be found; the probe is then off), `skip`,
+/// `clear`, `reset`, `save` and `load` (a corrupt copy refused).
 #[inline(never)]
 fn monitor<T: Real>(out: &mut Stdout) -> i32 {
     let t = T::of;
@@ -527,6 +528,9 @@ fn monitor<T: Real>(out: &mut Stdout) -> i32 {
     let b1 = layout.matrix().column(1).into_owned();
     let cmd = SVector::<T, 4>::repeat(t(8.0 * 0.0762));
     let mut v = Vector3::new(t(0.3), T::zero(), T::zero());
+    let probed = m.probe(&layout, &black_box(cmd));
+    let felt = (layout.wrench(&probed) - layout.wrench(&cmd)).norm();
+    let mut code = if probed != cmd && felt < t(1e-3) { 0 } else { fail::FIT_OR_WHEELS };
     let mut found = None;
     for k in 0..1200 {
         if k >= 700 {
@@ -539,7 +543,9 @@ fn monitor<T: Real>(out: &mut Stdout) -> i32 {
         }
     }
     m.skip();
-    let mut code = if found == Some(1) { 0 } else { fail::FIT_OR_WHEELS };
+    if found != Some(1) || m.probe(&layout, &black_box(cmd)) != cmd {
+        code |= fail::FIT_OR_WHEELS;
+    }
     static mut BUF: [u8; 512] = [0; 512];
     // SAFETY: the only reference to BUF, on the only thread.
     let buf = unsafe { &mut *core::ptr::addr_of_mut!(BUF) };

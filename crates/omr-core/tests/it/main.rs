@@ -12,6 +12,7 @@ mod fit;
 mod fuzz_props;
 mod model_term;
 mod monitor;
+mod monitor_probe;
 mod pd_assist;
 mod persistence;
 mod persistence_resume;

@@ -1,8 +1,9 @@
 //! The wheel monitor against a rigid-body plant integrated here: four mecanum wheels
 //! rolling without slip, viscous losses, a random bounded disturbance held 50 ms, the same
 //! torque commanded to every wheel (a pure forward push). A dead wheel is found within
-//! 100 ms; bounded disturbance alone, a torque limit shared by every motor and a slipping
-//! wheel raise nothing; a refused config names its field. `f32` and `f64`.
+//! 100 ms, one asked for less than the disturbance can hide only with the null-space probe;
+//! bounded disturbance alone, a torque limit shared by every motor and a slipping wheel
+//! raise nothing, probe or not; a refused config names its field. `f32` and `f64`.
 
 use omr_core::nalgebra::{Matrix3, SVector, Vector3};
 use omr_core::{MonitorConfig, MonitorError, Real, WheelLayout, WheelMonitor};
@@ -40,6 +41,13 @@ fn uniform(state: &mut u64) -> f64 {
 /// Runs the plant for `seconds` with `event` at `at`; returns the first failure verdict
 /// (time, wheel).
 fn run<T: Real>(seconds: f64, at: f64, event: Event, seed: u64) -> Option<(f64, usize)> {
+    run_with::<T>(seconds, at, event, seed, TORQUE, false)
+}
+
+/// [`run`] with `torque` (N m) commanded to every wheel and, with `probe`, the monitor's
+/// null-space probe added to it ([`WheelMonitor::probe`]): the plant gets what is sent, the
+/// monitor is told it.
+fn run_with<T: Real>(seconds: f64, at: f64, event: Event, seed: u64, torque: f64, probe: bool) -> Option<(f64, usize)> {
     let layout = WheelLayout::<f64, 4>::mecanum(0.25, 0.22, RADIUS, 7.0).unwrap();
     let lt = WheelLayout::<T, 4>::mecanum(T::of(0.25), T::of(0.22), T::of(RADIUS), T::of(7.0)).unwrap();
     let b = *layout.matrix();
@@ -57,13 +65,15 @@ fn run<T: Real>(seconds: f64, at: f64, event: Event, seed: u64) -> Option<(f64, 
     let mut v = Vector3::zeros();
     let mut d = Vector3::zeros();
     let mut rng = seed.max(1);
-    let cmd = SVector::<f64, 4>::repeat(TORQUE);
+    let asked = SVector::<T, 4>::repeat(T::of(torque));
     let steps = (seconds / DT).round() as usize;
     for k in 0..steps {
         let t = k as f64 * DT;
         if k % 50 == 0 {
             d = Vector3::new(3.0 * uniform(&mut rng), 3.0 * uniform(&mut rng), 2.0 * uniform(&mut rng));
         }
+        let sent = if probe { mon.probe(&lt, &asked) } else { asked };
+        let cmd = sent.map(|x| x.to_f64());
         let mut delivered = cmd;
         let mut slip = SVector::<f64, 4>::zeros();
         if t >= at {
@@ -82,7 +92,7 @@ fn run<T: Real>(seconds: f64, at: f64, event: Event, seed: u64) -> Option<(f64, 
         let dv = m_inv * (b * delivered / RADIUS - coriolis - viscous * v + d);
         v += dv * DT;
         let w = b.transpose() * v / RADIUS + slip;
-        let verdict = mon.update(&v.map(T::of), &w.map(T::of), &cmd.map(T::of), T::of(DT));
+        let verdict = mon.update(&v.map(T::of), &w.map(T::of), &sent, T::of(DT));
         if let Some(k) = verdict.newly_failed {
             return Some((t + DT, k));
         }
@@ -109,6 +119,54 @@ fn dead_wheel_found_within_100_ms_f64() {
 #[test]
 fn dead_wheel_found_within_100_ms_f32() {
     dead_wheel_found_within_100_ms::<f32>();
+}
+
+/// Rim force 2 N per wheel: well inside what the disturbance (3 N per axis) can hide.
+const LITTLE: f64 = 2.0 * RADIUS;
+
+/// Of the 20 dead-wheel cases (5 seeds, 4 wheels) with every wheel asked for
+/// [`LITTLE`], how many are found within 100 ms, and the right wheel; with `probe`.
+fn found_little<T: Real>(probe: bool) -> usize {
+    let mut found = 0;
+    for seed in 1..=5u64 {
+        for wheel in 0..4 {
+            if let Some((t, k)) = run_with::<T>(11.0, 10.0, Event::Dead(wheel), seed, LITTLE, probe) {
+                assert_eq!(k, wheel, "seed {seed}: the wrong wheel, probe {probe}");
+                found += usize::from(t > 10.0 && t - 10.0 <= 0.1);
+            }
+        }
+    }
+    found
+}
+
+fn a_wheel_asked_for_little_is_found_in_time_only_with_the_probe<T: Real>() {
+    let without = found_little::<T>(false);
+    assert!(without <= 5, "{without} of 20 found without the probe: the case is not hard");
+    assert_eq!(found_little::<T>(true), 20, "with the probe");
+}
+
+#[test]
+fn a_wheel_asked_for_little_is_found_in_time_only_with_the_probe_f64() {
+    a_wheel_asked_for_little_is_found_in_time_only_with_the_probe::<f64>();
+}
+
+#[test]
+fn a_wheel_asked_for_little_is_found_in_time_only_with_the_probe_f32() {
+    a_wheel_asked_for_little_is_found_in_time_only_with_the_probe::<f32>();
+}
+
+#[test]
+fn the_probe_raises_no_false_alarm() {
+    for seed in 1..=20u64 {
+        let none = run_with::<f64>(30.0, f64::INFINITY, Event::None, seed, LITTLE, true);
+        assert_eq!(none, None, "disturbance alone, seed {seed}");
+    }
+    for seed in 1..=5u64 {
+        // Every motor limited below what the probe asks of it.
+        let limit = run_with::<f64>(12.0, 10.0, Event::Limit(0.5 * LITTLE), seed, LITTLE, true);
+        assert_eq!(limit, None, "shared limit, seed {seed}");
+    }
+    assert_eq!(run_with::<f32>(12.0, 10.0, Event::SlipDead(1, 1.0), 3, LITTLE, true), None, "slip");
 }
 
 #[test]
@@ -150,7 +208,7 @@ fn a_refused_config_names_its_field() {
     let layout = WheelLayout::<f64, 4>::mecanum(0.25, 0.22, RADIUS, 7.0).unwrap();
     let base = MonitorConfig::<f64>::new(MASS, INERTIA);
     type Edit = fn(&mut MonitorConfig<f64>);
-    let cases: [(&str, Edit); 10] = [
+    let cases: [(&str, Edit); 11] = [
         ("mass", |c| c.mass = 0.0),
         ("inertia", |c| c.inertia = f64::NAN),
         ("wheel_inertia", |c| c.wheel_inertia = -1.0),
@@ -161,6 +219,7 @@ fn a_refused_config_names_its_field() {
         ("baseline_time", |c| c.baseline_time = c.observer_time),
         ("model_tolerance", |c| c.model_tolerance = f64::NAN),
         ("slip_speed", |c| c.slip_speed = -1.0),
+        ("probe", |c| c.probe = f64::NAN),
     ];
     for (field, edit) in cases {
         let mut c = base;

@@ -122,41 +122,20 @@ fn wheel_failure() {
     assert_eq!(r.metrics.saturation_fraction, 0.0);
 }
 
-/// The same failure with no report: the allocation keeps commanding the dead wheel, whose
-/// share of every wrench is missing, and the network, which leaks toward its prior, does not
-/// learn it. The error peaks at 11.0-12.0 mm 1.5 s after the failure and then hovers at the
-/// pre-fault level (recovery 27.6 s, 29.0 s and not within the run on seeds 1-3), so this
-/// case asserts what does hold: the run completes, stays finite, `||W||` stays bounded, and
-/// from 10 s after the failure the RMS error is at most 1.5 x the pre-fault level (measured
-/// 0.69-0.77 mm against 0.74-0.77 mm, 0.90-1.00 x; the bound is 1.5 x the largest). What
-/// closes the gap is the report (`wheel_failure` above, 0.23-0.26 mm over the same span) or
-/// the wheel monitor (`wheel_monitor.rs`), not more learning.
+/// The same failure with no report: the allocation keeps commanding the dead wheel until
+/// `rbf`'s wheel monitor (on by default, `wheel_monitor.rs`) finds it from the body's
+/// momentum, 52-54 ms after the failure on seeds 1-3, and takes it out of the allocation
+/// as a report would. Measured 1.30 s (seeds 1-3: 0, 1.30 and 1.16 s; peak 0.63-1.17 mm);
+/// bound 2 s, the target. Without the monitor the error peaks at 11.0-12.0 mm and
+/// hovers at the pre-fault level for the rest of the run (27.6 s, 29.0 s, not within 30 s).
 #[test]
 fn wheel_failure_unreported() {
-    let case = fault_case("wheel-failure-unreported").unwrap();
-    let r = run(&case.scenario, "rbf", &RunOptions::default()).unwrap();
-    finite_run(&r);
-    let s = &r.series;
-    let rec = recovery(s, case.fault_at, WINDOW, BEFORE).unwrap();
-    let w_before = s.t.iter().zip(&s.w_norm).filter(|(t, _)| **t <= case.fault_at).map(|x| *x.1).fold(0.0, f64::max);
-    let w_after = s.w_norm.iter().copied().fold(0.0, f64::max);
-    assert!(w_after <= 1.25 * w_before, "||W|| {w_before} before, {w_after} after");
-    // RMS error over [fault + 10 s, end], computed here from the positions.
-    let (mut sum, mut n) = (0.0, 0usize);
-    for ((t, q), q_d) in s.t.iter().zip(&s.q).zip(&s.q_d) {
-        if *t >= case.fault_at + 10.0 {
-            sum += (q_d[0] - q[0]).powi(2) + (q_d[1] - q[1]).powi(2);
-            n += 1;
-        }
-    }
-    let late = (sum / n as f64).sqrt();
-    assert!(rec.peak > 5.0 * rec.before, "the unreported failure does show: {rec:?}");
-    assert!(late <= 1.5 * rec.before, "late RMS {late} against the pre-fault level {}", rec.before);
+    campaign("wheel-failure-unreported", 2.0);
 }
 
 /// 5 s of the motors at 5 % torque: saturated, the error grows to ~150 mm; after the
 /// motors are back it decays at the rate lambda allows. Measured 15.7 s from the fault
-/// (seeds 1-3: 15.57-16.42 s); bound 25 s.
+/// (seeds 1-3: 15.60-16.51 s); bound 25 s.
 #[test]
 fn motor_saturation() {
     let (_, r, _) = campaign("motor-saturation", 25.0);

@@ -52,6 +52,12 @@ pub struct Command {
     /// [`Plant::exclude_wheels`](crate::Plant::exclude_wheels). All `false` for controllers
     /// without a monitor.
     pub excluded: [bool; MAX_WHEELS],
+    /// Wheel torques added to the allocation of `tau`, N m: the wheel monitor's null-space
+    /// probe (omr-core's [`WheelMonitor::probe`](omr_core::WheelMonitor::probe)), which the
+    /// body does not feel. The runner passes them to
+    /// [`Plant::step_wrench_with`](crate::Plant::step_wrench_with). All zero for
+    /// controllers without a monitor.
+    pub probe: [f64; MAX_WHEELS],
 }
 
 impl Command {
@@ -72,7 +78,7 @@ impl Command {
             rejected: o.faults.is_rejected(),
             faults: o.faults.bits(),
         };
-        Self { tau: Vector3::from(a(&o.tau)), terms, excluded: [false; MAX_WHEELS] }
+        Self { tau: Vector3::from(a(&o.tau)), terms, excluded: [false; MAX_WHEELS], probe: [0.0; MAX_WHEELS] }
     }
 }
 

@@ -112,6 +112,32 @@ impl AnyMonitor {
         }
     }
 
+    /// The torques to send for the allocation's `torques` (made with `layout`): omr-core's
+    /// null-space probe added ([`WheelMonitor::probe`]). Unchanged for a layout of another
+    /// wheel count.
+    pub fn probe(&self, layout: &AnyLayout, torques: &[f64; MAX_WHEELS]) -> [f64; MAX_WHEELS] {
+        fn go<const N: usize>(
+            m: &WheelMonitor<f64, N>,
+            l: &WheelLayout<f64, N>,
+            torques: &[f64; MAX_WHEELS],
+        ) -> [f64; MAX_WHEELS] {
+            let t = SVector::<f64, N>::from_fn(|i, _| torques[i]);
+            let p = m.probe(l, &t);
+            let mut out = *torques;
+            for (o, x) in out.iter_mut().zip(p.iter()) {
+                *o = *x;
+            }
+            out
+        }
+        match (self, layout) {
+            (AnyMonitor::W3(m), AnyLayout::W3(l)) => go(m, l, torques),
+            (AnyMonitor::W4(m), AnyLayout::W4(l)) => go(m, l, torques),
+            (AnyMonitor::W5(m), AnyLayout::W5(l)) => go(m, l, torques),
+            (AnyMonitor::W6(m), AnyLayout::W6(l)) => go(m, l, torques),
+            _ => *torques,
+        }
+    }
+
     /// Wheels declared failed, padded to [`MAX_WHEELS`].
     pub fn failed(&self) -> [bool; MAX_WHEELS] {
         fn pad<const N: usize>(f: [bool; N]) -> [bool; MAX_WHEELS] {

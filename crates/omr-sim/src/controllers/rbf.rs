@@ -32,9 +32,10 @@
 //! wheel too (omr-core's `WheelLayout::with_available`), the same allocation the plant
 //! switches to, so that saturation is judged on the wheels that still drive.
 //!
-//! **An unreported wheel failure** (`controller.monitor = true`, off by default): omr-core's
+//! **An unreported wheel failure** (`controller.monitor`, on by default): omr-core's
 //! `WheelMonitor` on the nominal model ([`super::monitor`]); a wheel it declares failed
-//! leaves this allocation and the plant's (`Command::excluded`), as a report would.
+//! leaves this allocation and the plant's (`Command::excluded`), as a report would. Its
+//! null-space probe rides on the wheel torques (`Command::probe`).
 //!
 //! **The prior (NN-A), the paper's offline stage.** Before the run, a 25-neuron network is
 //! fitted with omr-core's [`omr_core::fit::fit`] to inverse-dynamics samples of the
@@ -115,7 +116,7 @@ pub struct Rbf {
     /// ... which are the `false` entries here; and the layout with every wheel.
     wheel_ok: [bool; MAX_WHEELS],
     all_wheels: AnyLayout,
-    /// The wheel monitor (`controller.monitor = true`; off by default): a failure nobody reports,
+    /// The wheel monitor (`controller.monitor`, on by default): a failure nobody reports,
     /// detected from the body's momentum (see [`super::monitor`]) ...
     monitor: Option<AnyMonitor>,
     /// ... fed the torques the last step's allocation commanded.
@@ -151,7 +152,7 @@ impl Rbf {
         let ctrl = if pretrained { Net::from_prior(config, prior) } else { Net::new(config) }
             .map_err(|e| BuildError::invalid(format!("controller.{}", e.field()), e.to_string()))?;
         let wheels = Layout::new(ctx.robot).map_err(BuildError::Sim)?.core;
-        let monitor = if ctx.settings.monitor.unwrap_or(false) {
+        let monitor = if ctx.settings.monitor.unwrap_or(true) {
             let d = ctx.settings.monitor_disturbance.unwrap_or(MONITOR_DISTURBANCE);
             Some(AnyMonitor::new(ctx.robot, &model, ctx.friction, &wheels, d)?)
         } else {
@@ -215,8 +216,13 @@ impl Controller for Rbf {
         let coulomb = self.coulomb.as_ref();
         let model = |tr: &Tracking<f64>| coulomb.map_or_else(Vector3::zeros, |m| m.coulomb(&tr.v_r));
         let (mut cmd, torques) = step_wheels(&mut self.ctrl, meas, reference, dt, &self.wheels, model);
+        // The monitor's probe rides on the allocation; the monitor is told what was sent.
+        let sent = self.monitor.as_ref().map_or(torques, |m| m.probe(&self.wheels, &torques));
+        for ((p, s), t) in cmd.probe.iter_mut().zip(sent.iter()).zip(torques.iter()) {
+            *p = s - t;
+        }
         if dt > 0.0 {
-            self.torques = torques;
+            self.torques = sent;
         }
         cmd.excluded = detected;
         cmd

@@ -44,8 +44,9 @@ pub struct ControllerSettings {
     /// The whole 12-entry input scale `[dv_r, v_r, v, q]`, instead of the two above.
     pub input_scale: Option<[f64; 12]>,
     /// The wheel monitor of `rbf` (omr-core's `WheelMonitor`: a motor failure nobody
-    /// reports, detected and taken out of the allocation). Default off: it still raises
-    /// false alarms when every motor is derated at once (crates/omr-lab/examples/detector_study.rs).
+    /// reports, detected and taken out of the allocation, with its null-space probe on the
+    /// wheel torques). Default on; `false` is `rbf` without it, as before 2026-12-25
+    /// (crates/omr-lab/examples/detector_study.rs measures it).
     pub monitor: Option<bool>,
     /// Whether `rbf` adds the nominal model's Coulomb rolling resistance at `v_r` to its
     /// wrench (omr-core's `step_with_model`; see [`crate::controllers::rbf`]). Default on;

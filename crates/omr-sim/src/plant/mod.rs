@@ -299,9 +299,22 @@ impl Plant {
     /// Refused, with the plant unchanged, if a component is not finite or beyond
     /// [`INPUT_LIMIT`], or the plant has diverged.
     pub fn step_wrench(&mut self, tau: &Vector3<f64>) -> Result<(), SimError> {
+        self.step_wrench_with(tau, &[0.0; MAX_WHEELS])
+    }
+
+    /// [`Plant::step_wrench`] with the wheel torques `extra` (N m, the layout's order;
+    /// entries past its wheel count ignored) added to the allocation's, before the motors
+    /// clamp them: a wheel monitor's null-space probe ([`crate::Command::probe`]). Refused
+    /// as `step_wrench` is, and for an `extra` torque that is not finite or beyond
+    /// [`INPUT_LIMIT`].
+    pub fn step_wrench_with(&mut self, tau: &Vector3<f64>, extra: &[f64; MAX_WHEELS]) -> Result<(), SimError> {
         check_vec("wrench", tau.as_slice(), INPUT_LIMIT)?;
+        check_vec("wheel torque", extra, INPUT_LIMIT)?;
         let mut cmd = [0.0; MAX_WHEELS];
         let scale = self.layout.allocate(tau, &mut cmd);
+        for (c, x) in cmd.iter_mut().zip(extra.iter()).take(self.layout.n) {
+            *c += *x;
+        }
         self.advance(&cmd, scale)
     }
 

@@ -28,8 +28,11 @@ fn names_terms_and_refusals() {
         let mut c = build(name, &ctx).unwrap();
         assert_eq!(c.name(), name);
         assert_eq!(c.neurons(), if name.starts_with("rbf") { 25 } else { 0 });
-        let Command { tau, terms, excluded } = c.step(&m, &r, 1e-3);
-        assert_eq!(excluded, [false; omr_sim::MAX_WHEELS], "{name}: no monitor, nothing excluded");
+        let Command { tau, terms, excluded, probe } = c.step(&m, &r, 1e-3);
+        assert_eq!(excluded, [false; omr_sim::MAX_WHEELS], "{name}: no failure, nothing excluded");
+        if name != "rbf" {
+            assert_eq!(probe, [0.0; omr_sim::MAX_WHEELS], "{name}: no monitor, no probe");
+        }
         let sum: Vector3<f64> = [terms.network, terms.feedback, terms.robust, terms.pd, terms.model]
             .iter()
             .map(|t| Vector3::from(*t))
