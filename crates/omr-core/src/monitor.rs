@@ -632,7 +632,15 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         }
         // What the model explains (inertia, Coriolis, losses) and what is left of it.
         let explained = (p - s.momentum) / dt + coriolis + losses;
-        let raw = explained - self.b * forces;
+        // A wheel declared failed delivers nothing, whatever it is still commanded: its
+        // missing force is explained, not left for another wheel to be blamed for.
+        let mut delivered = forces;
+        for (d, dead) in delivered.iter_mut().zip(s.failed.iter()) {
+            if *dead {
+                *d = T::zero();
+            }
+        }
+        let raw = explained - self.b * delivered;
         s.momentum = p;
         s.velocity = *v;
         if !raw.iter().all(|x| x.is_finite()) {
@@ -702,7 +710,7 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         // A torque limit shared by every motor (derated or sagging drives) takes from each
         // wheel what it was asked beyond the limit: if that explains the deficit as well as
         // one dead wheel does, no wheel is singled out.
-        let shared = shared_limit_leftover(&self.b, &forces, &delta);
+        let shared = shared_limit_leftover(&self.b, &delivered, &delta);
         let best = best.filter(|(_, left)| *left < shared);
         // An anomaly (a deficit beyond what disturbance and model error explain) that no
         // single wheel explains when it starts is shared by the drive (derated motors, a new

@@ -170,6 +170,43 @@ fn the_probe_raises_no_false_alarm() {
 }
 
 #[test]
+fn a_dead_wheel_still_commanded_after_its_verdict_is_not_blamed_on_another() {
+    // The caller keeps commanding wheel 1 after the verdict (it did not reallocate): its
+    // missing force is the failed wheel's, and no second wheel is declared in 5 s.
+    for seed in 1..=3u64 {
+        let layout = WheelLayout::<f64, 4>::mecanum(0.25, 0.22, RADIUS, 7.0).unwrap();
+        let b = *layout.matrix();
+        let viscous = Matrix3::from_diagonal(&Vector3::new(100.0, 100.0, 10.0));
+        let mut cfg = MonitorConfig::<f64>::new(MASS, INERTIA);
+        cfg.wheel_inertia = J;
+        cfg.viscous = viscous;
+        cfg.model_tolerance = 0.0;
+        let mut mon = WheelMonitor::new(cfg, &layout).unwrap();
+        let m_eff = Matrix3::from_diagonal(&Vector3::new(MASS, MASS, INERTIA)) + b * b.transpose() * (J / (RADIUS * RADIUS));
+        let m_inv = m_eff.try_inverse().unwrap();
+        let (mut v, mut d, mut rng) = (Vector3::zeros(), Vector3::zeros(), seed);
+        let mut verdicts = Vec::new();
+        for k in 0..8000 {
+            if k % 50 == 0 {
+                d = Vector3::new(3.0 * uniform(&mut rng), 3.0 * uniform(&mut rng), 2.0 * uniform(&mut rng));
+            }
+            let sent = mon.probe(&layout, &SVector::<f64, 4>::repeat(TORQUE));
+            let mut delivered = sent;
+            if k >= 2000 {
+                delivered[1] = 0.0;
+            }
+            let coriolis = Vector3::new(-MASS * v[2] * v[1], MASS * v[2] * v[0], 0.0);
+            v += m_inv * (b * delivered / RADIUS - coriolis - viscous * v + d) * DT;
+            let w = b.transpose() * v / RADIUS;
+            if let Some(k) = mon.update(&v, &w, &sent, DT).newly_failed {
+                verdicts.push(k);
+            }
+        }
+        assert_eq!(verdicts, vec![1], "seed {seed}");
+    }
+}
+
+#[test]
 fn bounded_disturbance_alone_raises_nothing() {
     for seed in 1..=20u64 {
         assert_eq!(run::<f64>(30.0, f64::INFINITY, Event::None, seed), None, "seed {seed}");
