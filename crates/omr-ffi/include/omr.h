@@ -87,6 +87,36 @@
 #define OMR_WHEELS4_F64_SIZE 416
 
 /**
+ * Bytes of an `omr_monitor4_f32` (a four-wheel failure monitor, `float`). Units: bytes.
+ */
+#define OMR_MONITOR4_F32_SIZE 344
+
+/**
+ * Alignment of an `omr_monitor4_f32`. Units: bytes.
+ */
+#define OMR_MONITOR4_F32_ALIGN 4
+
+/**
+ * Bytes of a saved `omr_monitor4_f32` state (`omr_monitor4_f32_save`). Units: bytes.
+ */
+#define OMR_MONITOR4_F32_STATE_BYTES 142
+
+/**
+ * Bytes of an `omr_monitor4_f64` (a four-wheel failure monitor, `double`). Units: bytes.
+ */
+#define OMR_MONITOR4_F64_SIZE 680
+
+/**
+ * Alignment of an `omr_monitor4_f64`. Units: bytes.
+ */
+#define OMR_MONITOR4_F64_ALIGN 8
+
+/**
+ * Bytes of a saved `omr_monitor4_f64` state (`omr_monitor4_f64_save`). Units: bytes.
+ */
+#define OMR_MONITOR4_F64_STATE_BYTES 258
+
+/**
  * What a call that can refuse returned. `OMR_OK` (0) is success; every other value names
  * one kind of refusal, after which nothing was changed.
  */
@@ -115,7 +145,8 @@ typedef enum omr_status {
     /**
      * A config field is finite and of the right sign but outside the usable range: a
      * width whose `1 / (2 sigma^2)` is not a finite positive number, `w_max` below
-     * machine epsilon, a threshold above 1 (`field` names it).
+     * machine epsilon, a threshold above 1, a monitor's `baseline_time` not above its
+     * `observer_time` (`field` names it).
      */
     OMR_CONFIG_OUT_OF_RANGE = 5,
     /**
@@ -140,7 +171,8 @@ typedef enum omr_status {
      */
     OMR_STATE_BUFFER_TOO_SMALL = 10,
     /**
-     * `load`: the buffer does not start with the magic `"OMRS"`.
+     * `load`: the buffer does not start with the magic (`"OMRS"` for a controller's state,
+     * `"OMRW"` for a monitor's).
      */
     OMR_STATE_BAD_MAGIC = 11,
     /**
@@ -148,7 +180,7 @@ typedef enum omr_status {
      */
     OMR_STATE_UNSUPPORTED_VERSION = 12,
     /**
-     * `load`: the state was saved from another scalar type or neuron count.
+     * `load`: the state was saved from another scalar type, neuron count or wheel count.
      */
     OMR_STATE_WRONG_SHAPE = 13,
     /**
@@ -162,7 +194,8 @@ typedef enum omr_status {
     /**
      * `load`: the CRC matches but the contents are not a valid state for this controller
      * (non-finite values, bad widths, weights above `w_max`, a broken neuron pool,
-     * sleeping neurons without dormancy).
+     * sleeping neurons without dormancy; for a monitor, non-finite values, negative times,
+     * flags other than 0 or 1, non-zero reserved bytes).
      */
     OMR_STATE_INVALID = 16,
     /**
@@ -931,6 +964,295 @@ typedef void (*omr_model_fn_f64)(const struct omr_tracking_f64 *tracking,
                                  double *out);
 
 /**
+ * Storage for a four-wheel failure monitor with `float` scalars (omr-core's
+ * `WheelMonitor<f32, 4>`). A complete type: declare it `static`, on the stack or in a
+ * linker section, then `omr_monitor4_f32_init` it. Its bytes are not an API. Size
+ * `OMR_MONITOR4_F32_SIZE`, alignment `OMR_MONITOR4_F32_ALIGN`.
+ */
+typedef struct omr_monitor4_f32 {
+    /**
+     * Opaque: the Rust value's bytes, not an API (4-byte words: the alignment of `float`).
+     */
+    uint32_t _opaque[86];
+} omr_monitor4_f32;
+
+/**
+ * What the wheel-failure monitor knows of the robot, and its thresholds (omr-core's
+ * `MonitorConfig`). Start from `omr_monitor_config_f32_new(mass, inertia)` /
+ * `omr_monitor_config_f64_new` (every other field at its default) and change fields;
+ * `omr_monitor4_*_init` validates it.
+ */
+typedef struct omr_monitor_config_f32 {
+    /**
+     * Mass moving with the chassis, wheels included (not their spin). Units: kg.
+     * No default. Finite, `> 0`.
+     */
+    float mass;
+    /**
+     * Yaw inertia about the chassis origin, the wheels' spin excluded. Units: kg m^2.
+     * No default. Finite, `> 0`.
+     */
+    float inertia;
+    /**
+     * One wheel's spin inertia `J`. Units: kg m^2. Default `0` (not modelled). Finite,
+     * `>= 0`.
+     */
+    float wheel_inertia;
+    /**
+     * Viscous loss matrix `D` (body frame), row-major (`viscous[3 * i + j]` is `D[i][j]`):
+     * the wrench `D v` the drive supplies against viscous losses. Units: N s/m (rows
+     * `Fx`, `Fy` against `vx`, `vy`), N m s/rad (against `omega`), mixed off the diagonal.
+     * Default zero. Finite.
+     */
+    float viscous[9];
+    /**
+     * Rolling resistance per wheel, a rim force along the wheel's drive direction against
+     * its rolling. Units: N. Default `0`. Finite, `>= 0`.
+     */
+    float rolling_resistance;
+    /**
+     * Rim speed over which the rolling resistance changes sign (`tanh(b_k . v / v_s)`).
+     * Units: m/s. Default `0.01`. Finite, `> 0`.
+     */
+    float rolling_speed;
+    /**
+     * Bound on the unmodelled wrench's fast part, per axis `[Fx, Fy, Mz]` (a box).
+     * Units: N, N, N m. Default `[3, 3, 2]`. Finite, `>= 0`.
+     */
+    float disturbance[3];
+    /**
+     * How long the disturbance holds one value before changing to an independent one
+     * (its correlation time). Units: s. Default `0.05`. Finite, `> 0`.
+     */
+    float disturbance_hold;
+    /**
+     * Time constant of the observer's low-pass. Units: s. Default `0.005`. Finite, `> 0`.
+     */
+    float observer_time;
+    /**
+     * Time constant of the baseline. Units: s. Default `0.5`. Finite, above
+     * `observer_time`.
+     */
+    float baseline_time;
+    /**
+     * Relative uncertainty of the model's parameters (mass, inertia, losses). Unitless.
+     * Default `0.3`. Finite, `>= 0`.
+     */
+    float model_tolerance;
+    /**
+     * Evidence a wheel needs to be declared failed: the time it has been the candidate,
+     * less the time it has not. Units: s. Default `0.05`. Finite, `>= 0`.
+     */
+    float persistence;
+    /**
+     * Largest difference between a wheel's encoder speed and the speed the body's
+     * velocity gives it before the wheel counts as slipping. Units: rad/s. Default `0.5`.
+     * Finite, `> 0`.
+     */
+    float slip_speed;
+    /**
+     * Strength of the null-space probe (`omr_monitor4_*_probe`): every wheel is commanded
+     * at least this many times its disturbance bound. Unitless. Default `2.5`; `0` turns
+     * the probe off. Finite, `>= 0`.
+     */
+    float probe;
+} omr_monitor_config_f32;
+
+/**
+ * What one `omr_monitor4_*_update` saw and decided (omr-core's `Verdict`). Flags are
+ * `uint8_t` 0 or 1; wheels are in the layout's order.
+ */
+typedef struct omr_verdict4_f32 {
+    /**
+     * Wheels declared failed (latched until `reset` or `clear`), this period included:
+     * 0 or 1 each.
+     */
+    uint8_t failed[4];
+    /**
+     * Wheels suspect in this period: 0 or 1 each.
+     */
+    uint8_t suspect[4];
+    /**
+     * The wheel declared failed in this period (0 to 3), or -1 when none was.
+     */
+    int32_t newly_failed;
+    /**
+     * Missing rim force fitted per wheel, `phi_k` (positive: less than commanded along the
+     * commanded direction, for a positive command). Units: N.
+     */
+    float deficit[4];
+    /**
+     * The commanded rim forces `f_k = t_k / r` of the period. Units: N.
+     */
+    float commanded[4];
+    /**
+     * `delta = residual - baseline`, the unexplained wrench the test looks at.
+     * Units: N, N, N m.
+     */
+    float delta[3];
+    /**
+     * Some wheel slipped: decisions were held. 0 or 1.
+     */
+    uint8_t slipping;
+    /**
+     * Some commanded torque was at the layout's limit: decisions were held. 0 or 1.
+     */
+    uint8_t saturated;
+    /**
+     * An anomaly shared by the whole drive is in progress: decisions were held. 0 or 1.
+     */
+    uint8_t shared;
+    /**
+     * The observer is (re)starting or settling: no decision was made. 0 or 1.
+     */
+    uint8_t settling;
+} omr_verdict4_f32;
+
+/**
+ * Storage for a four-wheel failure monitor with `double` scalars (omr-core's
+ * `WheelMonitor<f64, 4>`). Size `OMR_MONITOR4_F64_SIZE`, alignment
+ * `OMR_MONITOR4_F64_ALIGN`; see `omr_monitor4_f32`.
+ */
+typedef struct omr_monitor4_f64 {
+    /**
+     * Opaque: the Rust value's bytes, not an API (8-byte words for the alignment).
+     */
+    uint64_t _opaque[85];
+} omr_monitor4_f64;
+
+/**
+ * What the wheel-failure monitor knows of the robot, and its thresholds (omr-core's
+ * `MonitorConfig`). Start from `omr_monitor_config_f32_new(mass, inertia)` /
+ * `omr_monitor_config_f64_new` (every other field at its default) and change fields;
+ * `omr_monitor4_*_init` validates it.
+ */
+typedef struct omr_monitor_config_f64 {
+    /**
+     * Mass moving with the chassis, wheels included (not their spin). Units: kg.
+     * No default. Finite, `> 0`.
+     */
+    double mass;
+    /**
+     * Yaw inertia about the chassis origin, the wheels' spin excluded. Units: kg m^2.
+     * No default. Finite, `> 0`.
+     */
+    double inertia;
+    /**
+     * One wheel's spin inertia `J`. Units: kg m^2. Default `0` (not modelled). Finite,
+     * `>= 0`.
+     */
+    double wheel_inertia;
+    /**
+     * Viscous loss matrix `D` (body frame), row-major (`viscous[3 * i + j]` is `D[i][j]`):
+     * the wrench `D v` the drive supplies against viscous losses. Units: N s/m (rows
+     * `Fx`, `Fy` against `vx`, `vy`), N m s/rad (against `omega`), mixed off the diagonal.
+     * Default zero. Finite.
+     */
+    double viscous[9];
+    /**
+     * Rolling resistance per wheel, a rim force along the wheel's drive direction against
+     * its rolling. Units: N. Default `0`. Finite, `>= 0`.
+     */
+    double rolling_resistance;
+    /**
+     * Rim speed over which the rolling resistance changes sign (`tanh(b_k . v / v_s)`).
+     * Units: m/s. Default `0.01`. Finite, `> 0`.
+     */
+    double rolling_speed;
+    /**
+     * Bound on the unmodelled wrench's fast part, per axis `[Fx, Fy, Mz]` (a box).
+     * Units: N, N, N m. Default `[3, 3, 2]`. Finite, `>= 0`.
+     */
+    double disturbance[3];
+    /**
+     * How long the disturbance holds one value before changing to an independent one
+     * (its correlation time). Units: s. Default `0.05`. Finite, `> 0`.
+     */
+    double disturbance_hold;
+    /**
+     * Time constant of the observer's low-pass. Units: s. Default `0.005`. Finite, `> 0`.
+     */
+    double observer_time;
+    /**
+     * Time constant of the baseline. Units: s. Default `0.5`. Finite, above
+     * `observer_time`.
+     */
+    double baseline_time;
+    /**
+     * Relative uncertainty of the model's parameters (mass, inertia, losses). Unitless.
+     * Default `0.3`. Finite, `>= 0`.
+     */
+    double model_tolerance;
+    /**
+     * Evidence a wheel needs to be declared failed: the time it has been the candidate,
+     * less the time it has not. Units: s. Default `0.05`. Finite, `>= 0`.
+     */
+    double persistence;
+    /**
+     * Largest difference between a wheel's encoder speed and the speed the body's
+     * velocity gives it before the wheel counts as slipping. Units: rad/s. Default `0.5`.
+     * Finite, `> 0`.
+     */
+    double slip_speed;
+    /**
+     * Strength of the null-space probe (`omr_monitor4_*_probe`): every wheel is commanded
+     * at least this many times its disturbance bound. Unitless. Default `2.5`; `0` turns
+     * the probe off. Finite, `>= 0`.
+     */
+    double probe;
+} omr_monitor_config_f64;
+
+/**
+ * What one `omr_monitor4_*_update` saw and decided (omr-core's `Verdict`). Flags are
+ * `uint8_t` 0 or 1; wheels are in the layout's order.
+ */
+typedef struct omr_verdict4_f64 {
+    /**
+     * Wheels declared failed (latched until `reset` or `clear`), this period included:
+     * 0 or 1 each.
+     */
+    uint8_t failed[4];
+    /**
+     * Wheels suspect in this period: 0 or 1 each.
+     */
+    uint8_t suspect[4];
+    /**
+     * The wheel declared failed in this period (0 to 3), or -1 when none was.
+     */
+    int32_t newly_failed;
+    /**
+     * Missing rim force fitted per wheel, `phi_k` (positive: less than commanded along the
+     * commanded direction, for a positive command). Units: N.
+     */
+    double deficit[4];
+    /**
+     * The commanded rim forces `f_k = t_k / r` of the period. Units: N.
+     */
+    double commanded[4];
+    /**
+     * `delta = residual - baseline`, the unexplained wrench the test looks at.
+     * Units: N, N, N m.
+     */
+    double delta[3];
+    /**
+     * Some wheel slipped: decisions were held. 0 or 1.
+     */
+    uint8_t slipping;
+    /**
+     * Some commanded torque was at the layout's limit: decisions were held. 0 or 1.
+     */
+    uint8_t saturated;
+    /**
+     * An anomaly shared by the whole drive is in progress: decisions were held. 0 or 1.
+     */
+    uint8_t shared;
+    /**
+     * The observer is (re)starting or settling: no decision was made. 0 or 1.
+     */
+    uint8_t settling;
+} omr_verdict4_f64;
+
+/**
  * The step was refused: zero wrench, controller state unchanged bit for bit.
  */
 #define OMR_FAULT_REJECTED 1
@@ -1270,6 +1592,234 @@ enum omr_status omr_f64k25_load(struct omr_f64k25 *ctrl,
  * As `omr_f32k25_reset`.
  */
 enum omr_status omr_f64k25_reset(struct omr_f64k25 *ctrl);
+
+/**
+ * Validates `cfg` and writes a new four-wheel failure monitor for the wheels of `layout`
+ * (all four, whatever is unavailable) into `m` (uninitialised storage is fine; an
+ * initialised monitor is replaced). Returns `OMR_OK`, or a refusal with `m` untouched and,
+ * for a config field, `*field` naming it (such as `"baseline_time"`; `field` may be
+ * `NULL`): `OMR_CONFIG_NOT_FINITE`, `_NEGATIVE`, `_NOT_POSITIVE`, `_OUT_OF_RANGE`.
+ *
+ * # Safety
+ * `m`, `cfg`, `field`: null, or valid for their types; `layout` null or made by a
+ * `omr_wheels4_f32_*` function.
+ */
+enum omr_status omr_monitor4_f32_init(struct omr_monitor4_f32 *m,
+                                      const struct omr_monitor_config_f32 *cfg,
+                                      const struct omr_wheels4_f32 *layout,
+                                      const char **field);
+
+/**
+ * One period of `dt` seconds that ended with the measured body velocity `v[0..3]`
+ * (`[vx, vy, omega]`, body frame: m/s, m/s, rad/s) and encoder speeds `w[0..4]` (rad/s),
+ * during which the wheels were commanded `torques[0..4]` (N m: what was sent, the probe
+ * included). Writes the verdict to `*out` and returns `OMR_OK`. Non-finite values count
+ * as `omr_monitor4_f32_skip`; a non-finite `dt` or `dt <= 0` changes nothing (the verdict
+ * then says `settling`). A null or misaligned pointer: `OMR_BAD_POINTER`, nothing read or
+ * written.
+ *
+ * # Safety
+ * `m` null or initialised by `omr_monitor4_f32_init`; `v`, `w`, `torques` null or valid
+ * for reading 3, 4, 4 floats; `out` null or valid.
+ */
+enum omr_status omr_monitor4_f32_update(struct omr_monitor4_f32 *m,
+                                        const float *v,
+                                        const float *w,
+                                        const float *torques,
+                                        float dt,
+                                        struct omr_verdict4_f32 *out);
+
+/**
+ * The wheel torques to send (N m) for an allocation's `torques[0..4]` (N m, allocated with
+ * `layout`): `torques` plus the monitor's null-space probe, a pattern of rim forces the
+ * body does not feel that commands every wheel at least `probe` times its disturbance
+ * bound, within 90 % of the torque limit. Written to `out[0..4]` (`out` may be
+ * `torques`); `torques` unchanged when the probe rests (off, a wheel failed or
+ * unavailable in `layout`, after a slip or a drive-wide anomaly, a torque not finite or
+ * beyond 90 % of the limit). Send the result to the motors and to the next
+ * `omr_monitor4_f32_update`.
+ *
+ * # Safety
+ * `m` null or initialised; `layout` null or made by a `omr_wheels4_f32_*` function;
+ * `torques`, `out` null or valid for 4 floats.
+ */
+enum omr_status omr_monitor4_f32_probe(const struct omr_monitor4_f32 *m,
+                                       const struct omr_wheels4_f32 *layout,
+                                       const float *torques,
+                                       float *out);
+
+/**
+ * Back to the state `omr_monitor4_f32_init` made: no wheel failed, the observer
+ * restarting; the config is kept.
+ *
+ * # Safety
+ * `m` null or initialised.
+ */
+enum omr_status omr_monitor4_f32_reset(struct omr_monitor4_f32 *m);
+
+/**
+ * A period without a usable measurement: the observer restarts at the next update
+ * (decisions resume once it has settled, three `observer_time`s).
+ *
+ * # Safety
+ * `m` null or initialised.
+ */
+enum omr_status omr_monitor4_f32_skip(struct omr_monitor4_f32 *m);
+
+/**
+ * Withdraws the verdict on `wheel` (0 to 3, repaired); an index above 3 is ignored
+ * (`OMR_OK`, nothing changed).
+ *
+ * # Safety
+ * `m` null or initialised.
+ */
+enum omr_status omr_monitor4_f32_clear(struct omr_monitor4_f32 *m,
+                                       uint32_t wheel);
+
+/**
+ * Writes the wheels declared failed to `out[0..4]` (0 or 1 each, the layout's order).
+ *
+ * # Safety
+ * `m` null or initialised; `out` null or valid for 4 bytes.
+ */
+enum omr_status omr_monitor4_f32_failed(const struct omr_monitor4_f32 *m,
+                                        uint8_t *out);
+
+/**
+ * Writes the monitor's state (not its config) to `buf[0 .. OMR_MONITOR4_F32_STATE_BYTES]`
+ * (the rest of `buf` is left as it was) and `*written = OMR_MONITOR4_F32_STATE_BYTES`
+ * (`written` may be `NULL`). `len` is the buffer's length in bytes; shorter than the
+ * state: `OMR_STATE_BUFFER_TOO_SMALL`, nothing written. Magic `"OMRW"`, CRC-32 protected;
+ * saved beside the controller's state, it resumes the monitor exactly, a wheel found
+ * failed included.
+ *
+ * # Safety
+ * `m` null or initialised; `buf` null or valid for `len` bytes; `written` null or valid.
+ */
+enum omr_status omr_monitor4_f32_save(const struct omr_monitor4_f32 *m,
+                                      uint8_t *buf,
+                                      size_t len,
+                                      size_t *written);
+
+/**
+ * Replaces the monitor's state with one `omr_monitor4_f32_save` wrote: `len` must be
+ * exactly `OMR_MONITOR4_F32_STATE_BYTES`. Refused (`OMR_STATE_*`) with the monitor
+ * unchanged bit for bit when the bytes are not a valid state for it (magic, version,
+ * scalar type, wheel count, length, CRC, contents).
+ *
+ * # Safety
+ * `m` null or initialised; `buf` null or valid for `len` bytes.
+ */
+enum omr_status omr_monitor4_f32_load(struct omr_monitor4_f32 *m,
+                                      const uint8_t *buf,
+                                      size_t len);
+
+/**
+ * See `omr_monitor4_f32_init` (`double` scalars, a `omr_wheels4_f64_*` layout).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_init`.
+ */
+enum omr_status omr_monitor4_f64_init(struct omr_monitor4_f64 *m,
+                                      const struct omr_monitor_config_f64 *cfg,
+                                      const struct omr_wheels4_f64 *layout,
+                                      const char **field);
+
+/**
+ * See `omr_monitor4_f32_update` (`double` scalars: `v` in m/s, m/s, rad/s, `w` in rad/s,
+ * `torques` in N m, `dt` in s).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_update`.
+ */
+enum omr_status omr_monitor4_f64_update(struct omr_monitor4_f64 *m,
+                                        const double *v,
+                                        const double *w,
+                                        const double *torques,
+                                        double dt,
+                                        struct omr_verdict4_f64 *out);
+
+/**
+ * See `omr_monitor4_f32_probe` (`double` scalars, N m).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_probe`.
+ */
+enum omr_status omr_monitor4_f64_probe(const struct omr_monitor4_f64 *m,
+                                       const struct omr_wheels4_f64 *layout,
+                                       const double *torques,
+                                       double *out);
+
+/**
+ * See `omr_monitor4_f32_reset` (`double` scalars).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_reset`.
+ */
+enum omr_status omr_monitor4_f64_reset(struct omr_monitor4_f64 *m);
+
+/**
+ * See `omr_monitor4_f32_skip` (`double` scalars).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_skip`.
+ */
+enum omr_status omr_monitor4_f64_skip(struct omr_monitor4_f64 *m);
+
+/**
+ * See `omr_monitor4_f32_clear` (`double` scalars).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_clear`.
+ */
+enum omr_status omr_monitor4_f64_clear(struct omr_monitor4_f64 *m,
+                                       uint32_t wheel);
+
+/**
+ * See `omr_monitor4_f32_failed` (`double` scalars).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_failed`.
+ */
+enum omr_status omr_monitor4_f64_failed(const struct omr_monitor4_f64 *m,
+                                        uint8_t *out);
+
+/**
+ * See `omr_monitor4_f32_save` (`OMR_MONITOR4_F64_STATE_BYTES`).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_save`.
+ */
+enum omr_status omr_monitor4_f64_save(const struct omr_monitor4_f64 *m,
+                                      uint8_t *buf,
+                                      size_t len,
+                                      size_t *written);
+
+/**
+ * See `omr_monitor4_f32_load` (`OMR_MONITOR4_F64_STATE_BYTES`).
+ *
+ * # Safety
+ * As `omr_monitor4_f32_load`.
+ */
+enum omr_status omr_monitor4_f64_load(struct omr_monitor4_f64 *m,
+                                      const uint8_t *buf,
+                                      size_t len);
+
+/**
+ * The defaults of omr-core's `MonitorConfig::new` for `float` scalars: the robot's `mass`
+ * (kg, wheels included but not their spin) and yaw `inertia` (kg m^2), every other field
+ * at its default (`viscous` zero, `disturbance` `[3, 3, 2]`, `observer_time` 0.005 s,
+ * `baseline_time` 0.5 s, `persistence` 0.05 s, `probe` 2.5, ...). Not validated here:
+ * `omr_monitor4_f32_init` does.
+ */
+struct omr_monitor_config_f32 omr_monitor_config_f32_new(float mass,
+                                                         float inertia);
+
+/**
+ * See `omr_monitor_config_f32_new` (`double` scalars; `mass` in kg, `inertia` in kg m^2).
+ */
+struct omr_monitor_config_f64 omr_monitor_config_f64_new(double mass,
+                                                         double inertia);
 
 /**
  * Four mecanum wheels (rollers at 45 degrees, "X" seen from above), in the order

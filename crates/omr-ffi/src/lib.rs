@@ -1,5 +1,6 @@
-//! C ABI for omr-core: fixed instantiations (`f32` K = 25, `f32` K = 100, `f64` K = 25),
-//! caller-owned storage, no allocation, no unwinding across the boundary.
+//! C ABI for omr-core: fixed instantiations (`f32` K = 25, `f32` K = 100, `f64` K = 25, and
+//! the four-wheel failure monitor in `f32` and `f64`), caller-owned storage, no allocation,
+//! no unwinding across the boundary.
 //!
 //! The C header is `include/omr.h`, generated from these sources by cbindgen (the test
 //! `tests/it/header.rs` fails when it would change; `OMR_BLESS=1 cargo test -p omr-ffi --test
@@ -47,6 +48,7 @@ use omr_core::nalgebra::Vector3;
 mod config;
 mod handle;
 mod instances;
+mod monitor;
 mod persist;
 mod raw;
 mod status;
@@ -56,6 +58,7 @@ mod wheels;
 pub use config::*;
 pub use handle::*;
 pub use instances::*;
+pub use monitor::*;
 pub use status::*;
 pub use step::*;
 pub use wheels::*;

@@ -25,7 +25,8 @@ pub enum omr_status {
     OMR_CONFIG_NOT_POSITIVE = 4,
     /// A config field is finite and of the right sign but outside the usable range: a
     /// width whose `1 / (2 sigma^2)` is not a finite positive number, `w_max` below
-    /// machine epsilon, a threshold above 1 (`field` names it).
+    /// machine epsilon, a threshold above 1, a monitor's `baseline_time` not above its
+    /// `observer_time` (`field` names it).
     OMR_CONFIG_OUT_OF_RANGE = 5,
     /// An enable flag is neither 0 nor 1, or `dt_policy` is neither `OMR_DT_CLAMP` nor
     /// `OMR_DT_REFUSE` (`field` names it).
@@ -38,11 +39,12 @@ pub enum omr_status {
     OMR_WHEELS_SINGULAR = 9,
     /// `save`: the buffer is shorter than the instantiation's `..._STATE_BYTES`.
     OMR_STATE_BUFFER_TOO_SMALL = 10,
-    /// `load`: the buffer does not start with the magic `"OMRS"`.
+    /// `load`: the buffer does not start with the magic (`"OMRS"` for a controller's state,
+    /// `"OMRW"` for a monitor's).
     OMR_STATE_BAD_MAGIC = 11,
     /// `load`: a format version this library does not read.
     OMR_STATE_UNSUPPORTED_VERSION = 12,
-    /// `load`: the state was saved from another scalar type or neuron count.
+    /// `load`: the state was saved from another scalar type, neuron count or wheel count.
     OMR_STATE_WRONG_SHAPE = 13,
     /// `load`: the length is not exactly `..._STATE_BYTES` (truncated or trailing bytes).
     OMR_STATE_BAD_LENGTH = 14,
@@ -50,7 +52,8 @@ pub enum omr_status {
     OMR_STATE_BAD_CRC = 15,
     /// `load`: the CRC matches but the contents are not a valid state for this controller
     /// (non-finite values, bad widths, weights above `w_max`, a broken neuron pool,
-    /// sleeping neurons without dormancy).
+    /// sleeping neurons without dormancy; for a monitor, non-finite values, negative times,
+    /// flags other than 0 or 1, non-zero reserved bytes).
     OMR_STATE_INVALID = 16,
     /// A refusal this version of the C ABI has no dedicated value for (a newer omr-core
     /// error kind).
@@ -114,7 +117,7 @@ const _: () = {
 };
 
 /// Every field name a refusal can report, NUL-terminated for C (the names omr-core's
-/// `ConfigError` and `WheelError` use, and the C ABI's own flags).
+/// `ConfigError`, `WheelError` and `MonitorError` use, and the C ABI's own flags).
 const FIELDS: &[&CStr] = &[
     c"kd",
     c"lam",
@@ -155,6 +158,20 @@ const FIELDS: &[&CStr] = &[
     c"angles",
     c"positions",
     c"drive",
+    c"mass",
+    c"inertia",
+    c"wheel_inertia",
+    c"viscous",
+    c"rolling_resistance",
+    c"rolling_speed",
+    c"disturbance",
+    c"disturbance_hold",
+    c"observer_time",
+    c"baseline_time",
+    c"model_tolerance",
+    c"persistence",
+    c"slip_speed",
+    c"probe",
 ];
 
 /// The C string for a field name omr-core reported; `"unknown"` for a name this table

@@ -162,7 +162,7 @@ fn c_closed_loop_freestanding_needs_only_memcpy_memmove_memset() {
 }
 
 /// What the panic handler calls in a `link-check` staticlib; defined nowhere.
-const PANIC_SYMBOL: &str = "omr_link_check_no_panic_path";
+pub(crate) const PANIC_SYMBOL: &str = "omr_link_check_no_panic_path";
 
 /// Links the freestanding program against `lib`; on failure, links it again with
 /// `tests/c/panic_stub.c` (which defines [`PANIC_SYMBOL`]) and lists the panic sites of
@@ -236,7 +236,7 @@ fn link_check_catches_a_deliberate_panic_and_names_it() {
 
 /// Whether a panic site (a line of `panic_sites`) is omr-ffi's own: its innermost frame in
 /// this workspace is in `crates/omr-ffi/`, or it has none.
-fn in_omr_ffi(site: &str) -> bool {
+pub(crate) fn in_omr_ffi(site: &str) -> bool {
     let (_, frames) = site.split_once(": ").unwrap_or(("", site));
     // addr2line -f -i: function, file:line, function, file:line, ... innermost first.
     let innermost = frames.split(" | ").skip(1).step_by(2).find(|f| f.contains("/crates/"));

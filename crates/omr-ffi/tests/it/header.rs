@@ -83,8 +83,39 @@ typedef char omr_check_f32k100_size[sizeof(omr_f32k100) == OMR_F32K100_SIZE ? 1 
 typedef char omr_check_f64k25_size[sizeof(omr_f64k25) == OMR_F64K25_SIZE ? 1 : -1];
 typedef char omr_check_wheels_f32_size[sizeof(omr_wheels4_f32) == OMR_WHEELS4_F32_SIZE ? 1 : -1];
 typedef char omr_check_wheels_f64_size[sizeof(omr_wheels4_f64) == OMR_WHEELS4_F64_SIZE ? 1 : -1];
+typedef char omr_check_monitor_f32_size[sizeof(omr_monitor4_f32) == OMR_MONITOR4_F32_SIZE ? 1 : -1];
+typedef char omr_check_monitor_f64_size[sizeof(omr_monitor4_f64) == OMR_MONITOR4_F64_SIZE ? 1 : -1];
 struct omr_align_probe { char c; omr_f32k25 x; };
+struct omr_monitor_align_probe { char c; omr_monitor4_f32 x; };
+typedef char omr_check_monitor_align[offsetof(struct omr_monitor_align_probe, x) == OMR_MONITOR4_F32_ALIGN ? 1 : -1];
 typedef char omr_check_align[offsetof(struct omr_align_probe, x) == OMR_F32K25_ALIGN ? 1 : -1];
+
+static omr_status omr_monitor_user(const omr_wheels4_f32 *wheels) {
+    static omr_monitor4_f32 mon;
+    static omr_monitor4_f64 mon64;
+    static uint8_t state[OMR_MONITOR4_F32_STATE_BYTES];
+    omr_monitor_config_f32 cfg = omr_monitor_config_f32_new(90.0f, 7.0f);
+    omr_monitor_config_f64 cfg64 = omr_monitor_config_f64_new(90.0, 7.0);
+    omr_verdict4_f32 verdict;
+    const float v[3] = {0.1f, 0.0f, 0.0f};
+    const float w[4] = {1.0f, 1.0f, 1.0f, 1.0f};
+    float torques[4] = {0.5f, 0.5f, 0.5f, 0.5f};
+    uint8_t failed[4];
+    const char *field = 0;
+    size_t n = 0;
+    omr_status s = omr_monitor4_f32_init(&mon, &cfg, wheels, &field);
+    (void)mon64;
+    (void)cfg64;
+    if (s == OMR_OK) s = omr_monitor4_f32_probe(&mon, wheels, torques, torques);
+    if (s == OMR_OK) s = omr_monitor4_f32_update(&mon, v, w, torques, 0.001f, &verdict);
+    if (s == OMR_OK && verdict.newly_failed >= 0) s = omr_monitor4_f32_clear(&mon, (uint32_t)verdict.newly_failed);
+    if (s == OMR_OK) s = omr_monitor4_f32_failed(&mon, failed);
+    if (s == OMR_OK) s = omr_monitor4_f32_save(&mon, state, sizeof state, &n);
+    if (s == OMR_OK) s = omr_monitor4_f32_load(&mon, state, n);
+    if (s == OMR_OK) s = omr_monitor4_f32_skip(&mon);
+    if (s == OMR_OK) s = omr_monitor4_f32_reset(&mon);
+    return s;
+}
 
 int omr_header_user(void);
 int omr_header_user(void) {
@@ -109,6 +140,7 @@ int omr_header_user(void) {
     s = omr_f32k25_save(&ctrl, state, sizeof state, &n);
     if (s == OMR_OK) s = omr_f32k25_load(&ctrl, state, n);
     if (s == OMR_OK) s = omr_f32k25_reset(&ctrl);
+    if (s == OMR_OK) s = omr_monitor_user(&wheels);
     return (int)s + (int)(f & OMR_FAULT_REJECTED) + (omr_version()[0] == 0);
 }
 "#;

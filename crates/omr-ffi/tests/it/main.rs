@@ -1,7 +1,7 @@
 //! omr-ffi's integration tests, in one test binary (one link): the header (drift and
 //! compiling as C99 / C++17), the sizes the header states, the C ABI called from Rust, the
 //! C closed-loop program (hosted and freestanding) against the same loop through omr-core,
-//! and the C++ RAII example.
+//! the C++ RAII example, and the wheel-failure monitor through the ABI against omr-core's.
 //!
 //! The C and C++ programs link `libomr_ffi.a` as firmware would: built by [`staticlib`]
 //! with the workspace's `ffi` profile (`panic = "abort"`, fat LTO, so the crate is
@@ -13,6 +13,7 @@ mod c_program;
 mod cpp_example;
 mod header;
 mod mirror;
+mod monitor;
 mod sizes;
 
 use std::path::{Path, PathBuf};

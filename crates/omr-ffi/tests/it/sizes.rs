@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::mem::{align_of, size_of};
 use std::process::Command;
 
-use omr_core::{Controller, WheelLayout};
+use omr_core::{Controller, WheelLayout, WheelMonitor};
 
 use crate::{STRICT, crate_dir, run, scratch};
 
@@ -41,6 +41,8 @@ fn header_sizes_are_the_rust_types_sizes() {
         ("OMR_F32K25", size_of::<Controller<f32, 25>>(), align_of::<Controller<f32, 25>>()),
         ("OMR_F32K100", size_of::<Controller<f32, 100>>(), align_of::<Controller<f32, 100>>()),
         ("OMR_F64K25", size_of::<Controller<f64, 25>>(), align_of::<Controller<f64, 25>>()),
+        ("OMR_MONITOR4_F32", size_of::<WheelMonitor<f32, 4>>(), align_of::<WheelMonitor<f32, 4>>()),
+        ("OMR_MONITOR4_F64", size_of::<WheelMonitor<f64, 4>>(), align_of::<WheelMonitor<f64, 4>>()),
     ];
     for (name, size, align) in cases {
         assert_eq!(get(&c, &format!("{name}_SIZE")), size, "{name}_SIZE");
@@ -62,6 +64,12 @@ fn header_state_bytes_are_omr_core_s() {
     assert_eq!(get(&c, "OMR_F32K25_STATE_BYTES"), closed(25, 4));
     assert_eq!(get(&c, "OMR_F32K100_STATE_BYTES"), closed(100, 4));
     assert_eq!(get(&c, "OMR_F64K25_STATE_BYTES"), closed(25, 8));
+    assert_eq!(get(&c, "OMR_MONITOR4_F32_STATE_BYTES"), WheelMonitor::<f32, 4>::STATE_BYTES);
+    assert_eq!(get(&c, "OMR_MONITOR4_F64_STATE_BYTES"), WheelMonitor::<f64, 4>::STATE_BYTES);
+    // The monitor format's closed form (omr-core's monitor.rs): 16 + (25 + N) B + N + 2 + 4.
+    let monitor = |n: usize, b: usize| 16 + (25 + n) * b + n + 2 + 4;
+    assert_eq!(get(&c, "OMR_MONITOR4_F32_STATE_BYTES"), monitor(4, 4));
+    assert_eq!(get(&c, "OMR_MONITOR4_F64_STATE_BYTES"), monitor(4, 8));
 }
 
 /// What C's `sizeof` and `_Alignof` make of the storage types, printed by a C11 program
@@ -78,6 +86,8 @@ int main(void) {
     printf("%zu %zu\n", sizeof(omr_f32k25), _Alignof(omr_f32k25));
     printf("%zu %zu\n", sizeof(omr_f32k100), _Alignof(omr_f32k100));
     printf("%zu %zu\n", sizeof(omr_f64k25), _Alignof(omr_f64k25));
+    printf("%zu %zu\n", sizeof(omr_monitor4_f32), _Alignof(omr_monitor4_f32));
+    printf("%zu %zu\n", sizeof(omr_monitor4_f64), _Alignof(omr_monitor4_f64));
     return 0;
 }
 "#,
@@ -97,13 +107,17 @@ int main(void) {
     );
     let out = run(&mut Command::new(&exe), "run sizes");
     let expected = format!(
-        "{} {}\n{} {}\n{} {}\n",
+        "{} {}\n{} {}\n{} {}\n{} {}\n{} {}\n",
         size_of::<Controller<f32, 25>>(),
         align_of::<Controller<f32, 25>>(),
         size_of::<Controller<f32, 100>>(),
         align_of::<Controller<f32, 100>>(),
         size_of::<Controller<f64, 25>>(),
         align_of::<Controller<f64, 25>>(),
+        size_of::<WheelMonitor<f32, 4>>(),
+        align_of::<WheelMonitor<f32, 4>>(),
+        size_of::<WheelMonitor<f64, 4>>(),
+        align_of::<WheelMonitor<f64, 4>>(),
     );
     assert_eq!(out, expected, "C's sizeof/_Alignof of the storage types vs Rust's size_of/align_of");
 }
