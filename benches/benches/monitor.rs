@@ -1,12 +1,13 @@
 //! Cost of one period of the wheel monitor (omr-core's `WheelMonitor`), f64 and f32, four
 //! mecanum wheels: `probe` (the null-space probe added to the allocation's torques) and
-//! `update` (the momentum observer and the test), each alone and the two as a firmware
-//! calls them once per control period.
+//! `update` (the momentum observer and the test); a firmware calls each once per control
+//! period.
 //!
-//! The inputs are a ring of 64 periods of a body on the paper's eq. 35 path at 1 kHz
-//! (encoders rolling with it) with the torques its allocation would command, so the
-//! observer, the test and the probe's search see varying, realistic data; the monitor is
-//! warmed for one baseline time first, so every call judges.
+//! The inputs are a ring of 64 frames of a body along the paper's eq. 35 path (encoders
+//! rolling with it) with the torques its allocation would command for a varying wrench,
+//! so the probe's search and the test see varying data. `probe` is timed on a monitor that
+//! has seen nothing wrong (its working path, checked before timing); `update` after one
+//! baseline time of frames, so that every call runs the whole test.
 //!
 //! Run: `cargo bench -p omr-benches --bench monitor`.
 
@@ -34,38 +35,32 @@ fn frames<T: Real>(layout: &WheelLayout<T, 4>) -> Vec<Frame<T>> {
 fn bench_monitor<T: Real>(cr: &mut Criterion, name: &str) {
     let t = T::of;
     let layout = WheelLayout::<T, 4>::mecanum(t(0.25), t(0.22), t(0.0762), t(7.0)).unwrap();
-    let mut mon = WheelMonitor::new(MonitorConfig::new(t(90.0), t(7.0)), &layout).unwrap();
+    let fresh = WheelMonitor::new(MonitorConfig::new(t(90.0), t(7.0)), &layout).unwrap();
     let ring = frames(&layout);
-    for k in 0..1000 {
-        let (v, w, tq) = &ring[k % RING];
-        let sent = mon.probe(&layout, tq);
-        mon.update(v, w, &sent, t(DT));
+    // The probe's working path: a monitor that has seen nothing wrong adds it to every frame.
+    for (_, _, tq) in &ring {
+        assert_ne!(fresh.probe(&layout, tq), *tq, "the probe must be on for this bench");
     }
     let mut i = 0;
     cr.bench_function(&format!("monitor/{name}/probe"), |b| {
         b.iter(|| {
-            let out = mon.probe(black_box(&layout), black_box(&ring[i].2));
+            let out = fresh.probe(black_box(&layout), black_box(&ring[i].2));
             i = (i + 1) % RING;
             black_box(out)
         })
     });
-    let mut m = mon;
+    // `update` past its settling, so that every call runs the whole test.
+    let mut m = fresh;
+    for k in 0..1000 {
+        let (v, w, tq) = &ring[k % RING];
+        m.update(v, w, tq, t(DT));
+    }
     cr.bench_function(&format!("monitor/{name}/update"), |b| {
         b.iter(|| {
             let (v, w, tq) = &ring[i];
             let out = m.update(black_box(v), black_box(w), black_box(tq), black_box(t(DT)));
             i = (i + 1) % RING;
             black_box(out.newly_failed)
-        })
-    });
-    let mut m = mon;
-    cr.bench_function(&format!("monitor/{name}/period"), |b| {
-        b.iter(|| {
-            let (v, w, tq) = &ring[i];
-            let sent = m.probe(black_box(&layout), black_box(tq));
-            let out = m.update(black_box(v), black_box(w), &sent, black_box(t(DT)));
-            i = (i + 1) % RING;
-            black_box((sent, out.newly_failed))
         })
     });
 }

@@ -793,6 +793,20 @@ mod tests {
         v.iter().map(|x| x.to_f64().to_bits())
     }
 
+    /// Step `k` (10 ms apart) of a moving reference with a tracking error that changes, so
+    /// that neurons sleep and wake with dormancy.
+    fn moving<T: Real>(k: usize) -> Input<T> {
+        let t = k as f64 * 0.01;
+        let v3 = |x: f64, y: f64, z: f64| Vector3::new(T::of(x), T::of(y), T::of(z));
+        Input {
+            q: v3(0.3 * t.sin(), 0.1 * t, 0.2 * (0.7 * t).cos()),
+            v: v3(0.3 * t.cos(), 0.1, -0.14 * (0.7 * t).sin()),
+            q_d: v3(t.sin(), 0.2 * t, 0.0),
+            dq_d: v3(t.cos(), 0.2, 0.0),
+            ddq_d: v3(-t.sin(), 0.0, 0.0),
+        }
+    }
+
     /// Every instruction-set copy of the step agrees bit for bit with the baseline copy:
     /// outputs and state over a few hundred steps of a moving reference, with the plain law
     /// and with dormancy, the prior leak and the PD assist on.
@@ -804,15 +818,7 @@ mod tests {
             let mut a = Controller::<T, K>::new(cfg).expect("valid config");
             let mut b = a.clone();
             for k in 0..400 {
-                let t = k as f64 * 0.01;
-                let v3 = |x: f64, y: f64, z: f64| Vector3::new(T::of(x), T::of(y), T::of(z));
-                let input = Input {
-                    q: v3(0.3 * t.sin(), 0.1 * t, 0.2 * (0.7 * t).cos()),
-                    v: v3(0.3 * t.cos(), 0.1, -0.14 * (0.7 * t).sin()),
-                    q_d: v3(t.sin(), 0.2 * t, 0.0),
-                    dq_d: v3(t.cos(), 0.2, 0.0),
-                    ddq_d: v3(-t.sin(), 0.0, 0.0),
-                };
+                let input = moving::<T>(k);
                 let dt = T::of(1e-3);
                 let oa = step_on(base, &mut a, &input, dt);
                 let ob = step_on(kernel, &mut b, &input, dt);
@@ -853,15 +859,7 @@ mod tests {
         assert_eq!(b.save(&mut sb).unwrap(), n);
         assert!(sa[..n] == sb[..n], "saved states differ, K = {K}");
         for k in 0..300 {
-            let t = k as f64 * 0.01;
-            let v3 = |x: f64, y: f64, z: f64| Vector3::new(T::of(x), T::of(y), T::of(z));
-            let input = Input {
-                q: v3(0.3 * t.sin(), 0.1 * t, 0.2 * (0.7 * t).cos()),
-                v: v3(0.3 * t.cos(), 0.1, -0.14 * (0.7 * t).sin()),
-                q_d: v3(t.sin(), 0.2 * t, 0.0),
-                dq_d: v3(t.cos(), 0.2, 0.0),
-                ddq_d: v3(-t.sin(), 0.0, 0.0),
-            };
+            let input = moving::<T>(k);
             let (oa, ob) = (a.step(&input, T::of(1e-3)), b.step(&input, T::of(1e-3)));
             let all = |o: &Output<T>| [o.tau, o.network, o.feedback, o.robust, o.pd, o.e, o.de, o.s, o.s_b];
             for (x, y) in all(&oa).iter().zip(all(&ob).iter()) {

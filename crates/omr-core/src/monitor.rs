@@ -93,7 +93,7 @@
 //! wheel takes (derated motors clip the probe, and a clipped probe is felt).
 //!
 //! Measured on omr-sim's fault campaign (crates/omr-lab/examples/detector_study.rs,
-//! `rbf` with the monitor): the dead wheel is found in 52-55 ms on each of 20 seeds, the
+//! `rbf` with the monitor): the dead wheel is found in 53-55 ms on each of 20 seeds, the
 //! observer's settling plus [`MonitorConfig::persistence`]. Without the probe it took
 //! 67-154 ms, and the 154 ms case was a torque limit shared by every motor passing for
 //! the most loaded wheel's failure.
@@ -397,10 +397,10 @@ pub struct WheelMonitor<T: Real, const N: usize> {
     /// `|d|` of the disturbance box, for the leftover test.
     d_norm: T,
     /// The probe's direction: a null vector of `B` (`B u = 0`), largest entry 1 in
-    /// magnitude; zero when `B` has none (three wheels). Per wheel, the rim force the probe
-    /// aims for, `probe * bound_k`, N.
+    /// magnitude; zero when `B` has none (three wheels). Per wheel, one over the rim force
+    /// the probe aims for, `probe * bound_k` (1/N; 0 for no target).
     null: SVector<T, N>,
-    probe_force: [T; N],
+    probe_inv: [T; N],
     state: State<T, N>,
 }
 
@@ -433,7 +433,10 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         let d_norm = config.disturbance.norm() * margin;
         let torque_max = layout.torque_max();
         let null = null_vector(&b);
-        let probe_force = bound.map(|d| d * config.probe);
+        let probe_inv = bound.map(|d| {
+            let m = d * config.probe;
+            if m > T::zero() { T::one() / m } else { T::zero() }
+        });
         Ok(Self {
             config,
             b,
@@ -443,7 +446,7 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
             bound,
             d_norm,
             null,
-            probe_force,
+            probe_inv,
             state: State::new(),
         })
     }
@@ -510,7 +513,6 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
             return *torques;
         }
         let u = &self.null;
-        let m = &self.probe_force;
         // `alpha` keeping every wheel within the limit: 0 is inside.
         let (mut lo, mut hi) = (-T::of(f64::INFINITY), T::of(f64::INFINITY));
         for (f, uk) in forces.iter().zip(u.iter()) {
@@ -520,54 +522,75 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
                 hi = hi.min(a.max(b));
             }
         }
-        // The worst wheel's commanded force over its target, with the probe `alpha`.
+        // Per wheel with a target, its force and the probe's direction over the target: the
+        // wheel's ratio to its target is `|a_k + alpha c_k|`.
+        let mut a = [T::zero(); N];
+        let mut c = [T::zero(); N];
+        let mut n = 0;
+        for ((f, uk), inv) in forces.iter().zip(u.iter()).zip(self.probe_inv.iter()) {
+            if *inv > T::zero() {
+                if let (Some(ak), Some(ck)) = (a.get_mut(n), c.get_mut(n)) {
+                    *ak = *f * *inv;
+                    *ck = *uk * *inv;
+                    n += 1;
+                }
+            }
+        }
+        let (a, c) = (a.get(..n).unwrap_or(&[]), c.get(..n).unwrap_or(&[]));
+        // The worst wheel's ratio with the probe `alpha`.
         let ratio = |alpha: T| {
-            forces.iter().zip(u.iter()).zip(m.iter()).fold(T::of(f64::INFINITY), |g, ((f, uk), mk)| {
-                if *mk > T::zero() { g.min((*f + alpha * *uk).abs() / *mk) } else { g }
-            })
+            a.iter().zip(c.iter()).fold(T::of(f64::INFINITY), |g, (ak, ck)| g.min((*ak + alpha * *ck).abs()))
         };
-        // Candidates: no probe; where a wheel reaches its target (the ends of the set
-        // where every wheel does, so the smallest such `alpha` is one of them); where two
-        // wheels' ratios cross and the limits (where the worst ratio peaks). The probe keeps
+        // Candidates: no probe; where a wheel reaches its target and the limits (the ends of
+        // the set where every wheel does); if none reaches, where two wheels' ratios cross
+        // (where the worst ratio peaks). The probe keeps
         // to the side of the last one sent while that side reaches the target: switching
         // sides turns a dead wheel's missing force round while the observer follows it.
         let side = s.probe_side;
         let mut reach: Option<T> = None;
         let mut reach_side: Option<T> = None;
         let mut peak = (ratio(T::zero()), T::zero());
-        let mut consider = |alpha: T| {
+        // Whether `alpha` (within the limits) brings every wheel to its target.
+        let mut consider = |alpha: T| -> bool {
             if !alpha.is_finite() {
-                return;
+                return false;
             }
             let alpha = alpha.max(lo).min(hi);
             let g = ratio(alpha);
-            if g >= T::one() - T::of(1e-6) {
-                if reach.is_none_or(|a| alpha.abs() < a.abs()) {
+            let reaches = g >= T::one() - T::of(1e-6);
+            if reaches {
+                if reach.is_none_or(|r| alpha.abs() < r.abs()) {
                     reach = Some(alpha);
                 }
-                if alpha * side >= T::zero() && reach_side.is_none_or(|a| alpha.abs() < a.abs()) {
+                if alpha * side >= T::zero() && reach_side.is_none_or(|r| alpha.abs() < r.abs()) {
                     reach_side = Some(alpha);
                 }
             }
             if g > peak.0 || (g == peak.0 && alpha.abs() < peak.1.abs()) {
                 peak = (g, alpha);
             }
+            reaches
         };
-        consider(T::zero());
-        consider(lo);
-        consider(hi);
-        let rows = || forces.iter().zip(u.iter()).zip(m.iter()).filter(|(_, mk)| **mk > T::zero());
-        for (i, ((fi, ui), mi)) in rows().enumerate() {
-            if *ui != T::zero() {
-                consider((*mi - *fi) / *ui);
-                consider((-*mi - *fi) / *ui);
+        // The set where every wheel reaches its target ends at reach points and the limits:
+        // the smallest `alpha` in it (on either side) is one of these.
+        let mut reached = consider(T::zero()) | consider(lo) | consider(hi);
+        for (ai, ci) in a.iter().zip(c.iter()) {
+            if *ci != T::zero() {
+                let inv = T::one() / *ci;
+                reached |= consider((T::one() - *ai) * inv);
+                reached |= consider((-T::one() - *ai) * inv);
             }
-            for ((fj, uj), mj) in rows().skip(i + 1) {
-                for sign in [T::one(), -T::one()] {
-                    // f_i / m_i + alpha u_i / m_i = sign (f_j / m_j + alpha u_j / m_j)
-                    let den = *ui / *mi - sign * *uj / *mj;
-                    if den != T::zero() {
-                        consider((sign * *fj / *mj - *fi / *mi) / den);
+        }
+        // Out of reach within the limits: the best the limits allow, where two wheels'
+        // ratios cross.
+        if !reached {
+            for (i, (ai, ci)) in a.iter().zip(c.iter()).enumerate() {
+                for (aj, cj) in a.iter().zip(c.iter()).skip(i + 1) {
+                    // a_i + alpha c_i = +-(a_j + alpha c_j)
+                    for (num, den) in [(*aj - *ai, *ci - *cj), (-*aj - *ai, *ci + *cj)] {
+                        if den != T::zero() {
+                            consider(num / den);
+                        }
                     }
                 }
             }

@@ -182,7 +182,8 @@ fn a_dead_wheel_still_commanded_after_its_verdict_is_not_blamed_on_another() {
         cfg.viscous = viscous;
         cfg.model_tolerance = 0.0;
         let mut mon = WheelMonitor::new(cfg, &layout).unwrap();
-        let m_eff = Matrix3::from_diagonal(&Vector3::new(MASS, MASS, INERTIA)) + b * b.transpose() * (J / (RADIUS * RADIUS));
+        let m_eff =
+            Matrix3::from_diagonal(&Vector3::new(MASS, MASS, INERTIA)) + b * b.transpose() * (J / (RADIUS * RADIUS));
         let m_inv = m_eff.try_inverse().unwrap();
         let (mut v, mut d, mut rng) = (Vector3::zeros(), Vector3::zeros(), seed);
         let mut verdicts = Vec::new();

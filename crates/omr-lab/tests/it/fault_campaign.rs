@@ -124,8 +124,8 @@ fn wheel_failure() {
 
 /// The same failure with no report: the allocation keeps commanding the dead wheel until
 /// `rbf`'s wheel monitor (on by default, `wheel_monitor.rs`) finds it from the body's
-/// momentum, 52-54 ms after the failure on seeds 1-3, and takes it out of the allocation
-/// as a report would. Measured 1.30 s (seeds 1-3: 0, 1.30 and 1.16 s; peak 0.63-1.17 mm);
+/// momentum, 53-55 ms after the failure on seeds 1-3, and takes it out of the allocation
+/// as a report would. Measured 1.30 s (seeds 1-3: 0, 1.30 and 1.30 s; peak 0.63-1.24 mm);
 /// bound 2 s, the target. Without the monitor the error peaks at 11.0-12.0 mm and
 /// hovers at the pre-fault level for the rest of the run (27.6 s, 29.0 s, not within 30 s).
 #[test]

@@ -30,17 +30,18 @@ fn payload_drop() {
     // (mass or inertia mis-set, the load still attached to a body that is gone) shows there;
     // a single bound over the whole run would not see it for the controllers whose error
     // is already large.
+    // RMS position error of `r` over `[from, to)`, from its positions.
+    fn lap(r: &Run, from: f64, to: f64) -> f64 {
+        let e: Vec<f64> = (r.series.t.iter().zip(&r.series.q).zip(&r.series.q_d))
+            .filter(|((t, _), _)| **t >= from && **t < to)
+            .map(|((_, q), qd)| (qd[0] - q[0]).hypot(qd[1] - q[1]))
+            .collect();
+        assert!(e.len() > 100, "{}: too few samples in [{from}, {to})", r.controller);
+        (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
+    }
     let runs = run_all("payload-drop");
     for r in &runs {
-        let lap = |from: f64, to: f64| {
-            let e: Vec<f64> = (r.series.t.iter().zip(&r.series.q).zip(&r.series.q_d))
-                .filter(|((t, _), _)| **t >= from && **t < to)
-                .map(|((_, q), qd)| (qd[0] - q[0]).hypot(qd[1] - q[1]))
-                .collect();
-            assert!(e.len() > 100, "{}: too few samples in [{from}, {to})", r.controller);
-            (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
-        };
-        let (before, after) = (lap(20.0, 40.0), lap(60.0, 80.0));
+        let (before, after) = (lap(r, 20.0, 40.0), lap(r, 60.0, 80.0));
         eprintln!("{}: position RMS 20-40 s {:.2} mm, 60-80 s {:.2} mm", r.controller, before * 1e3, after * 1e3);
         if r.controller == "ct" {
             // Computed torque keeps the model it was built with, load included: after the
@@ -56,12 +57,7 @@ fn payload_drop() {
             let mut sc = Scenario::builtin("payload-drop").unwrap();
             sc.controller.coulomb_model = Some(false);
             sc.controller.boundary_layer = Some(0.05);
-            let old = run(&sc, "rbf", &RunOptions::default()).unwrap();
-            let e: Vec<f64> = (old.series.t.iter().zip(&old.series.q).zip(&old.series.q_d))
-                .filter(|((t, _), _)| **t >= 20.0 && **t < 40.0)
-                .map(|((_, q), qd)| (qd[0] - q[0]).hypot(qd[1] - q[1]))
-                .collect();
-            let old_before = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+            let old_before = lap(&run(&sc, "rbf", &RunOptions::default()).unwrap(), 20.0, 40.0);
             assert!(
                 after <= old_before,
                 "rbf after the drop {after} m, without the Coulomb term before it {old_before} m"
