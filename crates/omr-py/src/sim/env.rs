@@ -222,6 +222,7 @@ impl Slot {
         let mut tau = a.component_mul(&sh.action_scale);
         let dt = sh.sc.dt;
         let mut last = Last { action: a, ..Last::default() };
+        let mut probe = [0.0; omr_sim::MAX_WHEELS];
         if let Some(c) = self.ctrl.as_mut().map(unlocked) {
             let mut cmd = c.step(self.plant.measure(), &self.r, sh.ratio as f64 * dt);
             if !cmd.tau.iter().all(|x| x.is_finite()) {
@@ -232,12 +233,14 @@ impl Slot {
             // A wheel the controller's monitor took out leaves the plant's allocation too,
             // as in omr-sim's runner.
             self.plant.exclude_wheels(&cmd.excluded);
+            // Its null-space probe rides on the wheel torques, as in the runner.
+            probe = cmd.probe;
             last.ctrl = cmd;
         }
         last.tau = tau;
         let n = sh.ratio.min(sh.total.saturating_sub(self.k));
         for _ in 0..n {
-            if let Err(e) = self.plant.step_wrench(&tau) {
+            if let Err(e) = self.plant.step_wrench_with(&tau, &probe) {
                 last.diverged = format!("plant refused the step: {e}");
                 break;
             }
