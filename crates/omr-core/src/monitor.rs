@@ -684,9 +684,6 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
         // Slip: encoder against the speed the body velocity gives the wheel.
         let kin = self.b.transpose() * v / self.radius;
         out.slipping = w.iter().zip(kin.iter()).any(|(wi, ki)| (*wi - *ki).abs() > c.slip_speed);
-        // A slipping wheel has no traction to spare for the probe: it stays off for a
-        // baseline time.
-        s.probe_off = if out.slipping { c.baseline_time } else { (s.probe_off - dt).max(T::zero()) };
 
         let ready = s.settled >= T::of(3.0) * c.observer_time && s.baseline_age >= c.baseline_time;
         out.settling = !ready;
@@ -760,19 +757,19 @@ impl<T: Real, const N: usize> WheelMonitor<T, N> {
             s.normal_for = T::zero();
         }
         out.shared = s.shared_anomaly;
-        // A deficit beyond the bound that no wheel was declared for in the time a dead wheel
-        // takes (its step through the observer, then the persistence) is not one the probe
-        // can settle: it rests, so that derated motors that clip it do not also feel it.
+        // The probe rests for a baseline time from any period in which it cannot help or
+        // would hurt: a slipping wheel has no traction to spare for it; a shared anomaly,
+        // or a deficit whose direction is no single wheel's (what one starts as), is the
+        // drive's, and derated motors clip the probe at once (every period of a clipped
+        // probe is drive the body loses); a deficit beyond the bound that no wheel was
+        // declared for in the time a dead wheel takes (its step through the observer, then
+        // the persistence) is not one it can settle.
         s.abnormal_for = if normal { T::zero() } else { s.abnormal_for + dt };
-        if s.shared_anomaly || s.abnormal_for >= c.persistence + T::of(3.0) * c.observer_time {
-            s.probe_off = c.baseline_time;
-        }
-        // Nor does it push on through a deficit whose direction is no single wheel's (what
-        // a shared anomaly starts as): derated motors clip it at once, and every period of
-        // a clipped probe is drive the body loses.
-        if !normal && shape > d_now {
-            s.probe_off = c.baseline_time;
-        }
+        let rest = out.slipping
+            || s.shared_anomaly
+            || (!normal && shape > d_now)
+            || s.abnormal_for >= c.persistence + T::of(3.0) * c.observer_time;
+        s.probe_off = if rest { c.baseline_time } else { (s.probe_off - dt).max(T::zero()) };
         let judge = ready && !out.slipping && !out.saturated && !s.shared_anomaly;
         let chosen = if judge { best.map(|(k, _)| k) } else { None };
         // Evidence per wheel: up while it is the candidate, down as fast otherwise (an
