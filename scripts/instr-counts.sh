@@ -29,10 +29,16 @@ if [ "${1:-}" = "--no-vectorize" ]; then
     shift
 fi
 bin=omr-instr-counts
-# The firmware build is its own: flags meant for the outer build must not leak in.
-env -u RUSTFLAGS -u CARGO_ENCODED_RUSTFLAGS -u CARGO_BUILD_RUSTFLAGS -u CARGO_BUILD_TARGET -u CARGO_TARGET_DIR \
-    cargo rustc --quiet --release --manifest-path tests/firmware/Cargo.toml --bin "$bin" --target-dir "$target" \
-    -- -C link-arg=-nostartfiles -C link-arg=-static "${extra[@]}"
+# The firmware build is its own: flags meant for the outer build must not leak in. The
+# plain build is the one the firmware link test makes beside the check (the same command),
+# so after the tests it is already built; tests/firmware/build.rs adds the link arguments.
+unset_flags=(env -u RUSTFLAGS -u CARGO_ENCODED_RUSTFLAGS -u CARGO_BUILD_RUSTFLAGS -u CARGO_BUILD_TARGET -u CARGO_TARGET_DIR)
+if [ ${#extra[@]} -eq 0 ]; then
+    "${unset_flags[@]}" cargo build --quiet --release --manifest-path tests/firmware/Cargo.toml --bin "$bin" --target-dir "$target"
+else
+    "${unset_flags[@]}" cargo rustc --quiet --release --manifest-path tests/firmware/Cargo.toml --bin "$bin" --target-dir "$target" \
+        -- "${extra[@]}"
+fi
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

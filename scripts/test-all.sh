@@ -33,8 +33,11 @@ run cargo fmt --manifest-path fuzz/Cargo.toml --check
 
 section "lint (clippy, warnings denied)"
 run cargo clippy --workspace --all-targets -- -D warnings
-# omr-py's benchmark helpers (src/bench.rs) are compiled only with its `bench` feature.
-run cargo clippy -p omr-py --all-targets --features bench -- -D warnings
+# omr-py's benchmark helpers (src/bench.rs) are compiled only with its `bench` feature. The
+# same package selection as above, so that only pyo3 (the feature's one dependency change)
+# and omr-py are checked again, not the whole graph (`-p omr-py` alone unifies features
+# differently and rebuilds every dependency).
+run cargo clippy --workspace --all-targets --features omr-py/bench -- -D warnings
 run cargo clippy --manifest-path tests/firmware/Cargo.toml --release --target-dir target/firmware -- -D warnings
 # The cargo-fuzz crate (its own workspace) type-checks and lints on stable; fuzzing itself
 # needs nightly and cargo-fuzz and is not part of CI (see fuzz/README.md).
@@ -57,15 +60,15 @@ section "omr-core builds without std and with std"
 run cargo build -p omr-core --no-default-features
 run cargo build -p omr-core --features std
 
-section "omr-sim is the simulator, the runner and the log: no plotting or command-line crate among its dependencies (omr-lab has them)"
+section "omr-sim is the simulator, the runner and the log: no plotting or command-line crate among its dependencies (omr-lab has them); the wheel has no command-line crate"
 run bash -c '! cargo tree -p omr-sim -e normal --prefix none | grep -E "^(clap|plotters|indicatif|rayon) "'
+# The wheel takes omr-lab's plots without its command line (omr-lab's `cli` feature).
+run bash -c '! cargo tree -p omr-py -e normal --prefix none | grep -E "^(clap|ctrlc) "'
 
 section "docs (rustdoc, warnings denied)"
-run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-core --no-deps
-run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-sim --no-deps
-run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-lab --no-deps
-run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-py --no-deps
-run env RUSTDOCFLAGS="-D warnings" cargo doc -p omr-ffi --no-deps
+# One invocation for the five crates: one feature resolution, so the dependencies' metadata
+# that clippy checked above is reused rather than checked again per crate.
+run env RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p omr-core -p omr-sim -p omr-lab -p omr-py -p omr-ffi
 
 section "Python package omr (crates/omr-py): wheel into a venv, pytest, stubtest"
 # One release build of the abi3 wheel by maturin (the build backend pip fetches), then the

@@ -1,5 +1,5 @@
-//! The bare runtime both firmware-shaped binaries share: the entry point, the two Linux
-//! syscalls they use, panic-free printing (no `core::fmt`: its float formatting keeps
+//! The bare runtime every firmware-shaped binary of this crate shares: the entry point,
+//! the two Linux syscalls they use, panic-free printing (no `core::fmt`: its float formatting keeps
 //! panic paths that would fail the link proof), the memory routines the compiler emits
 //! calls to, a painted stack to measure stack high-water marks, and the panic handler
 //! that turns any surviving panic path into a link error.

@@ -2,26 +2,32 @@
 //! `#![no_main]` binary with no global allocator, `panic = "abort"`, no C start files, no
 //! C library, and a panic handler that calls a symbol defined nowhere.
 //!
-//! The binary is `tests/firmware` (its own Cargo workspace). These tests build it with
+//! The binaries are `tests/firmware`'s (its own Cargo workspace; its `build.rs` links every
+//! binary with `-nostartfiles -static`). These tests build them with
 //!
 //! ```text
-//! cargo rustc --release --manifest-path tests/firmware/Cargo.toml --bin omr-firmware-check \
-//!     --target-dir target/firmware [--features ...] -- -C link-arg=-nostartfiles -C link-arg=-static
+//! cargo build --release --manifest-path tests/firmware/Cargo.toml --target-dir target/firmware \
+//!     --bin omr-firmware-check-f32 --bin omr-firmware-check-f64 --bin omr-instr-counts [--features ...]
 //! ```
 //!
 //! (a separate target directory, so the inner cargo never waits on the outer one's lock).
+//! The check is one binary per scalar type so that the two fat-LTO builds, each
+//! single-threaded, run side by side; `omr-instr-counts` is built in the same invocation
+//! so that `scripts/instr-counts.sh`, run after the tests, finds it built.
 //!
-//! - [`firmware_links_without_allocator_or_panic_and_runs`]: the plain build links, which
+//! - [`firmware_links_without_allocator_or_panic_and_runs`]: the plain builds link, which
 //!   proves that nothing in omr-core needs `alloc` ("no global memory allocator found"
 //!   otherwise) and that the optimizer removed every panic path from every entry point the
 //!   binary calls ("undefined symbol: omr_panic_path_survives_in_link" otherwise: the test
 //!   then rebuilds with the `diagnose-panics` feature and names the functions and source
 //!   lines that still call into the panic machinery). No allocator symbol made it in, and
-//!   running it exits with 0 (see `tests/firmware/src/main.rs` for the exit-code bits);
-//!   it prints the stack high-water marks of each instantiation's entry points.
-//! - [`firmware_panic_proof_catches_a_panic_site`]: the same binary with one deliberate
-//!   out-of-bounds indexing (`deliberate-panic`) must fail to link with that symbol, and
-//!   the diagnosis must name the function that holds it.
+//!   running each exits with 0 (see `tests/firmware/src/check.rs` for the exit-code bits);
+//!   they print the stack high-water marks of each instantiation's entry points.
+//! - [`firmware_panic_proof_catches_a_panic_site`]: a small binary of the same workspace
+//!   and runtime, `omr-panic-teeth` (one controller step beside one deliberate
+//!   out-of-bounds indexing), must fail to link with that symbol, and the diagnosis must
+//!   name the function that holds it, and nothing else. (Its own binary, not a feature of
+//!   the check: each fat-LTO build of the check takes minutes, the small one seconds.)
 //!
 //! Only on x86_64 Linux (the binary's entry point and syscalls are written for it; no
 //! embedded target is installed on these machines). Elsewhere the tests
@@ -37,16 +43,14 @@ fn firmware_links_without_allocator_or_panic_and_runs() {}
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
 #[test]
 fn firmware_links_without_allocator_or_panic_and_runs() {
-    use std::process::Command;
-
     let _serial = linux::SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let build = linux::build(&[]);
+    let build = linux::build(&linux::CHECK, &[]);
     let stderr = String::from_utf8_lossy(&build.status.stderr).into_owned();
     if !build.status.status.success() && stderr.contains(linux::PANIC_SYMBOL) {
-        // Name the panic sites: the same binary with the symbol defined links.
-        let diag = linux::build(&["diagnose-panics"]);
+        // Name the panic sites: the same binaries with the symbol defined link.
+        let diag = linux::build(&linux::CHECK, &["diagnose-panics"]);
         let sites = if diag.status.status.success() {
-            linux::panic_sites(&diag.exe).join("\n")
+            diag.exes.iter().flat_map(|exe| linux::panic_sites(exe)).collect::<Vec<_>>().join("\n")
         } else {
             format!("(the diagnose-panics build failed too:)\n{}", String::from_utf8_lossy(&diag.status.stderr))
         };
@@ -58,23 +62,60 @@ fn firmware_links_without_allocator_or_panic_and_runs() {
     }
     assert!(
         build.status.status.success(),
-        "the firmware-shaped binary did not build or link ({}).\n\
+        "the firmware-shaped binaries did not build or link ({}).\n\
          \"no global memory allocator found\" below means something in omr-core needs `alloc`.\n{stderr}",
         build.status.status
     );
-    let exe = build.exe;
-    assert!(exe.is_file(), "cargo succeeded but {} is missing", exe.display());
+    let mut stdout = String::new();
+    for exe in &build.exes[..2] {
+        assert!(exe.is_file(), "cargo succeeded but {} is missing", exe.display());
+        stdout += &checked_run(exe);
+    }
+    println!("{stdout}");
+    let instantiations = ["f32, K = 25", "f64, K = 25", "f32, K = 100", "f64, K = 100", "f32, K = 400", "f64, K = 400"];
+    for name in instantiations {
+        for config in ["paper", "pd", "dormancy", "improved"] {
+            let part = format!("{name}, {config}: ");
+            assert!(stdout.contains(&part), "no `{part}` in the output:\n{stdout}");
+        }
+        // The stack line, with a plausible figure for each entry point: more than a frame
+        // (the pattern was overwritten) and less than the painted stack.
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("omr-firmware-check: stack {name}: ")))
+            .unwrap_or_else(|| panic!("no stack line for {name}:\n{stdout}"));
+        for entry in ["new", "init_in", "step", "step_with_wheels", "save", "load"] {
+            let bytes = linux::figure(line, entry).unwrap_or_else(|| panic!("no `{entry} N B` in `{line}`"));
+            assert!((16..1 << 20).contains(&bytes), "implausible stack figure for {entry} in `{line}`");
+        }
+    }
+    for part in ["wheels f32: layouts and maps ok", "wheels f64: layouts and maps ok"] {
+        assert!(stdout.contains(part), "no `{part}` in the output:\n{stdout}");
+    }
+    for k in [25, 100, 400] {
+        for scalar in ["f32", "f64"] {
+            let part = format!("fit {scalar} K = {k} (k-means++)");
+            assert!(stdout.contains(&part), "no `{part}` in the output:\n{stdout}");
+        }
+    }
+}
+
+/// Checks that no allocator symbol is in `exe`, runs it, requires exit code 0 and returns
+/// its output.
+#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+fn checked_run(exe: &std::path::Path) -> String {
+    use std::process::Command;
 
     // No allocator may have been linked in. Prefer `nm`'s symbol table; without `nm`, scan
     // the file for the names (the release profile keeps the symbol table).
-    let symbols: Vec<String> = match Command::new("nm").arg(&exe).output() {
+    let symbols: Vec<String> = match Command::new("nm").arg(exe).output() {
         Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout)
             .lines()
             .filter_map(|l| l.split_whitespace().last().map(str::to_owned))
             .collect(),
         _ => {
             eprintln!("nm not available: scanning the binary's bytes for symbol names");
-            let bytes = std::fs::read(&exe).expect("read the firmware binary");
+            let bytes = std::fs::read(exe).expect("read the firmware binary");
             let names = [
                 "_start",
                 "__rust_alloc",
@@ -110,40 +151,15 @@ fn firmware_links_without_allocator_or_panic_and_runs() {
         .collect();
     assert!(allocator.is_empty(), "allocator symbols in the firmware binary: {allocator:?}");
 
-    let run = Command::new(&exe).output().expect("run the firmware binary");
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    println!("{stdout}");
+    let run = Command::new(exe).output().expect("run the firmware binary");
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
     assert_eq!(
         run.status.code(),
         Some(0),
-        "firmware checks failed (exit code bits are listed in tests/firmware/src/main.rs):\n{stdout}"
+        "firmware checks of {} failed (exit code bits are listed in tests/firmware/src/check.rs):\n{stdout}",
+        exe.display()
     );
-    let instantiations = ["f32, K = 25", "f64, K = 25", "f32, K = 100", "f64, K = 100", "f32, K = 400", "f64, K = 400"];
-    for name in instantiations {
-        for config in ["paper", "pd", "dormancy", "improved"] {
-            let part = format!("{name}, {config}: ");
-            assert!(stdout.contains(&part), "no `{part}` in the output:\n{stdout}");
-        }
-        // The stack line, with a plausible figure for each entry point: more than a frame
-        // (the pattern was overwritten) and less than the painted stack.
-        let line = stdout
-            .lines()
-            .find(|l| l.starts_with(&format!("omr-firmware-check: stack {name}: ")))
-            .unwrap_or_else(|| panic!("no stack line for {name}:\n{stdout}"));
-        for entry in ["new", "init_in", "step", "step_with_wheels", "save", "load"] {
-            let bytes = linux::figure(line, entry).unwrap_or_else(|| panic!("no `{entry} N B` in `{line}`"));
-            assert!((16..1 << 20).contains(&bytes), "implausible stack figure for {entry} in `{line}`");
-        }
-    }
-    for part in ["wheels f32: layouts and maps ok", "wheels f64: layouts and maps ok"] {
-        assert!(stdout.contains(part), "no `{part}` in the output:\n{stdout}");
-    }
-    for k in [25, 100, 400] {
-        for scalar in ["f32", "f64"] {
-            let part = format!("fit {scalar} K = {k} (k-means++)");
-            assert!(stdout.contains(&part), "no `{part}` in the output:\n{stdout}");
-        }
-    }
+    stdout
 }
 
 /// Off x86_64 Linux the test is reported as ignored (its `_start` and syscalls are x86_64
@@ -159,7 +175,7 @@ fn firmware_panic_proof_catches_a_panic_site() {}
 #[test]
 fn firmware_panic_proof_catches_a_panic_site() {
     let _serial = linux::SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let build = linux::build(&["deliberate-panic"]);
+    let build = linux::build(&[linux::TEETH], &[]);
     let stderr = String::from_utf8_lossy(&build.status.stderr);
     assert!(!build.status.status.success(), "a binary with a deliberate panic site linked: the proof proves nothing");
     assert!(
@@ -167,13 +183,13 @@ fn firmware_panic_proof_catches_a_panic_site() {
         "the deliberate panic site failed the build, but not on `{}`:\n{stderr}",
         linux::PANIC_SYMBOL
     );
-    let diag = linux::build(&["deliberate-panic", "diagnose-panics"]);
+    let diag = linux::build(&[linux::TEETH], &["diagnose-panics"]);
     assert!(
         diag.status.status.success(),
         "the diagnose-panics build did not link:\n{}",
         String::from_utf8_lossy(&diag.status.stderr)
     );
-    let sites = linux::panic_sites(&diag.exe);
+    let sites = linux::panic_sites(&diag.exes[0]);
     assert!(
         sites.iter().any(|s| s.contains("deliberate_panic_site")),
         "the diagnosis does not name `deliberate_panic_site`:\n{}",
@@ -193,7 +209,7 @@ mod linux {
     use std::process::{Command, Output};
     use std::sync::Mutex;
 
-    /// The builds share one target directory and one output path: one at a time.
+    /// The builds share one target directory: one at a time.
     pub static SERIAL: Mutex<()> = Mutex::new(());
 
     /// What the panic handler calls in a plain build (defined nowhere).
@@ -202,15 +218,22 @@ mod linux {
     /// What the panic handler calls in a `diagnose-panics` build (defined there).
     const STUB: &str = "omr_panic_stub";
 
-    const BIN: &str = "omr-firmware-check";
+    /// The link proof of every entry point, one binary per scalar type, and the instruction
+    /// counts' binary (built beside them for `scripts/instr-counts.sh`).
+    pub const CHECK: [&str; 3] = ["omr-firmware-check-f32", "omr-firmware-check-f64", "omr-instr-counts"];
+
+    /// The proof's teeth: one deliberate panic site beside one controller step.
+    pub const TEETH: &str = "omr-panic-teeth";
 
     pub struct Build {
         pub status: Output,
-        pub exe: PathBuf,
+        /// The binaries, in the order asked for.
+        pub exes: Vec<PathBuf>,
     }
 
-    /// Builds the firmware check with `features`.
-    pub fn build(features: &[&str]) -> Build {
+    /// Builds the firmware workspace's binaries `bins` with `features`, in one cargo
+    /// invocation (so that their fat-LTO steps run in parallel).
+    pub fn build(bins: &[&str], features: &[&str]) -> Build {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf();
         let firmware = root.join("tests").join("firmware");
         let target_dir = std::env::var_os("CARGO_TARGET_DIR")
@@ -220,17 +243,18 @@ mod linux {
             .join("firmware");
         let mut cmd = Command::new(env!("CARGO"));
         cmd.current_dir(&firmware)
-            .arg("rustc")
+            .arg("build")
             .arg("--release")
             .arg("--manifest-path")
             .arg(firmware.join("Cargo.toml"))
-            .args(["--bin", BIN])
             .arg("--target-dir")
             .arg(&target_dir);
+        for bin in bins {
+            cmd.args(["--bin", bin]);
+        }
         if !features.is_empty() {
             cmd.arg("--features").arg(features.join(","));
         }
-        cmd.args(["--", "-C", "link-arg=-nostartfiles", "-C", "link-arg=-static"]);
         // Flags meant for the outer build (coverage instrumentation, target-cpu, a cross
         // target) would change what this link proves, or break it; the firmware build is its own.
         for var in
@@ -239,7 +263,7 @@ mod linux {
             cmd.env_remove(var);
         }
         let status = cmd.output().expect("run cargo rustc for the firmware check");
-        Build { status, exe: target_dir.join("release").join(BIN) }
+        Build { status, exes: bins.iter().map(|b| target_dir.join("release").join(b)).collect() }
     }
 
     /// `N` in `... <entry> N B ...` of a stack line.

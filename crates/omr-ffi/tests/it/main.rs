@@ -18,7 +18,7 @@ mod sizes;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
 
 /// `crates/omr-ffi`.
 pub fn crate_dir() -> PathBuf {
@@ -48,7 +48,7 @@ pub enum Lib {
 }
 
 /// Builds `libomr_ffi.a` with `cargo rustc -p omr-ffi --profile ffi --lib --crate-type
-/// staticlib` (once per test process and kind) and returns its path.
+/// staticlib` (once per test process and kind) and returns the path of its copy for `kind`.
 pub fn staticlib(kind: Lib) -> &'static Path {
     static RELEASE: OnceLock<PathBuf> = OnceLock::new();
     static LINK_CHECK: OnceLock<PathBuf> = OnceLock::new();
@@ -61,17 +61,19 @@ pub fn staticlib(kind: Lib) -> &'static Path {
     cell.get_or_init(|| build_staticlib(kind))
 }
 
+/// The three kinds share one target directory, so that omr-core and its dependencies are
+/// compiled once for the `ffi` profile; only omr-ffi itself (and its fat LTO) is built per
+/// kind. Cargo writes every kind's archive to the same path, so each build is copied out
+/// before the next starts.
 fn build_staticlib(kind: Lib) -> PathBuf {
+    static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let root = workspace_root();
     let outer = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .map(|d| if d.is_absolute() { d } else { root.join(d) })
         .unwrap_or_else(|| root.join("target"));
-    let target_dir = outer.join(match kind {
-        Lib::Release => "ffi-staticlib",
-        Lib::LinkCheck => "ffi-link-check",
-        Lib::Deliberate => "ffi-deliberate-panic",
-    });
+    let target_dir = outer.join("ffi-staticlib");
     let mut cmd = Command::new(env!("CARGO"));
     cmd.current_dir(&root)
         // `cargo rustc --crate-type staticlib`, not `cargo build`: cargo runs LTO only when
@@ -81,20 +83,17 @@ fn build_staticlib(kind: Lib) -> PathBuf {
         .args(["rustc", "--profile", "ffi", "--lib", "-p", "omr-ffi", "--locked", "--crate-type", "staticlib"])
         .arg("--target-dir")
         .arg(&target_dir);
-    match kind {
-        Lib::Release => {}
+    let name = match kind {
+        Lib::Release => "libomr_ffi.a",
         Lib::LinkCheck => {
             cmd.args(["--features", "link-check"]);
+            "libomr_ffi-link-check.a"
         }
         Lib::Deliberate => {
             cmd.args(["--features", "link-check,deliberate-panic"]);
+            "libomr_ffi-deliberate-panic.a"
         }
-    }
-    if kind != Lib::Release {
-        // Line tables, so that a failed link check can name the source lines of each panic
-        // site (they change no code).
-        cmd.env("CARGO_PROFILE_FFI_DEBUG", "line-tables-only");
-    }
+    };
     // Flags meant for the outer build (coverage instrumentation, a cross target) would
     // change what the C programs link against.
     for var in
@@ -109,8 +108,12 @@ fn build_staticlib(kind: Lib) -> PathBuf {
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );
-    let lib = target_dir.join("ffi").join("libomr_ffi.a");
-    assert!(lib.is_file(), "cargo succeeded but {} is missing", lib.display());
+    let built = target_dir.join("ffi").join("libomr_ffi.a");
+    assert!(built.is_file(), "cargo succeeded but {} is missing", built.display());
+    let dir = target_dir.join("kinds");
+    std::fs::create_dir_all(&dir).expect("create the staticlib copies' directory");
+    let lib = dir.join(name);
+    std::fs::copy(&built, &lib).unwrap_or_else(|e| panic!("copy {} to {}: {e}", built.display(), lib.display()));
     lib
 }
 

@@ -1,10 +1,13 @@
-//! Firmware-shaped link proof for omr-core: no heap, and no panic.
+//! Firmware-shaped link proof for omr-core: no heap, and no panic. The body of the two
+//! binaries `omr-firmware-check-f32` and `omr-firmware-check-f64` (`check_f32.rs`,
+//! `check_f64.rs`: one per scalar type, so that their fat-LTO builds, single-threaded each,
+//! run side by side).
 //!
 //! No `std`, no `main`, no C runtime start files, no global allocator, `panic = "abort"`,
-//! and a panic handler that calls a symbol defined nowhere ([`rt`]): the binary links only
+//! and a panic handler that calls a symbol defined nowhere (`rt`): a binary links only
 //! if the optimizer removed every panic path from everything it calls. `_start` calls
 //! every public entry point of omr-core with inputs behind [`black_box`] (nothing is
-//! constant-folded), for `f32` and `f64` at `K` = 25, 100 and 400, each with four
+//! constant-folded), for its scalar type at `K` = 25, 100 and 400, each with four
 //! configs (the paper's; PD assist on; dormancy on; [`Config::improved`], which has both,
 //! the divergence monitor and the prior leak):
 //!
@@ -29,37 +32,32 @@
 //!
 //! It prints a short summary, the stack high-water mark of `new`, `init_in`, `step`,
 //! `step_with_wheels`, `save` and `load` per instantiation (measured on a painted stack,
-//! [`rt::stack`]), and exits through the Linux `exit_group` syscall with a code that is 0
+//! `rt::stack`), and exits through the Linux `exit_group` syscall with a code that is 0
 //! only if every check held (see [`fail`]).
 //!
 //! Built by `tests/tests/it/firmware.rs` with
-//! `cargo rustc --release --manifest-path tests/firmware/Cargo.toml --bin omr-firmware-check
-//! -- -C link-arg=-nostartfiles -C link-arg=-static`. If anything in omr-core used `alloc`,
+//! `cargo build --release --manifest-path tests/firmware/Cargo.toml --bin
+//! omr-firmware-check-f32 --bin omr-firmware-check-f64` (`build.rs` passes the linker
+//! `-nostartfiles -static` for every binary of the crate). If anything in omr-core used `alloc`,
 //! the link would fail with "no global memory allocator found"; if a panic path survived,
 //! with "undefined reference to `omr_panic_path_survives_in_link`".
 //!
-//! Features: `diagnose-panics` defines that symbol (so the binary links and its panic
-//! sites can be listed); `deliberate-panic` adds an indexing with an index the optimizer
-//! cannot see, to show that the proof catches one.
+//! Feature `diagnose-panics` defines that symbol (so the binary links and its panic sites
+//! can be listed). That the proof catches a panic site is shown on a small binary of its
+//! own, `omr-panic-teeth` (`src/teeth.rs`).
 //!
 //! Only x86_64 Linux is supported (the syscalls and the entry point are written for it).
-
-#![no_std]
-#![no_main]
-
-#[path = "rt.rs"]
-mod rt;
 
 use core::hint::black_box;
 use core::mem::MaybeUninit;
 
+use crate::rt::{Out, exit, stack};
 use omr_core::fit::{CenterInit, FitOptions, WidthInit, fit, scratch_len};
 use omr_core::nalgebra::{SMatrix, SVector, Vector3};
 use omr_core::{
     Config, Controller, Dormancy, Faults, INPUTS, Input, MonitorConfig, PdAssist, PersistError, Real, WheelLayout,
     WheelMonitor, integrate_pose,
 };
-use rt::{Out, exit, stack};
 
 /// Exit-code bits: each names a check that failed. 0 means all passed.
 mod fail {
@@ -84,54 +82,61 @@ mod fail {
     pub const FIT_OR_WHEELS: i32 = 1 << 6;
     /// The panic handler ran (only possible in a `diagnose-panics` build).
     #[allow(dead_code)]
-    pub const PANICKED: i32 = super::rt::PANICKED;
+    pub const PANICKED: i32 = crate::rt::PANICKED;
 }
 
 /// Buffers firmware would keep in static memory, sized for the largest instantiation.
 const STATE_MAX: usize = Controller::<f64, 400>::STATE_BYTES;
 const SCRATCH_MAX: usize = scratch_len(400);
 
-extern "C" fn firmware_main() -> ! {
+/// What the check needs of a scalar type beyond [`Real`]: its name and a `static` scratch
+/// buffer for the offline fit.
+pub trait Checked: Real {
+    /// `"f32"` or `"f64"`, as the output names the instantiations.
+    const NAME: &'static str;
+    /// The fit's scratch buffer, sized for the largest `K` (taken once per run).
+    fn scratch() -> &'static mut [Self];
+}
+
+impl Checked for f32 {
+    const NAME: &'static str = "f32";
+    fn scratch() -> &'static mut [f32] {
+        static mut SCRATCH: [f32; SCRATCH_MAX] = [0.0; SCRATCH_MAX];
+        // SAFETY: called once, by `run`, on the only thread: the only reference.
+        unsafe { &mut *core::ptr::addr_of_mut!(SCRATCH) }
+    }
+}
+
+impl Checked for f64 {
+    const NAME: &'static str = "f64";
+    fn scratch() -> &'static mut [f64] {
+        static mut SCRATCH: [f64; SCRATCH_MAX] = [0.0; SCRATCH_MAX];
+        // SAFETY: as for `f32`.
+        unsafe { &mut *core::ptr::addr_of_mut!(SCRATCH) }
+    }
+}
+
+/// Every check for scalar `T` at `K` = 25, 100 and 400; prints the summary and exits with
+/// the failed-check bits.
+pub fn run<T: Checked>() -> ! {
     let mut out = Out;
-    // SAFETY: the only references to these statics, made once, on the only thread.
+    // SAFETY: the only reference to this static, made once, on the only thread.
     let state = unsafe { &mut *core::ptr::addr_of_mut!(STATE) };
     static mut STATE: [u8; STATE_MAX] = [0; STATE_MAX];
 
     let mut code = 0;
-    code |= wheels::<f32>(&mut out) | wheels::<f64>(&mut out);
-    code |= monitor::<f32>(&mut out) | monitor::<f64>(&mut out);
-    code |= instantiation::<f32, 25>("f32, K = 25", state, &mut out);
-    code |= instantiation::<f64, 25>("f64, K = 25", state, &mut out);
-    code |= instantiation::<f32, 100>("f32, K = 100", state, &mut out);
-    code |= instantiation::<f64, 100>("f64, K = 100", state, &mut out);
-    code |= instantiation::<f32, 400>("f32, K = 400", state, &mut out);
-    code |= instantiation::<f64, 400>("f64, K = 400", state, &mut out);
-    {
-        static mut SCRATCH32: [f32; SCRATCH_MAX] = [0.0; SCRATCH_MAX];
-        static mut SCRATCH64: [f64; SCRATCH_MAX] = [0.0; SCRATCH_MAX];
-        // SAFETY: as above.
-        let (s32, s64) =
-            unsafe { (&mut *core::ptr::addr_of_mut!(SCRATCH32), &mut *core::ptr::addr_of_mut!(SCRATCH64)) };
-        code |= offline_fit::<f32, 25>(s32, &mut out) | offline_fit::<f64, 25>(s64, &mut out);
-        code |= offline_fit::<f32, 100>(s32, &mut out) | offline_fit::<f64, 100>(s64, &mut out);
-        code |= offline_fit::<f32, 400>(s32, &mut out) | offline_fit::<f64, 400>(s64, &mut out);
-    }
-    #[cfg(feature = "deliberate-panic")]
-    {
-        code |= deliberate_panic_site(black_box(3));
-    }
+    code |= wheels::<T>(&mut out);
+    code |= monitor::<T>(&mut out);
+    code |= instantiation::<T, 25>("K = 25", state, &mut out);
+    code |= instantiation::<T, 100>("K = 100", state, &mut out);
+    code |= instantiation::<T, 400>("K = 400", state, &mut out);
+    let scratch = T::scratch();
+    code |= offline_fit::<T, 25>(scratch, &mut out);
+    code |= offline_fit::<T, 100>(scratch, &mut out);
+    code |= offline_fit::<T, 400>(scratch, &mut out);
 
-    out.str("omr-firmware-check: exit code ").u64(code as u64).str("\n");
+    out.str("omr-firmware-check: ").str(T::NAME).str(" exit code ").u64(code as u64).str("\n");
     exit(code)
-}
-
-/// An indexing whose index the optimizer cannot see: a panic path it cannot remove. The
-/// `deliberate-panic` build must fail to link, and the diagnosis must name this function.
-#[cfg(feature = "deliberate-panic")]
-#[inline(never)]
-fn deliberate_panic_site(i: usize) -> i32 {
-    let table = black_box([0i32, 0, 0, 0]);
-    table[i]
 }
 
 /// The four configs every instantiation runs: the paper's, PD assist, dormancy, improved.
@@ -154,7 +159,7 @@ struct Stack {
 }
 
 /// Everything for one `(T, K)`. Returns the failed-check bits.
-fn instantiation<T: Real, const K: usize>(name: &str, state: &mut [u8], out: &mut Stdout) -> i32 {
+fn instantiation<T: Checked, const K: usize>(k: &str, state: &mut [u8], out: &mut Stdout) -> i32 {
     let mut code = 0;
     let mut hw = Stack::default();
     for (cname, cfg) in configs::<T>() {
@@ -186,12 +191,12 @@ fn instantiation<T: Real, const K: usize>(name: &str, state: &mut [u8], out: &mu
             _ => bits |= fail::CONSTRUCT,
         }
         bits |= setters_and_reset(&mut c);
-        out.str("omr-firmware-check: ").str(name).str(", ").str(cname);
+        out.str("omr-firmware-check: ").str(T::NAME).str(", ").str(k).str(", ").str(cname);
         out.str(": ||W|| = ").fixed(w_norm.to_f64(), 4).str(", awake ").u64(awake as u64);
         out.str(", checks ").hex8(bits as u8).str("\n");
         code |= bits;
     }
-    out.str("omr-firmware-check: stack ").str(name).str(": new ").u64(hw.new as u64);
+    out.str("omr-firmware-check: stack ").str(T::NAME).str(", ").str(k).str(": new ").u64(hw.new as u64);
     out.str(" B, init_in ").u64(hw.init_in as u64);
     out.str(" B, step ").u64(hw.step as u64).str(" B, step_with_wheels ").u64(hw.step_wheels as u64);
     out.str(" B, save ").u64(hw.save as u64).str(" B, load ").u64(hw.load as u64).str(" B\n");
