@@ -293,6 +293,43 @@ def test_residual_action_adds_to_the_controllers_wrench():
         assert info["awake"] > 0 and info["w_norm"] > 0 and info["rejected"] is False
 
 
+def test_residual_actions_are_no_wheel_fault_to_the_monitor():
+    # An exploring agent's residual (a fresh uniform draw every period, up to a tenth of the
+    # wheels' limit) makes the wheel monitor find no failed wheel.
+    env = make("omr/ResidualTracking-v0", scenario="circle", duration=3.0)
+    env.reset(seed=3)
+    rng = np.random.default_rng(11)
+    excluded = set()
+    for _ in range(env.unwrapped.max_steps):
+        _, _, terminated, _, info = env.step(rng.uniform(-1, 1, size=3))
+        assert not terminated, info["diverged"]
+        excluded.update(info["excluded_wheels"])
+    assert excluded == set()
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_residual_env_reports_a_wheel_the_monitor_took_out(seed):
+    # A motor that dies at 1 s and is never reported: the monitor finds it within 100 ms
+    # (its target) and the info names it, with and without an exploring agent's residual at
+    # full scale. The controller is told of the residual: told nothing, its monitor missed
+    # the dead wheel on seed 1 and found it 225 ms late on seed 2.
+    event = '{ at = 1.0, action = { type = "wheel-fault", wheel = 1, fault = "zero-torque" } }'
+    text = omr.Scenario("circle").to_toml().replace("\nevents = []\n", f"\nevents = [{event}]\n", 1)
+    assert event in text
+    for scale in (0.0, 1.0):
+        env = make("omr/ResidualTracking-v0", scenario=omr.Scenario(text), duration=1.5)
+        env.reset(seed=seed)
+        rng = np.random.default_rng(5 + seed)
+        found = None
+        for _ in range(env.unwrapped.max_steps):
+            _, _, _, _, info = env.step(scale * rng.uniform(-1, 1, size=3))
+            if found is None and info["excluded_wheels"]:
+                found = (info["t"], info["excluded_wheels"])
+        assert found is not None, f"residual scale {scale}: the dead wheel was not found"
+        t, wheels = found
+        assert wheels == (1,) and 1.0 < t <= 1.1, f"residual scale {scale}: {found}"
+
+
 def test_tracking_env_wrench_is_action_times_the_wheels_limit_and_allocation_clips_it():
     env = make("omr/Tracking-v0", duration=0.2)
     limit = env.unwrapped.wrench_limit

@@ -359,6 +359,24 @@ pub(crate) enum AnyLayout {
 }
 
 impl AnyLayout {
+    /// Direction-keeping allocation of a body wrench (omr-core's `allocate`): the torques
+    /// into the first `N` entries of `out`, and the scale.
+    pub fn allocate(&self, tau: &Vector3<f64>, out: &mut [f64; MAX_WHEELS]) -> f64 {
+        fn go<const N: usize>(l: &WheelLayout<f64, N>, tau: &Vector3<f64>, out: &mut [f64; MAX_WHEELS]) -> f64 {
+            let a = l.allocate(tau);
+            for (o, t) in out.iter_mut().zip(a.torques.iter()) {
+                *o = *t;
+            }
+            a.scale
+        }
+        match self {
+            AnyLayout::W3(l) => go(l, tau, out),
+            AnyLayout::W4(l) => go(l, tau, out),
+            AnyLayout::W5(l) => go(l, tau, out),
+            AnyLayout::W6(l) => go(l, tau, out),
+        }
+    }
+
     /// [`WheelLayout::with_available`] with the first `N` entries of `available`.
     pub fn with_available(&self, available: &[bool; MAX_WHEELS]) -> Result<AnyLayout, WheelError> {
         fn go<const N: usize>(
@@ -495,21 +513,7 @@ impl Layout {
 
     /// Direction-keeping allocation of a body wrench (omr-core's `allocate`): torques and scale.
     pub fn allocate(&self, tau: &Vector3<f64>, out: &mut [f64; MAX_WHEELS]) -> f64 {
-        macro_rules! go {
-            ($l:expr) => {{
-                let a = $l.allocate(tau);
-                for (o, t) in out.iter_mut().zip(a.torques.iter()) {
-                    *o = *t;
-                }
-                a.scale
-            }};
-        }
-        match &self.core {
-            AnyLayout::W3(l) => go!(l),
-            AnyLayout::W4(l) => go!(l),
-            AnyLayout::W5(l) => go!(l),
-            AnyLayout::W6(l) => go!(l),
-        }
+        self.core.allocate(tau, out)
     }
 
     /// Least-squares odometry (omr-core's `body_velocity`).

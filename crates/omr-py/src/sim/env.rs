@@ -38,7 +38,7 @@ use omr_core::{WheelLayout, wrap_angle};
 use omr_sim::controllers::{Command, Controller as SimController};
 use omr_sim::{Plant, ReferenceSample, RunOptions, Scenario as SimScenario, WheelGeometry};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use rayon::prelude::*;
 use std::sync::Mutex;
 
@@ -219,7 +219,8 @@ impl Slot {
     /// One control period with the agent's action `a` (already checked finite).
     fn step(&mut self, sh: &Shared, a: [f64; 3]) {
         let a = Vector3::from(a.map(|x| x.clamp(-1.0, 1.0)));
-        let mut tau = a.component_mul(&sh.action_scale);
+        let residual = a.component_mul(&sh.action_scale);
+        let mut tau = residual;
         let dt = sh.sc.dt;
         let mut last = Last { action: a, ..Last::default() };
         let mut probe = [0.0; omr_sim::MAX_WHEELS];
@@ -229,7 +230,13 @@ impl Slot {
                 cmd.tau = Vector3::zeros();
                 cmd.terms.rejected = true;
             }
-            tau += cmd.tau;
+            // The agent's residual joins the command before the plant applies it, and the
+            // controller is told (its wheel monitor then knows what the wheels were sent).
+            let own = cmd.tau;
+            c.add_to_command(&mut cmd, &residual);
+            tau = cmd.tau;
+            // `controller_tau` in the info is the controller's own wrench.
+            cmd.tau = own;
             // A wheel the controller's monitor took out leaves the plant's allocation too,
             // as in omr-sim's runner.
             self.plant.exclude_wheels(&cmd.excluded);
@@ -632,6 +639,9 @@ impl EnvCore {
             d.set_item("w_norm", t.w_norm)?;
             d.set_item("awake", t.awake)?;
             d.set_item("rejected", t.rejected)?;
+            // The wheels the controller's monitor has taken out (indices), `()` while none.
+            let out: Vec<usize> = l.ctrl.excluded.iter().enumerate().filter(|(_, x)| **x).map(|(i, _)| i).collect();
+            d.set_item("excluded_wheels", PyTuple::new(py, out)?)?;
         }
         Ok(d)
     }

@@ -121,6 +121,8 @@ pub struct Rbf {
     monitor: Option<AnyMonitor>,
     /// ... fed the torques the last step's allocation commanded.
     torques: [f64; MAX_WHEELS],
+    /// Whether the last step ran (`dt > 0`): only then are its torques the monitor's record.
+    stepped: bool,
     /// The nominal model, whose Coulomb rolling resistance at `v_r` is added to the wrench
     /// (omr-core's `step_with_model`): the part the network's smooth neurons cannot learn.
     /// `None` with `controller.coulomb_model = false`.
@@ -167,6 +169,7 @@ impl Rbf {
             all_wheels: wheels,
             monitor,
             torques: [0.0; MAX_WHEELS],
+            stepped: false,
             coulomb: ctx.settings.coulomb_model.unwrap_or(true).then_some(model),
         })
     }
@@ -179,6 +182,19 @@ impl Rbf {
     /// The omr-core controller inside.
     pub fn inner(&self) -> &Net {
         &self.ctrl
+    }
+
+    /// The wheel torques `torques` (the allocation of `cmd.tau`) go out with the monitor's
+    /// probe on them: the probe into `cmd.probe`, and what is sent into the monitor's record
+    /// of it (after a step that ran).
+    fn send(&mut self, cmd: &mut Command, torques: &[f64; MAX_WHEELS]) {
+        let sent = self.monitor.as_ref().map_or(*torques, |m| m.probe(&self.wheels, torques));
+        for ((p, s), t) in cmd.probe.iter_mut().zip(sent.iter()).zip(torques.iter()) {
+            *p = s - t;
+        }
+        if self.stepped {
+            self.torques = sent;
+        }
     }
 }
 
@@ -195,6 +211,7 @@ impl Controller for Rbf {
             m.reset();
         }
         self.torques = [0.0; MAX_WHEELS];
+        self.stepped = false;
     }
 
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command {
@@ -216,16 +233,28 @@ impl Controller for Rbf {
         let coulomb = self.coulomb.as_ref();
         let model = |tr: &Tracking<f64>| coulomb.map_or_else(Vector3::zeros, |m| m.coulomb(&tr.v_r));
         let (mut cmd, torques) = step_wheels(&mut self.ctrl, meas, reference, dt, &self.wheels, model);
-        // The monitor's probe rides on the allocation; the monitor is told what was sent.
-        let sent = self.monitor.as_ref().map_or(torques, |m| m.probe(&self.wheels, &torques));
-        for ((p, s), t) in cmd.probe.iter_mut().zip(sent.iter()).zip(torques.iter()) {
-            *p = s - t;
-        }
-        if dt > 0.0 {
-            self.torques = sent;
-        }
+        self.stepped = dt > 0.0;
+        self.send(&mut cmd, &torques);
         cmd.excluded = detected;
         cmd
+    }
+
+    fn add_to_command(&mut self, cmd: &mut Command, extra: &Vector3<f64>) {
+        cmd.tau += extra;
+        // Nothing added, nothing to re-derive (and the record stays the step's own bits).
+        if self.monitor.is_none() || !self.stepped || *extra == Vector3::zeros() {
+            return;
+        }
+        // The plant allocates the sum (the same allocation) and adds the probe to it. The
+        // probe stays the one made for the controller's own torques: re-made on the sum, its
+        // side would follow an exploring agent's every sign change, and the dead wheel's
+        // missing force with it (an unreported dead wheel under a random residual of 5-10 %
+        // of the wheels' limit was found 67-693 ms after the failure, against 53-74 ms so).
+        let mut torques = [0.0; MAX_WHEELS];
+        self.wheels.allocate(&cmd.tau, &mut torques);
+        for ((r, t), p) in self.torques.iter_mut().zip(torques.iter()).zip(cmd.probe.iter()) {
+            *r = t + p;
+        }
     }
 
     fn neurons(&self) -> usize {
