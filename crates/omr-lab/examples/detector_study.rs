@@ -6,7 +6,7 @@
 //! `cargo run --release -p omr-lab --example detector_study -- [monte-carlo runs] [seeds]`
 //! (defaults 1000 and 3).
 
-use omr_core::nalgebra::SVector;
+use omr_core::nalgebra::{SVector, Vector3};
 use omr_core::{Verdict, WheelLayout, WheelMonitor};
 use omr_lab::Perturbation;
 use omr_lab::campaign::{FAULTS, fault_case, recovery};
@@ -80,6 +80,9 @@ impl Controller for Watch {
             }
         }
         cmd
+    }
+    fn add_to_command(&mut self, cmd: &mut Command, extra: &Vector3<f64>) {
+        self.inner.add_to_command(cmd, extra);
     }
     fn neurons(&self) -> usize {
         self.inner.neurons()

@@ -30,6 +30,7 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use omr_core::Config;
+use omr_core::nalgebra::Vector3;
 
 use crate::compare::{self, Cell, mean_sd};
 use crate::plots::{PlotOptions, write_plot};
@@ -318,6 +319,9 @@ impl Controller for Recorder<'_> {
         }
         self.n += 1;
         self.inner.step(meas, reference, dt)
+    }
+    fn add_to_command(&mut self, cmd: &mut Command, extra: &Vector3<f64>) {
+        self.inner.add_to_command(cmd, extra);
     }
     fn neurons(&self) -> usize {
         self.inner.neurons()

@@ -6,6 +6,7 @@
 //! the monitor excludes nothing while its probe is on; and the probe, which the body does
 //! not feel, leaves the tracking of paper-fig4 as it was to within 1 %.
 
+use omr_core::nalgebra::Vector3;
 use omr_lab::campaign::{fault_case, recovery};
 use omr_sim::controllers::{self, Context};
 use omr_sim::reference::ReferenceSample;
@@ -39,6 +40,9 @@ impl Controller for Watch {
         }
         self.probed |= cmd.probe.iter().any(|p| *p != 0.0);
         cmd
+    }
+    fn add_to_command(&mut self, cmd: &mut Command, extra: &Vector3<f64>) {
+        self.inner.add_to_command(cmd, extra);
     }
     fn neurons(&self) -> usize {
         self.inner.neurons()
