@@ -47,7 +47,11 @@ section "tests (unit, integration, doc tests, the counting-allocator test and th
 # omr-py is a Python extension module (pyo3): a test binary of it would need libpython to
 # link, so cargo leaves it out and pytest tests it below, through the built wheel.
 mkdir -p target
-run cargo test --workspace --exclude omr-py 2>&1 | tee target/test-all-cargo.log
+# Libraries, binaries and integration tests, then the doc tests: every target but the
+# examples, which no test runs (clippy --all-targets above type-checks and lints them;
+# linking each in the test profile cost about a minute and a half on a fresh clone).
+run cargo test --workspace --exclude omr-py --lib --bins --tests 2>&1 | tee target/test-all-cargo.log
+run cargo test --workspace --exclude omr-py --doc 2>&1 | tee -a target/test-all-cargo.log
 # The count of tests run (unit, integration, doc), printed so that a change that drops
 # tests shows: compare it with the previous run's.
 awk '/^test result:/ { p += $4; f += $6; i += $8 } END { printf "cargo tests: %d passed, %d failed, %d ignored\n", p, f, i }' target/test-all-cargo.log
