@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod doc_defaults;
 pub mod panic_sites;
 
 use omr_core::nalgebra::{SMatrix, Vector3};

@@ -6,6 +6,7 @@ mod common;
 
 mod config_fields;
 mod contract;
+mod documented_defaults;
 mod dormancy;
 mod faults;
 mod fit;
