@@ -7,6 +7,8 @@
 //! list of equal entries, "Default zero" a list of zeros, "Default [`Path::Name`]" a
 //! variant, and "No default" none.
 
+use omr_core::MonitorConfig;
+
 /// One documented field.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Field {
@@ -133,6 +135,44 @@ pub fn stated(doc: &str) -> Option<Stated> {
         }
     };
     Some(value)
+}
+
+/// Every field of `c` by name with its entries (`mass` and `inertia` too), in declaration
+/// order. An exhaustive destructuring: a field added to `MonitorConfig` stops this from
+/// compiling until it is listed.
+pub fn monitor_config_values(c: &MonitorConfig<f64>) -> Vec<(&'static str, Vec<f64>)> {
+    let MonitorConfig {
+        mass,
+        inertia,
+        wheel_inertia,
+        viscous,
+        rolling_resistance,
+        rolling_speed,
+        disturbance,
+        disturbance_hold,
+        observer_time,
+        baseline_time,
+        model_tolerance,
+        persistence,
+        slip_speed,
+        probe,
+    } = *c;
+    vec![
+        ("mass", vec![mass]),
+        ("inertia", vec![inertia]),
+        ("wheel_inertia", vec![wheel_inertia]),
+        ("viscous", viscous.iter().copied().collect()),
+        ("rolling_resistance", vec![rolling_resistance]),
+        ("rolling_speed", vec![rolling_speed]),
+        ("disturbance", disturbance.iter().copied().collect()),
+        ("disturbance_hold", vec![disturbance_hold]),
+        ("observer_time", vec![observer_time]),
+        ("baseline_time", vec![baseline_time]),
+        ("model_tolerance", vec![model_tolerance]),
+        ("persistence", vec![persistence]),
+        ("slip_speed", vec![slip_speed]),
+        ("probe", vec![probe]),
+    ]
 }
 
 fn number(s: &str) -> Option<f64> {

@@ -5,7 +5,7 @@
 //! differently fails here, and so does a field whose doc states none.
 
 use omr_core::{Config, FieldValue, MonitorConfig};
-use omr_testkit::doc_defaults::{Stated, rust_fields, stated};
+use omr_testkit::doc_defaults::{Stated, monitor_config_values, rust_fields, stated};
 
 /// The dotted-path prefix of each struct's fields in `Config::for_each_field`.
 fn prefix(owner: &str) -> &'static str {
@@ -49,31 +49,20 @@ fn config_docs_state_the_defaults_config_default_has() {
 
 #[test]
 fn monitor_config_docs_state_the_defaults_new_gives() {
-    let c = MonitorConfig::<f64>::new(12.0, 0.5);
+    let values = monitor_config_values(&MonitorConfig::<f64>::new(12.0, 0.5));
     let docs: Vec<_> =
         rust_fields(include_str!("../../src/monitor.rs")).into_iter().filter(|f| f.owner == "MonitorConfig").collect();
-    assert!(docs.len() >= 14, "{docs:?}");
-    for f in &docs {
-        let value: Vec<f64> = match f.name.as_str() {
-            "mass" | "inertia" => {
-                assert_eq!(stated(&f.doc), Some(Stated::NoDefault), "`{}`: {}", f.name, f.doc);
-                continue;
-            }
-            "wheel_inertia" => vec![c.wheel_inertia],
-            "viscous" => c.viscous.iter().copied().collect(),
-            "rolling_resistance" => vec![c.rolling_resistance],
-            "rolling_speed" => vec![c.rolling_speed],
-            "disturbance" => c.disturbance.iter().copied().collect(),
-            "disturbance_hold" => vec![c.disturbance_hold],
-            "observer_time" => vec![c.observer_time],
-            "baseline_time" => vec![c.baseline_time],
-            "model_tolerance" => vec![c.model_tolerance],
-            "persistence" => vec![c.persistence],
-            "slip_speed" => vec![c.slip_speed],
-            "probe" => vec![c.probe],
-            other => panic!("MonitorConfig has a field `{other}` this test does not know: add it"),
-        };
+    assert_eq!(
+        docs.iter().map(|f| f.name.as_str()).collect::<Vec<_>>(),
+        values.iter().map(|(n, _)| *n).collect::<Vec<_>>(),
+        "the documented fields are not MonitorConfig's"
+    );
+    for (f, (_, value)) in docs.iter().zip(&values) {
         let said = stated(&f.doc).unwrap_or_else(|| panic!("the doc of `{}` states no default: {}", f.name, f.doc));
-        assert!(said.matches(&value), "`{}`: its doc says {said:?}, the default is {value:?}", f.name);
+        match f.name.as_str() {
+            // The arguments of `new`.
+            "mass" | "inertia" => assert_eq!(said, Stated::NoDefault, "`{}`: {}", f.name, f.doc),
+            _ => assert!(said.matches(value), "`{}`: its doc says {said:?}, the default is {value:?}", f.name),
+        }
     }
 }

@@ -11,6 +11,7 @@
 mod api;
 mod c_program;
 mod cpp_example;
+mod documented_defaults;
 mod header;
 mod mirror;
 mod monitor;
