@@ -29,10 +29,14 @@ if [ "${1:-}" = "--no-vectorize" ]; then
     shift
 fi
 bin=omr-instr-counts
+# `-z norelro`: without it lld may place an empty `.relro_padding` section at the start of
+# the next segment, and valgrind 3.19 then reads no symbols ("ELF section outside all
+# mapped regions"), so that `--toggle-collect=omr_probe` never matches and nothing is
+# counted. It changes no code.
 # The firmware build is its own: flags meant for the outer build must not leak in.
 env -u RUSTFLAGS -u CARGO_ENCODED_RUSTFLAGS -u CARGO_BUILD_RUSTFLAGS -u CARGO_BUILD_TARGET -u CARGO_TARGET_DIR \
     cargo rustc --quiet --release --manifest-path tests/firmware/Cargo.toml --bin "$bin" --target-dir "$target" \
-    -- -C link-arg=-nostartfiles -C link-arg=-static "${extra[@]}"
+    -- -C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-Wl,-z,norelro "${extra[@]}"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
@@ -75,6 +79,7 @@ label = {
     "projection": "weights at `w_max` (projected)",
     "dormancy-asleep": "dormancy, all asleep",
     "dormancy-awake": "dormancy, all awake",
+    "every-near": "dormancy, all awake, every neuron near",
     "wake-burst": "dormancy, wake-up burst",
     "sleep-burst": "dormancy, all K fall asleep in one step",
     "save": "`save`",

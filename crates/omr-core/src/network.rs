@@ -262,7 +262,7 @@ const GROUP: usize = 4;
 /// blocking (the sum over the 12 inputs runs input by input), so the grouping and the
 /// overlapped last block change nothing in the values.
 #[inline(always)]
-fn hidden_body<T: Real, const K: usize, const PREFIX: bool, const THRESH: bool>(
+fn hidden_body<T: Real, const K: usize, const PREFIX: bool, const THRESH: bool, const POS: bool>(
     x: &[T; INPUTS],
     centers: &SMatrix<T, K, INPUTS>,
     inv_two_sigma2: &SVector<T, K>,
@@ -295,13 +295,13 @@ fn hidden_body<T: Real, const K: usize, const PREFIX: bool, const THRESH: bool>(
     let blocks = n.div_ceil(LANES);
     let mut first = 0;
     while first + GROUP <= blocks {
-        hidden_group::<T, K, GROUP, PREFIX, THRESH>(x, c, inv, phi, first, act, book.as_deref_mut());
+        hidden_group::<T, K, GROUP, PREFIX, THRESH, POS>(x, c, inv, phi, first, act, book.as_deref_mut());
         first += GROUP;
     }
     match blocks - first {
-        1 => hidden_group::<T, K, 1, PREFIX, THRESH>(x, c, inv, phi, first, act, book),
-        2 => hidden_group::<T, K, 2, PREFIX, THRESH>(x, c, inv, phi, first, act, book),
-        3 => hidden_group::<T, K, 3, PREFIX, THRESH>(x, c, inv, phi, first, act, book),
+        1 => hidden_group::<T, K, 1, PREFIX, THRESH, POS>(x, c, inv, phi, first, act, book),
+        2 => hidden_group::<T, K, 2, PREFIX, THRESH, POS>(x, c, inv, phi, first, act, book),
+        3 => hidden_group::<T, K, 3, PREFIX, THRESH, POS>(x, c, inv, phi, first, act, book),
         _ => {}
     }
 }
@@ -309,7 +309,7 @@ fn hidden_body<T: Real, const K: usize, const PREFIX: bool, const THRESH: bool>(
 /// `G` blocks of `LANES` neurons, blocks `first..first + G`; a block that would run past
 /// `K` is moved back to start at `K - LANES` (requires `K >= LANES`).
 #[inline(always)]
-fn hidden_group<T: Real, const K: usize, const G: usize, const PREFIX: bool, const THRESH: bool>(
+fn hidden_group<T: Real, const K: usize, const G: usize, const PREFIX: bool, const THRESH: bool, const POS: bool>(
     x: &[T; INPUTS],
     c: &[[T; K]; INPUTS],
     inv: &[T; K],
@@ -359,15 +359,75 @@ fn hidden_group<T: Real, const K: usize, const G: usize, const PREFIX: bool, con
         // `phi` span two stores, which the store buffer cannot forward: they waited for the
         // stores to reach the cache (the hottest instruction of the f32 K = 25 step).
         let skip = if base[g] < (first + g) * LANES { LANES - K % LANES } else { 0 };
-        for l in skip..LANES {
-            let p = arg[g][l];
-            let keep = (!PREFIX || base[g] + l < act.active) && (!THRESH || p >= act.threshold);
-            out[l] = if keep { p } else { T::zero() };
-        }
+        // With a book, the rows written with a non-zero `phi`, as a bit mask made in the
+        // same loop: one comparison per row (with `POS`, a kept row's `phi` is at least a
+        // positive threshold, so the comparison that keeps it is the one that counts it).
+        // Every block but the last from lane 0: lanes known at compile time.
+        let (a, tracked) = (&arg[g], book.is_some());
+        let nonzero = if skip == 0 {
+            store_block::<T, PREFIX, THRESH, POS>(out, a, base[g], 0, act, tracked)
+        } else {
+            store_block::<T, PREFIX, THRESH, POS>(out, a, base[g], skip, act, tracked)
+        };
         if let Some(book) = book.as_deref_mut() {
-            book.block(out, base[g], skip, first + g);
+            book.block(out, base[g], skip, first + g, nonzero);
         }
     }
+}
+
+/// Writes lanes `skip..` of one block of `phi` (rows `base..`) from the exponentials `a`:
+/// 0 for a row outside the awake prefix (`PREFIX`) or below the threshold (`THRESH`).
+/// With `tracked`, returns the lanes written with a non-zero `phi` as a bit mask, made in
+/// the same loop (with `POS`, the threshold is positive: the comparison that keeps a row
+/// is the one that counts it).
+#[inline(always)]
+fn store_block<T: Real, const PREFIX: bool, const THRESH: bool, const POS: bool>(
+    out: &mut [T; LANES],
+    a: &[T; LANES],
+    base: usize,
+    skip: usize,
+    act: &Active<T>,
+    tracked: bool,
+) -> u32 {
+    if THRESH && POS && tracked {
+        // A block whose largest exponential is below the threshold (most, when few rows
+        // are near) is stored as zeros without a comparison per row. `phi` is never NaN:
+        // a plain comparison is the maximum, in any order.
+        let max = |a: T, b: T| if a > b { a } else { b };
+        let m = max(max(max(a[0], a[4]), max(a[2], a[6])), max(max(a[1], a[5]), max(a[3], a[7])));
+        // (A NaN threshold keeps no row either way.)
+        if m < act.threshold {
+            for o in out.iter_mut().skip(skip) {
+                *o = T::zero();
+            }
+            return 0;
+        }
+        // Likewise a block whose smallest is at least the threshold (every row near, as
+        // when the input is among the centers) is stored as it is.
+        let min = |a: T, b: T| if a < b { a } else { b };
+        let m = min(min(min(a[0], a[4]), min(a[2], a[6])), min(min(a[1], a[5]), min(a[3], a[7])));
+        if m >= act.threshold {
+            // Indexed, not `copy_from_slice`: no length check to panic, and the zip-skip
+            // form cost 0.5-10 % more in the all-awake classes (callgrind).
+            #[allow(clippy::manual_memcpy)]
+            for l in skip..LANES {
+                out[l] = a[l];
+            }
+            return (0xff << skip) & 0xff;
+        }
+    }
+    let mut nonzero = 0u32;
+    for l in skip..LANES {
+        let p = a[l];
+        let keep = (!PREFIX || base + l < act.active) && (!THRESH || p >= act.threshold);
+        let v = if keep { p } else { T::zero() };
+        out[l] = v;
+        if tracked {
+            let bit = if POS { keep } else { v > T::zero() };
+            nonzero |= u32::from(bit) << l;
+        }
+    }
+    nonzero
 }
 
 /// Which neurons a pass computes: the awake prefix `0..active` of the pool, and among
@@ -392,10 +452,13 @@ impl<T: Real> Active<T> {
 /// Dormancy's per-step bookkeeping of rule 1, done by the hidden layer as it writes `phi`
 /// (so that no second pass over the rows is needed): a row is *near* when its `phi > 0`
 /// and `phi >= threshold`; a near row gets `stamp = now` and (when `track_used`) `used =
-/// true`, counted in `fresh` if it was not. A block of `LANES` rows without a non-zero
-/// `phi` is passed over after its largest `phi` is taken, which is also what the novelty
-/// test needs (`max`); the others are listed with their rows of non-zero `phi`
-/// (`blocks`), so that the weight pass visits only those rows ([`weights_column`]).
+/// true`, counted in `fresh` if it was not. The hidden layer hands over each block of
+/// `LANES` rows with a mask of its rows of non-zero `phi`, made as it stores them (with
+/// every row awake and a positive threshold, a block whose largest exponential is below
+/// the threshold is stored as zeros without a comparison per row). A block without such
+/// a row is passed over; the others are listed with their mask (`blocks`), so that the
+/// weight pass visits only those rows ([`weights_column`]), and only their rows are
+/// looked at for the largest `phi` (`max`, the novelty test) and for rule 1.
 pub(crate) struct Book<'a, T: Real, const K: usize> {
     /// Per row: the operation time at which it was last near.
     pub(crate) stamp: &'a mut SVector<T, K>,
@@ -420,6 +483,8 @@ pub(crate) struct Book<'a, T: Real, const K: usize> {
     count: usize,
     /// Every non-zero `phi` is near (`threshold` at most the pass's own, or 0).
     implied: bool,
+    /// How many blocks have every row they wrote with a non-zero `phi`.
+    full: usize,
 }
 
 impl<'a, T: Real, const K: usize> Book<'a, T, K> {
@@ -431,7 +496,7 @@ impl<'a, T: Real, const K: usize> Book<'a, T, K> {
         track_used: bool,
     ) -> Self {
         let (max, fresh, blocks, count, implied) = (T::zero(), 0, [0; LISTED], 0, threshold <= T::zero());
-        Self { stamp, used, threshold, now, track_used, max, fresh, blocks, count, implied }
+        Self { stamp, used, threshold, now, track_used, max, fresh, blocks, count, implied, full: 0 }
     }
 
     /// One row (the `K < LANES` path): `p` is its `phi`.
@@ -459,46 +524,51 @@ impl<'a, T: Real, const K: usize> Book<'a, T, K> {
 
     /// Block `b` of the hidden layer, rows `base .. base + LANES` of `phi` (`out`), just
     /// written: the last block, moved back to end at `K`, wrote only its lanes from `skip`
-    /// on, and its others hold the block before's rows (already counted).
+    /// on, and its others hold the block before's rows (already counted). `nonzero`: bit
+    /// `l` set when lane `l` (from `skip` on) was written with a non-zero `phi`.
+    ///
+    /// A block without one changes nothing (`phi >= 0`, so the largest `phi` is at least
+    /// the 0 it starts from). Otherwise only its rows of non-zero `phi` are looked at: for
+    /// the largest `phi` (a plain comparison is the maximum, `phi` is never NaN, and the
+    /// maximum does not depend on the order) and, the near ones, for rule 1.
     #[inline(always)]
-    fn block(&mut self, out: &[T; LANES], base: usize, skip: usize, b: usize) {
-        // `phi` is never NaN: a plain comparison is the maximum. All lanes: the ones before
-        // `skip` are rows already taken, so the maximum is the same.
+    fn block(&mut self, out: &[T; LANES], base: usize, skip: usize, b: usize, nonzero: u32) {
+        if nonzero == 0 {
+            return;
+        }
+        if let Some(e) = self.blocks.get_mut(self.count) {
+            *e = ((b as u32) << 8) | (nonzero >> skip);
+        }
+        self.count += 1;
+        self.full += usize::from(nonzero == (0xff << skip) & 0xff);
         let max = |a: T, b: T| if a > b { a } else { b };
-        let m = max(max(max(out[0], out[4]), max(out[2], out[6])), max(max(out[1], out[5]), max(out[3], out[7])));
-        self.max = max(self.max, m);
-        if m <= T::zero() {
+        if self.implied && nonzero == 0xff {
+            // Every row of the block near (every row near at once is the costliest
+            // all-awake step): straight-line, no bit scan.
+            let m = max(max(max(out[0], out[4]), max(out[2], out[6])), max(max(out[1], out[5]), max(out[3], out[7])));
+            self.max = max(self.max, m);
+            if let Some(s) = self.stamp.as_mut_slice().get_mut(base..).and_then(|s| s.first_chunk_mut::<LANES>()) {
+                *s = [self.now; LANES];
+            }
+            if self.track_used {
+                if let Some(u) = self.used.get_mut(base..).and_then(|s| s.first_chunk_mut::<LANES>()) {
+                    for u in u {
+                        self.fresh += usize::from(!*u);
+                        *u = true;
+                    }
+                }
+            }
             return;
         }
-        // The rows with a non-zero `phi`, as a bit mask (one vector comparison where there
-        // are vectors), then each near row on its own: few are in a block that has any.
-        let mut nonzero = 0u32;
-        for (l, &p) in out.iter().enumerate() {
-            nonzero |= u32::from(p > T::zero()) << l;
-        }
-        let nonzero = nonzero >> skip;
-        if nonzero != 0 {
-            if let Some(e) = self.blocks.get_mut(self.count) {
-                *e = ((b as u32) << 8) | nonzero;
+        let mut rest = nonzero;
+        while rest != 0 {
+            let l = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let Some(&p) = out.get(l) else { break };
+            self.max = max(self.max, p);
+            if self.implied || p >= self.threshold {
+                self.stamp_row(base + l);
             }
-            self.count += 1;
-        }
-        if m < self.threshold {
-            return;
-        }
-        let mut near = nonzero;
-        if !self.implied {
-            near = 0;
-            for (l, &p) in out.iter().enumerate() {
-                near |= u32::from(p >= self.threshold) << l;
-            }
-            near = (near >> skip) & nonzero;
-        }
-        let first = base + skip;
-        while near != 0 {
-            let i = first + near.trailing_zeros() as usize;
-            near &= near - 1;
-            self.stamp_row(i);
         }
     }
 }
@@ -533,7 +603,7 @@ const LISTED: usize = 32;
 
 /// Blocks with at most this many rows of non-zero `phi` are updated row by row in the
 /// weight pass; denser ones as a whole block (with selects, which vectorize).
-const SPARSE: u32 = 3;
+const SPARSE: u32 = 5;
 
 /// What the weight pass does after the hidden layer.
 #[derive(Clone, Copy, Debug)]
@@ -623,9 +693,11 @@ fn sum_columns<T: Real>(n2: &[[T; LANES]; 3]) -> T {
 ///
 /// With `rows`, a row whose `phi` is 0 (below a positive threshold) keeps its weight and
 /// adds `w * 0` to `f_hat`: adding a zero to an accumulator that started at +0 changes
-/// nothing (it can never be -0), so only the rows `rows` names are visited (a dense block
-/// as a whole), and then every weight's square is added, in the order of the fused pass
-/// (each square is the one it would add: of the stored new weight, or of the kept one).
+/// nothing (it can never be -0), so only the rows `rows` names are visited
+/// ([`listed_block`]: a block whose every row is named as the plain law's block, a dense
+/// one as a whole), and every weight's square is added block by block, in the order of the
+/// fused pass (each square is the one it would add: of the stored new weight, or of the
+/// kept one); the runs of blocks the list passes over add only their squares.
 #[inline(always)]
 fn weights_column<
     T: Real,
@@ -667,53 +739,43 @@ fn weights_column<
     if let Some(rows) = rows {
         let tail = n - LANES;
         let skip = LANES - n % LANES;
+        let full = n / LANES;
+        // Block by block, in the fused pass's order: the runs of blocks the list passes
+        // over only add their weights' squares, in a tight loop; every block but the last
+        // from lane 0 (lanes known at compile time); the last (when `n` is not a multiple
+        // of `LANES`) is the tail block's lanes from `skip` on, the rows of the hidden
+        // layer's block `full`. The list is in block order.
+        // The squares' accumulators as a local copy: indexed only by constants, they stay
+        // in registers (and the runs of squares vectorize where there are vectors).
+        let n2_out = n2;
+        let mut acc = *n2_out;
+        let n2 = &mut acc;
+        let mut next = 0;
+        let mut tail_rows = 0;
         for &e in rows {
-            let blk = (e >> 8) as usize;
-            // Block `blk`; the last (when `n` is not a multiple of `LANES`) is the tail
-            // block's lanes from `skip` on, the rows of the hidden layer's block `blk`.
-            let (o, first) = if blk < n / LANES { (blk * LANES, 0) } else { (tail, skip) };
-            if blk >= n.div_ceil(LANES) {
-                continue;
+            let b = (e >> 8) as usize;
+            if b >= full {
+                if b == full {
+                    tail_rows = e & 0xff;
+                }
+                break;
             }
-            let mut set = (e & 0xff) << first;
+            if UPDATE {
+                squares_run(w, n2, next, b);
+            }
+            let o = b * LANES;
             let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
-            // More than `SPARSE` bits (without a population count instruction).
-            let mut dense = set;
-            for _ in 0..SPARSE {
-                dense &= dense.wrapping_sub(1);
-            }
-            if dense != 0 {
-                weights_block::<T, UPDATE, PRIOR, THRESH, false>(wb, p, pb, abc, f, n2, first, thr);
-                continue;
-            }
-            while set != 0 {
-                let l = set.trailing_zeros() as usize;
-                set &= set - 1;
-                let (Some(&wi), Some(&pi), Some(&pbi)) = (wb.get(l), p.get(l), pb.get(l)) else { return };
-                if let Some(fl) = f.get_mut(l) {
-                    *fl += wi * pi;
-                }
-                if UPDATE {
-                    let mut nw = aj * wi + bj * pi;
-                    if PRIOR {
-                        nw += cj * pbi;
-                    }
-                    if let Some(wl) = wb.get_mut(l) {
-                        *wl = nw;
-                    }
-                }
-            }
+            listed_block::<T, UPDATE, PRIOR, THRESH>(wb, p, pb, abc, f, n2, 0, e & 0xff, thr);
+            next = b + 1;
         }
         if UPDATE {
-            for blk in 0..n / LANES {
-                let Some(wb) = block(w, blk * LANES) else { return };
-                squares_block(wb, n2, 0);
-            }
-            if n % LANES != 0 {
-                let Some(wb) = block(w, tail) else { return };
-                squares_block(wb, n2, skip);
-            }
+            squares_run(w, n2, next, full);
         }
+        if n % LANES != 0 {
+            let (Some(p), Some(pb), Some(wb)) = (block(phi, tail), block(wp, tail), block_mut(w, tail)) else { return };
+            listed_block::<T, UPDATE, PRIOR, THRESH>(wb, p, pb, abc, f, n2, skip, tail_rows, thr);
+        }
+        *n2_out = acc;
         return;
     }
     for blk in 0..n / LANES {
@@ -728,6 +790,76 @@ fn weights_column<
         let o = n - LANES;
         let (Some(p), Some(pb), Some(wb)) = (block(phi, o), block(wp, o), block_mut(w, o)) else { return };
         weights_block::<T, UPDATE, PRIOR, THRESH, true>(wb, p, pb, abc, f, n2, LANES - n % LANES, thr);
+    }
+}
+
+/// One block of a column in the listed weight pass ([`weights_column`]): `rows`, bit `r`
+/// set when lane `first + r`'s `phi` is not 0 (then at least the threshold). A block
+/// without such a row only adds its weights' squares; one with every row (from `first`
+/// on) is the plain law's block (no select: every row is near); one with a few is updated
+/// row by row and then squared; one with more as a whole, with selects.
+#[inline(always)]
+fn listed_block<T: Real, const UPDATE: bool, const PRIOR: bool, const THRESH: bool>(
+    wb: &mut [T; LANES],
+    p: &[T; LANES],
+    pb: &[T; LANES],
+    abc: [T; 3],
+    f: &mut [T; LANES],
+    n2: &mut [T; LANES],
+    first: usize,
+    rows: u32,
+    thr: T,
+) {
+    let [aj, bj, cj] = abc;
+    let mut set = (rows << first) & 0xff;
+    if set == 0 {
+        if UPDATE {
+            squares_block(wb, n2, first);
+        }
+        return;
+    }
+    if set == (0xff << first) & 0xff {
+        weights_block::<T, UPDATE, PRIOR, false, true>(wb, p, pb, abc, f, n2, first, thr);
+        return;
+    }
+    // More than `SPARSE` bits (without a population count instruction).
+    let mut dense = set;
+    for _ in 0..SPARSE {
+        dense &= dense.wrapping_sub(1);
+    }
+    if dense != 0 {
+        weights_block::<T, UPDATE, PRIOR, THRESH, true>(wb, p, pb, abc, f, n2, first, thr);
+        return;
+    }
+    while set != 0 {
+        let l = set.trailing_zeros() as usize;
+        set &= set - 1;
+        let (Some(&wi), Some(&pi), Some(&pbi)) = (wb.get(l), p.get(l), pb.get(l)) else { return };
+        if let Some(fl) = f.get_mut(l) {
+            *fl += wi * pi;
+        }
+        if UPDATE {
+            let mut nw = aj * wi + bj * pi;
+            if PRIOR {
+                nw += cj * pbi;
+            }
+            if let Some(wl) = wb.get_mut(l) {
+                *wl = nw;
+            }
+        }
+    }
+    if UPDATE {
+        squares_block(wb, n2, first);
+    }
+}
+
+/// Adds the squares of the weights of blocks `from..to` (from lane 0) to `n2`, block by
+/// block.
+#[inline(always)]
+fn squares_run<T: Real, const K: usize>(w: &[T; K], n2: &mut [T; LANES], from: usize, to: usize) {
+    for blk in from..to {
+        let Some(wb) = block(w, blk * LANES) else { break };
+        squares_block(wb, n2, 0);
     }
 }
 
@@ -787,10 +919,10 @@ pub(crate) fn pass_body<T: Real, const K: usize>(
     // Every neuron and no threshold (the plain law): every mask would be true, so the
     // unmasked copy runs, with `K` a constant for the loops (bit-identical results).
     if act.active >= K && act.threshold <= T::zero() {
-        hidden_body::<T, K, false, false>(x, &net.centers, &net.inv_two_sigma2, phi, act, None);
+        hidden_body::<T, K, false, false, false>(x, &net.centers, &net.inv_two_sigma2, phi, act, None);
         weights_body::<T, K, false, false>(&mut net.weights, phi, pass, prior, act, None)
     } else {
-        hidden_body::<T, K, true, true>(x, &net.centers, &net.inv_two_sigma2, phi, act, None);
+        hidden_body::<T, K, true, true, false>(x, &net.centers, &net.inv_two_sigma2, phi, act, None);
         weights_body::<T, K, true, true>(&mut net.weights, phi, pass, prior, act, None)
     }
 }
@@ -812,24 +944,30 @@ pub(crate) fn pass_dormant_body<T: Real, const K: usize>(
     if act.active >= K {
         // Every row awake: the loops run to the constant `K`.
         if act.threshold <= T::zero() {
-            hidden_body::<T, K, false, false>(x, c, inv, phi, act, Some(&mut *book));
+            hidden_body::<T, K, false, false, false>(x, c, inv, phi, act, Some(&mut *book));
             weights_body::<T, K, false, false>(&mut net.weights, phi, pass, prior, act, None)
         } else {
             // Every non-zero `phi` is at least the pass's threshold.
             book.implied |= act.threshold >= book.threshold;
-            hidden_body::<T, K, false, true>(x, c, inv, phi, act, Some(&mut *book));
-            weights_body::<T, K, false, true>(&mut net.weights, phi, pass, prior, act, book.listed())
+            hidden_body::<T, K, false, true, true>(x, c, inv, phi, act, Some(&mut *book));
+            if K >= LANES && book.full == K.div_ceil(LANES) {
+                // Every row's `phi` at least the threshold: the far mask would keep every
+                // update, so the plain law's pass gives the same, bit for bit.
+                weights_body::<T, K, false, false>(&mut net.weights, phi, pass, prior, act, None)
+            } else {
+                weights_body::<T, K, false, true>(&mut net.weights, phi, pass, prior, act, book.listed())
+            }
         }
     } else {
         book.implied |= act.threshold >= book.threshold;
-        hidden_body::<T, K, true, true>(x, c, inv, phi, act, Some(&mut *book));
+        hidden_body::<T, K, true, true, false>(x, c, inv, phi, act, Some(&mut *book));
         weights_body::<T, K, true, true>(&mut net.weights, phi, pass, prior, act, book.listed())
     }
 }
 
 #[inline(always)]
 fn hidden_only<T: Real, const K: usize>(x: &[T; INPUTS], net: &Network<T, K>, phi: &mut SVector<T, K>) {
-    hidden_body::<T, K, false, false>(x, &net.centers, &net.inv_two_sigma2, phi, &Active::all(K), None);
+    hidden_body::<T, K, false, false, false>(x, &net.centers, &net.inv_two_sigma2, phi, &Active::all(K), None);
 }
 
 /// An instruction set the kernels have a copy for.
@@ -1130,7 +1268,11 @@ mod tests {
             [Kernel::get(Isa::Baseline), Kernel::get(Isa::Avx2), Kernel::get(Isa::Avx512), Some(Kernel::best())];
         let base = Kernel::get(Isa::Baseline).unwrap();
         for round in 0..60 {
-            let net0 = random_network::<T, K>(&mut rng);
+            let mut net0 = random_network::<T, K>(&mut rng);
+            if round % 6 == 4 {
+                // Every row near (every block full) on the near inputs: the widths large.
+                net0.set_widths(&SVector::repeat(T::of(50.0))).unwrap();
+            }
             let spread = [0.5, 1.5, 3.0, 60.0][round % 4];
             let x: [T; INPUTS] = core::array::from_fn(|_| T::of(uniform(&mut rng, -spread, spread)));
             let stamp0 = SVector::<T, K>::from_fn(|_, _| T::of(uniform(&mut rng, 0.0, 2.0)));

@@ -30,6 +30,9 @@
 //!   every neuron sleeps; then 64 more such steps (4 wake tests each, none wakes);
 //! - `dormancy-awake`: dormancy on, 400 steps of the ring (before anything may sleep),
 //!   then 64 more: every neuron awake;
+//! - `every-near`: the same with every width 20, so that every neuron is near (`phi`
+//!   at least 0.94, above the activation threshold) in every step: the costliest
+//!   all-awake step;
 //! - `wake-burst`: from the all-asleep state, one step back in the middle of the centers
 //!   with a large error (wake tests, novelty's nearest-sleeper search over all `K`, a
 //!   wake-up or a placement), 8 times from different inputs;
@@ -232,6 +235,18 @@ fn instantiation<T: Real, const K: usize>(inst: &str, out: &mut Out) -> i32 {
     run(&mut c, &nominal, 400);
     let all = |_: &Controller<T, K>, o: &Output<T>| o.faults.is_empty() && o.awake == K;
     code |= steps(&mut c, &nominal, dt, (inst, "dormancy-awake"), out, &all);
+
+    // Every neuron near: widths of 20 (the centers lie in [-1, 1]^12, so `d^2 / (2
+    // sigma^2)` is at most 48 / 800 and every `phi` at least 0.94, above the activation
+    // threshold): every block's rows near and stamped, checked after every step.
+    let wide = Config { width: t(20.0), ..dormant() };
+    let Ok(mut c) = Controller::<T, K>::new(wide) else { return code | MISLABELLED };
+    run(&mut c, &nominal, 400);
+    let thr = Dormancy::<T>::default().activation_threshold;
+    let near = move |c: &Controller<T, K>, o: &Output<T>| {
+        o.faults.is_empty() && o.awake == K && c.phi().iter().all(|&p| p >= thr)
+    };
+    code |= steps(&mut c, &nominal, dt, (inst, "every-near"), out, &near);
 
     // Wake-up bursts: from all asleep, back near the centers with a large error.
     let burst = ring::<T>(1.0, true, 0.0);
