@@ -81,6 +81,7 @@ label = {
     "projection": "weights at `w_max` (projected)",
     "dormancy-asleep": "dormancy, all asleep",
     "dormancy-awake": "dormancy, all awake",
+    "every-near": "dormancy, all awake, every neuron near",
     "wake-burst": "dormancy, wake-up burst",
     "sleep-burst": "dormancy, all K fall asleep in one step",
     "save": "`save`",
