@@ -61,10 +61,17 @@ fn readme_starts_with_the_main_job_and_the_test_command_that_ci_runs() {
         "cargo build -p omr-core --no-default-features",
         "cargo build -p omr-core --features std",
         "cargo tree -p omr-sim -e normal",
-        "cargo doc -p omr-core --no-deps",
         "RUSTDOCFLAGS=\"-D warnings\"",
     ] {
         assert!(script.contains(needed), "scripts/test-all.sh does not run `{needed}`");
+    }
+    // The rustdoc of every published-surface crate, warnings denied.
+    let doc = script
+        .lines()
+        .find(|l| l.contains("RUSTDOCFLAGS=\"-D warnings\"") && l.contains("cargo doc --no-deps"))
+        .expect("scripts/test-all.sh runs no `cargo doc --no-deps` with warnings denied");
+    for krate in ["omr-core", "omr-sim", "omr-lab", "omr-py", "omr-ffi"] {
+        assert!(doc.split_whitespace().any(|w| w == krate), "`{doc}` does not document {krate}");
     }
 }
 
