@@ -320,8 +320,8 @@ impl Controller for Recorder<'_> {
         self.n += 1;
         self.inner.step(meas, reference, dt)
     }
-    fn add_to_command(&mut self, cmd: &mut Command, extra: &Vector3<f64>) {
-        self.inner.add_to_command(cmd, extra);
+    fn sent_with(&mut self, cmd: &Command, extra: &Vector3<f64>) -> Vector3<f64> {
+        self.inner.sent_with(cmd, extra)
     }
     fn neurons(&self) -> usize {
         self.inner.neurons()

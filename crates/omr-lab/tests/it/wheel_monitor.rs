@@ -41,8 +41,8 @@ impl Controller for Watch {
         self.probed |= cmd.probe.iter().any(|p| *p != 0.0);
         cmd
     }
-    fn add_to_command(&mut self, cmd: &mut Command, extra: &Vector3<f64>) {
-        self.inner.add_to_command(cmd, extra);
+    fn sent_with(&mut self, cmd: &Command, extra: &Vector3<f64>) -> Vector3<f64> {
+        self.inner.sent_with(cmd, extra)
     }
     fn neurons(&self) -> usize {
         self.inner.neurons()

@@ -232,11 +232,7 @@ impl Slot {
             }
             // The agent's residual joins the command before the plant applies it, and the
             // controller is told (its wheel monitor then knows what the wheels were sent).
-            let own = cmd.tau;
-            c.add_to_command(&mut cmd, &residual);
-            tau = cmd.tau;
-            // `controller_tau` in the info is the controller's own wrench.
-            cmd.tau = own;
+            tau = c.sent_with(&cmd, &residual);
             // A wheel the controller's monitor took out leaves the plant's allocation too,
             // as in omr-sim's runner.
             self.plant.exclude_wheels(&cmd.excluded);

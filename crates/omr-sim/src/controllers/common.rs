@@ -97,14 +97,14 @@ pub trait Controller: Send + core::fmt::Debug {
     fn reset(&mut self);
     /// One control step over `dt` seconds.
     fn step(&mut self, meas: &Measurement, reference: &ReferenceSample, dt: f64) -> Command;
-    /// Adds `extra` (N, N, N m) to the wrench of `cmd`, this period's command from
-    /// [`step`](Self::step), for a caller that adds to the command before the plant applies
-    /// it (the residual Gymnasium environment: the agent's action). The default adds it to
-    /// `cmd.tau`; a controller that keeps a record of the wheel torques it sends (`rbf`'s
-    /// wheel monitor) re-derives that record, and its probe, from the sum, so that the
-    /// addition does not read as a wheel fault.
-    fn add_to_command(&mut self, cmd: &mut Command, extra: &Vector3<f64>) {
-        cmd.tau += extra;
+    /// The wrench the plant is sent when a caller adds `extra` (N, N, N m) to `cmd`, this
+    /// period's command from [`step`](Self::step), before the plant applies it (the residual
+    /// Gymnasium environment: the agent's action): `cmd.tau + extra`. A controller that
+    /// keeps a record of the wheel torques it sends (`rbf`'s wheel monitor) re-derives that
+    /// record from the sum, so that the addition does not read as a wheel fault; `cmd`'s
+    /// probe goes out unchanged.
+    fn sent_with(&mut self, cmd: &Command, extra: &Vector3<f64>) -> Vector3<f64> {
+        cmd.tau + extra
     }
     /// Neurons in its network, 0 without one.
     fn neurons(&self) -> usize {

@@ -183,19 +183,6 @@ impl Rbf {
     pub fn inner(&self) -> &Net {
         &self.ctrl
     }
-
-    /// The wheel torques `torques` (the allocation of `cmd.tau`) go out with the monitor's
-    /// probe on them: the probe into `cmd.probe`, and what is sent into the monitor's record
-    /// of it (after a step that ran).
-    fn send(&mut self, cmd: &mut Command, torques: &[f64; MAX_WHEELS]) {
-        let sent = self.monitor.as_ref().map_or(*torques, |m| m.probe(&self.wheels, torques));
-        for ((p, s), t) in cmd.probe.iter_mut().zip(sent.iter()).zip(torques.iter()) {
-            *p = s - t;
-        }
-        if self.stepped {
-            self.torques = sent;
-        }
-    }
 }
 
 impl Controller for Rbf {
@@ -233,17 +220,24 @@ impl Controller for Rbf {
         let coulomb = self.coulomb.as_ref();
         let model = |tr: &Tracking<f64>| coulomb.map_or_else(Vector3::zeros, |m| m.coulomb(&tr.v_r));
         let (mut cmd, torques) = step_wheels(&mut self.ctrl, meas, reference, dt, &self.wheels, model);
+        // The monitor's probe rides on the allocation; the monitor is told what was sent.
+        let sent = self.monitor.as_ref().map_or(torques, |m| m.probe(&self.wheels, &torques));
+        for ((p, s), t) in cmd.probe.iter_mut().zip(sent.iter()).zip(torques.iter()) {
+            *p = s - t;
+        }
         self.stepped = dt > 0.0;
-        self.send(&mut cmd, &torques);
+        if self.stepped {
+            self.torques = sent;
+        }
         cmd.excluded = detected;
         cmd
     }
 
-    fn add_to_command(&mut self, cmd: &mut Command, extra: &Vector3<f64>) {
-        cmd.tau += extra;
+    fn sent_with(&mut self, cmd: &Command, extra: &Vector3<f64>) -> Vector3<f64> {
+        let tau = cmd.tau + extra;
         // Nothing added, nothing to re-derive (and the record stays the step's own bits).
         if self.monitor.is_none() || !self.stepped || *extra == Vector3::zeros() {
-            return;
+            return tau;
         }
         // The plant allocates the sum (the same allocation) and adds the probe to it. The
         // probe stays the one made for the controller's own torques: re-made on the sum, its
@@ -251,10 +245,11 @@ impl Controller for Rbf {
         // missing force with it (an unreported dead wheel under a random residual of 5-10 %
         // of the wheels' limit was found 67-693 ms after the failure, against 53-74 ms so).
         let mut torques = [0.0; MAX_WHEELS];
-        self.wheels.allocate(&cmd.tau, &mut torques);
+        self.wheels.allocate(&tau, &mut torques);
         for ((r, t), p) in self.torques.iter_mut().zip(torques.iter()).zip(cmd.probe.iter()) {
             *r = t + p;
         }
+        tau
     }
 
     fn neurons(&self) -> usize {

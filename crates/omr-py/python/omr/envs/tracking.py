@@ -194,7 +194,7 @@ class ResidualTrackingEnv(TrackingEnv):
     wrench ``controller_tau`` and its terms (``network``, ``feedback``, ``robust``, ``pd``,
     ``w_norm``, ``awake``, ``rejected``), and ``excluded_wheels``: the indices of the wheels
     its wheel monitor has found failed and taken out (``()`` while none). The controller is
-    told of the agent's wrench (omr-sim's ``Controller::add_to_command``), so its monitor
+    told of the agent's wrench (omr-sim's ``Controller::sent_with``), so its monitor
     does not mistake the residual for a wheel fault. With a zero action a run is
     ``omr.simulate``'s, bit for bit. The other arguments are :class:`TrackingEnv`'s.
     """
