@@ -44,13 +44,13 @@ fn firmware_links_without_allocator_or_panic_and_runs() {}
 #[test]
 fn firmware_links_without_allocator_or_panic_and_runs() {
     let _serial = linux::SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let build = linux::build(&linux::CHECK, &[]);
+    let build = linux::build(&linux::BUILT_WITH_CHECKS, &[]);
     let stderr = String::from_utf8_lossy(&build.status.stderr).into_owned();
     if !build.status.status.success() && stderr.contains(linux::PANIC_SYMBOL) {
         // Name the panic sites: the same binaries with the symbol defined link.
-        let diag = linux::build(&linux::CHECK, &["diagnose-panics"]);
+        let diag = linux::build(&linux::CHECKS, &["diagnose-panics"]);
         let sites = if diag.status.status.success() {
-            diag.exes.iter().flat_map(|exe| linux::panic_sites(exe)).collect::<Vec<_>>().join("\n")
+            linux::CHECKS.iter().flat_map(|bin| linux::panic_sites(&diag.exe(bin))).collect::<Vec<_>>().join("\n")
         } else {
             format!("(the diagnose-panics build failed too:)\n{}", String::from_utf8_lossy(&diag.status.stderr))
         };
@@ -67,9 +67,10 @@ fn firmware_links_without_allocator_or_panic_and_runs() {
         build.status.status
     );
     let mut stdout = String::new();
-    for exe in &build.exes[..2] {
+    for bin in linux::CHECKS {
+        let exe = build.exe(bin);
         assert!(exe.is_file(), "cargo succeeded but {} is missing", exe.display());
-        stdout += &checked_run(exe);
+        stdout += &checked_run(&exe);
     }
     println!("{stdout}");
     let instantiations = ["f32, K = 25", "f64, K = 25", "f32, K = 100", "f64, K = 100", "f32, K = 400", "f64, K = 400"];
@@ -189,7 +190,7 @@ fn firmware_panic_proof_catches_a_panic_site() {
         "the diagnose-panics build did not link:\n{}",
         String::from_utf8_lossy(&diag.status.stderr)
     );
-    let sites = linux::panic_sites(&diag.exes[0]);
+    let sites = linux::panic_sites(&diag.exe(linux::TEETH));
     assert!(
         sites.iter().any(|s| s.contains("deliberate_panic_site")),
         "the diagnosis does not name `deliberate_panic_site`:\n{}",
@@ -218,17 +219,27 @@ mod linux {
     /// What the panic handler calls in a `diagnose-panics` build (defined there).
     const STUB: &str = "omr_panic_stub";
 
-    /// The link proof of every entry point, one binary per scalar type, and the instruction
-    /// counts' binary (built beside them for `scripts/instr-counts.sh`).
-    pub const CHECK: [&str; 3] = ["omr-firmware-check-f32", "omr-firmware-check-f64", "omr-instr-counts"];
+    /// The link proof of every entry point, one binary per scalar type.
+    pub const CHECKS: [&str; 2] = ["omr-firmware-check-f32", "omr-firmware-check-f64"];
+
+    /// What the plain build makes: the checks, and the instruction counts' binary (built
+    /// beside them for `scripts/instr-counts.sh`).
+    pub const BUILT_WITH_CHECKS: [&str; 3] = [CHECKS[0], CHECKS[1], "omr-instr-counts"];
 
     /// The proof's teeth: one deliberate panic site beside one controller step.
     pub const TEETH: &str = "omr-panic-teeth";
 
     pub struct Build {
         pub status: Output,
-        /// The binaries, in the order asked for.
-        pub exes: Vec<PathBuf>,
+        /// Where cargo put the binaries.
+        dir: PathBuf,
+    }
+
+    impl Build {
+        /// The path of binary `bin`.
+        pub fn exe(&self, bin: &str) -> PathBuf {
+            self.dir.join(bin)
+        }
     }
 
     /// Builds the firmware workspace's binaries `bins` with `features`, in one cargo
@@ -263,7 +274,7 @@ mod linux {
             cmd.env_remove(var);
         }
         let status = cmd.output().expect("run cargo rustc for the firmware check");
-        Build { status, exes: bins.iter().map(|b| target_dir.join("release").join(b)).collect() }
+        Build { status, dir: target_dir.join("release") }
     }
 
     /// `N` in `... <entry> N B ...` of a stack line.
